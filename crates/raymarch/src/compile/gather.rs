@@ -1,0 +1,136 @@
+//! How a union node combines its children. Accelerators feed children to a
+//! [`Gather`] in any order and use [`Gather::cutoff`] to skip the ones that
+//! cannot change the result; the result is the same whatever the order.
+
+use super::Sample;
+use crate::sdf::ops::{smin, Blend};
+
+/// Collects children's (distance, index, sample) and combines them.
+pub trait Gather<S: Sample> {
+    /// Takes child `i`'s value.
+    fn offer(&mut self, d: f32, i: u32, s: S);
+    /// A child whose distance is at least this cannot change the result.
+    fn cutoff(&self) -> f32;
+    /// The combined distance and sample.
+    fn finish(self) -> (f32, S);
+}
+
+/// Hard union: the nearest child, ties broken by the lower index.
+pub struct Nearest<S> {
+    d: f32,
+    i: u32,
+    s: S,
+}
+
+impl<S: Sample> Nearest<S> {
+    /// Empty, with `s` as the sample returned if nothing is offered.
+    pub fn new(s: S) -> Self {
+        Nearest {
+            d: f32::INFINITY,
+            i: u32::MAX,
+            s,
+        }
+    }
+}
+
+impl<S: Sample> Gather<S> for Nearest<S> {
+    #[inline]
+    fn offer(&mut self, d: f32, i: u32, s: S) {
+        if d < self.d || (d == self.d && i < self.i) {
+            self.d = d;
+            self.i = i;
+            self.s = s;
+        }
+    }
+    #[inline]
+    fn cutoff(&self) -> f32 {
+        self.d
+    }
+    #[inline]
+    fn finish(self) -> (f32, S) {
+        (self.d, self.s)
+    }
+}
+
+/// Most children blended at one point; beyond it the nearest are kept.
+pub const BLEND_CAPACITY: usize = 24;
+
+/// Smooth union of many children: the children within the blend's support
+/// of the nearest, sorted by (distance, index), folded with [`smin`].
+/// Children farther than `support · k` from the nearest contribute nothing.
+pub struct Blender<S> {
+    k: f32,
+    blend: Blend,
+    reach: f32,
+    min: f32,
+    n: usize,
+    buf: [(f32, u32, S); BLEND_CAPACITY],
+}
+
+impl<S: Sample> Blender<S> {
+    /// Empty blender of radius `k`; `s` fills unused slots.
+    pub fn new(k: f32, blend: Blend, s: S) -> Self {
+        Blender {
+            k,
+            blend,
+            reach: blend.support() * k,
+            min: f32::INFINITY,
+            n: 0,
+            buf: [(f32::INFINITY, u32::MAX, s); BLEND_CAPACITY],
+        }
+    }
+
+    /// How far beyond the nearest child a child still blends.
+    pub fn reach(&self) -> f32 {
+        self.reach
+    }
+}
+
+#[inline]
+fn before(a: (f32, u32), b: (f32, u32)) -> bool {
+    a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+}
+
+impl<S: Sample> Gather<S> for Blender<S> {
+    #[inline]
+    fn offer(&mut self, d: f32, i: u32, s: S) {
+        if d >= self.min + self.reach {
+            return;
+        }
+        self.min = self.min.min(d);
+        // Insertion into the sorted buffer; when full, the farthest is dropped.
+        let mut j = self.n;
+        if j == BLEND_CAPACITY {
+            if !before((d, i), (self.buf[j - 1].0, self.buf[j - 1].1)) {
+                return;
+            }
+            j -= 1;
+        } else {
+            self.n += 1;
+        }
+        while j > 0 && before((d, i), (self.buf[j - 1].0, self.buf[j - 1].1)) {
+            self.buf[j] = self.buf[j - 1];
+            j -= 1;
+        }
+        self.buf[j] = (d, i, s);
+    }
+    #[inline]
+    fn cutoff(&self) -> f32 {
+        self.min + self.reach
+    }
+    fn finish(self) -> (f32, S) {
+        if self.n == 0 {
+            return (f32::INFINITY, self.buf[0].2);
+        }
+        let (mut d, _, mut s) = self.buf[0];
+        for &(di, _, si) in &self.buf[1..self.n] {
+            if di >= self.min + self.reach {
+                break;
+            }
+            let (nd, m) = smin(d, di, self.k, self.blend);
+            d = nd;
+            s = s.mix(si, m);
+        }
+        (d, s)
+    }
+}

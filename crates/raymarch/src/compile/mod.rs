@@ -1,0 +1,677 @@
+//! The compiled scene: the SDF tree flattened into a node array that every
+//! consumer reads (the evaluators, the accelerators, the renderers).
+//!
+//! Nodes are plain `#[repr(C)]` records ([`Node`]), so the array can be
+//! uploaded to a GPU as it is. Children are listed in [`CompiledSdf::links`].
+
+mod eval;
+mod gather;
+
+pub use eval::{Counters, Sample};
+pub use gather::{Blender, Gather, Nearest};
+
+use crate::accel::{AccelKind, Accels};
+use crate::material::Material;
+use crate::sdf::domain::warp_lipschitz;
+use crate::sdf::{Aabb, Exactness, Sdf};
+use bytemuck::{Pod, Zeroable};
+use glam::Vec3;
+
+/// Material index meaning "inherit from the parent".
+pub const INHERIT: u32 = u32::MAX;
+/// Accelerator index meaning "none".
+pub const NO_ACCEL: u32 = u32::MAX;
+
+/// Operation codes of the operator nodes (primitives use [`crate::sdf::shape::code`]).
+#[allow(missing_docs)]
+pub mod op {
+    pub const UNION: u32 = 100;
+    pub const INTERSECT: u32 = 101;
+    pub const SUBTRACT: u32 = 102;
+    pub const XOR: u32 = 103;
+    pub const SMOOTH_UNION: u32 = 104;
+    pub const SMOOTH_INTERSECT: u32 = 105;
+    pub const SMOOTH_SUBTRACT: u32 = 106;
+    pub const TRANSFORM: u32 = 110;
+    pub const ROUND: u32 = 111;
+    pub const ONION: u32 = 112;
+    pub const ELONGATE: u32 = 113;
+    pub const MIRROR: u32 = 114;
+    pub const REPEAT: u32 = 115;
+    pub const TWIST: u32 = 116;
+    pub const BEND: u32 = 117;
+}
+
+/// Node flags.
+pub mod flag {
+    /// The node's value is the exact distance.
+    pub const EXACT: u32 = 1;
+    /// The node's distance is unsigned (no inside).
+    pub const UNSIGNED: u32 = 2;
+}
+
+/// One node of the compiled tree: 112 bytes, GPU-uploadable.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct Node {
+    /// Operation code: a primitive ([`crate::sdf::shape::code`]) or an operator ([`op`]).
+    pub op: u32,
+    /// Material set here, or [`INHERIT`].
+    pub material: u32,
+    /// First child in [`CompiledSdf::links`].
+    pub first: u32,
+    /// Number of children.
+    pub count: u32,
+    /// Accelerator over the children (unions), or [`NO_ACCEL`].
+    pub accel: u32,
+    /// [`flag`] bits.
+    pub flags: u32,
+    /// Lipschitz bound of the node's value.
+    pub lipschitz: f32,
+    /// Padding to 16 bytes.
+    pub _pad: u32,
+    /// Packed parameters (layout per op).
+    pub params: [f32; 12],
+    /// Bounding box minimum (w unused).
+    pub bounds_min: [f32; 4],
+    /// Bounding box maximum (w unused).
+    pub bounds_max: [f32; 4],
+}
+
+impl Node {
+    /// The node's bounding box.
+    #[inline]
+    pub fn bounds(&self) -> Aabb {
+        Aabb::new(
+            Vec3::new(self.bounds_min[0], self.bounds_min[1], self.bounds_min[2]),
+            Vec3::new(self.bounds_max[0], self.bounds_max[1], self.bounds_max[2]),
+        )
+    }
+
+    /// Whether the node's value is exact or a bound.
+    pub fn exactness(&self) -> Exactness {
+        if self.flags & flag::EXACT != 0 {
+            Exactness::Exact
+        } else {
+            Exactness::Bound
+        }
+    }
+}
+
+/// A compile error: where in the tree, and what.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct CompileError {
+    /// Path of the offending node or field, in scene-file notation (`union[3].sphere.radius`).
+    pub path: String,
+    /// What was expected and what was found.
+    pub message: String,
+}
+
+/// Limits on what a tree may hold.
+#[derive(Clone, Copy, Debug)]
+pub struct Limits {
+    /// Most nodes in the compiled tree.
+    pub max_nodes: usize,
+    /// Most copies one limited repetition may make.
+    pub max_repeat: u64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_nodes: 4_000_000,
+            max_repeat: 1_000_000,
+        }
+    }
+}
+
+/// The flattened SDF tree with its materials and accelerators.
+#[derive(Clone, Debug)]
+pub struct CompiledSdf {
+    /// All nodes; [`CompiledSdf::root`] is the entry.
+    pub nodes: Vec<Node>,
+    /// Child lists: node `n`'s children are `links[n.first .. n.first + n.count]`.
+    pub links: Vec<u32>,
+    /// The root node.
+    pub root: u32,
+    /// The material table; index 0 is the default material.
+    pub materials: Vec<Material>,
+    /// Accelerators over the large unions.
+    pub accels: Accels,
+}
+
+impl CompiledSdf {
+    /// Compiles `sdf` with the default material only and no acceleration.
+    pub fn new(sdf: &Sdf) -> Result<CompiledSdf, CompileError> {
+        CompiledSdf::with(
+            sdf,
+            vec![Material::default()],
+            AccelKind::Naive,
+            Limits::default(),
+        )
+    }
+
+    /// Compiles `sdf` with a material table (index 0 is the default) and builds
+    /// the chosen accelerator over every large union.
+    pub fn with(
+        sdf: &Sdf,
+        materials: Vec<Material>,
+        accel: AccelKind,
+        limits: Limits,
+    ) -> Result<CompiledSdf, CompileError> {
+        let mut c = Compiler {
+            nodes: Vec::new(),
+            links: Vec::new(),
+            materials: materials.len() as u32,
+            limits,
+        };
+        let root = c.compile(sdf, &mut String::new())?;
+        let mut out = CompiledSdf {
+            nodes: c.nodes,
+            links: c.links,
+            root,
+            materials,
+            accels: Accels::default(),
+        };
+        out.build_accels(accel);
+        Ok(out)
+    }
+
+    /// (Re)builds the accelerators of every large union with `kind`.
+    pub fn build_accels(&mut self, kind: AccelKind) {
+        self.accels = Accels::build(kind, &mut self.nodes, &self.links);
+    }
+
+    /// The root node.
+    pub fn root_node(&self) -> &Node {
+        &self.nodes[self.root as usize]
+    }
+
+    /// Bounding box of the whole tree.
+    pub fn bounds(&self) -> Aabb {
+        self.root_node().bounds()
+    }
+
+    /// Lipschitz bound of the whole tree.
+    pub fn lipschitz(&self) -> f32 {
+        self.root_node().lipschitz
+    }
+
+    /// The children of node `n`.
+    #[inline]
+    pub fn children(&self, n: &Node) -> &[u32] {
+        &self.links[n.first as usize..(n.first + n.count) as usize]
+    }
+}
+
+struct Compiler {
+    nodes: Vec<Node>,
+    links: Vec<u32>,
+    materials: u32,
+    limits: Limits,
+}
+
+fn err(path: &str, field: &str, message: impl Into<String>) -> CompileError {
+    let path = match (path.is_empty(), field.is_empty()) {
+        (_, true) => path.to_string(),
+        (true, false) => field.to_string(),
+        (false, false) => format!("{path}.{field}"),
+    };
+    CompileError {
+        path,
+        message: message.into(),
+    }
+}
+
+fn v4(v: Vec3) -> [f32; 4] {
+    [v.x, v.y, v.z, 0.0]
+}
+
+impl Compiler {
+    fn push(&mut self, op: u32, params: [f32; 12], path: &str) -> Result<u32, CompileError> {
+        if self.nodes.len() >= self.limits.max_nodes {
+            return Err(err(
+                path,
+                "",
+                format!("the scene has more than {} nodes", self.limits.max_nodes),
+            ));
+        }
+        let zero = [0.0; 4];
+        self.nodes.push(Node {
+            op,
+            material: INHERIT,
+            first: 0,
+            count: 0,
+            accel: NO_ACCEL,
+            flags: 0,
+            lipschitz: 1.0,
+            _pad: 0,
+            params,
+            bounds_min: zero,
+            bounds_max: zero,
+        });
+        Ok(self.nodes.len() as u32 - 1)
+    }
+
+    fn finish(
+        &mut self,
+        id: u32,
+        children: &[u32],
+        bounds: Aabb,
+        lipschitz: f32,
+        exact: Exactness,
+        unsigned: bool,
+    ) -> u32 {
+        let first = self.links.len() as u32;
+        self.links.extend_from_slice(children);
+        let n = &mut self.nodes[id as usize];
+        n.first = first;
+        n.count = children.len() as u32;
+        n.bounds_min = v4(bounds.min);
+        n.bounds_max = v4(bounds.max);
+        n.lipschitz = lipschitz;
+        n.flags = if exact == Exactness::Exact {
+            flag::EXACT
+        } else {
+            0
+        } | if unsigned { flag::UNSIGNED } else { 0 };
+        id
+    }
+
+    fn node(&self, id: u32) -> &Node {
+        &self.nodes[id as usize]
+    }
+
+    fn compile(&mut self, sdf: &Sdf, path: &mut String) -> Result<u32, CompileError> {
+        let mark = path.len();
+        let r = self.compile_inner(sdf, path);
+        path.truncate(mark);
+        r
+    }
+
+    fn segment(path: &mut String, s: &str) {
+        if !path.is_empty() && !s.starts_with('[') {
+            path.push('.');
+        }
+        path.push_str(s);
+    }
+
+    fn compile_list(
+        &mut self,
+        children: &[Sdf],
+        key: &str,
+        path: &mut String,
+    ) -> Result<Vec<u32>, CompileError> {
+        if children.is_empty() {
+            return Err(err(path, key, "must have at least one child"));
+        }
+        let mark = path.len();
+        let mut ids = Vec::with_capacity(children.len());
+        for (i, c) in children.iter().enumerate() {
+            path.truncate(mark);
+            Self::segment(path, &format!("{key}[{i}]"));
+            ids.push(self.compile(c, path)?);
+        }
+        path.truncate(mark);
+        Ok(ids)
+    }
+
+    fn compile_inner(&mut self, sdf: &Sdf, path: &mut String) -> Result<u32, CompileError> {
+        use crate::sdf::ops::Blend;
+        let smooth_params = |k: f32, blend: Blend| {
+            let mut p = [0.0; 12];
+            p[0] = k;
+            p[1] = blend.code();
+            p
+        };
+        match sdf {
+            Sdf::Shape(s) => {
+                s.validate()
+                    .map_err(|e| err(path, &format!("{}.{}", s.key(), e.field), e.message))?;
+                let (code, params) = s.encode();
+                let id = self.push(code, params, path)?;
+                Ok(self.finish(id, &[], s.bounds(), 1.0, s.exactness(), s.is_unsigned()))
+            }
+            Sdf::Union(cs) | Sdf::Intersect(cs) | Sdf::Subtract(cs) | Sdf::Xor(cs) => {
+                let key = sdf.key();
+                let code = match sdf {
+                    Sdf::Union(_) => op::UNION,
+                    Sdf::Intersect(_) => op::INTERSECT,
+                    Sdf::Subtract(_) => op::SUBTRACT,
+                    _ => op::XOR,
+                };
+                let id = self.push(code, [0.0; 12], path)?;
+                let ids = self.compile_list(cs, key, path)?;
+                let boxes = ids.iter().map(|&i| self.node(i).bounds());
+                let bounds = match code {
+                    op::UNION | op::XOR => boxes.fold(Aabb::EMPTY, Aabb::union),
+                    op::INTERSECT => boxes.fold(Aabb::INFINITE, Aabb::intersect),
+                    _ => self.node(ids[0]).bounds(),
+                };
+                let (lip, exact) = self.combine(&ids);
+                // A union of one child is that child; anything else is exact only outside.
+                let exact = if ids.len() == 1 {
+                    exact
+                } else {
+                    Exactness::Bound
+                };
+                Ok(self.finish(id, &ids, bounds, lip, exact, false))
+            }
+            Sdf::SmoothUnion { k, blend, children }
+            | Sdf::SmoothIntersect { k, blend, children }
+            | Sdf::SmoothSubtract { k, blend, children } => {
+                let key = sdf.key();
+                if !(k.is_finite() && *k >= 0.0) {
+                    return Err(err(
+                        path,
+                        &format!("{key}.k"),
+                        format!("must be >= 0, got {k}"),
+                    ));
+                }
+                let code = match sdf {
+                    Sdf::SmoothUnion { .. } => op::SMOOTH_UNION,
+                    Sdf::SmoothIntersect { .. } => op::SMOOTH_INTERSECT,
+                    _ => op::SMOOTH_SUBTRACT,
+                };
+                let id = self.push(code, smooth_params(*k, *blend), path)?;
+                let ids = self.compile_list(children, &format!("{key}.children"), path)?;
+                // The blend lowers the distance by at most k, so the surface
+                // stays within k of the children's boxes.
+                let boxes = ids.iter().map(|&i| self.node(i).bounds().inflate(*k));
+                let bounds = match code {
+                    op::SMOOTH_UNION => boxes.fold(Aabb::EMPTY, Aabb::union),
+                    op::SMOOTH_INTERSECT => boxes.fold(Aabb::INFINITE, Aabb::intersect),
+                    _ => self.node(ids[0]).bounds().inflate(*k),
+                };
+                let (lip, _) = self.combine(&ids);
+                Ok(self.finish(id, &ids, bounds, lip, Exactness::Bound, false))
+            }
+            Sdf::Transform(t, child) => {
+                if !(t.translation.is_finite()) {
+                    return Err(err(path, "translate", "must be finite"));
+                }
+                if !(t.rotation.is_finite() && (t.rotation.length() - 1.0).abs() < 1e-3) {
+                    return Err(err(path, "rotate", "must be a finite unit rotation"));
+                }
+                if !(t.scale.is_finite() && t.scale.min_element() > 0.0) {
+                    return Err(err(
+                        path,
+                        "scale",
+                        format!("every factor must be > 0, got {:?}", t.scale.to_array()),
+                    ));
+                }
+                let inv = t.rotation.inverse();
+                let params = [
+                    inv.x,
+                    inv.y,
+                    inv.z,
+                    inv.w,
+                    t.translation.x,
+                    t.translation.y,
+                    t.translation.z,
+                    t.scale.x,
+                    t.scale.y,
+                    t.scale.z,
+                    t.distance_factor(),
+                    0.0,
+                ];
+                let id = self.push(op::TRANSFORM, params, path)?;
+                let c = self.compile(child, path)?;
+                let cn = *self.node(c);
+                let exact = if t.is_uniform() {
+                    cn.exactness()
+                } else {
+                    Exactness::Bound
+                };
+                Ok(self.finish(
+                    id,
+                    &[c],
+                    t.bounds(cn.bounds()),
+                    cn.lipschitz,
+                    exact,
+                    cn.flags & flag::UNSIGNED != 0,
+                ))
+            }
+            Sdf::Round(r, child) | Sdf::Onion(r, child) => {
+                let (key, code) = if matches!(sdf, Sdf::Round(..)) {
+                    ("round", op::ROUND)
+                } else {
+                    ("onion", op::ONION)
+                };
+                if !(r.is_finite() && *r >= 0.0) {
+                    return Err(err(path, key, format!("must be >= 0, got {r}")));
+                }
+                let mut params = [0.0; 12];
+                params[0] = *r;
+                let id = self.push(code, params, path)?;
+                let c = self.compile(child, path)?;
+                let cn = *self.node(c);
+                let b = cn.bounds().inflate(*r);
+                Ok(self.finish(id, &[c], b, cn.lipschitz, cn.exactness(), false))
+            }
+            Sdf::Elongate(h, child) => {
+                if !(h.is_finite() && h.min_element() >= 0.0) {
+                    return Err(err(path, "elongate.size", "every component must be >= 0"));
+                }
+                let id = self.push(
+                    op::ELONGATE,
+                    [h.x, h.y, h.z, 0., 0., 0., 0., 0., 0., 0., 0., 0.],
+                    path,
+                )?;
+                Self::segment(path, "elongate.child");
+                let c = self.compile(child, path)?;
+                let cn = *self.node(c);
+                let b = cn.bounds().inflate_by(*h);
+                Ok(self.finish(
+                    id,
+                    &[c],
+                    b,
+                    cn.lipschitz,
+                    Exactness::Bound,
+                    cn.flags & flag::UNSIGNED != 0,
+                ))
+            }
+            Sdf::Mirror(axes, child) => {
+                let f = |b: bool| if b { 1.0 } else { 0.0 };
+                let id = self.push(
+                    op::MIRROR,
+                    [
+                        f(axes[0]),
+                        f(axes[1]),
+                        f(axes[2]),
+                        0.,
+                        0.,
+                        0.,
+                        0.,
+                        0.,
+                        0.,
+                        0.,
+                        0.,
+                        0.,
+                    ],
+                    path,
+                )?;
+                Self::segment(path, "mirror.child");
+                let c = self.compile(child, path)?;
+                let cn = *self.node(c);
+                let mut b = cn.bounds();
+                for a in 0..3 {
+                    if axes[a] {
+                        let m = b.max[a].abs().max(b.min[a].abs());
+                        b.min[a] = -m;
+                        b.max[a] = m;
+                    }
+                }
+                Ok(self.finish(
+                    id,
+                    &[c],
+                    b,
+                    cn.lipschitz,
+                    Exactness::Bound,
+                    cn.flags & flag::UNSIGNED != 0,
+                ))
+            }
+            Sdf::Repeat {
+                spacing,
+                count,
+                child,
+            } => {
+                if !(spacing.is_finite()
+                    && spacing.min_element() >= 0.0
+                    && spacing.max_element() > 0.0)
+                {
+                    return Err(err(
+                        path,
+                        "repeat.spacing",
+                        "components must be >= 0 and at least one > 0",
+                    ));
+                }
+                if let Some(n) = count {
+                    if n.contains(&0) {
+                        return Err(err(path, "repeat.count", "every count must be >= 1"));
+                    }
+                    let total = (0..3)
+                        .filter(|&a| spacing[a] > 0.0)
+                        .map(|a| n[a] as u64)
+                        .product::<u64>();
+                    if total > self.limits.max_repeat {
+                        return Err(err(
+                            path,
+                            "repeat.count",
+                            format!(
+                                "{total} copies exceed the limit of {}",
+                                self.limits.max_repeat
+                            ),
+                        ));
+                    }
+                }
+                let cnt = count.map(|n| n.map(|x| x as f32)).unwrap_or([0.0; 3]);
+                let params = [
+                    spacing.x, spacing.y, spacing.z, cnt[0], cnt[1], cnt[2], 0., 0., 0., 0., 0., 0.,
+                ];
+                let id = self.push(op::REPEAT, params, path)?;
+                Self::segment(path, "repeat.child");
+                let c = self.compile(child, path)?;
+                path.truncate(path.len() - ".child".len().min(path.len()));
+                let cn = *self.node(c);
+                let cb = cn.bounds();
+                // The neighbour check sees the two nearest copies per axis, so a
+                // child must stay within its own cell for the result to hold.
+                for a in 0..3 {
+                    let s = spacing[a];
+                    if s > 0.0 && !(cb.min[a] >= -0.5 * s - 1e-6 && cb.max[a] <= 0.5 * s + 1e-6) {
+                        return Err(err(
+                            path,
+                            "spacing",
+                            format!(
+                                "the child spans [{}, {}] on axis {}, wider than its cell [{}, {}]",
+                                cb.min[a],
+                                cb.max[a],
+                                ["x", "y", "z"][a],
+                                -0.5 * s,
+                                0.5 * s
+                            ),
+                        ));
+                    }
+                }
+                let mut b = cb;
+                for a in 0..3 {
+                    if spacing[a] > 0.0 {
+                        match count {
+                            Some(n) => {
+                                let ext = (n[a] as f32 - 1.0) * 0.5 * spacing[a];
+                                b.min[a] -= ext;
+                                b.max[a] += ext;
+                            }
+                            None => {
+                                b.min[a] = f32::NEG_INFINITY;
+                                b.max[a] = f32::INFINITY;
+                            }
+                        }
+                    }
+                }
+                Ok(self.finish(
+                    id,
+                    &[c],
+                    b,
+                    cn.lipschitz,
+                    Exactness::Bound,
+                    cn.flags & flag::UNSIGNED != 0,
+                ))
+            }
+            Sdf::Twist(k, child) | Sdf::Bend(k, child) => {
+                let twist = matches!(sdf, Sdf::Twist(..));
+                let key = if twist { "twist" } else { "bend" };
+                if !k.is_finite() {
+                    return Err(err(path, &format!("{key}.rate"), "must be finite"));
+                }
+                let id = self.push(if twist { op::TWIST } else { op::BEND }, [0.0; 12], path)?;
+                Self::segment(path, &format!("{key}.child"));
+                let c = self.compile(child, path)?;
+                path.truncate(path.len() - ".child".len());
+                let cn = *self.node(c);
+                let cb = cn.bounds();
+                if !cb.is_finite() {
+                    return Err(err(
+                        path,
+                        "child",
+                        "must be bounded (a finite bounding box)",
+                    ));
+                }
+                // Largest distance from the warp axis (Y for twist, Z for bend).
+                let r = cb
+                    .corners()
+                    .iter()
+                    .map(|c| {
+                        if twist {
+                            glam::Vec2::new(c.x, c.z).length()
+                        } else {
+                            glam::Vec2::new(c.x, c.y).length()
+                        }
+                    })
+                    .fold(0.0f32, f32::max);
+                let lip = warp_lipschitz(*k, r);
+                let b = if twist {
+                    Aabb::new(Vec3::new(-r, cb.min.y, -r), Vec3::new(r, cb.max.y, r))
+                } else {
+                    Aabb::new(Vec3::new(-r, -r, cb.min.z), Vec3::new(r, r, cb.max.z))
+                };
+                let n = &mut self.nodes[id as usize];
+                n.params[0] = *k;
+                n.params[1] = r;
+                n.params[2] = lip;
+                Ok(self.finish(
+                    id,
+                    &[c],
+                    b,
+                    cn.lipschitz,
+                    Exactness::Bound,
+                    cn.flags & flag::UNSIGNED != 0,
+                ))
+            }
+            Sdf::Material(m, child) => {
+                if *m >= self.materials {
+                    return Err(err(
+                        path,
+                        "material",
+                        format!("material {m} is not in the table of {}", self.materials),
+                    ));
+                }
+                let c = self.compile(child, path)?;
+                let n = &mut self.nodes[c as usize];
+                if n.material == INHERIT {
+                    n.material = *m;
+                }
+                Ok(c)
+            }
+        }
+    }
+
+    fn combine(&self, ids: &[u32]) -> (f32, Exactness) {
+        ids.iter().fold((0.0f32, Exactness::Exact), |(l, e), &i| {
+            let n = self.node(i);
+            (l.max(n.lipschitz), e.and(n.exactness()))
+        })
+    }
+}

@@ -1,0 +1,37 @@
+//! # raymarch
+//!
+//! Sphere tracing of signed distance fields. Build an SDF tree (by hand or
+//! from a JSON scene file), compile it once into a flat node array, and
+//! evaluate it: the distance, and the material, at any point.
+//!
+//! ```
+//! use raymarch::compile::{CompiledSdf, Counters};
+//! use raymarch::sdf::Sdf;
+//! use glam::Vec3;
+//!
+//! // A unit sphere resting on the ground, smoothly blended with a box.
+//! let scene = Sdf::union(vec![
+//!     Sdf::smooth_union(0.2, vec![
+//!         Sdf::sphere(1.0).translate(Vec3::Y),
+//!         Sdf::cuboid(Vec3::splat(0.5)).translate(Vec3::new(1.2, 0.5, 0.0)),
+//!     ]),
+//!     Sdf::plane(Vec3::Y, 0.0),
+//! ]);
+//! let compiled = CompiledSdf::new(&scene).unwrap();
+//! let mut counters = Counters::default();
+//!
+//! // Two units above the sphere's top, the distance is exactly 2.
+//! let d = compiled.distance(Vec3::new(0.0, 4.0, 0.0), &mut counters);
+//! assert!((d - 2.0).abs() < 1e-5);
+//! // The centre of the sphere is inside.
+//! assert!(compiled.distance(Vec3::Y, &mut counters) < 0.0);
+//! assert!(compiled.bounds().max.y.is_finite());
+//! ```
+#![warn(missing_docs)]
+
+pub mod accel;
+pub mod compile;
+pub mod material;
+pub mod sdf;
+
+pub use glam;

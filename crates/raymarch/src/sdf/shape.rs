@@ -1,0 +1,746 @@
+//! The primitive shapes: parameters, validation, bounds, exactness, and
+//! their encoding into the compiled node array.
+
+use super::bounds::Aabb;
+use super::primitives as sd;
+use super::Exactness;
+use glam::{Vec2, Vec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+/// A parameter that failed validation: the field and what was wrong.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamError {
+    /// Field name inside the shape, e.g. `radius`.
+    pub field: &'static str,
+    /// What was expected and what was found.
+    pub message: String,
+}
+
+fn positive(field: &'static str, v: f32) -> Result<(), ParamError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError {
+            field,
+            message: format!("must be > 0, got {v}"),
+        })
+    }
+}
+
+fn non_negative(field: &'static str, v: f32) -> Result<(), ParamError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError {
+            field,
+            message: format!("must be >= 0, got {v}"),
+        })
+    }
+}
+
+fn positive3(field: &'static str, v: Vec3) -> Result<(), ParamError> {
+    if v.is_finite() && v.min_element() > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError {
+            field,
+            message: format!(
+                "every component must be > 0, got [{}, {}, {}]",
+                v.x, v.y, v.z
+            ),
+        })
+    }
+}
+
+fn finite3(field: &'static str, v: Vec3) -> Result<(), ParamError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(ParamError {
+            field,
+            message: "must be finite".into(),
+        })
+    }
+}
+
+fn check(
+    ok: bool,
+    field: &'static str,
+    message: impl FnOnce() -> String,
+) -> Result<(), ParamError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ParamError {
+            field,
+            message: message(),
+        })
+    }
+}
+
+macro_rules! params {
+    ($(#[$m:meta])* $name:ident { $($(#[$fm:meta])* $field:ident : $ty:ty),* $(,)? }) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+        #[serde(deny_unknown_fields)]
+        pub struct $name { $($(#[$fm])* pub $field: $ty),* }
+    };
+}
+
+params!(
+    /// Half-space below a plane: `dot(p, normal) <= offset` is inside.
+    Plane {
+        /// Normal of the plane (normalized on load), pointing out of the solid.
+        #[schemars(with = "[f32; 3]")]
+        normal: Vec3,
+        /// Signed distance of the plane from the origin along `normal`.
+        #[serde(default)]
+        offset: f32,
+    }
+);
+params!(
+    /// Sphere centred on the origin.
+    Sphere {
+        /// Radius, > 0.
+        radius: f32,
+    }
+);
+params!(
+    /// Axis-aligned box centred on the origin.
+    Cuboid {
+        /// Half extents, each > 0.
+        #[schemars(with = "[f32; 3]")]
+        half_size: Vec3,
+    }
+);
+params!(
+    /// Box with rounded edges; `half_size` includes the rounding.
+    RoundBox {
+        /// Half extents, each > 0.
+        #[schemars(with = "[f32; 3]")]
+        half_size: Vec3,
+        /// Edge radius, 0 ≤ radius ≤ the smallest half extent.
+        radius: f32,
+    }
+);
+params!(
+    /// The twelve edges of a box.
+    BoxFrame {
+        /// Half extents of the outer box, each > 0.
+        #[schemars(with = "[f32; 3]")]
+        half_size: Vec3,
+        /// Half thickness of the bars, 0 < thickness ≤ the smallest half extent.
+        thickness: f32,
+    }
+);
+params!(
+    /// Torus lying in the XZ plane.
+    Torus {
+        /// Radius of the ring, > 0.
+        major: f32,
+        /// Radius of the tube, > 0.
+        minor: f32,
+    }
+);
+params!(
+    /// Arc of a torus in the XY plane, symmetric about +Y.
+    CappedTorus {
+        /// Radius of the ring, > 0.
+        major: f32,
+        /// Radius of the tube, > 0.
+        minor: f32,
+        /// Half aperture of the arc in degrees, in (0, 180].
+        angle: f32,
+    }
+);
+params!(
+    /// A chain link: a torus in the XY plane stretched along Y.
+    Link {
+        /// Half length of the straight part, ≥ 0.
+        half_length: f32,
+        /// Radius of the ring, > 0.
+        major: f32,
+        /// Radius of the tube, > 0.
+        minor: f32,
+    }
+);
+params!(
+    /// Cylinder around Y, capped at ±`half_height`.
+    Cylinder {
+        /// Radius, > 0.
+        radius: f32,
+        /// Half height, > 0.
+        half_height: f32,
+    }
+);
+params!(
+    /// Infinite cylinder around the Y axis.
+    InfiniteCylinder {
+        /// Radius, > 0.
+        radius: f32,
+    }
+);
+params!(
+    /// The segment from `a` to `b`, inflated by `radius`.
+    Capsule {
+        /// First end point.
+        #[schemars(with = "[f32; 3]")]
+        a: Vec3,
+        /// Second end point.
+        #[schemars(with = "[f32; 3]")]
+        b: Vec3,
+        /// Radius, > 0.
+        radius: f32,
+    }
+);
+params!(
+    /// Cone frustum around Y between y = −`half_height` and +`half_height`.
+    CappedCone {
+        /// Half height, > 0.
+        half_height: f32,
+        /// Radius at the bottom, ≥ 0.
+        bottom_radius: f32,
+        /// Radius at the top, ≥ 0 (not both radii 0).
+        top_radius: f32,
+    }
+);
+params!(
+    /// Two spheres on the Y axis, at 0 and `height`, and their convex hull.
+    RoundCone {
+        /// Radius of the bottom sphere, > 0.
+        bottom_radius: f32,
+        /// Radius of the top sphere, > 0.
+        top_radius: f32,
+        /// Distance between the centres, > |bottom_radius − top_radius|.
+        height: f32,
+    }
+);
+params!(
+    /// Square pyramid with its base centred on the origin in the XZ plane.
+    Pyramid {
+        /// Side of the square base, > 0.
+        #[serde(default = "one")]
+        base: f32,
+        /// Height of the apex above the base, > 0.
+        height: f32,
+    }
+);
+params!(
+    /// Regular octahedron.
+    Octahedron {
+        /// Distance from the centre to each vertex, > 0.
+        size: f32,
+    }
+);
+params!(
+    /// Hexagonal prism along Z.
+    HexPrism {
+        /// Apothem: distance from the axis to the middle of a side, > 0.
+        radius: f32,
+        /// Half length along Z, > 0.
+        half_length: f32,
+    }
+);
+params!(
+    /// Equilateral triangular prism along Z, one vertex towards +Y.
+    TriPrism {
+        /// Half the length of a side, > 0.
+        half_side: f32,
+        /// Half length along Z, > 0.
+        half_length: f32,
+    }
+);
+params!(
+    /// Ellipsoid centred on the origin (its distance is a bound, not exact).
+    Ellipsoid {
+        /// Semi-axes, each > 0.
+        #[schemars(with = "[f32; 3]")]
+        radii: Vec3,
+    }
+);
+params!(
+    /// A single triangle (unsigned distance: it has no inside).
+    Triangle {
+        /// First vertex.
+        #[schemars(with = "[f32; 3]")]
+        a: Vec3,
+        /// Second vertex.
+        #[schemars(with = "[f32; 3]")]
+        b: Vec3,
+        /// Third vertex.
+        #[schemars(with = "[f32; 3]")]
+        c: Vec3,
+    }
+);
+params!(
+    /// A planar convex quad, vertices in order (unsigned distance).
+    Quad {
+        /// First vertex.
+        #[schemars(with = "[f32; 3]")]
+        a: Vec3,
+        /// Second vertex.
+        #[schemars(with = "[f32; 3]")]
+        b: Vec3,
+        /// Third vertex.
+        #[schemars(with = "[f32; 3]")]
+        c: Vec3,
+        /// Fourth vertex.
+        #[schemars(with = "[f32; 3]")]
+        d: Vec3,
+    }
+);
+params!(
+    /// Sphere with the cap above y = `cut` removed.
+    CutSphere {
+        /// Radius, > 0.
+        radius: f32,
+        /// Height of the cutting plane, in (−radius, radius).
+        cut: f32,
+    }
+);
+
+fn one() -> f32 {
+    1.0
+}
+
+/// A primitive shape.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[allow(missing_docs)]
+pub enum Shape {
+    Plane(Plane),
+    Sphere(Sphere),
+    Box(Cuboid),
+    RoundBox(RoundBox),
+    BoxFrame(BoxFrame),
+    Torus(Torus),
+    CappedTorus(CappedTorus),
+    Link(Link),
+    Cylinder(Cylinder),
+    InfiniteCylinder(InfiniteCylinder),
+    Capsule(Capsule),
+    CappedCone(CappedCone),
+    RoundCone(RoundCone),
+    Pyramid(Pyramid),
+    Octahedron(Octahedron),
+    HexPrism(HexPrism),
+    TriPrism(TriPrism),
+    Ellipsoid(Ellipsoid),
+    Triangle(Triangle),
+    Quad(Quad),
+    CutSphere(CutSphere),
+}
+
+/// Operation codes of primitive nodes in the compiled scene.
+#[allow(missing_docs)]
+pub mod code {
+    pub const PLANE: u32 = 1;
+    pub const SPHERE: u32 = 2;
+    pub const BOX: u32 = 3;
+    pub const ROUND_BOX: u32 = 4;
+    pub const BOX_FRAME: u32 = 5;
+    pub const TORUS: u32 = 6;
+    pub const CAPPED_TORUS: u32 = 7;
+    pub const LINK: u32 = 8;
+    pub const CYLINDER: u32 = 9;
+    pub const INFINITE_CYLINDER: u32 = 10;
+    pub const CAPSULE: u32 = 11;
+    pub const CAPPED_CONE: u32 = 12;
+    pub const ROUND_CONE: u32 = 13;
+    pub const PYRAMID: u32 = 14;
+    pub const OCTAHEDRON: u32 = 15;
+    pub const HEX_PRISM: u32 = 16;
+    pub const TRI_PRISM: u32 = 17;
+    pub const ELLIPSOID: u32 = 18;
+    pub const TRIANGLE: u32 = 19;
+    pub const QUAD: u32 = 20;
+    pub const CUT_SPHERE: u32 = 21;
+    /// One past the last primitive code.
+    pub const LAST: u32 = 22;
+}
+
+/// Parameters of a compiled node.
+pub type Params = [f32; 12];
+
+fn pack(vals: &[f32]) -> Params {
+    let mut p = [0.0; 12];
+    p[..vals.len()].copy_from_slice(vals);
+    p
+}
+
+impl Shape {
+    /// The key naming this shape in a scene file.
+    pub fn key(&self) -> &'static str {
+        match self {
+            Shape::Plane(_) => "plane",
+            Shape::Sphere(_) => "sphere",
+            Shape::Box(_) => "box",
+            Shape::RoundBox(_) => "round_box",
+            Shape::BoxFrame(_) => "box_frame",
+            Shape::Torus(_) => "torus",
+            Shape::CappedTorus(_) => "capped_torus",
+            Shape::Link(_) => "link",
+            Shape::Cylinder(_) => "cylinder",
+            Shape::InfiniteCylinder(_) => "infinite_cylinder",
+            Shape::Capsule(_) => "capsule",
+            Shape::CappedCone(_) => "capped_cone",
+            Shape::RoundCone(_) => "round_cone",
+            Shape::Pyramid(_) => "pyramid",
+            Shape::Octahedron(_) => "octahedron",
+            Shape::HexPrism(_) => "hex_prism",
+            Shape::TriPrism(_) => "tri_prism",
+            Shape::Ellipsoid(_) => "ellipsoid",
+            Shape::Triangle(_) => "triangle",
+            Shape::Quad(_) => "quad",
+            Shape::CutSphere(_) => "cut_sphere",
+        }
+    }
+
+    /// Whether the distance is exact or only a bound.
+    pub fn exactness(&self) -> Exactness {
+        match self {
+            Shape::Ellipsoid(_) => Exactness::Bound,
+            _ => Exactness::Exact,
+        }
+    }
+
+    /// True for shapes with no inside (the distance is unsigned).
+    pub fn is_unsigned(&self) -> bool {
+        matches!(self, Shape::Triangle(_) | Shape::Quad(_))
+    }
+
+    /// Checks the parameters: sizes positive, vectors finite, shapes non-degenerate.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        match *self {
+            Shape::Plane(s) => {
+                finite3("normal", s.normal)?;
+                check(s.normal.length() > 1e-6, "normal", || {
+                    "must not be the zero vector".into()
+                })?;
+                check(s.offset.is_finite(), "offset", || "must be finite".into())
+            }
+            Shape::Sphere(s) => positive("radius", s.radius),
+            Shape::Box(s) => positive3("half_size", s.half_size),
+            Shape::RoundBox(s) => {
+                positive3("half_size", s.half_size)?;
+                non_negative("radius", s.radius)?;
+                check(s.radius <= s.half_size.min_element(), "radius", || {
+                    format!(
+                        "must be <= the smallest half extent {}, got {}",
+                        s.half_size.min_element(),
+                        s.radius
+                    )
+                })
+            }
+            Shape::BoxFrame(s) => {
+                positive3("half_size", s.half_size)?;
+                positive("thickness", s.thickness)?;
+                check(
+                    s.thickness <= s.half_size.min_element(),
+                    "thickness",
+                    || {
+                        format!(
+                            "must be <= the smallest half extent {}, got {}",
+                            s.half_size.min_element(),
+                            s.thickness
+                        )
+                    },
+                )
+            }
+            Shape::Torus(s) => {
+                positive("major", s.major)?;
+                positive("minor", s.minor)
+            }
+            Shape::CappedTorus(s) => {
+                positive("major", s.major)?;
+                positive("minor", s.minor)?;
+                check(
+                    s.angle.is_finite() && s.angle > 0.0 && s.angle <= 180.0,
+                    "angle",
+                    || format!("must be in (0, 180] degrees, got {}", s.angle),
+                )
+            }
+            Shape::Link(s) => {
+                non_negative("half_length", s.half_length)?;
+                positive("major", s.major)?;
+                positive("minor", s.minor)
+            }
+            Shape::Cylinder(s) => {
+                positive("radius", s.radius)?;
+                positive("half_height", s.half_height)
+            }
+            Shape::InfiniteCylinder(s) => positive("radius", s.radius),
+            Shape::Capsule(s) => {
+                finite3("a", s.a)?;
+                finite3("b", s.b)?;
+                positive("radius", s.radius)?;
+                check(s.a.distance(s.b) > 1e-6, "b", || {
+                    "must differ from a (use a sphere)".into()
+                })
+            }
+            Shape::CappedCone(s) => {
+                positive("half_height", s.half_height)?;
+                non_negative("bottom_radius", s.bottom_radius)?;
+                non_negative("top_radius", s.top_radius)?;
+                check(s.bottom_radius + s.top_radius > 0.0, "top_radius", || {
+                    "bottom_radius and top_radius must not both be 0".into()
+                })
+            }
+            Shape::RoundCone(s) => {
+                positive("bottom_radius", s.bottom_radius)?;
+                positive("top_radius", s.top_radius)?;
+                positive("height", s.height)?;
+                check(
+                    s.height > (s.bottom_radius - s.top_radius).abs(),
+                    "height",
+                    || {
+                        format!(
+                            "must be > |bottom_radius - top_radius| = {}, got {}",
+                            (s.bottom_radius - s.top_radius).abs(),
+                            s.height
+                        )
+                    },
+                )
+            }
+            Shape::Pyramid(s) => {
+                positive("base", s.base)?;
+                positive("height", s.height)
+            }
+            Shape::Octahedron(s) => positive("size", s.size),
+            Shape::HexPrism(s) => {
+                positive("radius", s.radius)?;
+                positive("half_length", s.half_length)
+            }
+            Shape::TriPrism(s) => {
+                positive("half_side", s.half_side)?;
+                positive("half_length", s.half_length)
+            }
+            Shape::Ellipsoid(s) => positive3("radii", s.radii),
+            Shape::Triangle(s) => {
+                finite3("a", s.a)?;
+                finite3("b", s.b)?;
+                finite3("c", s.c)?;
+                let area = (s.b - s.a).cross(s.c - s.a).length();
+                check(area > 1e-9, "c", || {
+                    "the triangle is degenerate (zero area)".into()
+                })
+            }
+            Shape::Quad(s) => {
+                for (f, v) in [("a", s.a), ("b", s.b), ("c", s.c), ("d", s.d)] {
+                    finite3(f, v)?;
+                }
+                let n = (s.b - s.a).cross(s.d - s.a);
+                check(n.length() > 1e-9, "d", || {
+                    "the quad is degenerate (zero area)".into()
+                })?;
+                let off = n.normalize().dot(s.c - s.a).abs();
+                let size = (s.c - s.a).length().max((s.d - s.b).length());
+                check(off <= 1e-4 * size, "c", || {
+                    format!("the quad is not planar (c is {off} off the plane of a, b, d)")
+                })
+            }
+            Shape::CutSphere(s) => {
+                positive("radius", s.radius)?;
+                check(s.cut.is_finite() && s.cut.abs() < s.radius, "cut", || {
+                    format!(
+                        "must be in (-radius, radius) = ({}, {}), got {}",
+                        -s.radius, s.radius, s.cut
+                    )
+                })
+            }
+        }
+    }
+
+    /// A box holding the shape (infinite where the shape is).
+    pub fn bounds(&self) -> Aabb {
+        let c = Aabb::centered;
+        let z = Vec3::ZERO;
+        match *self {
+            Shape::Plane(s) => {
+                // A half-space is bounded on one side only when its normal is an axis.
+                let n = s.normal.normalize();
+                let mut b = Aabb::INFINITE;
+                for a in 0..3 {
+                    if (n[a].abs() - 1.0).abs() < 1e-6 {
+                        if n[a] > 0.0 {
+                            b.max[a] = s.offset;
+                        } else {
+                            b.min[a] = -s.offset;
+                        }
+                    }
+                }
+                b
+            }
+            Shape::Sphere(s) => c(z, Vec3::splat(s.radius)),
+            Shape::Box(s) => c(z, s.half_size),
+            Shape::RoundBox(s) => c(z, s.half_size),
+            Shape::BoxFrame(s) => c(z, s.half_size),
+            Shape::Torus(s) => c(z, Vec3::new(s.major + s.minor, s.minor, s.major + s.minor)),
+            Shape::CappedTorus(s) => {
+                let r = s.major + s.minor;
+                let a = s.angle.to_radians();
+                // The arc spans angles [-a, a] from +Y; its lowest point is at y = major·cos(a).
+                let ymin = if a >= std::f32::consts::FRAC_PI_2 {
+                    (s.major * a.cos()).min(0.0)
+                } else {
+                    s.major * a.cos()
+                };
+                let xmax = if a >= std::f32::consts::FRAC_PI_2 {
+                    s.major
+                } else {
+                    s.major * a.sin()
+                };
+                Aabb::new(
+                    Vec3::new(-xmax - s.minor, ymin - s.minor, -s.minor),
+                    Vec3::new(xmax + s.minor, r, s.minor),
+                )
+            }
+            Shape::Link(s) => c(
+                z,
+                Vec3::new(
+                    s.major + s.minor,
+                    s.half_length + s.major + s.minor,
+                    s.minor,
+                ),
+            ),
+            Shape::Cylinder(s) => c(z, Vec3::new(s.radius, s.half_height, s.radius)),
+            Shape::InfiniteCylinder(s) => Aabb::new(
+                Vec3::new(-s.radius, f32::NEG_INFINITY, -s.radius),
+                Vec3::new(s.radius, f32::INFINITY, s.radius),
+            ),
+            Shape::Capsule(s) => Aabb::from_points([s.a, s.b]).inflate(s.radius),
+            Shape::CappedCone(s) => {
+                let r = s.bottom_radius.max(s.top_radius);
+                c(z, Vec3::new(r, s.half_height, r))
+            }
+            Shape::RoundCone(s) => Aabb::new(
+                Vec3::new(
+                    -s.bottom_radius.max(s.top_radius),
+                    -s.bottom_radius,
+                    -s.bottom_radius.max(s.top_radius),
+                ),
+                Vec3::new(
+                    s.bottom_radius.max(s.top_radius),
+                    s.height + s.top_radius,
+                    s.bottom_radius.max(s.top_radius),
+                ),
+            ),
+            Shape::Pyramid(s) => Aabb::new(
+                Vec3::new(-0.5 * s.base, 0.0, -0.5 * s.base),
+                Vec3::new(0.5 * s.base, s.height, 0.5 * s.base),
+            ),
+            Shape::Octahedron(s) => c(z, Vec3::splat(s.size)),
+            Shape::HexPrism(s) => {
+                // Vertices lie at radius / cos(30°) along ±X.
+                let rv = s.radius / 0.866_025_4;
+                c(z, Vec3::new(rv, s.radius, s.half_length))
+            }
+            Shape::TriPrism(s) => Aabb::new(
+                Vec3::new(-s.half_side, -s.half_side / 3f32.sqrt(), -s.half_length),
+                Vec3::new(s.half_side, 2.0 * s.half_side / 3f32.sqrt(), s.half_length),
+            ),
+            Shape::Ellipsoid(s) => c(z, s.radii),
+            Shape::Triangle(s) => Aabb::from_points([s.a, s.b, s.c]),
+            Shape::Quad(s) => Aabb::from_points([s.a, s.b, s.c, s.d]),
+            Shape::CutSphere(s) => {
+                Aabb::new(Vec3::splat(-s.radius), Vec3::new(s.radius, s.cut, s.radius))
+            }
+        }
+    }
+
+    /// Operation code and packed parameters for the compiled scene.
+    pub fn encode(&self) -> (u32, Params) {
+        use code::*;
+        let v = |a: Vec3| [a.x, a.y, a.z];
+        match *self {
+            Shape::Plane(s) => {
+                let n = s.normal.normalize();
+                (PLANE, pack(&[n.x, n.y, n.z, s.offset]))
+            }
+            Shape::Sphere(s) => (SPHERE, pack(&[s.radius])),
+            Shape::Box(s) => (BOX, pack(&v(s.half_size))),
+            Shape::RoundBox(s) => (
+                ROUND_BOX,
+                pack(&[s.half_size.x, s.half_size.y, s.half_size.z, s.radius]),
+            ),
+            Shape::BoxFrame(s) => (
+                BOX_FRAME,
+                pack(&[s.half_size.x, s.half_size.y, s.half_size.z, s.thickness]),
+            ),
+            Shape::Torus(s) => (TORUS, pack(&[s.major, s.minor])),
+            Shape::CappedTorus(s) => {
+                let (sn, cs) = s.angle.to_radians().sin_cos();
+                (CAPPED_TORUS, pack(&[sn, cs, s.major, s.minor]))
+            }
+            Shape::Link(s) => (LINK, pack(&[s.half_length, s.major, s.minor])),
+            Shape::Cylinder(s) => (CYLINDER, pack(&[s.radius, s.half_height])),
+            Shape::InfiniteCylinder(s) => (INFINITE_CYLINDER, pack(&[s.radius])),
+            Shape::Capsule(s) => (
+                CAPSULE,
+                pack(&[s.a.x, s.a.y, s.a.z, s.b.x, s.b.y, s.b.z, s.radius]),
+            ),
+            Shape::CappedCone(s) => (
+                CAPPED_CONE,
+                pack(&[s.half_height, s.bottom_radius, s.top_radius]),
+            ),
+            Shape::RoundCone(s) => (ROUND_CONE, pack(&[s.bottom_radius, s.top_radius, s.height])),
+            Shape::Pyramid(s) => (PYRAMID, pack(&[s.base, s.height])),
+            Shape::Octahedron(s) => (OCTAHEDRON, pack(&[s.size])),
+            Shape::HexPrism(s) => (HEX_PRISM, pack(&[s.radius, s.half_length])),
+            Shape::TriPrism(s) => (TRI_PRISM, pack(&[s.half_side, s.half_length])),
+            Shape::Ellipsoid(s) => (ELLIPSOID, pack(&v(s.radii))),
+            Shape::Triangle(s) => {
+                let mut p = [0.0; 12];
+                p[..3].copy_from_slice(&v(s.a));
+                p[3..6].copy_from_slice(&v(s.b));
+                p[6..9].copy_from_slice(&v(s.c));
+                (TRIANGLE, p)
+            }
+            Shape::Quad(s) => {
+                let mut p = [0.0; 12];
+                for (i, x) in [s.a, s.b, s.c, s.d].into_iter().enumerate() {
+                    p[3 * i..3 * i + 3].copy_from_slice(&v(x));
+                }
+                (QUAD, p)
+            }
+            Shape::CutSphere(s) => (CUT_SPHERE, pack(&[s.radius, s.cut])),
+        }
+    }
+
+    /// Signed distance at `p` in the shape's frame.
+    pub fn distance(&self, p: Vec3) -> f32 {
+        let (op, params) = self.encode();
+        eval(op, &params, p)
+    }
+}
+
+/// Evaluates the primitive with code `op` and packed parameters `k` at `p`.
+#[inline]
+pub fn eval(op: u32, k: &Params, p: Vec3) -> f32 {
+    use code::*;
+    let v = |i: usize| Vec3::new(k[i], k[i + 1], k[i + 2]);
+    match op {
+        PLANE => sd::plane(p, v(0), k[3]),
+        SPHERE => sd::sphere(p, k[0]),
+        BOX => sd::cuboid(p, v(0)),
+        ROUND_BOX => sd::round_box(p, v(0), k[3]),
+        BOX_FRAME => sd::box_frame(p, v(0), k[3]),
+        TORUS => sd::torus(p, k[0], k[1]),
+        CAPPED_TORUS => sd::capped_torus(p, Vec2::new(k[0], k[1]), k[2], k[3]),
+        LINK => sd::link(p, k[0], k[1], k[2]),
+        CYLINDER => sd::capped_cylinder(p, k[0], k[1]),
+        INFINITE_CYLINDER => sd::infinite_cylinder(p, k[0]),
+        CAPSULE => sd::capsule(p, v(0), v(3), k[6]),
+        CAPPED_CONE => sd::capped_cone(p, k[0], k[1], k[2]),
+        ROUND_CONE => sd::round_cone(p, k[0], k[1], k[2]),
+        PYRAMID => sd::pyramid(p / k[0], k[1] / k[0]) * k[0],
+        OCTAHEDRON => sd::octahedron(p, k[0]),
+        HEX_PRISM => sd::hex_prism(p, k[0], k[1]),
+        TRI_PRISM => sd::tri_prism(p, k[0], k[1]),
+        ELLIPSOID => sd::ellipsoid(p, v(0)),
+        TRIANGLE => sd::ud_triangle(p, v(0), v(3), v(6)),
+        QUAD => sd::ud_quad(p, v(0), v(3), v(6), v(9)),
+        CUT_SPHERE => sd::cut_sphere(p, k[0], k[1]),
+        _ => f32::INFINITY,
+    }
+}
