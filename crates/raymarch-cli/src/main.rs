@@ -1,1 +1,288 @@
-fn main() {}
+//! The `raymarch` command: flag parsing only; the libraries do the work.
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use raymarch::accel::AccelKind;
+use raymarch::render::{self, film, RenderError, RenderOptions};
+use raymarch::scene::{self, Scene};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Exit codes: 0 ok, 1 render or output failure, 2 bad input, 3 timeout.
+const EXIT_FAILURE: u8 = 1;
+const EXIT_BAD_INPUT: u8 = 2;
+const EXIT_TIMEOUT: u8 = 3;
+
+#[derive(Parser)]
+#[command(name = "raymarch", version, about = "Render scenes of signed distance functions by sphere tracing", long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene to PNG, with optional depth, normal and step-count AOVs (OpenEXR)
+    Render(RenderArgs),
+    /// Print the JSON Schema of the scene file format
+    Schema,
+    /// Describe a scene: node count, bounds, exactness and Lipschitz notes
+    Info {
+        /// Scene file (JSON); the built-in showcase when omitted
+        scene: Option<PathBuf>,
+    },
+    /// Generate a scene file with N objects (seeded, reproducible), for the figures
+    Gen {
+        /// Family: random (spheres and boxes in a fixed volume), city (boxes and cylinders on a grid),
+        /// blob (smooth-unioned spheres)
+        #[arg(long, default_value = "random")]
+        family: raymarch::gen::Family,
+        /// Number of objects
+        #[arg(short = 'n', long, default_value_t = 1000)]
+        count: usize,
+        /// Random seed
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output scene file (JSON); standard output when omitted
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// Scene file (JSON); the built-in showcase scene when omitted
+    scene: Option<PathBuf>,
+    /// Output PNG (8-bit sRGB)
+    #[arg(short, long, default_value = "render.png")]
+    output: PathBuf,
+    /// Image width in pixels (overrides the scene)
+    #[arg(long)]
+    width: Option<u32>,
+    /// Image height in pixels (overrides the scene)
+    #[arg(long)]
+    height: Option<u32>,
+    /// Samples per pixel, on a stratified grid (overrides the scene)
+    #[arg(long)]
+    samples: Option<u32>,
+    /// Worker threads (default: every core)
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Accelerator for large unions (overrides the scene)
+    #[arg(long, value_enum)]
+    accel: Option<AccelArg>,
+    /// Write camera-space depth (channel Z, +inf on a miss) as 32-bit OpenEXR
+    #[arg(long, value_name = "FILE.exr")]
+    depth: Option<PathBuf>,
+    /// Write world-space normals (RGB = XYZ) as 32-bit OpenEXR
+    #[arg(long, value_name = "FILE.exr")]
+    normals: Option<PathBuf>,
+    /// Write primary-ray step counts (channel Y) as 32-bit OpenEXR
+    #[arg(long, value_name = "FILE.exr")]
+    steps: Option<PathBuf>,
+    /// Write render statistics (rays, steps, evaluations, time by phase) as JSON
+    #[arg(long, value_name = "FILE.json")]
+    stats: Option<PathBuf>,
+    /// Stop after this many seconds (exit code 3; existing outputs are kept)
+    #[arg(long, value_name = "SECONDS")]
+    timeout: Option<f64>,
+    /// No progress bar
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum AccelArg {
+    Naive,
+    Bvh,
+    Kdtree,
+}
+
+impl From<AccelArg> for AccelKind {
+    fn from(a: AccelArg) -> Self {
+        match a {
+            AccelArg::Naive => AccelKind::Naive,
+            AccelArg::Bvh => AccelKind::Bvh,
+            AccelArg::Kdtree => AccelKind::Kdtree,
+        }
+    }
+}
+
+/// An error and the exit code it maps to.
+struct Failure(u8, String);
+
+fn bad_input(e: impl std::fmt::Display) -> Failure {
+    Failure(EXIT_BAD_INPUT, e.to_string())
+}
+
+fn failure(e: impl std::error::Error) -> Failure {
+    let mut msg = e.to_string();
+    let mut src = e.source();
+    while let Some(s) = src {
+        let s_msg = s.to_string();
+        if !msg.contains(&s_msg) {
+            msg.push_str(&format!(": {s_msg}"));
+        }
+        src = s.source();
+    }
+    Failure(EXIT_FAILURE, msg)
+}
+
+fn load_scene(path: Option<&Path>) -> Result<Scene, Failure> {
+    match path {
+        Some(p) => scene::load(p).map_err(bad_input),
+        None => scene::parse(raymarch::scenes::SHOWCASE).map_err(|e| bad_input(format!("built-in showcase: {e}"))),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(args) => cmd_render(args),
+        Command::Schema => {
+            println!("{}", serde_json::to_string_pretty(&scene::schema()).expect("schema serializes"));
+            Ok(())
+        }
+        Command::Info { scene } => cmd_info(scene.as_deref()),
+        Command::Gen { family, count, seed, output } => cmd_gen(family, count, seed, output.as_deref()),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure(code, msg)) => {
+            eprintln!("error: {msg}");
+            ExitCode::from(code)
+        }
+    }
+}
+
+fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
+    let scene = load_scene(a.scene.as_deref())?;
+    let mut settings = scene.render;
+    if let Some(w) = a.width {
+        settings.width = w;
+    }
+    if let Some(h) = a.height {
+        settings.height = h;
+    }
+    if let Some(s) = a.samples {
+        settings.samples = s;
+    }
+    if let Some(k) = a.accel {
+        settings.accel = k.into();
+    }
+    settings.validate().map_err(|(f, m)| bad_input(format!("render.{f}: {m}")))?;
+    // Refuse before rendering if an output cannot be written.
+    for p in [Some(&a.output), a.depth.as_ref(), a.normals.as_ref(), a.steps.as_ref(), a.stats.as_ref()].into_iter().flatten() {
+        let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        if !dir.is_dir() {
+            return Err(bad_input(format!("cannot write {}: directory {} does not exist", p.display(), dir.display())));
+        }
+    }
+    let sdf = scene.compile(settings.accel).map_err(|e| bad_input(format!("root.{e}")))?;
+
+    let cancel = Arc::new(AtomicBool::new(false));
+    let timed_out = Arc::new(AtomicBool::new(false));
+    if let Some(secs) = a.timeout {
+        if !(secs.is_finite() && secs > 0.0) {
+            return Err(bad_input(format!("--timeout must be > 0 seconds, got {secs}")));
+        }
+        let (c, t) = (cancel.clone(), timed_out.clone());
+        std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_secs_f64(secs));
+            t.store(true, Ordering::SeqCst);
+            c.store(true, Ordering::SeqCst);
+        });
+    }
+
+    let bar = ProgressBar::with_draw_target(Some(settings.width as u64 * settings.height as u64), ProgressDrawTarget::hidden());
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {percent}% ({eta} left)").expect("valid template"),
+    );
+    let start = Instant::now();
+    let shown = AtomicBool::new(false);
+    let progress = |done: u64, _total: u64| {
+        if a.quiet {
+            return;
+        }
+        // Only renders longer than about a second get a bar.
+        if !shown.load(Ordering::Relaxed) && start.elapsed() > Duration::from_millis(800) && !shown.swap(true, Ordering::Relaxed) {
+            bar.set_draw_target(ProgressDrawTarget::stderr());
+        }
+        bar.set_position(done);
+    };
+    let opts = RenderOptions {
+        threads: a.threads,
+        aovs: a.depth.is_some() || a.normals.is_some() || a.steps.is_some(),
+        timing: a.stats.is_some(),
+        progress: Some(&progress),
+        cancel: Some(&cancel),
+    };
+    let result = render::render(&scene, &sdf, &settings, &opts);
+    bar.finish_and_clear();
+    let (film, stats) = match result {
+        Ok(r) => r,
+        Err(RenderError::Cancelled) if timed_out.load(Ordering::SeqCst) => {
+            return Err(Failure(EXIT_TIMEOUT, format!("timed out after {} s; no output was written", a.timeout.unwrap_or(0.0))));
+        }
+        Err(e @ (RenderError::Settings(..) | RenderError::Camera(..))) => return Err(bad_input(e)),
+        Err(e) => return Err(failure(e)),
+    };
+    film.write_png(&a.output).map_err(failure)?;
+    if let Some(p) = &a.depth {
+        film.write_depth_exr(p).map_err(failure)?;
+    }
+    if let Some(p) = &a.normals {
+        film.write_normals_exr(p).map_err(failure)?;
+    }
+    if let Some(p) = &a.steps {
+        film.write_steps_exr(p).map_err(failure)?;
+    }
+    if let Some(p) = &a.stats {
+        let json = serde_json::json!({
+            "scene": a.scene.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "built-in showcase".into()),
+            "nodes": sdf.nodes.len(),
+            "stats": stats,
+        });
+        film::write_bytes_atomic(p, serde_json::to_string_pretty(&json).expect("stats serialize").as_bytes()).map_err(failure)?;
+    }
+    if !a.quiet {
+        eprintln!(
+            "{}: {}x{}, {} spp, {} threads, {}: {:.3} s",
+            a.output.display(),
+            settings.width,
+            settings.height,
+            settings.samples,
+            stats.threads,
+            stats.accel,
+            stats.wall_seconds
+        );
+    }
+    Ok(())
+}
+
+fn cmd_info(path: Option<&Path>) -> Result<(), Failure> {
+    let scene = load_scene(path)?;
+    let sdf = scene.compile(scene.render.accel).map_err(|e| bad_input(format!("root.{e}")))?;
+    print!("{}", raymarch::info::describe(&scene, &sdf));
+    Ok(())
+}
+
+/// Most objects `gen` writes.
+const MAX_GEN: usize = 10_000_000;
+
+fn cmd_gen(family: raymarch::gen::Family, count: usize, seed: u64, output: Option<&Path>) -> Result<(), Failure> {
+    if count == 0 || count > MAX_GEN {
+        return Err(bad_input(format!("--count must be in 1..={MAX_GEN}, got {count}")));
+    }
+    let text = raymarch::gen::generate(family, count, seed);
+    match output {
+        Some(p) => film::write_bytes_atomic(p, text.as_bytes()).map_err(failure),
+        None => {
+            print!("{text}");
+            Ok(())
+        }
+    }
+}

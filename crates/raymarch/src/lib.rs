@@ -31,7 +31,17 @@
 
 pub mod accel;
 pub mod compile;
+pub mod gen;
+pub mod info;
 pub mod material;
+pub mod render;
+pub mod scene;
 pub mod sdf;
 
 pub use glam;
+
+/// Scenes built into the library.
+pub mod scenes {
+    /// The showcase: every primitive and operator on a ground plane (also `scenes/showcase.json`).
+    pub const SHOWCASE: &str = include_str!("../../../scenes/showcase.json");
+}

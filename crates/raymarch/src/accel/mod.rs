@@ -1,22 +1,63 @@
 //! Acceleration of large unions: "the distance, and the material, at p"
 //! for a union or smooth-union node, answered by the naive loop over every
 //! child (the reference), or by a BVH or a KD-tree over the children's boxes.
+//!
+//! # The interface
+//!
+//! [`Accels::build`] builds the chosen structure for every union and smooth
+//! union with more than [`MIN_CHILDREN`] children (nested ones included, each
+//! with its own structure) and stores its index in the node's `accel` field.
+//! [`Accels::query`] offers to a [`Gather`] the children that can change the
+//! result at `p`. Children whose box is infinite or empty (planes, infinite
+//! repetition) are not in the structures: they sit in a per-union "always"
+//! list and are offered first.
+//!
+//! Every structure relies on one promise of [`CompiledSdf::union_child`]: a
+//! child's value is at least the distance from `p` to its box when `p` is
+//! outside it. So a child, a BVH node or a KD cell whose box does not hold
+//! `p` and is at or beyond [`Gather::cutoff`] can be skipped without
+//! changing the result (a box holding `p` never is: inside, a child's value
+//! may be negative), and with
+//! `far = f32::INFINITY` a query equals the naive loop exactly (same
+//! distance bits, same material).
+//!
+//! # `far`: a safe step instead of the exact distance
+//!
+//! With a finite `far`, a query may stop early when everything it has not
+//! offered is far away (the BVH: beyond the root box; the KD-tree: beyond
+//! the root cell, or beyond the walls of and the gap around the leaf holding
+//! `p`). It reports that lower bound `lo` with [`Gather::offer_bound`], and
+//! does so only when `lo >= far + reach` and `lo + reach <= cutoff`, so that
+//! [`Gather::finish`] returns exactly `lo - reach` (see `bounded_step`).
+//! The contract, for exact value `T`: the result lies in `[min(T, far), T]`;
+//! it is `T` whenever `T < far`, and otherwise a safe sphere-tracing step of
+//! at least `far`. `far = f32::INFINITY` is always exact.
+//!
+//! All storage is flat (`Vec`s of `#[repr(C)]` POD records, shared by every
+//! union of the scene) so that a GPU backend can upload it, and a query
+//! allocates nothing: it walks with a fixed stack of [`STACK`] entries.
 
-use crate::compile::{CompiledSdf, Counters, Gather, Node, Sample};
+mod bvh;
+mod kdtree;
+mod naive;
+
+pub use bvh::{Bvh, BvhNode};
+pub use kdtree::{KdNode, KdTree};
+
+use crate::compile::{op, CompiledSdf, Counters, Gather, Node, Sample, NO_ACCEL};
+use crate::sdf::{Aabb, Blend};
+use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 
+/// Unions with more children than this get a structure; smaller ones are
+/// looped over.
+pub const MIN_CHILDREN: u32 = 8;
+
+/// Depth of the traversal stacks; the builders keep every tree shallower.
+pub const STACK: usize = 64;
+
 /// Which accelerator answers union queries.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    serde::Serialize,
-    serde::Deserialize,
-    schemars::JsonSchema,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum AccelKind {
     /// Every child evaluated at every step (the baseline).
@@ -38,33 +79,193 @@ impl std::fmt::Display for AccelKind {
     }
 }
 
+/// The accelerator of one union node (indexed by the node's `accel`): 48
+/// bytes, GPU-uploadable.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct UnionAccel {
+    /// Root of the union's tree in the pool of [`Accels::kind`], or
+    /// [`NO_ACCEL`] when no child has a finite box.
+    pub root: u32,
+    /// First entry of the union's "always" list in [`Accels::always`].
+    pub always_first: u32,
+    /// Number of children in the "always" list.
+    pub always_count: u32,
+    /// How far a child still blends: `support · k` for a smooth union, 0 for
+    /// a hard one.
+    pub reach: f32,
+    /// Box of the tree (w unused): for the BVH the children's boxes, for the
+    /// KD-tree the root cell (the children's boxes inflated by `reach`).
+    pub bounds_min: [f32; 4],
+    /// Upper corner of the tree's box (w unused).
+    pub bounds_max: [f32; 4],
+}
+
+impl UnionAccel {
+    /// The box of the tree.
+    #[inline]
+    pub fn bounds(&self) -> Aabb {
+        Aabb::new(
+            Vec3::new(self.bounds_min[0], self.bounds_min[1], self.bounds_min[2]),
+            Vec3::new(self.bounds_max[0], self.bounds_max[1], self.bounds_max[2]),
+        )
+    }
+}
+
 /// The accelerators built over a compiled tree's large unions.
 #[derive(Clone, Debug, Default)]
 pub struct Accels {
     /// The kind that was built.
     pub kind: AccelKind,
+    /// One record per accelerated union, indexed by the node's `accel`.
+    pub unions: Vec<UnionAccel>,
+    /// Children (positions in their union's child list) evaluated at every
+    /// query because their box is infinite or empty.
+    pub always: Vec<u32>,
+    /// The BVH node pool of every union (empty unless the kind is BVH).
+    pub bvh: Bvh,
+    /// The KD-tree node pool of every union (empty unless the kind is KD-tree).
+    pub kdtree: KdTree,
 }
 
 impl Accels {
     /// Builds `kind` over every union with enough children and records the
-    /// index in each such node's `accel` field.
-    pub fn build(kind: AccelKind, _nodes: &mut [Node], _links: &[u32]) -> Accels {
-        Accels { kind }
+    /// index in each such node's `accel` field ([`NO_ACCEL`] elsewhere).
+    pub fn build(kind: AccelKind, nodes: &mut [Node], links: &[u32]) -> Accels {
+        let mut a = Accels {
+            kind,
+            ..Accels::default()
+        };
+        for n in nodes.iter_mut() {
+            n.accel = NO_ACCEL;
+        }
+        if kind == AccelKind::Naive {
+            return a;
+        }
+        for i in 0..nodes.len() {
+            let n = nodes[i];
+            if !(n.op == op::UNION || n.op == op::SMOOTH_UNION) || n.count <= MIN_CHILDREN {
+                continue;
+            }
+            let reach = if n.op == op::SMOOTH_UNION {
+                Blend::from_code(n.params[1]).support() * n.params[0]
+            } else {
+                0.0
+            };
+            let kids = &links[n.first as usize..(n.first + n.count) as usize];
+            let boxes: Vec<Aabb> = kids.iter().map(|&c| nodes[c as usize].bounds()).collect();
+            let (finite, always): (Vec<u32>, Vec<u32>) =
+                (0..n.count).partition(|&j| boxes[j as usize].is_finite() && !boxes[j as usize].is_empty());
+            let always_first = a.always.len() as u32;
+            a.always.extend_from_slice(&always);
+            let (root, bounds) = if finite.is_empty() {
+                (NO_ACCEL, Aabb::EMPTY)
+            } else if kind == AccelKind::Bvh {
+                a.bvh.build(&boxes, &finite)
+            } else {
+                a.kdtree.build(&boxes, &finite, reach)
+            };
+            nodes[i].accel = a.unions.len() as u32;
+            a.unions.push(UnionAccel {
+                root,
+                always_first,
+                always_count: always.len() as u32,
+                reach,
+                bounds_min: [bounds.min.x, bounds.min.y, bounds.min.z, 0.0],
+                bounds_max: [bounds.max.x, bounds.max.y, bounds.max.z, 0.0],
+            });
+        }
+        a
     }
 
-    /// Offers to `g` every child of union `n` that can affect the result at `p`.
+    /// Offers to `g` every child of union `n` that can affect the result at
+    /// `p` (`mat` is the union's material). With `far = f32::INFINITY` the
+    /// result of `g` is exact; with a finite `far` the query may instead
+    /// report, through [`Gather::offer_bound`], a lower bound of at least
+    /// `far` on everything it skipped (see the module documentation).
+    #[allow(clippy::too_many_arguments)]
     pub fn query<S: Sample, G: Gather<S>>(
         &self,
         n: &Node,
         scene: &CompiledSdf,
         p: Vec3,
         mat: u32,
+        far: f32,
         c: &mut Counters,
         g: &mut G,
     ) {
-        for (j, &ch) in scene.children(n).iter().enumerate() {
-            let (d, s) = scene.union_child::<S>(ch, p, mat, c);
-            g.offer(d, j as u32, s);
+        if n.accel == NO_ACCEL || self.kind == AccelKind::Naive {
+            return naive::query(n, scene, p, mat, c, g);
+        }
+        let u = &self.unions[n.accel as usize];
+        let kids = scene.children(n);
+        let always = u.always_first as usize..(u.always_first + u.always_count) as usize;
+        for &j in &self.always[always] {
+            let (d, s) = scene.union_child::<S>(kids[j as usize], p, mat, c);
+            g.offer(d, j, s);
+        }
+        if u.root == NO_ACCEL {
+            return;
+        }
+        let q = Query {
+            scene,
+            kids,
+            p,
+            mat,
+            far,
+        };
+        match self.kind {
+            AccelKind::Bvh => self.bvh.query(u, &q, c, g),
+            _ => self.kdtree.query(u, &q, c, g),
         }
     }
 }
+
+/// Whether a lower bound `lo` on every child not yet offered lets a query
+/// stop with a safe step: the gather's result is then `lo - reach`, at least
+/// `far` and at most the exact value (for a smooth union, a child at `lo`
+/// may blend with the nearest one and lower it by up to `reach`; with
+/// `lo + reach <= cutoff` nothing offered is nearer than `lo`).
+#[inline]
+fn bounded_step(lo: f32, far: f32, reach: f32, cutoff: f32) -> bool {
+    lo > 0.0 && lo >= far + reach && lo + reach <= cutoff
+}
+
+/// Whether a box `box_d` away from `p` (0 when `p` is in it) holds nothing
+/// below `cutoff`. A box around `p` may hold negative values (`p` inside a
+/// child), so it is never skipped.
+#[inline]
+fn beyond(box_d: f32, cutoff: f32) -> bool {
+    box_d > 0.0 && box_d >= cutoff
+}
+
+/// What a tree walk needs to evaluate the children of one union at `p`.
+struct Query<'a> {
+    scene: &'a CompiledSdf,
+    kids: &'a [u32],
+    p: Vec3,
+    mat: u32,
+    far: f32,
+}
+
+impl Query<'_> {
+    /// The box of child `j`.
+    #[inline]
+    fn child_box(&self, j: u32) -> Aabb {
+        self.scene.nodes[self.kids[j as usize] as usize].bounds()
+    }
+
+    /// Offers child `j`, whose box is `box_d` away, unless the box alone
+    /// shows that it cannot change the result.
+    #[inline]
+    fn offer<S: Sample, G: Gather<S>>(&self, j: u32, box_d: f32, c: &mut Counters, g: &mut G) {
+        if beyond(box_d, g.cutoff()) {
+            return;
+        }
+        let (d, s) = self.scene.union_child::<S>(self.kids[j as usize], self.p, self.mat, c);
+        g.offer(d, j, s);
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod testing;

@@ -109,12 +109,15 @@ impl CompiledSdf {
                 let (d, s) = self.eval::<S>(self.links[n.first as usize], q, mat, c);
                 (d * k[10], s)
             }
+            // The child's value is raised to its box distance (when only a
+            // bound) so that the surface, where it is k[0], stays within k[0]
+            // of the child's box.
             op::ROUND => {
-                let (d, s) = self.eval::<S>(self.links[n.first as usize], p, mat, c);
+                let (d, s) = self.union_child::<S>(self.links[n.first as usize], p, mat, c);
                 (d - k[0], s)
             }
             op::ONION => {
-                let (d, s) = self.eval::<S>(self.links[n.first as usize], p, mat, c);
+                let (d, s) = self.union_child::<S>(self.links[n.first as usize], p, mat, c);
                 (d.abs() - k[0], s)
             }
             op::ELONGATE => self.eval::<S>(
@@ -189,7 +192,7 @@ impl CompiledSdf {
         mut g: G,
     ) -> (f32, S) {
         if n.accel != NO_ACCEL {
-            self.accels.query(n, self, p, mat, c, &mut g);
+            self.accels.query(n, self, p, mat, f32::INFINITY, c, &mut g);
         } else {
             for (j, &ch) in self.children(n).iter().enumerate() {
                 let (d, s) = self.union_child::<S>(ch, p, mat, c);

@@ -1,6 +1,12 @@
 //! How a union node combines its children. Accelerators feed children to a
 //! [`Gather`] in any order and use [`Gather::cutoff`] to skip the ones that
 //! cannot change the result; the result is the same whatever the order.
+//!
+//! An accelerator may also skip children that could change the result, if it
+//! reports a lower bound on their values with [`Gather::offer_bound`]: the
+//! result is then a safe lower bound (a step a sphere tracer may take) rather
+//! than the exact value. A bound at or above [`Gather::cutoff`] changes
+//! nothing, so exact pruning is the special case of a bound that is too far.
 
 use super::Sample;
 use crate::sdf::ops::{smin, Blend};
@@ -11,6 +17,10 @@ pub trait Gather<S: Sample> {
     fn offer(&mut self, d: f32, i: u32, s: S);
     /// A child whose distance is at least this cannot change the result.
     fn cutoff(&self) -> f32;
+    /// Every child not offered has a value of at least `d`. When `d` is
+    /// below the final cutoff, [`Gather::finish`] returns a lower bound of
+    /// the exact result (and the sample of what was offered).
+    fn offer_bound(&mut self, d: f32);
     /// The combined distance and sample.
     fn finish(self) -> (f32, S);
 }
@@ -20,6 +30,7 @@ pub struct Nearest<S> {
     d: f32,
     i: u32,
     s: S,
+    bound: f32,
 }
 
 impl<S: Sample> Nearest<S> {
@@ -29,6 +40,7 @@ impl<S: Sample> Nearest<S> {
             d: f32::INFINITY,
             i: u32::MAX,
             s,
+            bound: f32::INFINITY,
         }
     }
 }
@@ -47,8 +59,12 @@ impl<S: Sample> Gather<S> for Nearest<S> {
         self.d
     }
     #[inline]
+    fn offer_bound(&mut self, d: f32) {
+        self.bound = self.bound.min(d);
+    }
+    #[inline]
     fn finish(self) -> (f32, S) {
-        (self.d, self.s)
+        (self.d.min(self.bound), self.s)
     }
 }
 
@@ -63,6 +79,7 @@ pub struct Blender<S> {
     blend: Blend,
     reach: f32,
     min: f32,
+    bound: f32,
     n: usize,
     buf: [(f32, u32, S); BLEND_CAPACITY],
 }
@@ -75,6 +92,7 @@ impl<S: Sample> Blender<S> {
             blend,
             reach: blend.support() * k,
             min: f32::INFINITY,
+            bound: f32::INFINITY,
             n: 0,
             buf: [(f32::INFINITY, u32::MAX, s); BLEND_CAPACITY],
         }
@@ -118,9 +136,21 @@ impl<S: Sample> Gather<S> for Blender<S> {
     fn cutoff(&self) -> f32 {
         self.min + self.reach
     }
+    #[inline]
+    fn offer_bound(&mut self, d: f32) {
+        self.bound = self.bound.min(d);
+    }
     fn finish(self) -> (f32, S) {
+        // The fold lowers the nearest value by less than the reach, so with
+        // unoffered children of value >= bound the result is above
+        // min(self.min, bound) - reach.
+        let floor = if self.bound < self.min + self.reach {
+            self.min.min(self.bound) - self.reach
+        } else {
+            f32::INFINITY
+        };
         if self.n == 0 {
-            return (f32::INFINITY, self.buf[0].2);
+            return (floor, self.buf[0].2);
         }
         let (mut d, _, mut s) = self.buf[0];
         for &(di, _, si) in &self.buf[1..self.n] {
@@ -131,6 +161,6 @@ impl<S: Sample> Gather<S> for Blender<S> {
             d = nd;
             s = s.mix(si, m);
         }
-        (d, s)
+        (d.min(floor), s)
     }
 }

@@ -13,6 +13,7 @@ pub use gather::{Blender, Gather, Nearest};
 use crate::accel::{AccelKind, Accels};
 use crate::material::Material;
 use crate::sdf::domain::warp_lipschitz;
+use crate::sdf::ops::smin;
 use crate::sdf::{Aabb, Exactness, Sdf};
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
@@ -224,6 +225,18 @@ fn err(path: &str, field: &str, message: impl Into<String>) -> CompileError {
     }
 }
 
+/// The most the smooth union of `n` children (the sorted fold of [`smin`]
+/// over at most [`gather::BLEND_CAPACITY`] of them) lies below its nearest
+/// child. Each blend lowers less the lower the running value already is, so
+/// the worst case is every child at the same value: fold that case.
+fn smooth_union_depth(k: f32, blend: crate::sdf::Blend, n: usize) -> f32 {
+    let mut d = 0.0f32;
+    for _ in 1..n.min(gather::BLEND_CAPACITY) {
+        d = smin(d, 0.0, k, blend).0;
+    }
+    -d
+}
+
 fn v4(v: Vec3) -> [f32; 4] {
     [v.x, v.y, v.z, 0.0]
 }
@@ -376,11 +389,17 @@ impl Compiler {
                 };
                 let id = self.push(code, smooth_params(*k, *blend), path)?;
                 let ids = self.compile_list(children, &format!("{key}.children"), path)?;
-                // The blend lowers the distance by at most k, so the surface
-                // stays within k of the children's boxes.
+                // A blend of two lowers the distance by at most k, so the
+                // surface stays within k of the children's boxes. The n-ary
+                // union folds several blends and may go deeper.
                 let boxes = ids.iter().map(|&i| self.node(i).bounds().inflate(*k));
                 let bounds = match code {
-                    op::SMOOTH_UNION => boxes.fold(Aabb::EMPTY, Aabb::union),
+                    op::SMOOTH_UNION => {
+                        let depth = smooth_union_depth(*k, *blend, ids.len());
+                        ids.iter()
+                            .map(|&i| self.node(i).bounds().inflate(depth))
+                            .fold(Aabb::EMPTY, Aabb::union)
+                    }
                     op::SMOOTH_INTERSECT => boxes.fold(Aabb::INFINITE, Aabb::intersect),
                     _ => self.node(ids[0]).bounds().inflate(*k),
                 };

@@ -219,3 +219,6 @@ impl Sdf {
         }
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -170,7 +170,12 @@ pub fn pyramid(p: Vec3, h: f32) -> f32 {
     } else {
         a.min(b)
     };
-    ((d2 + q.z * q.z) / m2).sqrt() * sign(q.z.max(-py))
+    // iq's formula measures the four sides only. Below the base the nearest
+    // point is on the base square; inside, the base face may be the nearest.
+    if py < 0.0 {
+        return Vec3::new(px.max(0.0), py, pz.max(0.0)).length();
+    }
+    (((d2 + q.z * q.z) / m2).sqrt() * sign(q.z.max(-py))).max(-py)
 }
 
 /// Regular octahedron with vertices at distance `s` on each axis; exact.
@@ -222,16 +227,13 @@ pub fn tri_prism(p: Vec3, r: f32, h: f32) -> f32 {
     extrude(d2, p.z, h)
 }
 
-/// Ellipsoid with semi-axes `r`; a bound, not exact.
-// iq sdEllipsoid (bound): k0 = |p/r|, k1 = |p/r^2|; k0 (k0 - 1) / k1
+/// Ellipsoid with semi-axes `r`; a bound, not exact, and 1-Lipschitz.
+// The unit sphere scaled by r: (|p/r| - 1) min(r), a bound on both sides; outside also the
+// bounding box, which is never farther than the ellipsoid. (iq's k0 (k0 - 1) / k1 overstates the
+// depth inside and, beyond an aspect ratio of about 2, its slope outside grows past 1.)
 #[inline]
 pub fn ellipsoid(p: Vec3, r: Vec3) -> f32 {
-    let k0 = (p / r).length();
-    let k1 = (p / (r * r)).length();
-    if k1 < 1e-12 {
-        return -r.min_element();
-    }
-    k0 * (k0 - 1.0) / k1
+    (((p / r).length() - 1.0) * r.min_element()).max(cuboid(p, r))
 }
 
 /// Triangle `a`, `b`, `c`; exact, unsigned.
@@ -279,10 +281,12 @@ pub fn ud_quad(p: Vec3, a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> f32 {
 
 /// Sphere of radius `r` with the cap above y = `h` cut off (the part below the plane is kept); exact.
 // iq sdCutSphere: w = sqrt(r^2-h^2); s = max((h-r) q.x^2 + w^2 (h+r-2 q.y), h q.x - w q.y)
+// iq's formula keeps the part above y = h, so it is evaluated mirrored: y -> -y, h -> -h.
 #[inline]
 pub fn cut_sphere(p: Vec3, r: f32, h: f32) -> f32 {
+    let h = -h;
     let w = (r * r - h * h).sqrt();
-    let q = Vec2::new(p.xz().length(), p.y);
+    let q = Vec2::new(p.xz().length(), -p.y);
     let s = ((h - r) * q.x * q.x + w * w * (h + r - 2.0 * q.y)).max(h * q.x - w * q.y);
     if s < 0.0 {
         q.length() - r

@@ -557,11 +557,12 @@ impl Shape {
         let z = Vec3::ZERO;
         match *self {
             Shape::Plane(s) => {
-                // A half-space is bounded on one side only when its normal is an axis.
+                // A half-space is bounded on one side only when its normal is
+                // exactly an axis: any tilt crosses the cap far enough away.
                 let n = s.normal.normalize();
                 let mut b = Aabb::INFINITE;
                 for a in 0..3 {
-                    if (n[a].abs() - 1.0).abs() < 1e-6 {
+                    if n[(a + 1) % 3] == 0.0 && n[(a + 2) % 3] == 0.0 {
                         if n[a] > 0.0 {
                             b.max[a] = s.offset;
                         } else {
@@ -669,8 +670,10 @@ impl Shape {
             ),
             Shape::Torus(s) => (TORUS, pack(&[s.major, s.minor])),
             Shape::CappedTorus(s) => {
+                // sin(180°) rounds to -8.7e-8 in f32, which would open the
+                // full ring at x = 0: clamp it to 0.
                 let (sn, cs) = s.angle.to_radians().sin_cos();
-                (CAPPED_TORUS, pack(&[sn, cs, s.major, s.minor]))
+                (CAPPED_TORUS, pack(&[sn.max(0.0), cs, s.major, s.minor]))
             }
             Shape::Link(s) => (LINK, pack(&[s.half_length, s.major, s.minor])),
             Shape::Cylinder(s) => (CYLINDER, pack(&[s.radius, s.half_height])),

@@ -1,0 +1,419 @@
+//! What goes into the GPU buffers, and the checks that a compiled scene fits
+//! the shader's fixed-size stacks.
+//!
+//! The node array ([`raymarch::compile::Node`], 112 bytes), the child links,
+//! the union accelerators ([`raymarch::accel::UnionAccel`], 48 bytes), their
+//! "always" lists and the BVH nodes ([`raymarch::accel::BvhNode`], 32 bytes)
+//! and items are uploaded byte for byte. Three small records are packed
+//! here because their core types are not `#[repr(C)]`: [`GpuMaterial`]
+//! (the fields of [`Material`] in declaration order), [`GpuLight`] (the
+//! [`Light`] enum) and [`Params`] (camera, settings and environment).
+
+use crate::GpuError;
+use bytemuck::{Pod, Zeroable};
+use raymarch::accel::{AccelKind, STACK};
+use raymarch::compile::{op, CompiledSdf, INHERIT, NO_ACCEL};
+use raymarch::material::Material;
+use raymarch::render::{Light, Projection, RenderSettings};
+use raymarch::scene::Scene;
+use raymarch::sdf::shape::code;
+
+/// Most operator nodes (everything but primitives) on one root-to-leaf path:
+/// the depth of the shader's frame stack.
+pub const MAX_DEPTH: u32 = 32;
+/// Most smooth unions on one root-to-leaf path: each holds a blend buffer.
+pub const BLEND_SLOTS: u32 = 4;
+/// Entries of one blend buffer: `BLEND_CAPACITY` of the core's smooth-union
+/// gather (`compile/gather.rs`).
+pub const BLEND_CAP: u32 = 24;
+/// Entries of the BVH traversal stack shared by the accelerated unions on
+/// one root-to-leaf path (each needs its tree's depth + 1).
+pub const TSTACK: u32 = STACK as u32;
+/// Lights whose BRDF is added after ambient occlusion, as on the CPU
+/// (`Integrator::radiance` keeps eight); more are added as they are found.
+pub const MAX_LIT: u32 = 8;
+/// Threads per workgroup along x and y.
+pub const WORKGROUP: (u32, u32) = (8, 8);
+
+/// A material as the shader reads it: [`Material`]'s fields in declaration
+/// order, 32 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct GpuMaterial {
+    /// Base colour.
+    pub color: [f32; 3],
+    /// Perceptual roughness.
+    pub roughness: f32,
+    /// Metalness.
+    pub metallic: f32,
+    /// Emitted radiance.
+    pub emission: [f32; 3],
+}
+
+impl From<&Material> for GpuMaterial {
+    fn from(m: &Material) -> Self {
+        GpuMaterial {
+            color: m.color.to_array(),
+            roughness: m.roughness,
+            metallic: m.metallic,
+            emission: m.emission.to_array(),
+        }
+    }
+}
+
+/// A light as the shader reads it, 48 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct GpuLight {
+    /// Directional: the unit direction towards the light, w = 0. Point: the position, w = 1.
+    pub v: [f32; 4],
+    /// Directional: the radiance (colour · intensity). Point: the colour, w = the intensity.
+    pub c: [f32; 4],
+    /// x: the shadow softness.
+    pub x: [f32; 4],
+}
+
+impl From<&Light> for GpuLight {
+    fn from(l: &Light) -> Self {
+        match *l {
+            Light::Directional {
+                direction,
+                color,
+                intensity,
+                softness,
+            } => {
+                // Light::incident computes these two per call; the values are the same.
+                let to = -direction.normalize();
+                let e = color * intensity;
+                GpuLight {
+                    v: [to.x, to.y, to.z, 0.0],
+                    c: [e.x, e.y, e.z, 0.0],
+                    x: [softness, 0.0, 0.0, 0.0],
+                }
+            }
+            Light::Point {
+                position,
+                color,
+                intensity,
+                softness,
+            } => GpuLight {
+                v: [position.x, position.y, position.z, 1.0],
+                c: [color.x, color.y, color.z, intensity],
+                x: [softness, 0.0, 0.0, 0.0],
+            },
+        }
+    }
+}
+
+/// Shader flag: soft shadows.
+pub const P_SHADOWS: u32 = 1;
+/// Shader flag: ambient occlusion.
+pub const P_AO: u32 = 2;
+/// Shader flag: fill the AOVs from an extra centre ray when supersampling.
+pub const P_AOVS: u32 = 4;
+/// Shader flag: traverse the BVHs of the accelerated unions.
+pub const P_ACCEL: u32 = 8;
+
+/// The uniform block: camera, settings and environment, 256 bytes (see
+/// `shaders/scene.wgsl` for the meaning of each lane).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+#[allow(missing_docs)]
+pub struct Params {
+    pub cam_pos: [f32; 4],
+    pub cam_fwd: [f32; 4],
+    pub cam_right: [f32; 4],
+    pub cam_up: [f32; 4],
+    pub march_min: [f32; 4],
+    pub march_max: [f32; 4],
+    pub scene_min: [f32; 4],
+    pub scene_max: [f32; 4],
+    pub zenith: [f32; 4],
+    pub horizon: [f32; 4],
+    pub fog_color: [f32; 4],
+    pub march: [f32; 4],
+    pub misc: [f32; 4],
+    pub width: u32,
+    pub height: u32,
+    pub samples: u32,
+    pub cols: u32,
+    pub rows: u32,
+    pub max_steps: u32,
+    pub flags: u32,
+    pub root: u32,
+    pub n_lights: u32,
+    pub row_offset: u32,
+    pub always_base: u32,
+    pub items_base: u32,
+}
+
+/// One pixel of the output buffer, 32 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct GpuPixel {
+    /// Linear colour after exposure.
+    pub color: [f32; 3],
+    /// Camera-space depth, +∞ on a miss.
+    pub depth: f32,
+    /// World normal, zero on a miss.
+    pub normal: [f32; 3],
+    /// Sphere-tracing steps of the AOV ray.
+    pub steps: u32,
+}
+
+fn v4(v: glam::Vec3, w: f32) -> [f32; 4] {
+    [v.x, v.y, v.z, w]
+}
+
+/// The uniform block for rendering `scene` (compiled as `sdf`) with `settings`.
+pub fn params(scene: &Scene, sdf: &CompiledSdf, settings: &RenderSettings, always_base: u32, items_base: u32) -> Params {
+    let cam = &scene.camera;
+    let f = cam.frame();
+    let (angle, size) = cam.pixel_footprint(settings.height);
+    let env = &scene.environment;
+    let n = settings.samples;
+    let cols = (n as f32).sqrt().ceil() as u32;
+    let l = sdf.lipschitz();
+    let bounds = sdf.bounds();
+    let march = bounds.inflate(1e-3);
+    let mut flags = 0;
+    if settings.shadows {
+        flags |= P_SHADOWS;
+    }
+    if settings.ao {
+        flags |= P_AO;
+    }
+    if sdf.accels.kind == AccelKind::Bvh {
+        flags |= P_ACCEL;
+    }
+    let ortho = cam.projection == Projection::Orthographic;
+    Params {
+        cam_pos: v4(cam.position, if ortho { 1.0 } else { 0.0 }),
+        cam_fwd: v4(f.forward, (cam.fov_y.to_radians() * 0.5).tan()),
+        cam_right: v4(f.right, settings.width as f32 / settings.height as f32),
+        cam_up: v4(f.up, cam.height * 0.5),
+        march_min: v4(march.min, 0.0),
+        march_max: v4(march.max, 0.0),
+        scene_min: v4(bounds.min, 0.0),
+        scene_max: v4(bounds.max, 0.0),
+        zenith: v4(env.zenith, env.ambient),
+        horizon: v4(env.horizon, env.fog_density),
+        fog_color: v4(env.fog_color.unwrap_or(env.horizon), settings.exposure),
+        march: [
+            angle * settings.hit_scale,
+            size * settings.hit_scale,
+            settings.max_distance,
+            settings.over_relaxation,
+        ],
+        misc: [if l > 1.0 { 1.0 / l } else { 1.0 }, 0.0, 0.0, 0.0],
+        width: settings.width,
+        height: settings.height,
+        samples: n,
+        cols,
+        rows: n.div_ceil(cols),
+        max_steps: settings.max_steps,
+        flags,
+        root: sdf.root,
+        n_lights: scene.lights.len() as u32,
+        row_offset: 0,
+        always_base,
+        items_base,
+    }
+}
+
+/// What a compiled scene needs of the shader's stacks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Needs {
+    /// Operator nodes on the deepest path (frames; at most [`MAX_DEPTH`]).
+    pub depth: u32,
+    /// Smooth unions on one path (blend buffers; at most [`BLEND_SLOTS`]).
+    pub blend: u32,
+    /// BVH traversal entries on one path (at most [`TSTACK`]).
+    pub traversal: u32,
+}
+
+fn known_operator(o: u32) -> bool {
+    matches!(
+        o,
+        op::UNION
+            | op::INTERSECT
+            | op::SUBTRACT
+            | op::XOR
+            | op::SMOOTH_UNION
+            | op::SMOOTH_INTERSECT
+            | op::SMOOTH_SUBTRACT
+            | op::TRANSFORM
+            | op::ROUND
+            | op::ONION
+            | op::ELONGATE
+            | op::MIRROR
+            | op::REPEAT
+            | op::TWIST
+            | op::BEND
+    )
+}
+
+fn invalid(msg: String) -> GpuError {
+    GpuError::InvalidScene(msg)
+}
+
+/// Checks that every index of `sdf` is in range and the tree is acyclic,
+/// and measures what it needs of the shader's stacks; refuses a scene that
+/// needs more than the shader holds.
+pub fn check(sdf: &CompiledSdf) -> Result<Needs, GpuError> {
+    let nodes = &sdf.nodes;
+    let acc = &sdf.accels;
+    if sdf.materials.is_empty() {
+        return Err(invalid("the material table is empty".into()));
+    }
+    if sdf.root as usize >= nodes.len() {
+        return Err(invalid(format!("root {} is not one of the {} nodes", sdf.root, nodes.len())));
+    }
+    if acc.kind == AccelKind::Kdtree && !acc.unions.is_empty() {
+        return Err(GpuError::Unsupported(
+            "the kdtree accelerator (compile the scene with the naive or bvh accelerator)".into(),
+        ));
+    }
+    let bvh = acc.kind == AccelKind::Bvh;
+    // Per union accelerator: traversal entries its tree needs.
+    let mut tree_need = vec![0u32; acc.unions.len()];
+    for (i, n) in nodes.iter().enumerate() {
+        let prim = n.op > 0 && n.op < code::LAST;
+        if !prim && !known_operator(n.op) {
+            return Err(invalid(format!("node {i} has an unknown op code {}", n.op)));
+        }
+        if prim && n.count != 0 {
+            return Err(invalid(format!("primitive node {i} has children")));
+        }
+        if !prim && n.count == 0 {
+            return Err(invalid(format!("operator node {i} has no children")));
+        }
+        let end = n.first as u64 + n.count as u64;
+        if end > sdf.links.len() as u64 {
+            return Err(invalid(format!("node {i}'s children run past the {} links", sdf.links.len())));
+        }
+        if let Some(&c) = sdf.children(n).iter().find(|&&c| c as usize >= nodes.len()) {
+            return Err(invalid(format!("node {i} links to node {c}, past the {} nodes", nodes.len())));
+        }
+        if n.material != INHERIT && n.material as usize >= sdf.materials.len() {
+            return Err(invalid(format!(
+                "node {i} uses material {}, past the {} materials",
+                n.material,
+                sdf.materials.len()
+            )));
+        }
+        if !bvh || n.accel == NO_ACCEL {
+            continue;
+        }
+        if !(n.op == op::UNION || n.op == op::SMOOTH_UNION) {
+            return Err(invalid(format!("node {i} has an accelerator but is not a union")));
+        }
+        let Some(u) = acc.unions.get(n.accel as usize) else {
+            return Err(invalid(format!("node {i} uses accelerator {}, past the {}", n.accel, acc.unions.len())));
+        };
+        let always = u.always_first as u64..u.always_first as u64 + u.always_count as u64;
+        if always.end > acc.always.len() as u64 {
+            return Err(invalid(format!("union {}'s always list runs past its array", n.accel)));
+        }
+        if acc.always[always.start as usize..always.end as usize].iter().any(|&j| j >= n.count) {
+            return Err(invalid(format!("union {}'s always list names a child it does not have", n.accel)));
+        }
+        if u.root != NO_ACCEL {
+            tree_need[n.accel as usize] = bvh_need(sdf, u.root, n.count).map_err(|m| invalid(format!("union {}: {m}", n.accel)))?;
+        }
+    }
+    // Post-order walk from the root with cycle detection (no recursion: a
+    // compiled tree can be deep).
+    let mut state = vec![0u8; nodes.len()];
+    let mut need = vec![Needs::default(); nodes.len()];
+    let mut stack: Vec<(u32, u32)> = vec![(sdf.root, 0)];
+    state[sdf.root as usize] = 1;
+    while let Some(&(i, next)) = stack.last() {
+        let n = &nodes[i as usize];
+        if next < n.count {
+            let c = sdf.links[(n.first + next) as usize];
+            if let Some(top) = stack.last_mut() {
+                top.1 += 1;
+            }
+            match state[c as usize] {
+                0 => {
+                    state[c as usize] = 1;
+                    stack.push((c, 0));
+                }
+                1 => return Err(invalid(format!("node {c} is its own descendant"))),
+                _ => {}
+            }
+            continue;
+        }
+        stack.pop();
+        state[i as usize] = 2;
+        let prim = n.op < code::LAST;
+        let mut m = sdf.children(n).iter().fold(Needs::default(), |a, &c| {
+            let c = need[c as usize];
+            Needs {
+                depth: a.depth.max(c.depth),
+                blend: a.blend.max(c.blend),
+                traversal: a.traversal.max(c.traversal),
+            }
+        });
+        if !prim {
+            m.depth += 1;
+        }
+        if n.op == op::SMOOTH_UNION {
+            m.blend += 1;
+        }
+        if bvh && n.accel != NO_ACCEL {
+            m.traversal += tree_need[n.accel as usize];
+        }
+        need[i as usize] = m;
+    }
+    let needs = need[sdf.root as usize];
+    let too_deep = |what, needed, limit| Err(GpuError::TooDeep { what, needed, limit });
+    if needs.depth > MAX_DEPTH {
+        return too_deep("levels of operator nesting", needs.depth, MAX_DEPTH);
+    }
+    if needs.blend > BLEND_SLOTS {
+        return too_deep("smooth unions nested in one another", needs.blend, BLEND_SLOTS);
+    }
+    if needs.traversal > TSTACK {
+        return too_deep("BVH traversal stack entries (nested accelerated unions)", needs.traversal, TSTACK);
+    }
+    Ok(needs)
+}
+
+/// Checks a union's BVH (depth-first layout, indices in range) and returns
+/// the traversal entries it needs: its depth + 1.
+fn bvh_need(sdf: &CompiledSdf, root: u32, children: u32) -> Result<u32, String> {
+    let b = &sdf.accels.bvh;
+    let mut depth = 0u32;
+    let mut stack = vec![(root, 0u32)];
+    let mut visits = 0usize;
+    while let Some((i, d)) = stack.pop() {
+        visits += 1;
+        if visits > 2 * b.nodes.len() {
+            return Err("the BVH is not a tree".into());
+        }
+        let Some(n) = b.nodes.get(i as usize) else {
+            return Err(format!("BVH node {i} is past the {} nodes", b.nodes.len()));
+        };
+        depth = depth.max(d);
+        if n.count > 0 {
+            let end = n.offset as u64 + n.count as u64;
+            if end > b.items.len() as u64 {
+                return Err(format!("BVH leaf {i} runs past the {} items", b.items.len()));
+            }
+            if b.items[n.offset as usize..end as usize].iter().any(|&j| j >= children) {
+                return Err(format!("BVH leaf {i} names a child the union does not have"));
+            }
+        } else {
+            // Depth-first: the first child follows its parent, the second
+            // comes after the first's subtree; so every walk moves forward.
+            if n.offset <= i + 1 {
+                return Err(format!("BVH node {i} is not in depth-first order"));
+            }
+            stack.push((i + 1, d + 1));
+            stack.push((n.offset, d + 1));
+        }
+    }
+    Ok(depth + 1)
+}

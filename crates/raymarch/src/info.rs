@@ -1,0 +1,102 @@
+//! A human-readable description of a compiled scene, for `raymarch info`.
+
+use crate::compile::{flag, op, CompiledSdf, NO_ACCEL};
+use crate::scene::Scene;
+use crate::sdf::shape::code;
+use std::collections::BTreeMap;
+use std::fmt::Write;
+
+fn op_name(o: u32) -> &'static str {
+    match o {
+        code::PLANE => "plane",
+        code::SPHERE => "sphere",
+        code::BOX => "box",
+        code::ROUND_BOX => "round_box",
+        code::BOX_FRAME => "box_frame",
+        code::TORUS => "torus",
+        code::CAPPED_TORUS => "capped_torus",
+        code::LINK => "link",
+        code::CYLINDER => "cylinder",
+        code::INFINITE_CYLINDER => "infinite_cylinder",
+        code::CAPSULE => "capsule",
+        code::CAPPED_CONE => "capped_cone",
+        code::ROUND_CONE => "round_cone",
+        code::PYRAMID => "pyramid",
+        code::OCTAHEDRON => "octahedron",
+        code::HEX_PRISM => "hex_prism",
+        code::TRI_PRISM => "tri_prism",
+        code::ELLIPSOID => "ellipsoid",
+        code::TRIANGLE => "triangle",
+        code::QUAD => "quad",
+        code::CUT_SPHERE => "cut_sphere",
+        op::UNION => "union",
+        op::INTERSECT => "intersect",
+        op::SUBTRACT => "subtract",
+        op::XOR => "xor",
+        op::SMOOTH_UNION => "smooth_union",
+        op::SMOOTH_INTERSECT => "smooth_intersect",
+        op::SMOOTH_SUBTRACT => "smooth_subtract",
+        op::TRANSFORM => "transform",
+        op::ROUND => "round",
+        op::ONION => "onion",
+        op::ELONGATE => "elongate",
+        op::MIRROR => "mirror",
+        op::REPEAT => "repeat",
+        op::TWIST => "twist",
+        op::BEND => "bend",
+        _ => "unknown",
+    }
+}
+
+/// Describes the scene: node counts by kind, bounds, exactness, Lipschitz,
+/// accelerators, materials and lights.
+pub fn describe(scene: &Scene, sdf: &CompiledSdf) -> String {
+    let mut s = String::new();
+    let mut kinds: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
+    for n in &sdf.nodes {
+        let e = kinds.entry(op_name(n.op)).or_default();
+        e.0 += 1;
+        if n.flags & flag::EXACT == 0 {
+            e.1 += 1;
+        }
+    }
+    let prims = sdf.nodes.iter().filter(|n| n.op < code::LAST).count();
+    let b = sdf.bounds();
+    let _ = writeln!(s, "nodes: {} ({} primitives)", sdf.nodes.len(), prims);
+    for (k, (count, bound)) in &kinds {
+        let _ = writeln!(s, "  {k:<18} {count:>8}{}", if *bound > 0 { format!("  ({bound} bound, not exact)") } else { String::new() });
+    }
+    let _ = writeln!(
+        s,
+        "bounds: [{:.3}, {:.3}, {:.3}] .. [{:.3}, {:.3}, {:.3}]{}",
+        b.min.x,
+        b.min.y,
+        b.min.z,
+        b.max.x,
+        b.max.y,
+        b.max.z,
+        if b.is_finite() { "" } else { "  (infinite: a plane or infinite repetition)" }
+    );
+    let root = sdf.root_node();
+    let _ = writeln!(
+        s,
+        "distance: {}; Lipschitz bound {:.3}{}",
+        match root.exactness() {
+            crate::sdf::Exactness::Exact => "exact",
+            crate::sdf::Exactness::Bound => "a bound (never more than the true distance; exact outside hard unions of exact shapes)",
+        },
+        root.lipschitz,
+        if root.lipschitz > 1.0 { " (steps are scaled by 1/L)" } else { "" }
+    );
+    let unsigned = sdf.nodes.iter().filter(|n| n.op < code::LAST && n.flags & flag::UNSIGNED != 0).count();
+    if unsigned > 0 {
+        let _ = writeln!(s, "unsigned shapes (triangles, quads): {unsigned}, rendered as thin sheets");
+    }
+    let accelerated = sdf.nodes.iter().filter(|n| n.accel != NO_ACCEL).count();
+    let _ = writeln!(s, "accelerator: {} over {} union(s)", sdf.accels.kind, accelerated);
+    let _ = writeln!(s, "materials: {} ({})", scene.materials.len(), scene.material_names.join(", "));
+    let _ = writeln!(s, "lights: {}", scene.lights.len());
+    let r = &scene.render;
+    let _ = writeln!(s, "render: {}x{}, {} spp, max {} steps, max distance {}", r.width, r.height, r.samples, r.max_steps, r.max_distance);
+    s
+}

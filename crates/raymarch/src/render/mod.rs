@@ -1,0 +1,324 @@
+//! The CPU renderer: sphere tracing, shading, and the film with its AOVs.
+//!
+//! [`render`] cuts the image into tiles, renders them on a rayon pool, and
+//! returns the [`Film`] and the [`RenderStats`]. The picture is identical,
+//! bit for bit, for every thread count: each pixel depends only on itself.
+
+pub mod camera;
+pub mod film;
+pub mod light;
+pub mod march;
+pub mod settings;
+pub mod shade;
+mod tiles;
+
+pub use camera::{Camera, Frame, Projection, Ray};
+pub use film::Film;
+pub use light::{Environment, Light};
+pub use march::{Footprint, Hit, Marcher};
+pub use settings::RenderSettings;
+
+use crate::compile::{CompiledSdf, Counters};
+pub use crate::material::Material;
+use crate::scene::Scene;
+use glam::Vec3;
+use serde::Serialize;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+/// How to run a render (not part of the picture).
+#[derive(Clone, Copy, Default)]
+pub struct RenderOptions<'a> {
+    /// Worker threads; 0 uses every core.
+    pub threads: usize,
+    /// Fill the depth, normal and step AOVs (from the pixel-centre ray).
+    pub aovs: bool,
+    /// Measure time by phase (costs a few clock reads per sample).
+    pub timing: bool,
+    /// Called with (pixels done, pixels total) after each tile.
+    pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
+    /// Set to stop the render; it then returns [`RenderError::Cancelled`].
+    pub cancel: Option<&'a AtomicBool>,
+}
+
+/// Why a render did not finish.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// A setting is out of range.
+    #[error("render.{0}: {1}")]
+    Settings(&'static str, String),
+    /// The camera is invalid.
+    #[error("camera.{0}: {1}")]
+    Camera(&'static str, String),
+    /// The cancel flag was set.
+    #[error("the render was cancelled")]
+    Cancelled,
+    /// The thread pool could not start.
+    #[error("cannot start {0} render threads: {1}")]
+    Threads(usize, String),
+}
+
+/// Time by phase, in seconds summed over the worker threads.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Phases {
+    /// Marching primary rays.
+    pub primary: f64,
+    /// Normals and the material at the hit.
+    pub normals: f64,
+    /// Soft-shadow rays.
+    pub shadows: f64,
+    /// Ambient occlusion.
+    pub ao: f64,
+    /// The BRDF, fog, sky and tone mapping.
+    pub shading: f64,
+}
+
+impl std::ops::AddAssign for Phases {
+    fn add_assign(&mut self, o: Phases) {
+        self.primary += o.primary;
+        self.normals += o.normals;
+        self.shadows += o.shadows;
+        self.ao += o.ao;
+        self.shading += o.shading;
+    }
+}
+
+/// What a render did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct RenderStats {
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// Samples per pixel.
+    pub samples: u32,
+    /// Worker threads used.
+    pub threads: usize,
+    /// Accelerator used.
+    pub accel: String,
+    /// Primary rays traced.
+    pub primary_rays: u64,
+    /// Shadow rays traced.
+    pub shadow_rays: u64,
+    /// Primary rays that hit a surface.
+    pub hits: u64,
+    /// Sphere-tracing steps of primary rays.
+    pub primary_steps: u64,
+    /// Steps of shadow rays.
+    pub shadow_steps: u64,
+    /// Primitive distance evaluations, all phases.
+    pub evals: u64,
+    /// Accelerator nodes visited, all phases.
+    pub visits: u64,
+    /// Time by phase (thread-seconds; zero unless timing was requested).
+    pub phases: Phases,
+    /// Wall-clock time of the render, in seconds.
+    pub wall_seconds: f64,
+}
+
+impl RenderStats {
+    pub(crate) fn add_tile(&mut self, t: &TileStats) {
+        self.primary_rays += t.primary_rays;
+        self.shadow_rays += t.shadow_rays;
+        self.hits += t.hits;
+        self.primary_steps += t.primary_steps;
+        self.shadow_steps += t.shadow_steps;
+        self.evals += t.counters.evals;
+        self.visits += t.counters.visits;
+        self.phases += t.phases;
+    }
+}
+
+#[derive(Default)]
+pub(crate) struct TileStats {
+    primary_rays: u64,
+    shadow_rays: u64,
+    hits: u64,
+    primary_steps: u64,
+    shadow_steps: u64,
+    counters: Counters,
+    phases: Phases,
+}
+
+/// Reads the clock between phases when timing is on.
+struct Clock(Option<Instant>);
+
+impl Clock {
+    fn new(on: bool) -> Clock {
+        Clock(on.then(Instant::now))
+    }
+    #[inline]
+    fn lap(&mut self, into: &mut f64) {
+        if let Some(t) = self.0 {
+            let now = Instant::now();
+            *into += (now - t).as_secs_f64();
+            self.0 = Some(now);
+        }
+    }
+}
+
+/// Per-render constants shared by every pixel.
+pub(crate) struct Integrator<'a> {
+    sdf: &'a CompiledSdf,
+    camera: Camera,
+    frame: Frame,
+    lights: &'a [Light],
+    env: Environment,
+    settings: RenderSettings,
+    footprint: Footprint,
+    marcher: Marcher<'a>,
+    timing: bool,
+}
+
+/// A pixel's result: colour and, from the centre ray, the AOVs.
+pub(crate) struct PixelOut {
+    pub color: Vec3,
+    pub depth: f32,
+    pub normal: Vec3,
+    pub steps: u32,
+}
+
+impl<'a> Integrator<'a> {
+    fn new(scene: &'a Scene, sdf: &'a CompiledSdf, settings: &RenderSettings, timing: bool) -> Integrator<'a> {
+        let (angle, size) = scene.camera.pixel_footprint(settings.height);
+        Integrator {
+            sdf,
+            camera: scene.camera,
+            frame: scene.camera.frame(),
+            lights: &scene.lights,
+            env: scene.environment,
+            settings: *settings,
+            footprint: Footprint { angle: angle * settings.hit_scale, size: size * settings.hit_scale },
+            marcher: Marcher::new(sdf, settings.max_steps, settings.max_distance, settings.over_relaxation),
+            timing,
+        }
+    }
+
+    /// Renders pixel (i, j): the mean radiance of its samples, and the AOVs.
+    pub(crate) fn pixel(&self, i: u32, j: u32, aovs: bool, st: &mut TileStats) -> PixelOut {
+        let n = self.settings.samples;
+        let cols = (n as f32).sqrt().ceil() as u32;
+        let rows = n.div_ceil(cols);
+        let (w, h) = (self.settings.width, self.settings.height);
+        let mut sum = Vec3::ZERO;
+        let mut out = PixelOut { color: Vec3::ZERO, depth: f32::INFINITY, normal: Vec3::ZERO, steps: 0 };
+        for k in 0..n {
+            let sx = ((k % cols) as f32 + 0.5) / cols as f32;
+            let sy = ((k / cols) as f32 + 0.5) / rows as f32;
+            let ray = self.camera.ray(&self.frame, i as f32 + sx, j as f32 + sy, w, h);
+            let (c, hit, nrm) = self.radiance(&ray, st);
+            sum += c;
+            if k == 0 && n == 1 {
+                self.fill_aov(&mut out, &ray, hit, nrm);
+            }
+        }
+        if aovs && n > 1 {
+            let ray = self.camera.ray(&self.frame, i as f32 + 0.5, j as f32 + 0.5, w, h);
+            let mut c = Counters::default();
+            let hit = self.marcher.march(&ray, &self.footprint, &mut c);
+            let nrm = hit.hit.then(|| self.normal_at(&ray, &hit, &mut c));
+            self.fill_aov(&mut out, &ray, hit, nrm);
+        }
+        out.color = sum * (self.settings.exposure / n as f32);
+        out
+    }
+
+    fn fill_aov(&self, out: &mut PixelOut, ray: &Ray, hit: Hit, nrm: Option<Vec3>) {
+        out.steps = hit.steps;
+        if hit.hit {
+            out.depth = self.camera.depth(&self.frame, ray, hit.t);
+            out.normal = nrm.unwrap_or(Vec3::ZERO);
+        }
+    }
+
+    fn normal_at(&self, ray: &Ray, hit: &Hit, c: &mut Counters) -> Vec3 {
+        let p = ray.at(hit.t);
+        shade::normal(self.sdf, p, (0.5 * self.footprint.at(hit.t)).max(1e-4), c)
+    }
+
+    /// Radiance along one primary ray; also the hit and its normal.
+    fn radiance(&self, ray: &Ray, st: &mut TileStats) -> (Vec3, Hit, Option<Vec3>) {
+        let mut clock = Clock::new(self.timing);
+        let c = &mut st.counters;
+        let hit = self.marcher.march(ray, &self.footprint, c);
+        st.primary_rays += 1;
+        st.primary_steps += hit.steps as u64;
+        clock.lap(&mut st.phases.primary);
+        if !hit.hit {
+            let sky = self.env.sky(ray.dir);
+            clock.lap(&mut st.phases.shading);
+            return (sky, hit, None);
+        }
+        st.hits += 1;
+        let p = ray.at(hit.t);
+        let eps = self.footprint.at(hit.t);
+        let n = self.normal_at(ray, &hit, c);
+        let (_, m): (f32, Material) = self.sdf.surface(p, c);
+        clock.lap(&mut st.phases.normals);
+
+        let origin = p + n * (2.0 * eps).max(2e-3);
+        let mut direct = Vec3::ZERO;
+        let mut lit = [(Vec3::ZERO, Vec3::ZERO); 8];
+        let mut nlit = 0;
+        for light in self.lights {
+            let (l, dist, radiance, k) = light.incident(p);
+            if n.dot(l) <= 0.0 || radiance.max_element() <= 0.0 {
+                continue;
+            }
+            let mut vis = 1.0;
+            if self.settings.shadows {
+                let sray = Ray { origin, dir: l };
+                let max_t = match march::ray_box(&sray, &self.marcher.bounds) {
+                    Some((_, t1)) => t1.min(dist).min(self.settings.max_distance),
+                    None => 0.0,
+                };
+                let (v, steps) = shade::soft_shadow(self.sdf, origin, l, 0.0, max_t, k, self.settings.max_steps, c);
+                vis = v;
+                st.shadow_rays += 1;
+                st.shadow_steps += steps as u64;
+            }
+            if vis > 0.0 {
+                if nlit < lit.len() {
+                    lit[nlit] = (l, radiance * vis);
+                    nlit += 1;
+                } else {
+                    direct += shade::brdf(&m, n, -ray.dir, l) * radiance * vis;
+                }
+            }
+        }
+        clock.lap(&mut st.phases.shadows);
+        let ao = if self.settings.ao { shade::ambient_occlusion(self.sdf, p, n, c) } else { 1.0 };
+        clock.lap(&mut st.phases.ao);
+
+        for &(l, e) in &lit[..nlit] {
+            direct += shade::brdf(&m, n, -ray.dir, l) * e;
+        }
+        let ambient = self.env.sky(n) * (self.env.ambient * ao * (0.5 + 0.5 * n.y)) * m.color * (1.0 - 0.5 * m.metallic);
+        let mut color = direct + ambient + m.emission;
+        let fog = shade::fog_transmittance(self.env.fog_density, hit.t);
+        if fog < 1.0 {
+            color = self.env.fog_color.unwrap_or(self.env.horizon).lerp(color, fog);
+        }
+        clock.lap(&mut st.phases.shading);
+        (color, hit, Some(n))
+    }
+}
+
+/// Renders `scene` (compiled as `sdf`) with `settings`.
+pub fn render(scene: &Scene, sdf: &CompiledSdf, settings: &RenderSettings, opts: &RenderOptions) -> Result<(Film, RenderStats), RenderError> {
+    settings.validate().map_err(|(f, m)| RenderError::Settings(f, m))?;
+    scene.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
+    let start = Instant::now();
+    let integrator = Integrator::new(scene, sdf, settings, opts.timing);
+    let (film, mut stats, threads) = tiles::render_tiles(&integrator, settings.width, settings.height, opts)?;
+    stats.width = settings.width;
+    stats.height = settings.height;
+    stats.samples = settings.samples;
+    stats.threads = threads;
+    stats.accel = sdf.accels.kind.to_string();
+    stats.wall_seconds = start.elapsed().as_secs_f64();
+    Ok((film, stats))
+}
+
+#[cfg(test)]
+mod tests;

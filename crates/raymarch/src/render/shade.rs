@@ -1,0 +1,117 @@
+//! Shading: normals, soft shadows, ambient occlusion, a GGX BRDF, fog and
+//! tone mapping.
+
+use crate::compile::{CompiledSdf, Counters};
+use crate::material::Material;
+use glam::Vec3;
+use std::f32::consts::PI;
+
+/// Surface normal by the tetrahedron technique: four evaluations
+/// (iq, <https://iquilezles.org/articles/normalsSDF/>).
+#[inline]
+pub fn normal(sdf: &CompiledSdf, p: Vec3, h: f32, c: &mut Counters) -> Vec3 {
+    const K: [Vec3; 4] = [Vec3::new(1.0, -1.0, -1.0), Vec3::new(-1.0, -1.0, 1.0), Vec3::new(-1.0, 1.0, -1.0), Vec3::new(1.0, 1.0, 1.0)];
+    let n = K.iter().fold(Vec3::ZERO, |acc, &k| acc + k * sdf.distance(p + k * h, c));
+    n.try_normalize().unwrap_or(Vec3::Y)
+}
+
+/// Soft shadow towards a light along `dir`, from `ro`, up to `max_t`:
+/// 1 is lit, 0 is in full shadow. Uses the improved penumbra estimate of
+/// Aaltonen (GDC 2018), as in iq's "soft shadows" article; `k` sets the
+/// penumbra's sharpness. Returns the visibility and the steps taken.
+// iq calcSoftshadow (improved): y = h^2/(2 ph); d = sqrt(h^2 - y^2); res = min(res, k d / max(0, t - y))
+pub fn soft_shadow(sdf: &CompiledSdf, ro: Vec3, dir: Vec3, min_t: f32, max_t: f32, k: f32, max_steps: u32, c: &mut Counters) -> (f32, u32) {
+    let mut res = 1.0f32;
+    let mut ph = 1e20f32;
+    let mut t = min_t;
+    let mut steps = 0;
+    while steps < max_steps && t < max_t {
+        let h = sdf.distance(ro + dir * t, c);
+        steps += 1;
+        if h < 1e-4 * (1.0 + t) {
+            return (0.0, steps);
+        }
+        let y = h * h / (2.0 * ph);
+        let d = (h * h - y * y).max(0.0).sqrt();
+        res = res.min(k * d / (t - y).max(1e-6));
+        ph = h;
+        t += h.max(1e-3 * (1.0 + t));
+    }
+    let r = res.clamp(0.0, 1.0);
+    (r * r * (3.0 - 2.0 * r), steps)
+}
+
+/// Ambient occlusion from five taps along the normal
+/// (iq, <https://iquilezles.org/articles/nvscene2008/rwwtt.pdf>). 1 is open.
+// iq calcAO: h_i = 0.01 + 0.12 i/4; occ += (h_i - d(p + h_i n)) · 0.95^i; 1 - 3 occ
+pub fn ambient_occlusion(sdf: &CompiledSdf, p: Vec3, n: Vec3, c: &mut Counters) -> f32 {
+    let mut occ = 0.0;
+    let mut sca = 1.0;
+    for i in 0..5 {
+        let h = 0.01 + 0.12 * i as f32 / 4.0;
+        let d = sdf.distance(p + n * h, c);
+        occ += (h - d) * sca;
+        sca *= 0.95;
+    }
+    (1.0 - 3.0 * occ).clamp(0.0, 1.0)
+}
+
+/// Reflected radiance for one light: Lambert diffuse plus a GGX specular
+/// lobe (Trowbridge–Reitz D, Smith–Schlick G, Schlick F), times π so that a
+/// white light of intensity 1 on a white matte surface facing it gives 1.
+#[inline]
+pub fn brdf(m: &Material, n: Vec3, v: Vec3, l: Vec3) -> Vec3 {
+    let nl = n.dot(l);
+    if nl <= 0.0 {
+        return Vec3::ZERO;
+    }
+    let h = (v + l).normalize_or_zero();
+    let nv = n.dot(v).max(1e-4);
+    let nh = n.dot(h).max(0.0);
+    let vh = v.dot(h).max(0.0);
+    let a = (m.roughness * m.roughness).max(1e-3);
+    let a2 = a * a;
+    let dd = nh * nh * (a2 - 1.0) + 1.0;
+    let d = a2 / (PI * dd * dd);
+    let kk = (m.roughness + 1.0).powi(2) / 8.0;
+    let g = (nv / (nv * (1.0 - kk) + kk)) * (nl / (nl * (1.0 - kk) + kk));
+    let f0 = Vec3::splat(0.04).lerp(m.color, m.metallic);
+    let f = f0 + (Vec3::ONE - f0) * (1.0 - vh).powi(5);
+    let spec = f * (d * g / (4.0 * nv * nl).max(1e-4));
+    let diffuse = (Vec3::ONE - f) * (1.0 - m.metallic) * m.color / PI;
+    (diffuse + spec) * (PI * nl)
+}
+
+/// Exponential distance fog: the fraction of the surface colour kept at distance `t`.
+#[inline]
+pub fn fog_transmittance(density: f32, t: f32) -> f32 {
+    if density <= 0.0 {
+        1.0
+    } else {
+        (-density * t).exp()
+    }
+}
+
+/// ACES filmic tone curve (Narkowicz 2015 fit).
+#[inline]
+pub fn tonemap(x: Vec3) -> Vec3 {
+    let (a, b, c, d, e) = (2.51, 0.03, 2.43, 0.59, 0.14);
+    ((x * (a * x + b)) / (x * (c * x + d) + e)).clamp(Vec3::ZERO, Vec3::ONE)
+}
+
+/// The sRGB transfer function (IEC 61966-2-1), linear [0, 1] to encoded [0, 1].
+#[inline]
+pub fn srgb_encode(x: f32) -> f32 {
+    if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// Linear HDR radiance to an 8-bit sRGB pixel: tone map, encode, quantize.
+#[inline]
+pub fn to_srgb8(c: Vec3) -> [u8; 3] {
+    let t = tonemap(c);
+    [t.x, t.y, t.z].map(|v| (srgb_encode(v) * 255.0 + 0.5).clamp(0.0, 255.0) as u8)
+}

@@ -1,0 +1,211 @@
+//! Renderer tests: depth against analytic ray intersections, the camera
+//! conventions, and determinism across thread counts.
+
+use super::*;
+use crate::accel::AccelKind;
+use crate::sdf::{Sdf, Transform};
+use glam::{Quat, Vec3};
+
+fn scene_of(root: Sdf, camera: Camera) -> Scene {
+    Scene {
+        camera,
+        lights: vec![Light::Directional { direction: Vec3::new(0.3, -1.0, 0.5), color: Vec3::ONE, intensity: 1.0, softness: 16.0 }],
+        environment: Environment::default(),
+        render: RenderSettings::default(),
+        materials: vec![Material::default()],
+        material_names: vec!["default".into()],
+        root,
+    }
+}
+
+fn settings(w: u32, h: u32) -> RenderSettings {
+    RenderSettings { width: w, height: h, max_steps: 2048, hit_scale: 0.002, ..Default::default() }
+}
+
+fn run(scene: &Scene, s: &RenderSettings, threads: usize) -> (Film, RenderStats) {
+    let sdf = scene.compile(AccelKind::Naive).unwrap();
+    render(scene, &sdf, s, &RenderOptions { threads, aovs: true, ..Default::default() }).unwrap()
+}
+
+/// The camera ray, computed here from the documented formula (not by `Camera::ray`).
+fn reference_ray(c: &Camera, i: u32, j: u32, w: u32, h: u32) -> (Vec3, Vec3) {
+    let f = (c.look_at - c.position).normalize();
+    let r = f.cross(c.up).normalize();
+    let u = r.cross(f);
+    let (su, sv) = (2.0 * (i as f32 + 0.5) / w as f32 - 1.0, 1.0 - 2.0 * (j as f32 + 0.5) / h as f32);
+    let aspect = w as f32 / h as f32;
+    match c.projection {
+        Projection::Perspective => {
+            let t = (c.fov_y.to_radians() / 2.0).tan();
+            (c.position, (f + su * t * aspect * r + sv * t * u).normalize())
+        }
+        Projection::Orthographic => (c.position + su * c.height / 2.0 * aspect * r + sv * c.height / 2.0 * u, f),
+    }
+}
+
+fn ray_sphere(o: Vec3, d: Vec3, c: Vec3, r: f32) -> Option<f32> {
+    let oc = o - c;
+    let b = oc.dot(d);
+    let disc = b * b - (oc.length_squared() - r * r);
+    (disc >= 0.0).then(|| -b - disc.sqrt()).filter(|t| *t > 0.0)
+}
+
+/// Slab test in the box's own frame.
+fn ray_box(o: Vec3, d: Vec3, center: Vec3, rot: Quat, half: Vec3) -> Option<f32> {
+    let inv = rot.inverse();
+    let (lo, ld) = (inv * (o - center), inv * d);
+    let (mut t0, mut t1) = (f32::NEG_INFINITY, f32::INFINITY);
+    for a in 0..3 {
+        let (ta, tb) = ((-half[a] - lo[a]) / ld[a], (half[a] - lo[a]) / ld[a]);
+        t0 = t0.max(ta.min(tb));
+        t1 = t1.min(ta.max(tb));
+    }
+    (t0 <= t1 && t0 > 0.0).then_some(t0)
+}
+
+fn depth_scene() -> (Sdf, impl Fn(Vec3, Vec3) -> Option<f32>) {
+    let spheres = [(Vec3::new(-1.2, 0.3, 0.5), 0.8), (Vec3::new(1.4, -0.2, 1.5), 0.6), (Vec3::new(0.2, 1.1, -0.4), 0.35)];
+    let boxes = [
+        (Vec3::new(0.1, -0.6, -0.2), Quat::from_rotation_y(0.6) * Quat::from_rotation_x(0.3), Vec3::new(0.5, 0.3, 0.4)),
+        (Vec3::new(1.0, 1.0, 0.8), Quat::from_rotation_z(0.8), Vec3::new(0.3, 0.6, 0.3)),
+        (Vec3::new(-0.5, -1.2, 1.8), Quat::IDENTITY, Vec3::new(1.5, 0.2, 0.6)),
+    ];
+    let mut kids: Vec<Sdf> = spheres.iter().map(|&(c, r)| Sdf::sphere(r).translate(c)).collect();
+    kids.extend(boxes.iter().map(|&(c, q, h)| {
+        Sdf::Transform(Transform { translation: c, rotation: q, scale: Vec3::ONE }, Box::new(Sdf::cuboid(h)))
+    }));
+    let truth = move |o: Vec3, d: Vec3| {
+        let s = spheres.iter().filter_map(|&(c, r)| ray_sphere(o, d, c, r));
+        let b = boxes.iter().filter_map(|&(c, q, h)| ray_box(o, d, c, q, h));
+        s.chain(b).reduce(f32::min)
+    };
+    (Sdf::union(kids), truth)
+}
+
+fn check_depth(camera: Camera) {
+    let (root, truth) = depth_scene();
+    let scene = scene_of(root, camera);
+    let (w, h) = (96, 72);
+    let (film, _) = run(&scene, &settings(w, h), 0);
+    let fwd = (camera.look_at - camera.position).normalize();
+    let mut bad = 0;
+    let mut hits = 0;
+    for j in 0..h {
+        for i in 0..w {
+            let (o, d) = reference_ray(&camera, i, j, w, h);
+            let expect = truth(o, d).map(|t| (o + d * t - camera.position).dot(fwd));
+            let got = film.depth[(j * w + i) as usize];
+            let ok = match expect {
+                Some(z) => {
+                    hits += 1;
+                    (got - z).abs() <= 1e-3 * z.abs()
+                }
+                None => got.is_infinite(),
+            };
+            bad += usize::from(!ok);
+        }
+    }
+    let frac = bad as f64 / (w * h) as f64;
+    assert!(hits > (w * h / 8) as usize, "the scene should cover the image ({hits} hits)");
+    assert!(frac <= 0.005, "{bad} of {} pixels ({:.2}%) disagree with the analytic depth", w * h, frac * 100.0);
+}
+
+#[test]
+fn depth_matches_analytic_intersections_perspective() {
+    check_depth(Camera { position: Vec3::new(0.5, 1.0, -6.0), look_at: Vec3::new(0.0, 0.0, 0.5), fov_y: 40.0, ..Default::default() });
+}
+
+#[test]
+fn depth_matches_analytic_intersections_orthographic() {
+    check_depth(Camera {
+        position: Vec3::new(-2.0, 3.0, -6.0),
+        look_at: Vec3::new(0.0, 0.0, 0.5),
+        projection: Projection::Orthographic,
+        height: 5.0,
+        ..Default::default()
+    });
+}
+
+#[test]
+fn centre_ray_hits_look_at() {
+    for projection in [Projection::Perspective, Projection::Orthographic] {
+        let cam = Camera { position: Vec3::new(3.0, 2.0, -4.0), look_at: Vec3::new(0.5, 0.2, 1.0), projection, ..Default::default() };
+        let f = cam.frame();
+        let ray = cam.ray(&f, 50.0, 30.0, 100, 60);
+        let to = cam.look_at - ray.origin;
+        assert!(to.cross(ray.dir).length() < 1e-5 && to.dot(ray.dir) > 0.0, "{projection:?}");
+        // And in a render: an odd-sized image's centre pixel sees a sphere at look_at.
+        let scene = scene_of(Sdf::sphere(0.25).translate(cam.look_at), cam);
+        let (film, _) = run(&scene, &settings(41, 31), 1);
+        let z = film.depth[(15 * 41 + 20) as usize];
+        let expect = (cam.look_at - cam.position).length() - 0.25;
+        assert!((z - expect).abs() < 1e-3 * expect, "{projection:?}: {z} vs {expect}");
+    }
+}
+
+fn centroid(film: &Film) -> (f32, f32) {
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+    for j in 0..film.height {
+        for i in 0..film.width {
+            if film.depth[(j * film.width + i) as usize].is_finite() {
+                sx += i as f32;
+                sy += j as f32;
+                n += 1.0;
+            }
+        }
+    }
+    assert!(n > 0.0, "nothing was hit");
+    (sx / n, sy / n)
+}
+
+#[test]
+fn right_is_right_and_row_zero_is_the_top() {
+    let cam = Camera { position: Vec3::new(1.0, 1.0, -5.0), look_at: Vec3::new(0.0, 0.5, 0.0), ..Default::default() };
+    let f = cam.frame();
+    let (w, h) = (64, 48);
+    let right = scene_of(Sdf::sphere(0.3).translate(cam.look_at + f.right * 1.2), cam);
+    let (cx, cy) = centroid(&run(&right, &settings(w, h), 1).0);
+    assert!(cx > w as f32 * 0.6 && (cy - h as f32 / 2.0).abs() < 3.0, "right: ({cx}, {cy})");
+    let up = scene_of(Sdf::sphere(0.3).translate(cam.look_at + f.up * 1.0), cam);
+    let (cx, cy) = centroid(&run(&up, &settings(w, h), 1).0);
+    assert!(cy < h as f32 * 0.4 && (cx - w as f32 / 2.0).abs() < 3.0, "up: ({cx}, {cy})");
+}
+
+#[test]
+fn thread_count_does_not_change_a_bit() {
+    let (root, _) = depth_scene();
+    let root = Sdf::union(vec![root, Sdf::plane(Vec3::Y, -1.5)]);
+    let mut scene = scene_of(root, Camera::default());
+    scene.lights.push(Light::Point { position: Vec3::new(2.0, 3.0, -2.0), color: Vec3::ONE, intensity: 10.0, softness: 8.0 });
+    let s = RenderSettings { width: 80, height: 45, samples: 4, ..Default::default() };
+    let bits = |f: &Film| -> Vec<u32> { f.color.iter().flat_map(|c| c.to_array()).map(f32::to_bits).collect() };
+    let (one, st1) = run(&scene, &s, 1);
+    for threads in [2, 4] {
+        let (other, st) = run(&scene, &s, threads);
+        assert_eq!(bits(&one), bits(&other), "{threads} threads");
+        assert_eq!(one.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(), other.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>());
+        assert_eq!(one.steps, other.steps);
+        assert_eq!((st1.evals, st1.primary_steps, st1.shadow_steps), (st.evals, st.primary_steps, st.shadow_steps));
+    }
+}
+
+#[test]
+fn supersampling_averages_a_stratified_grid() {
+    // Half the pixel covered by a large box edge: 4 spp gives an intermediate value.
+    let cam = Camera { position: Vec3::new(0.0, 0.0, -5.0), look_at: Vec3::ZERO, projection: Projection::Orthographic, height: 2.0, ..Default::default() };
+    let mut scene = scene_of(Sdf::cuboid(Vec3::new(10.0, 10.0, 0.1)).translate(Vec3::new(10.0, 0.0, 0.0)), cam);
+    scene.environment.ambient = 0.0;
+    scene.lights = vec![];
+    scene.materials[0].emission = Vec3::ONE;
+    scene.materials[0].color = Vec3::ZERO;
+    // A 2-pixel image 2 units wide, looking along +Z, so right is −X: pixel 0
+    // spans x in [0, 1], pixel 1 spans [−1, 0]. The box covers x > −0.5: pixel 0
+    // fully, pixel 1 in two of its four samples.
+    scene.root = Sdf::cuboid(Vec3::new(10.0, 10.0, 0.1)).translate(Vec3::new(9.5, 0.0, 0.0));
+    let s = RenderSettings { width: 2, height: 1, samples: 4, ao: false, shadows: false, ..Default::default() };
+    let (film, _) = run(&scene, &s, 1);
+    let sky = scene.environment.sky(Vec3::Z);
+    let expect = 0.5 * Vec3::ONE + 0.5 * sky;
+    assert!((film.color[1] - expect).abs().max_element() < 1e-4, "{:?} vs {expect:?}", film.color[1]);
+    assert!((film.color[0] - Vec3::ONE).abs().max_element() < 1e-4, "{:?}", film.color[0]);
+}

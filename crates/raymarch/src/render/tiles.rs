@@ -1,0 +1,62 @@
+//! Tiles scheduled on a rayon pool.
+
+use super::{Film, Integrator, RenderError, RenderOptions, RenderStats, TileStats};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Tile side in pixels.
+pub const TILE: u32 = 16;
+
+pub(crate) fn render_tiles(it: &Integrator, w: u32, h: u32, opts: &RenderOptions) -> Result<(Film, RenderStats, usize), RenderError> {
+    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE)).flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE))).collect();
+    let total = w as u64 * h as u64;
+    let done = AtomicU64::new(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads)
+        .build()
+        .map_err(|e| RenderError::Threads(opts.threads, e.to_string()))?;
+    let threads = pool.current_num_threads();
+    let cancelled = || opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+    let results: Vec<Option<(Vec<super::PixelOut>, TileStats)>> = pool.install(|| {
+        tiles
+            .par_iter()
+            .map(|&(x0, y0)| {
+                if cancelled() {
+                    return None;
+                }
+                let mut st = TileStats::default();
+                let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+                let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+                for j in y0..y1 {
+                    for i in x0..x1 {
+                        px.push(it.pixel(i, j, opts.aovs, &mut st));
+                    }
+                }
+                let n = done.fetch_add(px.len() as u64, Ordering::Relaxed) + px.len() as u64;
+                if let Some(p) = opts.progress {
+                    p(n, total);
+                }
+                Some((px, st))
+            })
+            .collect()
+    });
+    if cancelled() || results.iter().any(Option::is_none) {
+        return Err(RenderError::Cancelled);
+    }
+    let mut film = Film::new(w, h);
+    let mut stats = RenderStats::default();
+    for (&(x0, y0), r) in tiles.iter().zip(results) {
+        let (px, st) = r.expect("checked above");
+        stats.add_tile(&st);
+        let x1 = (x0 + TILE).min(w);
+        for (k, p) in px.into_iter().enumerate() {
+            let (i, j) = (x0 + k as u32 % (x1 - x0), y0 + k as u32 / (x1 - x0));
+            let idx = (j * w + i) as usize;
+            film.color[idx] = p.color;
+            film.depth[idx] = p.depth;
+            film.normal[idx] = p.normal;
+            film.steps[idx] = p.steps;
+        }
+    }
+    Ok((film, stats, threads))
+}

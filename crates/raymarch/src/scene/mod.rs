@@ -1,0 +1,168 @@
+//! Scenes as data: the JSON scene file, its validation, precise errors and
+//! the JSON Schema.
+//!
+//! [`load`] reads a file, [`parse`] a string; both return a [`Scene`], whose
+//! SDF tree [`Scene::compile`] turns into the [`CompiledSdf`] every renderer reads.
+//! The format is described in `docs/scene-format.md`; [`schema`] gives its
+//! JSON Schema.
+//!
+//! ```
+//! let scene = raymarch::scene::parse(r#"{
+//!     "camera": {"position": [0, 1, -4], "look_at": [0, 0, 0]},
+//!     "root": {"sphere": {"radius": 1}, "translate": [0, 1, 0]}
+//! }"#).unwrap();
+//! assert_eq!(scene.material_names, ["default"]);
+//!
+//! let err = raymarch::scene::parse(r#"{
+//!     "camera": {"position": [0, 1, -4], "look_at": [0, 0, 0]},
+//!     "root": {"sphere": {"radius": -1}}
+//! }"#).unwrap_err();
+//! assert_eq!(err.to_string(), "line 3, column 35: root.sphere.radius: must be > 0, got -1");
+//! ```
+//!
+//! Every error names the place: the JSON path and the line and column (see
+//! [`SceneError`]). Limits: files up to [`MAX_FILE_BYTES`], arrays and
+//! objects nested at most [`MAX_DEPTH`] deep (serde_json's recursion limit;
+//! a deeper file is refused with an error, never a stack overflow), and
+//! numbers within the range of `f32` (`1e39` is refused rather than read as
+//! infinity; JSON cannot spell NaN or infinity).
+
+mod error;
+mod file;
+mod locate;
+mod schema;
+mod validate;
+
+#[cfg(test)]
+mod tests;
+
+pub use error::{Diagnostic, Location, SceneError};
+pub use file::{
+    Elongate, Materials, Mirror, MirrorAxes, Node, Repeat, Rotate, Scale, SceneFile, Smooth, Warp,
+    OPERATOR_KEYS, SHAPE_KEYS,
+};
+pub use schema::schema;
+
+use crate::accel::AccelKind;
+use crate::compile::{CompileError, CompiledSdf, Limits};
+use crate::material::Material;
+use crate::render::{Camera, Environment, Light, RenderSettings};
+use crate::sdf::Sdf;
+use std::io::Read;
+use std::path::Path;
+
+/// Largest scene file accepted, in bytes (256 MiB).
+pub const MAX_FILE_BYTES: u64 = 256 << 20;
+
+/// Deepest nesting of JSON arrays and objects accepted: serde_json's
+/// recursion limit. A node inside a `union` takes two levels (the array and
+/// the node's object), so trees can be about 60 nodes deep.
+pub const MAX_DEPTH: usize = 128;
+
+/// A loaded, validated scene.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// The camera.
+    pub camera: Camera,
+    /// The lights.
+    pub lights: Vec<Light>,
+    /// Sky, ambient and fog.
+    pub environment: Environment,
+    /// Render settings from the file (the command line may override them).
+    pub render: RenderSettings,
+    /// The material table; index 0 is the default material.
+    pub materials: Vec<Material>,
+    /// Names of the materials, parallel to `materials` (index 0 is "default").
+    pub material_names: Vec<String>,
+    /// The SDF tree.
+    pub root: Sdf,
+}
+
+impl Scene {
+    /// Compiles the SDF tree with accelerator `accel`.
+    pub fn compile(&self, accel: AccelKind) -> Result<CompiledSdf, CompileError> {
+        CompiledSdf::with(&self.root, self.materials.clone(), accel, Limits::default())
+    }
+}
+
+/// Parses and validates a scene from JSON text.
+pub fn parse(text: &str) -> Result<Scene, SceneError> {
+    let (text, file) = parse_file(text)?;
+    validate::scene(&file).map_err(|p| p.into_error(Some(text)))
+}
+
+/// Reads, parses and validates a scene file.
+pub fn load(path: &Path) -> Result<Scene, SceneError> {
+    let io = |error| SceneError::Io {
+        file: path.to_path_buf(),
+        error,
+    };
+    let f = std::fs::File::open(path).map_err(io)?;
+    let size = f.metadata().map_err(io)?.len();
+    if size > MAX_FILE_BYTES {
+        return Err(SceneError::TooLarge {
+            size,
+            limit: MAX_FILE_BYTES,
+        });
+    }
+    let mut bytes = Vec::with_capacity(size as usize);
+    f.take(MAX_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let valid = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+        // The prefix is valid UTF-8 by definition.
+        let valid = std::str::from_utf8(valid).unwrap_or_default();
+        SceneError::Syntax(Diagnostic {
+            path: String::new(),
+            location: Some(locate::location(valid, valid.len())),
+            message: "the file is not valid UTF-8".into(),
+        })
+    })?;
+    parse(&text)
+}
+
+/// Parses JSON text into a [`SceneFile`] without validating the values:
+/// syntax, types, unknown fields and numbers out of `f32` range only.
+/// Returns the text without a leading byte order mark.
+fn parse_file(text: &str) -> Result<(&str, SceneFile), SceneError> {
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(SceneError::TooLarge {
+            size: text.len() as u64,
+            limit: MAX_FILE_BYTES,
+        });
+    }
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let mut de = serde_json::Deserializer::from_str(text);
+    let file: SceneFile = serde_path_to_error::deserialize(&mut de)
+        .map_err(|e| error::from_serde_path(text, e))?;
+    de.end()
+        .map_err(|e| error::from_serde(text, Vec::new(), e))?;
+    if let Some((off, number)) = locate::find_f32_overflow(text) {
+        return Err(SceneError::Syntax(Diagnostic {
+            path: locate::display(&locate::path_at(text, off)),
+            location: Some(locate::location(text, off)),
+            message: out_of_range(Some(number)),
+        }));
+    }
+    Ok((text, file))
+}
+
+/// The message for a number too large for an `f32`.
+fn out_of_range(number: Option<&str>) -> String {
+    let number = number.map(|n| format!(" {n}")).unwrap_or_default();
+    format!(
+        "number{number} is out of range (larger in magnitude than {:e}, the largest 32-bit float)",
+        f32::MAX
+    )
+}
+
+impl std::str::FromStr for SceneFile {
+    type Err = SceneError;
+    /// Parses JSON text into a [`SceneFile`], checking syntax, types,
+    /// unknown fields and number ranges but not the values
+    /// ([`SceneFile::to_scene`] checks those).
+    fn from_str(text: &str) -> Result<SceneFile, SceneError> {
+        parse_file(text).map(|(_, f)| f)
+    }
+}

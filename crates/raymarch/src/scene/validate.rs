@@ -1,0 +1,287 @@
+//! From a parsed [`SceneFile`] to a validated [`Scene`]: every value is
+//! checked, material names are resolved, and each [`Node`] is lowered to an
+//! [`Sdf`] as shape → Round → Onion → Material → Transform (outermost).
+//! Finally the tree is compiled once, so that whatever the compiler refuses
+//! is refused here, with its path.
+
+use super::error::{Problem, SceneError};
+use super::file::{Node, SceneFile, Smooth, OPERATOR_KEYS, SHAPE_KEYS};
+use super::locate::{parse_path, Seg};
+use super::Scene;
+use crate::accel::AccelKind;
+use crate::compile::{CompiledSdf, Limits};
+use crate::material::Material;
+use crate::sdf::{MaterialId, Sdf, Transform};
+use glam::Vec3;
+use std::collections::HashMap;
+
+impl SceneFile {
+    /// Validates the file and builds the scene. Errors carry the path but
+    /// no line and column (use [`super::parse`] on the text for those).
+    pub fn to_scene(&self) -> Result<Scene, SceneError> {
+        scene(self).map_err(|p| p.into_error(None))
+    }
+}
+
+fn key(k: &str) -> Seg {
+    Seg::Key(k.to_string())
+}
+
+fn at(path: &[Seg], tail: &[&str]) -> Vec<Seg> {
+    let mut p = path.to_vec();
+    p.extend(tail.iter().map(|k| key(k)));
+    p
+}
+
+type Check = Result<(), (&'static str, String)>;
+
+fn field(r: Check, path: &[Seg]) -> Result<(), Problem> {
+    r.map_err(|(f, m)| Problem::new(at(path, &[f]), m))
+}
+
+/// Checks everything and lowers the tree.
+pub(crate) fn scene(file: &SceneFile) -> Result<Scene, Problem> {
+    field(file.camera.validate(), &[key("camera")])?;
+    for (i, l) in file.lights.iter().enumerate() {
+        field(l.validate(), &[key("lights"), Seg::Index(i)])?;
+    }
+
+    let mut materials = vec![Material::default()];
+    let mut names = vec!["default".to_string()];
+    let mut ids = HashMap::new();
+    ids.insert("default", 0);
+    for (name, m) in &file.materials.0 {
+        field(m.validate(), &[key("materials"), key(name)])?;
+        if name == "default" {
+            materials[0] = *m;
+        } else {
+            ids.insert(name.as_str(), materials.len() as MaterialId);
+            materials.push(*m);
+            names.push(name.clone());
+        }
+    }
+
+    field(file.environment.validate(), &[key("environment")])?;
+    field(file.render.validate(), &[key("render")])?;
+
+    let lower = Lower {
+        ids: &ids,
+        names: &names,
+    };
+    let root = lower.node(&file.root, &mut vec![key("root")])?;
+
+    // The compiler checks what lowering leaves to it (smooth k, repeat
+    // cells, twist bounds, node limits); its paths are relative to the root.
+    CompiledSdf::with(&root, materials.clone(), AccelKind::Naive, Limits::default()).map_err(
+        |e| {
+            let mut path = vec![key("root")];
+            path.extend(parse_path(&e.path));
+            Problem::new(path, e.message)
+        },
+    )?;
+
+    Ok(Scene {
+        camera: file.camera,
+        lights: file.lights.clone(),
+        environment: file.environment,
+        render: file.render,
+        materials,
+        material_names: names,
+        root,
+    })
+}
+
+struct Lower<'a> {
+    ids: &'a HashMap<&'a str, MaterialId>,
+    names: &'a [String],
+}
+
+impl Lower<'_> {
+    fn node(&self, n: &Node, path: &mut Vec<Seg>) -> Result<Sdf, Problem> {
+        let keys = n.keys();
+        match keys.len() {
+            1 => {}
+            0 => {
+                return Err(Problem::new(
+                    path.clone(),
+                    format!(
+                        "a node must have exactly one shape or operator key, and this one has \
+                         none (shapes: {}; operators: {})",
+                        SHAPE_KEYS.join(", "),
+                        OPERATOR_KEYS.join(", ")
+                    ),
+                ))
+            }
+            _ => {
+                let list: Vec<String> = keys.iter().map(|k| format!("`{k}`")).collect();
+                return Err(Problem::new(
+                    path.clone(),
+                    format!(
+                        "a node must have exactly one shape or operator key, and this one has \
+                         {}: {} (combine several shapes with `union`)",
+                        keys.len(),
+                        list.join(", ")
+                    ),
+                ));
+            }
+        }
+
+        let mut sdf = self.core(n, path)?;
+        if let Some(r) = n.round {
+            sdf = Sdf::Round(r, Box::new(sdf));
+        }
+        if let Some(t) = n.onion {
+            sdf = Sdf::Onion(t, Box::new(sdf));
+        }
+        if let Some(name) = &n.material {
+            let Some(&id) = self.ids.get(name.as_str()) else {
+                let known: Vec<String> = self.names.iter().map(|k| format!("`{k}`")).collect();
+                return Err(Problem::new(
+                    at(path, &["material"]),
+                    format!(
+                        "unknown material `{name}` (the file defines {})",
+                        known.join(", ")
+                    ),
+                ));
+            };
+            sdf = Sdf::Material(id, Box::new(sdf));
+        }
+        if n.translate.is_some() || n.rotate.is_some() || n.scale.is_some() {
+            sdf = Sdf::Transform(self.transform(n, path)?, Box::new(sdf));
+        }
+        Ok(sdf)
+    }
+
+    fn transform(&self, n: &Node, path: &[Seg]) -> Result<Transform, Problem> {
+        let mut t = Transform::default();
+        if let Some(v) = n.translate {
+            t.translation = Vec3::from_array(v);
+        }
+        if let Some(r) = &n.rotate {
+            t.rotation = r.quat().ok_or_else(|| match r {
+                super::Rotate::Quaternion { .. } => Problem::new(
+                    at(path, &["rotate", "quaternion"]),
+                    "must not be the zero quaternion",
+                ),
+                _ => Problem::new(
+                    at(path, &["rotate", "axis"]),
+                    "must not be the zero vector",
+                ),
+            })?;
+        }
+        if let Some(s) = &n.scale {
+            let v = s.vec();
+            if !(v.is_finite() && v.min_element() > 0.0) {
+                let message = match s {
+                    super::Scale::Uniform(s) => format!("must be > 0, got {s}"),
+                    super::Scale::PerAxis([x, y, z]) => {
+                        format!("every component must be > 0, got [{x}, {y}, {z}]")
+                    }
+                };
+                return Err(Problem::new(at(path, &["scale"]), message));
+            }
+            t.scale = v;
+        }
+        Ok(t)
+    }
+
+    fn list(&self, children: &[Node], keys: &[&str], path: &mut Vec<Seg>) -> Result<Vec<Sdf>, Problem> {
+        if children.is_empty() {
+            return Err(Problem::new(at(path, keys), "must have at least one child"));
+        }
+        let mark = path.len();
+        let mut out = Vec::with_capacity(children.len());
+        for (i, c) in children.iter().enumerate() {
+            path.extend(keys.iter().map(|k| key(k)));
+            path.push(Seg::Index(i));
+            out.push(self.node(c, path)?);
+            path.truncate(mark);
+        }
+        Ok(out)
+    }
+
+    fn child(&self, c: &Node, op: &str, path: &mut Vec<Seg>) -> Result<Box<Sdf>, Problem> {
+        let mark = path.len();
+        path.push(key(op));
+        path.push(key("child"));
+        let r = self.node(c, path);
+        path.truncate(mark);
+        r.map(Box::new)
+    }
+
+    fn smooth(
+        &self,
+        s: &Smooth,
+        op: &str,
+        path: &mut Vec<Seg>,
+    ) -> Result<(f32, crate::sdf::Blend, Vec<Sdf>), Problem> {
+        if !(s.k.is_finite() && s.k >= 0.0) {
+            return Err(Problem::new(
+                at(path, &[op, "k"]),
+                format!("must be >= 0, got {}", s.k),
+            ));
+        }
+        Ok((s.k, s.blend, self.list(&s.children, &[op, "children"], path)?))
+    }
+
+    /// The node's shape or operator (exactly one is present).
+    fn core(&self, n: &Node, path: &mut Vec<Seg>) -> Result<Sdf, Problem> {
+        if let Some((k, s)) = n.shapes().into_iter().next() {
+            s.validate()
+                .map_err(|e| Problem::new(at(path, &[k, e.field]), e.message))?;
+            return Ok(Sdf::Shape(s));
+        }
+        if let Some(c) = &n.union {
+            return Ok(Sdf::Union(self.list(c, &["union"], path)?));
+        }
+        if let Some(c) = &n.intersect {
+            return Ok(Sdf::Intersect(self.list(c, &["intersect"], path)?));
+        }
+        if let Some(c) = &n.subtract {
+            return Ok(Sdf::Subtract(self.list(c, &["subtract"], path)?));
+        }
+        if let Some(c) = &n.xor {
+            return Ok(Sdf::Xor(self.list(c, &["xor"], path)?));
+        }
+        if let Some(s) = &n.smooth_union {
+            let (k, blend, children) = self.smooth(s, "smooth_union", path)?;
+            return Ok(Sdf::SmoothUnion { k, blend, children });
+        }
+        if let Some(s) = &n.smooth_intersect {
+            let (k, blend, children) = self.smooth(s, "smooth_intersect", path)?;
+            return Ok(Sdf::SmoothIntersect { k, blend, children });
+        }
+        if let Some(s) = &n.smooth_subtract {
+            let (k, blend, children) = self.smooth(s, "smooth_subtract", path)?;
+            return Ok(Sdf::SmoothSubtract { k, blend, children });
+        }
+        if let Some(e) = &n.elongate {
+            let h = Vec3::from_array(e.size);
+            if !(h.is_finite() && h.min_element() >= 0.0) {
+                let [x, y, z] = e.size;
+                return Err(Problem::new(
+                    at(path, &["elongate", "size"]),
+                    format!("every component must be >= 0, got [{x}, {y}, {z}]"),
+                ));
+            }
+            return Ok(Sdf::Elongate(h, self.child(&e.child, "elongate", path)?));
+        }
+        if let Some(m) = &n.mirror {
+            return Ok(Sdf::Mirror(m.axes.flags(), self.child(&m.child, "mirror", path)?));
+        }
+        if let Some(r) = &n.repeat {
+            return Ok(Sdf::Repeat {
+                spacing: Vec3::from_array(r.spacing),
+                count: r.count,
+                child: self.child(&r.child, "repeat", path)?,
+            });
+        }
+        if let Some(w) = &n.twist {
+            return Ok(Sdf::Twist(w.rate, self.child(&w.child, "twist", path)?));
+        }
+        if let Some(w) = &n.bend {
+            return Ok(Sdf::Bend(w.rate, self.child(&w.child, "bend", path)?));
+        }
+        unreachable!("node() checked that one shape or operator key is present")
+    }
+}

@@ -1,0 +1,67 @@
+//! Golden images: small renders compared with committed reference PNGs.
+//!
+//! Tolerance: PSNR ≥ 40 dB on the 8-bit sRGB image (the renderer is
+//! deterministic; the margin absorbs libm differences between machines).
+//! On failure the actual image and an amplified difference image are
+//! written to `target/golden-diff/`. Set `RAYMARCH_BLESS=1` to rewrite the
+//! references after an intended change.
+
+use raymarch::accel::AccelKind;
+use raymarch::render::{render, RenderOptions};
+use std::path::{Path, PathBuf};
+
+const MIN_PSNR: f64 = 40.0;
+
+fn psnr(a: &[u8], b: &[u8]) -> f64 {
+    let mse = a.iter().zip(b).map(|(&x, &y)| (x as f64 - y as f64).powi(2)).sum::<f64>() / a.len() as f64;
+    if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (255.0f64 * 255.0 / mse).log10()
+    }
+}
+
+fn golden(name: &str, scene_text: &str, w: u32, h: u32) {
+    let scene = raymarch::scene::parse(scene_text).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let mut s = scene.render;
+    s.width = w;
+    s.height = h;
+    let sdf = scene.compile(AccelKind::Naive).unwrap();
+    let (film, _) = render(&scene, &sdf, &s, &RenderOptions::default()).unwrap();
+    let actual = film.to_image();
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
+    let reference = dir.join(format!("{name}.png"));
+    if std::env::var_os("RAYMARCH_BLESS").is_some() {
+        actual.save(&reference).unwrap();
+        return;
+    }
+    let expected = image::open(&reference).unwrap_or_else(|e| panic!("{}: {e} (bless with RAYMARCH_BLESS=1)", reference.display())).to_rgb8();
+    assert_eq!(expected.dimensions(), actual.dimensions(), "{name}: size");
+    let p = psnr(expected.as_raw(), actual.as_raw());
+    if p < MIN_PSNR {
+        let out = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/golden-diff");
+        std::fs::create_dir_all(&out).unwrap();
+        actual.save(out.join(format!("{name}-actual.png"))).unwrap();
+        let diff = image::RgbImage::from_fn(w, h, |x, y| {
+            let (a, b) = (expected.get_pixel(x, y).0, actual.get_pixel(x, y).0);
+            image::Rgb(std::array::from_fn(|c| ((a[c] as i32 - b[c] as i32).unsigned_abs() * 8).min(255) as u8))
+        });
+        diff.save(out.join(format!("{name}-diff.png"))).unwrap();
+        panic!("{name}: PSNR {p:.1} dB < {MIN_PSNR} dB; see {}", out.display());
+    }
+}
+
+#[test]
+fn golden_showcase() {
+    golden("showcase", raymarch::scenes::SHOWCASE, 128, 72);
+}
+
+#[test]
+fn golden_blend() {
+    golden("blend", include_str!("golden/blend.json"), 96, 96);
+}
+
+#[test]
+fn golden_orthographic() {
+    golden("orthographic", include_str!("golden/orthographic.json"), 128, 96);
+}
