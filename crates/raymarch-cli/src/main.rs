@@ -50,6 +50,40 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Benchmark scenes × accelerators × threads; write results.json, results.md and charts
+    Bench(BenchArgs),
+}
+
+#[derive(clap::Args)]
+struct BenchArgs {
+    /// Scene files, or generated scenes `random:N`, `city:N`, `blob:N` (seed 1; `family:N:SEED` for another).
+    /// Default: scenes/*.json, random:10, random:100 and random:1000
+    #[arg(long, num_args = 1.., value_name = "SCENE")]
+    scenes: Vec<raymarch_bench::SceneSpec>,
+    /// Accelerators (default: naive bvh kdtree)
+    #[arg(long, value_enum, num_args = 1..)]
+    accel: Vec<AccelArg>,
+    /// Worker thread counts, 0 for every core (default: 1 and every core)
+    #[arg(long, num_args = 1..)]
+    threads: Vec<usize>,
+    /// Who renders: cpu (a gpu backend is planned)
+    #[arg(long, default_value = "cpu")]
+    backend: raymarch_bench::BackendKind,
+    /// Frame size WxH for every scene, or `scene` for each scene's own
+    #[arg(long, value_name = "WxH", default_value = "320x180", value_parser = raymarch_bench::parse_size)]
+    size: raymarch_bench::FrameSize,
+    /// Timed frames per combination
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Untimed frames before the timed ones, per combination
+    #[arg(long, default_value_t = 1)]
+    warmup: usize,
+    /// Output folder (created if missing)
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// No progress bar
+    #[arg(short, long)]
+    quiet: bool,
 }
 
 #[derive(clap::Args)]
@@ -131,6 +165,15 @@ fn failure(e: impl std::error::Error) -> Failure {
     Failure(EXIT_FAILURE, msg)
 }
 
+/// Outputs go into existing directories only: none is ever created.
+fn check_output_dir(p: &Path) -> Result<(), Failure> {
+    let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(bad_input(format!("cannot write {}: directory {} does not exist", p.display(), dir.display())));
+    }
+    Ok(())
+}
+
 fn load_scene(path: Option<&Path>) -> Result<Scene, Failure> {
     match path {
         Some(p) => scene::load(p).map_err(bad_input),
@@ -148,6 +191,7 @@ fn main() -> ExitCode {
         }
         Command::Info { scene } => cmd_info(scene.as_deref()),
         Command::Gen { family, count, seed, output } => cmd_gen(family, count, seed, output.as_deref()),
+        Command::Bench(args) => cmd_bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -159,6 +203,22 @@ fn main() -> ExitCode {
 }
 
 fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
+    // The timeout covers the whole command: loading, compiling, rendering.
+    let cancel = Arc::new(AtomicBool::new(false));
+    let timed_out = Arc::new(AtomicBool::new(false));
+    if let Some(secs) = a.timeout {
+        let limit = Duration::try_from_secs_f64(secs).ok().filter(|d| !d.is_zero() && d.as_secs() <= 1_000_000_000);
+        let Some(limit) = limit else {
+            return Err(bad_input(format!("--timeout must be in (0, 1e9] seconds, got {secs}")));
+        };
+        let (c, t) = (cancel.clone(), timed_out.clone());
+        std::thread::spawn(move || {
+            std::thread::sleep(limit);
+            t.store(true, Ordering::SeqCst);
+            c.store(true, Ordering::SeqCst);
+        });
+    }
+    let timeout = || Failure(EXIT_TIMEOUT, format!("timed out after {} s; no output was written", a.timeout.unwrap_or(0.0)));
     let scene = load_scene(a.scene.as_deref())?;
     let mut settings = scene.render;
     if let Some(w) = a.width {
@@ -176,25 +236,11 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
     settings.validate().map_err(|(f, m)| bad_input(format!("render.{f}: {m}")))?;
     // Refuse before rendering if an output cannot be written.
     for p in [Some(&a.output), a.depth.as_ref(), a.normals.as_ref(), a.steps.as_ref(), a.stats.as_ref()].into_iter().flatten() {
-        let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        if !dir.is_dir() {
-            return Err(bad_input(format!("cannot write {}: directory {} does not exist", p.display(), dir.display())));
-        }
+        check_output_dir(p)?;
     }
     let sdf = scene.compile(settings.accel).map_err(|e| bad_input(format!("root.{e}")))?;
-
-    let cancel = Arc::new(AtomicBool::new(false));
-    let timed_out = Arc::new(AtomicBool::new(false));
-    if let Some(secs) = a.timeout {
-        if !(secs.is_finite() && secs > 0.0) {
-            return Err(bad_input(format!("--timeout must be > 0 seconds, got {secs}")));
-        }
-        let (c, t) = (cancel.clone(), timed_out.clone());
-        std::thread::spawn(move || {
-            std::thread::sleep(Duration::from_secs_f64(secs));
-            t.store(true, Ordering::SeqCst);
-            c.store(true, Ordering::SeqCst);
-        });
+    if timed_out.load(Ordering::SeqCst) {
+        return Err(timeout());
     }
 
     let bar = ProgressBar::with_draw_target(Some(settings.width as u64 * settings.height as u64), ProgressDrawTarget::hidden());
@@ -224,9 +270,7 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
     bar.finish_and_clear();
     let (film, stats) = match result {
         Ok(r) => r,
-        Err(RenderError::Cancelled) if timed_out.load(Ordering::SeqCst) => {
-            return Err(Failure(EXIT_TIMEOUT, format!("timed out after {} s; no output was written", a.timeout.unwrap_or(0.0))));
-        }
+        Err(RenderError::Cancelled) if timed_out.load(Ordering::SeqCst) => return Err(timeout()),
         Err(e @ (RenderError::Settings(..) | RenderError::Camera(..))) => return Err(bad_input(e)),
         Err(e) => return Err(failure(e)),
     };
@@ -277,6 +321,9 @@ fn cmd_gen(family: raymarch::gen::Family, count: usize, seed: u64, output: Optio
     if count == 0 || count > MAX_GEN {
         return Err(bad_input(format!("--count must be in 1..={MAX_GEN}, got {count}")));
     }
+    if let Some(p) = output {
+        check_output_dir(p)?;
+    }
     let text = raymarch::gen::generate(family, count, seed);
     match output {
         Some(p) => film::write_bytes_atomic(p, text.as_bytes()).map_err(failure),
@@ -285,4 +332,47 @@ fn cmd_gen(family: raymarch::gen::Family, count: usize, seed: u64, output: Optio
             Ok(())
         }
     }
+}
+
+fn cmd_bench(a: BenchArgs) -> Result<(), Failure> {
+    let defaults = raymarch_bench::BenchConfig::default();
+    fn or<T>(given: Vec<T>, default: Vec<T>) -> Vec<T> {
+        if given.is_empty() {
+            default
+        } else {
+            given
+        }
+    }
+    let config = raymarch_bench::BenchConfig {
+        scenes: or(a.scenes, defaults.scenes),
+        accels: or(a.accel.into_iter().map(AccelKind::from).collect(), defaults.accels),
+        threads: or(a.threads, defaults.threads),
+        backend: a.backend,
+        size: a.size,
+        warmup: a.warmup,
+        runs: a.runs,
+        command_line: raymarch_bench::machine::shell_join(std::env::args()),
+    };
+    // Refuse before benchmarking if the results cannot be written.
+    std::fs::create_dir_all(&a.out).map_err(|e| bad_input(format!("cannot create {}: {e}", a.out.display())))?;
+    let target = if a.quiet { ProgressDrawTarget::hidden() } else { ProgressDrawTarget::stderr() };
+    let bar = ProgressBar::with_draw_target(Some(config.cases() as u64), target);
+    bar.set_style(
+        ProgressStyle::with_template("[{elapsed_precise}] {wide_bar} {pos}/{len} {msg}").expect("valid template"),
+    );
+    let results = raymarch_bench::run(&config, &mut |p: raymarch_bench::Progress| {
+        bar.set_position(p.done as u64);
+        bar.set_message(p.case.to_string());
+    });
+    bar.finish_and_clear();
+    let results = results.map_err(|e| match e {
+        raymarch_bench::BenchError::Config(_) | raymarch_bench::BenchError::Scene(..) => bad_input(e),
+        e => failure(e),
+    })?;
+    let results = raymarch_bench::write_outputs(&a.out, results).map_err(failure)?;
+    if !a.quiet {
+        let (charts, cases) = (results.charts.len(), results.cases.len());
+        eprintln!("{}: results.json, results.md and {charts} chart files for {cases} cases", a.out.display());
+    }
+    Ok(())
 }

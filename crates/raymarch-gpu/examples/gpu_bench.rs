@@ -101,6 +101,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         println!("adapter   {}", times.adapter);
         println!("compile   {:.3} s", times.compile_seconds);
         println!("upload    {:.2} ms", times.upload_seconds * 1e3);
+        println!("warm-up   {:.2} ms (first frame, untimed)", times.warm_up_seconds * 1e3);
         println!("frame     {:.2} ms median of {runs} (wall, submit to done)", frame * 1e3);
         if let Some(g) = gpu_frame {
             println!("gpu       {:.2} ms median (timestamps)", g * 1e3);

@@ -1,34 +1,51 @@
 // The evaluator of the compiled node array: compile/eval.rs without
 // recursion. `shader.rs` instantiates this template twice:
-//   eval_d(p) -> f32          the distance (Sample = ())
-//   eval_m(p) -> Surf         the distance and the blended material
+//   eval_d, p -> f32         the distance (Sample = ())
+//   eval_m, p -> Surf        the distance and the blended material
 // Lines ending in `//@m` exist only in the material variant, lines ending
 // in `//@d` only in the distance variant, and `_V` becomes `_d` or `_m`.
 //
-// The stack machine. Primitives are evaluated in place; every operator
-// node pushes a frame (arrays f_* indexed by the stack pointer) and is then
-// stepped: a step either calls a child (sets c_node, c_p, c_mat and goes to
-// CALL) or returns (pops, leaves its value in rd / rs and goes to RET). The
-// parent is stepped again with the child's value. Limits, checked on the
-// CPU before upload (see layout.rs):
+// The stack machine. Primitives are evaluated in place. An operator node
+// gets a frame: the live frame (the node being stepped) sits in the local
+// variables fr_*, its suspended ancestors in the frame stack of stack.wgsl
+// (saved on a call, restored on a return: two memory sites in all). A step
+// either calls a child (sets c_node, c_p, c_mat: mode CALL) or returns
+// (leaves its value in rd / rs: mode RET); the parent is then stepped again
+// with the child's value. Limits, checked on the CPU before upload
+// (layout.rs):
 //   MAX_DEPTH    operator nodes on any root-to-leaf path
-//   BLEND_SLOTS  is_smooth unions on any path (each holds a sorted buffer of
+//   BLEND_SLOTS  smooth unions on any path (each holds a sorted buffer of
 //                BLEND_CAP children, compile/gather.rs Blender)
 //   TSTACK       BVH traversal entries of all the accelerated unions on any
 //                path (one shared stack; a union's entries sit above its
 //                parent's and are gone when it returns)
 
 fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
-    var nbl = 0u;
-
     let use_accel = (params.flags & P_ACCEL) != 0u;
-    var sp = 0u;
+    var sp = 0u;      // suspended frames
+    var live = false; // whether fr_* holds a frame
+    var tsp = 0u;     // BVH traversal stack entries
+    var nbl = 0u;     // blend slots in use
     var mode = MODE_CALL;
     var c_node = root;
     var c_p = p0;
     var c_mat = 0u;
     var rd = 0.0;
     var rs: Material; //@m
+    // The live frame.
+    var fr_node = 0u;
+    var fr_mat = 0u;
+    var fr_p = vec3<f32>(0.0);
+    var fr_k = 0u;    // progress: children called, cells done, BVH phase
+    var fr_j = 0u;    // position of the child being evaluated
+    var fr_i = 0u;    // Nearest: index of the nearest; Blender: entries
+    var fr_a = 0u;    // BVH leaf cursor
+    var fr_b = 0u;    // BVH leaf end
+    var fr_t = 0u;    // BVH traversal stack base
+    var fr_bl = 0u;   // smooth union: first entry of its blend slot
+    var fr_d = 0.0;   // accumulated distance / nearest / blender min
+    var fr_x = 0.0;   // twist and bend: distance outside the cylinder
+    var fr_s: Material; //@m
 
     loop {
         if mode == MODE_CALL {
@@ -40,40 +57,44 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                 rd = primitive(op, n.k0, n.k1, n.k2, c_p);
                 rs = material(mat); //@m
                 mode = MODE_RET;
-            } else {
-                if sp >= MAX_DEPTH {
-                    // Refused on the CPU before upload; never reached.
-                    return FAIL_V;
+                if !live {
+                    break;
                 }
-                f_node[sp] = c_node;
-                f_mat[sp] = mat;
-                f_p[sp] = c_p;
-                f_k[sp] = 0u;
-                f_j[sp] = 0u;
-                f_i[sp] = 0xffffffffu;
-                f_d[sp] = inf();
-                f_x[sp] = 0.0;
-                f_s[sp] = material(mat); //@m
+            } else {
+                if live {
+                    if sp + 1u >= MAX_DEPTH {
+                        // Refused on the CPU before upload; never reached.
+                        return FAIL_V;
+                    }
+                    frame_save(sp, Frame(fr_node, fr_mat, fr_k, fr_j, fr_i, fr_a, fr_b, fr_t, fr_bl, fr_d, fr_x, fr_p));
+                    frame_save_s(sp, fr_s); //@m
+                    sp += 1u;
+                }
+                live = true;
+                fr_node = c_node;
+                fr_mat = mat;
+                fr_p = c_p;
+                fr_k = 0u;
+                fr_j = 0u;
+                fr_i = 0xffffffffu;
+                fr_d = inf();
+                fr_x = 0.0;
+                fr_s = material(mat); //@m
                 if op == OP_SMOOTH_UNION {
-                    f_i[sp] = 0u;
-                    f_bl[sp] = nbl * BLEND_CAP;
+                    fr_i = 0u;
+                    fr_bl = min(nbl, BLEND_SLOTS - 1u) * BLEND_CAP;
                     nbl += 1u;
                 }
-                sp += 1u;
                 mode = MODE_STEP;
             }
         }
-        if mode == MODE_RET && sp == 0u {
-            break;
-        }
-        let top = sp - 1u;
         let has = mode == MODE_RET;
-        let ni = f_node[top];
+        let ni = fr_node;
         let op = nodes[ni].op;
         let kids = nodes[ni].first;
         let count = nodes[ni].count;
-        let p = f_p[top];
-        let mat = f_mat[top];
+        let p = fr_p;
+        let mat = fr_mat;
         // Unless a branch below calls a child, the frame returns (rd, rs).
         mode = MODE_RET;
 
@@ -88,7 +109,7 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
             let reach = select(0.0, support * kk, is_smooth);
             if has {
                 // CompiledSdf::union_child: a bound is raised to its box distance.
-                let j = f_j[top];
+                let j = fr_j;
                 let c = indices[kids + j];
                 var d = rd;
                 if (nodes[c].flags & FLAG_EXACT) == 0u {
@@ -99,41 +120,40 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                 }
                 if !is_smooth {
                     // Nearest::offer
-                    if d < f_d[top] || (d == f_d[top] && j < f_i[top]) {
-                        f_d[top] = d;
-                        f_i[top] = j;
-                        f_s[top] = rs; //@m
+                    if d < fr_d || (d == fr_d && j < fr_i) {
+                        fr_d = d;
+                        fr_i = j;
+                        fr_s = rs; //@m
                     }
-                } else if d < f_d[top] + reach {
-                    // Blender::offer: insertion into the sorted buffer.
-                    f_d[top] = min(f_d[top], d);
-                    let base = f_bl[top];
-                    var at = f_i[top];
+                } else if d < fr_d + reach {
+                    // Blender::offer: insertion into the sorted buffer; when
+                    // full, the farthest is dropped.
+                    fr_d = min(fr_d, d);
+                    let base = fr_bl;
+                    var at = fr_i;
                     var keep = true;
                     if at == BLEND_CAP {
-                        let l = base + at - 1u;
-                        keep = d < bl_d[l] || (d == bl_d[l] && j < bl_i[l]);
+                        let e = blend_load(base + at - 1u);
+                        keep = d < e.d || (d == e.d && j < e.i);
                         at -= 1u;
                     } else {
-                        f_i[top] = at + 1u;
+                        fr_i = at + 1u;
                     }
                     if keep {
                         loop {
                             if at == 0u {
                                 break;
                             }
-                            let l = base + at - 1u;
-                            if !(d < bl_d[l] || (d == bl_d[l] && j < bl_i[l])) {
+                            let e = blend_load(base + at - 1u);
+                            if !(d < e.d || (d == e.d && j < e.i)) {
                                 break;
                             }
-                            bl_d[l + 1u] = bl_d[l];
-                            bl_i[l + 1u] = bl_i[l];
-                            bl_s[l + 1u] = bl_s[l]; //@m
+                            blend_save(base + at, e);
+                            blend_save_s(base + at, blend_load_s(base + at - 1u)); //@m
                             at -= 1u;
                         }
-                        bl_d[base + at] = d;
-                        bl_i[base + at] = j;
-                        bl_s[base + at] = rs; //@m
+                        blend_save(base + at, Entry(d, j));
+                        blend_save_s(base + at, rs); //@m
                     }
                 }
             }
@@ -141,35 +161,34 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
             var next = 0xffffffffu;
             let accel = nodes[ni].accel;
             if !use_accel || accel == NO_ACCEL {
-                if f_k[top] < count {
-                    next = f_k[top];
-                    f_k[top] += 1u;
+                if fr_k < count {
+                    next = fr_k;
+                    fr_k += 1u;
                 }
             } else {
                 let u = unions[accel];
-                if f_k[top] < u.always_count {
-                    next = indices[params.always_base + u.always_first + f_k[top]];
-                    f_k[top] += 1u;
+                if fr_k < u.always_count {
+                    next = indices[params.always_base + u.always_first + fr_k];
+                    fr_k += 1u;
                 } else {
-                    if f_k[top] == u.always_count {
+                    if fr_k == u.always_count {
                         // Start the traversal (accel/bvh.rs Bvh::query, far = ∞).
-                        f_k[top] += 1u;
-                        f_t[top] = tsp;
-                        f_a[top] = 0u;
-                        f_b[top] = 0u;
-                        if u.root != NO_ACCEL && tsp < TSTACK {
+                        fr_k += 1u;
+                        fr_t = tsp;
+                        fr_a = 0u;
+                        fr_b = 0u;
+                        if u.root != NO_ACCEL {
                             let r = bvh[u.root];
-                            ts_node[tsp] = u.root;
-                            ts_d[tsp] = box_distance(r.bmin, r.bmax, p);
-                            tsp += 1u;
+                            tstack_save(tsp, Entry(box_distance(r.bmin, r.bmax, p), u.root));
+                            tsp = min(tsp + 1u, TSTACK - 1u);
                         }
                     }
                     loop {
-                        let cut = f_d[top] + reach;
-                        if f_a[top] < f_b[top] {
+                        let cut = fr_d + reach;
+                        if fr_a < fr_b {
                             // Query::offer: a leaf's children, unless their box is too far.
-                            let j = indices[params.items_base + f_a[top]];
-                            f_a[top] += 1u;
+                            let j = indices[params.items_base + fr_a];
+                            fr_a += 1u;
                             let c = indices[kids + j];
                             let bd = box_distance(nodes[c].bmin.xyz, nodes[c].bmax.xyz, p);
                             if bd < cut {
@@ -178,76 +197,71 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                             }
                             continue;
                         }
-                        if tsp == f_t[top] {
+                        if tsp == fr_t {
                             break;
                         }
                         tsp -= 1u;
-                        let i = ts_node[tsp];
-                        if ts_d[tsp] >= cut {
+                        let top = tstack_load(tsp);
+                        if top.d >= cut {
                             continue;
                         }
-                        let bn = bvh[i];
+                        let bn = bvh[top.i];
                         if bn.count > 0u {
-                            f_a[top] = bn.offset;
-                            f_b[top] = bn.offset + bn.count;
+                            fr_a = bn.offset;
+                            fr_b = bn.offset + bn.count;
                             continue;
                         }
-                        let l = i + 1u;
+                        let l = top.i + 1u;
                         let r = bn.offset;
                         let dl = box_distance(bvh[l].bmin, bvh[l].bmax, p);
                         let dr = box_distance(bvh[r].bmin, bvh[r].bmax, p);
-                        var near_n = l;
-                        var near_d = dl;
-                        var far_n = r;
-                        var far_d = dr;
+                        // The nearer child is visited first (pushed last).
+                        var near = Entry(dl, l);
+                        var far = Entry(dr, r);
                         if dl > dr {
-                            near_n = r;
-                            near_d = dr;
-                            far_n = l;
-                            far_d = dl;
+                            near = Entry(dr, r);
+                            far = Entry(dl, l);
                         }
-                        if far_d < cut && tsp < TSTACK {
-                            ts_node[tsp] = far_n;
-                            ts_d[tsp] = far_d;
-                            tsp += 1u;
+                        if far.d < cut {
+                            tstack_save(tsp, far);
+                            tsp = min(tsp + 1u, TSTACK - 1u);
                         }
-                        if near_d < cut && tsp < TSTACK {
-                            ts_node[tsp] = near_n;
-                            ts_d[tsp] = near_d;
-                            tsp += 1u;
+                        if near.d < cut {
+                            tstack_save(tsp, near);
+                            tsp = min(tsp + 1u, TSTACK - 1u);
                         }
                     }
                 }
             }
             if next != 0xffffffffu {
-                f_j[top] = next;
+                fr_j = next;
                 c_node = indices[kids + next];
                 c_p = p;
                 c_mat = mat;
                 mode = MODE_CALL;
             } else if !is_smooth {
-                rd = f_d[top];
-                rs = f_s[top]; //@m
+                rd = fr_d;
+                rs = fr_s; //@m
             } else {
                 // Blender::finish: fold the sorted children within reach of the nearest.
-                let base = f_bl[top];
-                let n = f_i[top];
+                let base = fr_bl;
+                let n = fr_i;
                 nbl -= 1u;
                 if n == 0u {
                     rd = inf();
                     rs = material(mat); //@m
                 } else {
-                    var d = bl_d[base];
-                    rs = bl_s[base]; //@m
-                    let lim = f_d[top] + reach;
+                    var d = blend_load(base).d;
+                    rs = blend_load_s(base); //@m
+                    let lim = fr_d + reach;
                     for (var e = 1u; e < n; e++) {
-                        let di = bl_d[base + e];
+                        let di = blend_load(base + e).d;
                         if di >= lim {
                             break;
                         }
                         let r = smin(d, di, kk, cubic);
                         d = r.x;
-                        rs = mat_mix(rs, bl_s[base + e], r.y); //@m
+                        rs = mat_mix(rs, blend_load_s(base + e), r.y); //@m
                     }
                     rd = d;
                 }
@@ -255,13 +269,13 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
         } else if op == OP_INTERSECT || op == OP_SUBTRACT || op == OP_XOR || op == OP_SMOOTH_INTERSECT
             || op == OP_SMOOTH_SUBTRACT {
             if has {
-                if f_k[top] == 1u {
-                    f_d[top] = rd;
-                    f_s[top] = rs; //@m
+                if fr_k == 1u {
+                    fr_d = rd;
+                    fr_s = rs; //@m
                 } else {
                     let kk = nodes[ni].k0.x;
                     let cubic = nodes[ni].k0.y > 0.5;
-                    let d = f_d[top];
+                    let d = fr_d;
                     var r: vec2<f32>;
                     if op == OP_INTERSECT {
                         r = op_intersect(d, rd);
@@ -274,19 +288,19 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                     } else {
                         r = smax(d, -rd, kk, cubic);
                     }
-                    f_d[top] = r.x;
-                    f_s[top] = mat_mix(f_s[top], rs, r.y); //@m
+                    fr_d = r.x;
+                    fr_s = mat_mix(fr_s, rs, r.y); //@m
                 }
             }
-            if f_k[top] < count {
-                c_node = indices[kids + f_k[top]];
-                f_k[top] += 1u;
+            if fr_k < count {
+                c_node = indices[kids + fr_k];
+                fr_k += 1u;
                 c_p = p;
                 c_mat = mat;
                 mode = MODE_CALL;
             } else {
-                rd = f_d[top];
-                rs = f_s[top]; //@m
+                rd = fr_d;
+                rs = fr_s; //@m
             }
         } else if op == OP_REPEAT {
             let spacing = nodes[ni].k0.xyz;
@@ -294,22 +308,22 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
             let cells = repeat_cells(p, spacing, cnt);
             if has {
                 // Nearest::offer with the cell's index.
-                let j = f_k[top] - 1u;
-                if rd < f_d[top] || (rd == f_d[top] && j < f_i[top]) {
-                    f_d[top] = rd;
-                    f_i[top] = j;
-                    f_s[top] = rs; //@m
+                let j = fr_k - 1u;
+                if rd < fr_d || (rd == fr_d && j < fr_i) {
+                    fr_d = rd;
+                    fr_i = j;
+                    fr_s = rs; //@m
                 }
             }
-            if f_k[top] < cells.n.x * cells.n.y * cells.n.z {
-                c_p = repeat_point(p, spacing, cells, f_k[top]);
-                f_k[top] += 1u;
+            if fr_k < cells.n.x * cells.n.y * cells.n.z {
+                c_p = repeat_point(p, spacing, cells, fr_k);
+                fr_k += 1u;
                 c_node = indices[kids];
                 c_mat = mat;
                 mode = MODE_CALL;
             } else {
-                rd = f_d[top];
-                rs = f_s[top]; //@m
+                rd = fr_d;
+                rs = fr_s; //@m
             }
         } else {
             // Unary operators: move the point, call the child, adjust its value.
@@ -327,7 +341,7 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                 } else if op == OP_TWIST || op == OP_BEND {
                     let twisting = op == OP_TWIST;
                     let c = radial_clamp(p, twisting, k0.y);
-                    f_x[top] = c.w;
+                    fr_x = c.w;
                     if twisting {
                         q = twist(c.xyz, k0.x);
                     } else {
@@ -341,20 +355,48 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
             } else {
                 if op == OP_TRANSFORM {
                     rd = rd * k2.z;
-                } else if op == OP_ROUND {
-                    rd = rd - k0.x;
-                } else if op == OP_ONION {
-                    rd = abs(rd) - k0.x;
+                } else if op == OP_ROUND || op == OP_ONION {
+                    // CompiledSdf::union_child: a bound is raised to its box distance.
+                    let c = indices[kids];
+                    if (nodes[c].flags & FLAG_EXACT) == 0u {
+                        let bd = box_distance(nodes[c].bmin.xyz, nodes[c].bmax.xyz, p);
+                        if bd > 0.0 {
+                            rd = max(rd, bd);
+                        }
+                    }
+                    if op == OP_ROUND {
+                        rd = rd - k0.x;
+                    } else {
+                        rd = abs(rd) - k0.x;
+                    }
                 } else if op == OP_TWIST || op == OP_BEND {
                     rd = rd / k0.z;
-                    if f_x[top] > 0.0 {
-                        rd = max(rd, f_x[top]);
+                    if fr_x > 0.0 {
+                        rd = max(rd, fr_x);
                     }
                 }
             }
         }
         if mode == MODE_RET {
+            // The live frame returns: resume its parent, if any.
+            if sp == 0u {
+                break;
+            }
             sp -= 1u;
+            let f = frame_load(sp);
+            fr_node = f.node;
+            fr_mat = f.mat;
+            fr_k = f.k;
+            fr_j = f.j;
+            fr_i = f.i;
+            fr_a = f.a;
+            fr_b = f.b;
+            fr_t = f.t;
+            fr_bl = f.bl;
+            fr_d = f.d;
+            fr_x = f.x;
+            fr_p = f.p;
+            fr_s = frame_load_s(sp); //@m
         }
     }
     return RESULT_V;

@@ -7,16 +7,6 @@ struct Ray {
     d: vec3<f32>,
 }
 
-struct Hit {
-    t: f32,
-    steps: u32,
-    hit: bool,
-}
-
-fn sdf_distance(p: vec3<f32>) -> f32 {
-    return eval_d(params.root, p);
-}
-
 // Camera::ray through image position (x, y) in pixels.
 fn camera_ray(x: f32, y: f32) -> Ray {
     let w = f32(params.width);
@@ -70,101 +60,6 @@ fn ray_box(r: Ray, lo: vec3<f32>, hi: vec3<f32>) -> vec2<f32> {
     return vec2<f32>(t0, t1);
 }
 
-// Marcher::march: sphere tracing with the footprint threshold and over-relaxation.
-fn march(r: Ray) -> Hit {
-    var h: Hit;
-    h.t = inf();
-    h.steps = 0u;
-    h.hit = false;
-    let span = ray_box(r, params.march_min.xyz, params.march_max.xyz);
-    if span.x > span.y {
-        return h;
-    }
-    let t_end = min(span.y, params.march.z);
-    var t = span.x;
-    var t_prev = t;
-    var d_prev = 0.0;
-    var omega = params.march.w;
-    var steps = 0u;
-    let scale = params.misc.x;
-    while steps < params.max_steps {
-        let d = sdf_distance(r.o + r.d * t) * scale;
-        steps += 1u;
-        if omega > 1.0 && steps > 1u && abs(d) + d_prev < t - t_prev {
-            t = t_prev + d_prev;
-            omega = 1.0;
-            continue;
-        }
-        if d < footprint(t) {
-            h.t = t + d;
-            h.steps = steps;
-            h.hit = true;
-            return h;
-        }
-        if t > t_end {
-            break;
-        }
-        t_prev = t;
-        d_prev = d;
-        t += omega * d;
-    }
-    h.steps = steps;
-    return h;
-}
-
-// shade::normal: the tetrahedron technique.
-fn normal_at(p: vec3<f32>, h: f32) -> vec3<f32> {
-    let k0 = vec3<f32>(1.0, -1.0, -1.0);
-    let k1 = vec3<f32>(-1.0, -1.0, 1.0);
-    let k2 = vec3<f32>(-1.0, 1.0, -1.0);
-    let k3 = vec3<f32>(1.0, 1.0, 1.0);
-    var n = vec3<f32>(0.0);
-    n = n + k0 * sdf_distance(p + k0 * h);
-    n = n + k1 * sdf_distance(p + k1 * h);
-    n = n + k2 * sdf_distance(p + k2 * h);
-    n = n + k3 * sdf_distance(p + k3 * h);
-    let rcp = 1.0 / length(n);
-    if rcp > 0.0 && rcp < inf() {
-        return n * rcp;
-    }
-    return vec3<f32>(0.0, 1.0, 0.0);
-}
-
-// shade::soft_shadow (improved penumbra, iq calcSoftshadow)
-fn soft_shadow(ro: vec3<f32>, dir: vec3<f32>, max_t: f32, k: f32) -> f32 {
-    var res = 1.0;
-    var ph = 1e20;
-    var t = 0.0;
-    var steps = 0u;
-    while steps < params.max_steps && t < max_t {
-        let h = sdf_distance(ro + dir * t);
-        steps += 1u;
-        if h < 1e-4 * (1.0 + t) {
-            return 0.0;
-        }
-        let y = h * h / (2.0 * ph);
-        let d = sqrt(max(h * h - y * y, 0.0));
-        res = min(res, k * d / max(t - y, 1e-6));
-        ph = h;
-        t += max(h, 1e-3 * (1.0 + t));
-    }
-    let r = clamp(res, 0.0, 1.0);
-    return r * r * (3.0 - 2.0 * r);
-}
-
-// shade::ambient_occlusion (iq calcAO, five taps)
-fn ambient_occlusion(p: vec3<f32>, n: vec3<f32>) -> f32 {
-    var occ = 0.0;
-    var sca = 1.0;
-    for (var i = 0; i < 5; i++) {
-        let h = 0.01 + 0.12 * f32(i) / 4.0;
-        let d = sdf_distance(p + n * h);
-        occ += (h - d) * sca;
-        sca *= 0.95;
-    }
-    return clamp(1.0 - 3.0 * occ, 0.0, 1.0);
-}
-
 fn normalize_or_zero(v: vec3<f32>) -> vec3<f32> {
     let rcp = 1.0 / length(v);
     if rcp > 0.0 && rcp < inf() {
@@ -210,98 +105,49 @@ fn sky(d: vec3<f32>) -> vec3<f32> {
     return params.horizon.xyz * (1.0 - t) + params.zenith.xyz * t;
 }
 
-struct Radiance {
-    color: vec3<f32>,
-    hit: Hit,
-    normal: vec3<f32>,
-}
 
 fn at(r: Ray, t: f32) -> vec3<f32> {
     return r.o + r.d * t;
 }
 
-// Integrator::radiance: the colour along one primary ray, its hit and normal.
-fn radiance(r: Ray) -> Radiance {
-    var res: Radiance;
-    let hit = march(r);
-    res.hit = hit;
-    res.normal = vec3<f32>(0.0);
-    if !hit.hit {
-        res.color = sky(r.d);
-        return res;
-    }
-    let p = at(r, hit.t);
-    let eps = footprint(hit.t);
-    let n = normal_at(p, max(0.5 * footprint(hit.t), 1e-4));
-    res.normal = n;
-    let m = eval_m(params.root, p).m;
-
-    let origin = p + n * max(2.0 * eps, 2e-3);
-    var direct = vec3<f32>(0.0);
-    var lit_l: array<vec3<f32>, MAX_LIT>;
-    var lit_e: array<vec3<f32>, MAX_LIT>;
-    var nlit = 0u;
-    for (var i = 0u; i < params.n_lights; i++) {
-        let li = lights[i];
-        var l: vec3<f32>;
-        var dist: f32;
-        var rad: vec3<f32>;
-        if li.v.w < 0.5 {
-            l = li.v.xyz;
-            dist = inf();
-            rad = li.c.xyz;
-        } else {
-            let dv = li.v.xyz - p;
-            let r2 = max(dot(dv, dv), 1e-8);
-            let rr = sqrt(r2);
-            l = dv / rr;
-            dist = rr;
-            rad = li.c.xyz * (li.c.w / r2);
+// The tetrahedron of shade::normal.
+fn tetra(i: u32) -> vec3<f32> {
+    switch i {
+        case 0u: {
+            return vec3<f32>(1.0, -1.0, -1.0);
         }
-        if dot(n, l) <= 0.0 || max3(rad) <= 0.0 {
-            continue;
+        case 1u: {
+            return vec3<f32>(-1.0, -1.0, 1.0);
         }
-        var vis = 1.0;
-        if (params.flags & P_SHADOWS) != 0u {
-            var sray: Ray;
-            sray.o = origin;
-            sray.d = l;
-            let span = ray_box(sray, params.scene_min.xyz, params.scene_max.xyz);
-            var max_t = 0.0;
-            if span.x <= span.y {
-                max_t = min(min(span.y, dist), params.march.z);
-            }
-            vis = soft_shadow(origin, l, max_t, li.x.x);
+        case 2u: {
+            return vec3<f32>(-1.0, 1.0, -1.0);
         }
-        if vis > 0.0 {
-            if nlit < MAX_LIT {
-                lit_l[nlit] = l;
-                lit_e[nlit] = rad * vis;
-                nlit += 1u;
-            } else {
-                direct += brdf(m, n, -r.d, l) * rad * vis;
-            }
+        default: {
+            return vec3<f32>(1.0, 1.0, 1.0);
         }
     }
-    var ao = 1.0;
-    if (params.flags & P_AO) != 0u {
-        ao = ambient_occlusion(p, n);
-    }
-    for (var i = 0u; i < nlit; i++) {
-        direct += brdf(m, n, -r.d, lit_l[i]) * lit_e[i];
-    }
-    let ambient = sky(n) * (params.zenith.w * ao * (0.5 + 0.5 * n.y)) * m.a.xyz * (1.0 - 0.5 * m.b.x);
-    var color = direct + ambient + m.b.yzw;
-    let density = params.horizon.w;
-    if density > 0.0 {
-        let fog = exp(-density * hit.t);
-        if fog < 1.0 {
-            color = params.fog_color.xyz * (1.0 - fog) + color * fog;
-        }
-    }
-    res.color = color;
-    return res;
 }
+
+// The pixel is a state machine that asks for one distance at a time, so
+// that the evaluator is called (and inlined by the driver) in one place:
+//   SAMPLE  set up the next ray: a sample of the stratified grid, or the
+//           pixel-centre AOV ray after the samples
+//   MARCH   Marcher::march
+//   HIT     after the march: sky, or start the normal
+//   NORMAL  shade::normal (four taps), then the material (eval_m)
+//   LIGHT   the next light of Integrator::radiance
+//   SHADOW  shade::soft_shadow towards it
+//   AO      shade::ambient_occlusion (five taps)
+//   SHADE   BRDF of the lit lights, ambient, emission, fog
+const PH_SAMPLE: u32 = 0u;
+const PH_MARCH: u32 = 1u;
+const PH_HIT: u32 = 2u;
+const PH_NORMAL: u32 = 3u;
+const PH_LIGHT: u32 = 4u;
+const PH_SHADOW: u32 = 5u;
+const PH_AO: u32 = 6u;
+const PH_SHADE: u32 = 7u;
+const PH_END: u32 = 8u;
 
 @compute @workgroup_size(WG_X, WG_Y, 1)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -310,47 +156,307 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if i >= params.width || j >= params.height {
         return;
     }
-    let n = params.samples;
+    let n_samples = params.samples;
     let cols = params.cols;
     let rows = params.rows;
-    var sum = vec3<f32>(0.0);
+    // The centre ray for the AOVs: only when supersampling (one sample is its own AOV ray).
+    var n_rays = n_samples;
+    if (params.flags & P_AOVS) != 0u && n_samples > 1u {
+        n_rays = n_samples + 1u;
+    }
+    let scale = params.misc.x;
+    let max_steps = params.max_steps;
+
     var px: Pixel;
     px.depth = inf();
     px.normal = vec3<f32>(0.0);
     px.steps = 0u;
-    var fill = false;
-    var aov_ray: Ray;
-    var aov: Radiance;
-    for (var k = 0u; k < n; k++) {
-        let sx = (f32(k % cols) + 0.5) / f32(cols);
-        let sy = (f32(k / cols) + 0.5) / f32(rows);
-        let ray = camera_ray(f32(i) + sx, f32(j) + sy);
-        let rad = radiance(ray);
-        sum += rad.color;
-        if k == 0u && n == 1u {
-            fill = true;
-            aov_ray = ray;
-            aov = rad;
+    var sum = vec3<f32>(0.0);
+
+    var ph = PH_SAMPLE;
+    var k = 0u;              // ray: sample k, or the AOV ray when k == n_samples
+    var q = vec3<f32>(0.0);  // where the next distance is wanted
+    var d = 0.0;             // the distance at q
+    // March.
+    var ray: Ray;
+    var t = 0.0;
+    var t_prev = 0.0;
+    var d_prev = 0.0;
+    var t_end = 0.0;
+    var omega = 1.0;
+    var steps = 0u;
+    var hit = false;
+    // Surface.
+    var p = vec3<f32>(0.0);
+    var h = 0.0;
+    var tap = 0u;
+    var nrm = vec3<f32>(0.0);
+    var m: Material;
+    var origin = vec3<f32>(0.0);
+    // Lights.
+    var li = 0u;
+    var l = vec3<f32>(0.0);
+    var rad = vec3<f32>(0.0);
+    var direct = vec3<f32>(0.0);
+    var lit_l: array<vec3<f32>, MAX_LIT>;
+    var lit_e: array<vec3<f32>, MAX_LIT>;
+    var nlit = 0u;
+    var s_res = 1.0;
+    var s_ph = 1e20;
+    var s_t = 0.0;
+    var s_max = 0.0;
+    var s_k = 0.0;
+    var s_steps = 0u;
+    // Ambient occlusion.
+    var ao = 1.0;
+    var occ = 0.0;
+    var sca = 1.0;
+
+    loop {
+        // Advance until a distance is needed (break) or the pixel is done.
+        loop {
+            if ph == PH_SAMPLE {
+                if k >= n_rays {
+                    ph = PH_END;
+                    break;
+                }
+                if k < n_samples {
+                    let sx = (f32(k % cols) + 0.5) / f32(cols);
+                    let sy = (f32(k / cols) + 0.5) / f32(rows);
+                    ray = camera_ray(f32(i) + sx, f32(j) + sy);
+                } else {
+                    ray = camera_ray(f32(i) + 0.5, f32(j) + 0.5);
+                }
+                hit = false;
+                steps = 0u;
+                let span = ray_box(ray, params.march_min.xyz, params.march_max.xyz);
+                if span.x > span.y {
+                    ph = PH_HIT;
+                    continue;
+                }
+                t_end = min(span.y, params.march.z);
+                t = span.x;
+                t_prev = t;
+                d_prev = 0.0;
+                omega = params.march.w;
+                ph = PH_MARCH;
+                q = at(ray, t);
+                break;
+            } else if ph == PH_MARCH {
+                let dd = d * scale;
+                steps += 1u;
+                if omega > 1.0 && steps > 1u && abs(dd) + d_prev < t - t_prev {
+                    // Over-relaxed step overshot: back to the last safe step, unrelaxed.
+                    t = t_prev + d_prev;
+                    omega = 1.0;
+                } else if dd < footprint(t) {
+                    t = t + dd;
+                    hit = true;
+                    ph = PH_HIT;
+                    continue;
+                } else if t > t_end {
+                    ph = PH_HIT;
+                    continue;
+                } else {
+                    t_prev = t;
+                    d_prev = dd;
+                    t += omega * dd;
+                }
+                if steps >= max_steps {
+                    ph = PH_HIT;
+                    continue;
+                }
+                q = at(ray, t);
+                break;
+            } else if ph == PH_HIT {
+                let aov_ray = k == n_samples || (k == 0u && n_samples == 1u);
+                if aov_ray {
+                    px.steps = steps;
+                }
+                if !hit {
+                    if k < n_samples {
+                        sum += sky(ray.d);
+                    }
+                    k += 1u;
+                    ph = PH_SAMPLE;
+                    continue;
+                }
+                if aov_ray {
+                    px.depth = dot(at(ray, t) - params.cam_pos.xyz, params.cam_fwd.xyz);
+                }
+                p = at(ray, t);
+                h = max(0.5 * footprint(t), 1e-4);
+                tap = 0u;
+                nrm = vec3<f32>(0.0);
+                ph = PH_NORMAL;
+                q = p + tetra(0u) * h;
+                break;
+            } else if ph == PH_NORMAL {
+                nrm = nrm + tetra(tap) * d;
+                tap += 1u;
+                if tap < 4u {
+                    q = p + tetra(tap) * h;
+                    break;
+                }
+                let rcp = 1.0 / length(nrm);
+                if rcp > 0.0 && rcp < inf() {
+                    nrm = nrm * rcp;
+                } else {
+                    nrm = vec3<f32>(0.0, 1.0, 0.0);
+                }
+                if k == n_samples || (k == 0u && n_samples == 1u) {
+                    px.normal = nrm;
+                }
+                if k == n_samples {
+                    // The AOV ray needs no shading.
+                    k += 1u;
+                    ph = PH_SAMPLE;
+                    continue;
+                }
+                m = eval_m(params.root, p).m;
+                origin = p + nrm * max(2.0 * footprint(t), 2e-3);
+                direct = vec3<f32>(0.0);
+                nlit = 0u;
+                li = 0u;
+                ph = PH_LIGHT;
+                continue;
+            } else if ph == PH_LIGHT {
+                if li >= params.n_lights {
+                    if (params.flags & P_AO) != 0u {
+                        tap = 0u;
+                        occ = 0.0;
+                        sca = 1.0;
+                        ph = PH_AO;
+                        q = p + nrm * 0.01;
+                        break;
+                    }
+                    ao = 1.0;
+                    ph = PH_SHADE;
+                    continue;
+                }
+                let lg = lights[li];
+                var dist: f32;
+                if lg.v.w < 0.5 {
+                    l = lg.v.xyz;
+                    dist = inf();
+                    rad = lg.c.xyz;
+                } else {
+                    let dv = lg.v.xyz - p;
+                    let r2 = max(dot(dv, dv), 1e-8);
+                    let rr = sqrt(r2);
+                    l = dv / rr;
+                    dist = rr;
+                    rad = lg.c.xyz * (lg.c.w / r2);
+                }
+                if dot(nrm, l) <= 0.0 || max3(rad) <= 0.0 {
+                    li += 1u;
+                    continue;
+                }
+                if (params.flags & P_SHADOWS) == 0u {
+                    // Lit without a shadow ray.
+                    s_res = 1.0;
+                    s_steps = max_steps;
+                    s_max = 0.0;
+                    ph = PH_SHADOW;
+                    continue;
+                }
+                var sray: Ray;
+                sray.o = origin;
+                sray.d = l;
+                let span = ray_box(sray, params.scene_min.xyz, params.scene_max.xyz);
+                s_max = 0.0;
+                if span.x <= span.y {
+                    s_max = min(min(span.y, dist), params.march.z);
+                }
+                s_res = 1.0;
+                s_ph = 1e20;
+                s_t = 0.0;
+                s_steps = 0u;
+                s_k = lg.x.x;
+                ph = PH_SHADOW;
+                if s_t < s_max {
+                    q = origin + l * s_t;
+                    break;
+                }
+                continue;
+            } else if ph == PH_SHADOW {
+                // Here with d at q unless the march is over (no shadows, or nothing to march).
+                var vis = -1.0;
+                if s_steps < max_steps && s_t < s_max {
+                    s_steps += 1u;
+                    let hh = d;
+                    if hh < 1e-4 * (1.0 + s_t) {
+                        vis = 0.0;
+                    } else {
+                        let y = hh * hh / (2.0 * s_ph);
+                        let dd = sqrt(max(hh * hh - y * y, 0.0));
+                        s_res = min(s_res, s_k * dd / max(s_t - y, 1e-6));
+                        s_ph = hh;
+                        s_t += max(hh, 1e-3 * (1.0 + s_t));
+                        if s_steps < max_steps && s_t < s_max {
+                            q = origin + l * s_t;
+                            break;
+                        }
+                    }
+                }
+                if vis < 0.0 {
+                    let r = clamp(s_res, 0.0, 1.0);
+                    vis = r * r * (3.0 - 2.0 * r);
+                }
+                if (params.flags & P_SHADOWS) == 0u {
+                    vis = 1.0;
+                }
+                if vis > 0.0 {
+                    if nlit < MAX_LIT {
+                        lit_l[nlit] = l;
+                        lit_e[nlit] = rad * vis;
+                        nlit += 1u;
+                    } else {
+                        direct += brdf(m, nrm, -ray.d, l) * rad * vis;
+                    }
+                }
+                li += 1u;
+                ph = PH_LIGHT;
+                continue;
+            } else if ph == PH_AO {
+                let ht = 0.01 + 0.12 * f32(tap) / 4.0;
+                occ += (ht - d) * sca;
+                sca *= 0.95;
+                tap += 1u;
+                if tap < 5u {
+                    q = p + nrm * (0.01 + 0.12 * f32(tap) / 4.0);
+                    break;
+                }
+                ao = clamp(1.0 - 3.0 * occ, 0.0, 1.0);
+                ph = PH_SHADE;
+                continue;
+            } else if ph == PH_SHADE {
+                for (var e = 0u; e < nlit; e++) {
+                    direct += brdf(m, nrm, -ray.d, lit_l[e]) * lit_e[e];
+                }
+                let ambient = sky(nrm) * (params.zenith.w * ao * (0.5 + 0.5 * nrm.y)) * m.a.xyz * (1.0 - 0.5 * m.b.x);
+                var color = direct + ambient + m.b.yzw;
+                let density = params.horizon.w;
+                if density > 0.0 {
+                    let fog = exp(-density * t);
+                    if fog < 1.0 {
+                        color = params.fog_color.xyz * (1.0 - fog) + color * fog;
+                    }
+                }
+                sum += color;
+                k += 1u;
+                ph = PH_SAMPLE;
+                continue;
+            } else {
+                ph = PH_END;
+                break;
+            }
         }
-    }
-    if (params.flags & P_AOVS) != 0u && n > 1u {
-        // The AOVs come from the pixel-centre ray.
-        let ray = camera_ray(f32(i) + 0.5, f32(j) + 0.5);
-        let hit = march(ray);
-        fill = true;
-        aov_ray = ray;
-        aov.hit = hit;
-        if hit.hit {
-            aov.normal = normal_at(at(ray, hit.t), max(0.5 * footprint(hit.t), 1e-4));
+        if ph == PH_END {
+            break;
         }
+        d = eval_d(params.root, q);
     }
-    if fill {
-        px.steps = aov.hit.steps;
-        if aov.hit.hit {
-            px.depth = dot(at(aov_ray, aov.hit.t) - params.cam_pos.xyz, params.cam_fwd.xyz);
-            px.normal = aov.normal;
-        }
-    }
-    px.color = sum * (params.fog_color.w / f32(n));
+    px.color = sum * (params.fog_color.w / f32(n_samples));
     pixels[(j - params.row_offset) * params.width + i] = px;
 }

@@ -275,7 +275,12 @@ fn sd_pyramid(p: vec3<f32>, h: f32) -> f32 {
     if min(q.y, -q.x * m2 - q.y * 0.5) > 0.0 {
         d2 = 0.0;
     }
-    return sqrt((d2 + q.z * q.z) / m2) * sign(max(q.z, -py));
+    // iq's formula measures the four sides only. Below the base the nearest
+    // point is on the base square; inside, the base face may be the nearest.
+    if py < 0.0 {
+        return length(vec3<f32>(max(px, 0.0), py, max(pz, 0.0)));
+    }
+    return max(sqrt((d2 + q.z * q.z) / m2) * sign(max(q.z, -py)), -py);
 }
 
 // iq sdOctahedron (exact)
@@ -327,14 +332,10 @@ fn sd_tri_prism(p: vec3<f32>, r: f32, h: f32) -> f32 {
     return extrude(d2, p.z, h);
 }
 
-// iq sdEllipsoid (bound): k0 = |p/r|, k1 = |p/r^2|; k0 (k0 - 1) / k1
+// The unit sphere scaled by r: (|p/r| - 1) min(r), a bound on both sides;
+// outside also the bounding box, which is never farther than the ellipsoid.
 fn sd_ellipsoid(p: vec3<f32>, r: vec3<f32>) -> f32 {
-    let k0 = length(p / r);
-    let k1 = length(p / (r * r));
-    if k1 < 1e-12 {
-        return -min3(r);
-    }
-    return k0 * (k0 - 1.0) / k1;
+    return max((length(p / r) - 1.0) * min3(r), sd_box(p, r));
 }
 
 fn edge2(ba: vec3<f32>, pa: vec3<f32>) -> f32 {
@@ -377,9 +378,11 @@ fn ud_quad(p: vec3<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, d: vec3<f32>)
 }
 
 // iq sdCutSphere: w = sqrt(r^2-h^2); s = max((h-r) q.x^2 + w^2 (h+r-2 q.y), h q.x - w q.y)
-fn sd_cut_sphere(p: vec3<f32>, r: f32, h: f32) -> f32 {
+// iq's formula keeps the part above y = h, so it is evaluated mirrored: y -> -y, h -> -h.
+fn sd_cut_sphere(p: vec3<f32>, r: f32, h0: f32) -> f32 {
+    let h = -h0;
     let w = sqrt(r * r - h * h);
-    let q = vec2<f32>(length(p.xz), p.y);
+    let q = vec2<f32>(length(p.xz), -p.y);
     let s = max((h - r) * q.x * q.x + w * w * (h + r - 2.0 * q.y), h * q.x - w * q.y);
     if s < 0.0 {
         return length(q) - r;

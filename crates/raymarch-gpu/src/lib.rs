@@ -45,6 +45,7 @@ pub mod shader;
 
 pub use error::GpuError;
 
+use bytemuck::Zeroable;
 use layout::{GpuLight, GpuMaterial, GpuPixel, Params};
 use raymarch::compile::CompiledSdf;
 use raymarch::render::{Film, RenderError, RenderSettings};
@@ -104,6 +105,8 @@ pub struct FrameTimes {
     pub compile_seconds: f64,
     /// Checking and uploading the scene (once per scene).
     pub upload_seconds: f64,
+    /// The untimed first frame (some drivers finish compiling the pipeline there).
+    pub warm_up_seconds: f64,
     /// Wall-clock seconds of each timed frame, submit to completion, no readback.
     pub frames: Vec<f64>,
     /// Device timestamps of each timed frame, when available.
@@ -122,7 +125,10 @@ struct Timestamps {
 pub struct GpuRenderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
+    module: wgpu::ShaderModule,
+    pipeline_layout: wgpu::PipelineLayout,
     pipeline: wgpu::ComputePipeline,
+    probe: Option<wgpu::ComputePipeline>,
     layout: wgpu::BindGroupLayout,
     info: wgpu::AdapterInfo,
     compile_seconds: f64,
@@ -295,7 +301,10 @@ impl GpuRenderer {
         let r = GpuRenderer {
             device,
             queue,
+            module,
+            pipeline_layout,
             pipeline,
+            probe: None,
             layout,
             info,
             compile_seconds,
@@ -383,17 +392,9 @@ impl GpuRenderer {
         settings.validate().map_err(|(f, m)| RenderError::Settings(f, m))?;
         scene.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
         layout::check(sdf)?;
-        let acc = &sdf.accels;
-        let bvh = acc.kind == raymarch::accel::AccelKind::Bvh;
-        // links ++ always ++ BVH items: three u32 arrays in one binding.
-        let mut indices: Vec<u32> = Vec::with_capacity(sdf.links.len() + acc.always.len() + acc.bvh.items.len());
-        indices.extend_from_slice(&sdf.links);
-        let always_base = indices.len() as u32;
-        indices.extend_from_slice(&acc.always);
-        let items_base = indices.len() as u32;
-        indices.extend_from_slice(&acc.bvh.items);
-        let materials: Vec<GpuMaterial> = sdf.materials.iter().map(GpuMaterial::from).collect();
+        let bvh = sdf.accels.kind == raymarch::accel::AccelKind::Bvh;
         let lights: Vec<GpuLight> = scene.lights.iter().map(GpuLight::from).collect();
+        let (always_base, items_base) = bases(sdf);
         let params = layout::params(scene, sdf, settings, always_base, items_base);
 
         let w = settings.width as u64;
@@ -411,22 +412,56 @@ impl GpuRenderer {
         }
         let pixel_bytes = band_rows as u64 * w * px_size;
 
+        let b = self.upload_buffers(sdf, &lights, &params, pixel_bytes)?;
+        Ok(GpuScene {
+            params,
+            uniform: b.uniform,
+            pixels: b.pixels,
+            staging: b.staging,
+            bind_group: b.bind_group,
+            band_rows,
+            accel: if bvh { "bvh".into() } else { "naive".into() },
+            upload_seconds: start.elapsed().as_secs_f64(),
+            bytes: b.bytes,
+        })
+    }
+
+    /// Creates the scene's buffers (the compiled scene byte for byte) and
+    /// the bind group, and waits until the device has them.
+    fn upload_buffers(
+        &self,
+        sdf: &CompiledSdf,
+        lights: &[GpuLight],
+        params: &Params,
+        pixel_bytes: u64,
+    ) -> Result<Uploaded, GpuError> {
+        let acc = &sdf.accels;
+        let bvh = acc.kind == raymarch::accel::AccelKind::Bvh;
+        // links ++ always ++ BVH items: three u32 arrays in one binding (offsets in Params).
+        let mut indices: Vec<u32> = Vec::with_capacity(sdf.links.len() + acc.always.len() + acc.bvh.items.len());
+        indices.extend_from_slice(&sdf.links);
+        indices.extend_from_slice(&acc.always);
+        indices.extend_from_slice(&acc.bvh.items);
+        debug_assert_eq!(params.always_base as usize, sdf.links.len());
+        debug_assert_eq!(params.items_base as usize, sdf.links.len() + acc.always.len());
+        let materials: Vec<GpuMaterial> = sdf.materials.iter().map(GpuMaterial::from).collect();
+        self.check_size("pixels", pixel_bytes)?;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let nodes = self.storage_buffer("nodes", &pad_to(&sdf.nodes))?;
         let indices_buf = self.storage_buffer("indices (links, union always-lists, BVH items)", &pad_to(&indices))?;
         let materials_buf = self.storage_buffer("materials", &pad_to(&materials))?;
-        let lights_buf = self.storage_buffer("lights", &pad_to(&lights))?;
+        let lights_buf = self.storage_buffer("lights", &pad_to(lights))?;
         let unions = self.storage_buffer("unions", &pad_to(if bvh { &acc.unions[..] } else { &[] }))?;
         let bvh_buf = self.storage_buffer("bvh", &pad_to(if bvh { &acc.bvh.nodes[..] } else { &[] }))?;
         let uniform = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
-            contents: bytemuck::bytes_of(&params),
+            contents: bytemuck::bytes_of(params),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
         let pixels = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("pixels"),
             size: pixel_bytes,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
         let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
@@ -456,15 +491,11 @@ impl GpuRenderer {
         self.queue.submit([]);
         self.wait()?;
         let bytes = buffers[..7].iter().map(|b| b.size()).sum();
-        Ok(GpuScene {
-            params,
+        Ok(Uploaded {
             uniform,
             pixels,
             staging,
             bind_group,
-            band_rows,
-            accel: if bvh { "bvh".into() } else { "naive".into() },
-            upload_seconds: start.elapsed().as_secs_f64(),
             bytes,
         })
     }
@@ -503,7 +534,7 @@ impl GpuRenderer {
         let gpu = match &self.timestamps {
             Some(t) => {
                 let ts = self.read_buffer(&t.read, 16)?;
-                let v: &[u64] = bytemuck::cast_slice(&ts);
+                let v: Vec<u64> = bytemuck::pod_collect_to_vec(&ts);
                 Some(v[1].saturating_sub(v[0]) as f64 * t.period_ns * 1e-9)
             }
             None => None,
@@ -558,7 +589,7 @@ impl GpuRenderer {
             enc.copy_buffer_to_buffer(&s.pixels, 0, &s.staging, 0, size);
             self.queue.submit([enc.finish()]);
             let bytes = self.read_buffer(&s.staging, size)?;
-            let px: &[GpuPixel] = bytemuck::cast_slice(&bytes);
+            let px: Vec<GpuPixel> = bytemuck::pod_collect_to_vec(&bytes);
             let base = row0 as usize * w as usize;
             for (k, p) in px.iter().enumerate() {
                 let i = base + k;
@@ -588,6 +619,71 @@ impl GpuRenderer {
         self.render_uploaded(&s, aovs)
     }
 
+    /// Evaluates `sdf` at `points` on the GPU: the distance and the blended
+    /// material, as [`CompiledSdf::distance`] and [`CompiledSdf::surface`]
+    /// give them on the CPU. For tests and debugging.
+    pub fn probe(&mut self, sdf: &CompiledSdf, points: &[glam::Vec3]) -> Result<Vec<Probe>, GpuError> {
+        layout::check(sdf)?;
+        if points.is_empty() {
+            return Ok(Vec::new());
+        }
+        if self.probe.is_none() {
+            let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+            let p = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some("raymarch probe"),
+                layout: Some(&self.pipeline_layout),
+                module: &self.module,
+                entry_point: Some("probe"),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+            if let Some(e) = block(scope.pop()) {
+                return Err(GpuError::Shader(e.to_string()));
+            }
+            self.probe = Some(p);
+        }
+        let (always_base, items_base) = bases(sdf);
+        let mut params = Params::zeroed();
+        params.width = points.len() as u32;
+        params.height = 1;
+        params.root = sdf.root;
+        params.always_base = always_base;
+        params.items_base = items_base;
+        if sdf.accels.kind == raymarch::accel::AccelKind::Bvh {
+            params.flags |= layout::P_ACCEL;
+        }
+        let input: Vec<GpuPixel> = points
+            .iter()
+            .map(|p| GpuPixel {
+                color: p.to_array(),
+                ..GpuPixel::zeroed()
+            })
+            .collect();
+        let bytes = bytemuck::cast_slice::<GpuPixel, u8>(&input);
+        let b = self.upload_buffers(sdf, &[], &params, bytes.len() as u64)?;
+        self.queue.write_buffer(&b.pixels, 0, bytes);
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_pipeline(self.probe.as_ref().expect("created above"));
+            pass.set_bind_group(0, &b.bind_group, &[]);
+            pass.dispatch_workgroups((points.len() as u32).div_ceil(64), 1, 1);
+        }
+        enc.copy_buffer_to_buffer(&b.pixels, 0, &b.staging, 0, bytes.len() as u64);
+        self.queue.submit([enc.finish()]);
+        let out = self.read_buffer(&b.staging, bytes.len() as u64)?;
+        Ok(bytemuck::pod_collect_to_vec::<u8, GpuPixel>(&out)
+            .iter()
+            .map(|o| Probe {
+                distance: o.depth,
+                surface_distance: f32::from_bits(o.steps),
+                color: glam::Vec3::from_array(o.normal),
+                roughness: o.color[0],
+                metallic: o.color[1],
+            })
+            .collect())
+    }
+
     /// Benchmark: uploads once, renders one untimed warm-up frame, then
     /// `runs` timed frames (no readback, no AOV ray).
     pub fn time_frames(
@@ -610,8 +706,11 @@ impl GpuRenderer {
             }
             Ok((wall, gpu))
         };
+        let warm = Instant::now();
         frame(self)?;
+        let warm_up_seconds = warm.elapsed().as_secs_f64();
         let mut out = FrameTimes {
+            warm_up_seconds,
             adapter: self.adapter_info(),
             compile_seconds: self.compile_seconds,
             upload_seconds: s.upload_seconds,
@@ -627,6 +726,35 @@ impl GpuRenderer {
         }
         Ok(out)
     }
+}
+
+/// Where the always lists and the BVH items start in the `indices` buffer.
+fn bases(sdf: &CompiledSdf) -> (u32, u32) {
+    let l = sdf.links.len() as u32;
+    (l, l + sdf.accels.always.len() as u32)
+}
+
+struct Uploaded {
+    uniform: wgpu::Buffer,
+    pixels: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    bytes: u64,
+}
+
+/// The distance and material at one point, as the GPU evaluates them ([`GpuRenderer::probe`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Probe {
+    /// The distance (the evaluator of the marching loop).
+    pub distance: f32,
+    /// The distance from the material evaluator (the same tree, carrying materials).
+    pub surface_distance: f32,
+    /// The blended base colour.
+    pub color: glam::Vec3,
+    /// The blended roughness.
+    pub roughness: f32,
+    /// The blended metalness.
+    pub metallic: f32,
 }
 
 fn describe(info: &wgpu::AdapterInfo) -> String {

@@ -105,9 +105,7 @@ fn bad_scenes_fail_the_same_way_from_a_string() {
     for name in files() {
         let text = std::fs::read_to_string(dir().join(&name)).unwrap();
         let from_text = scene::parse(&text).map(|_| ()).map_err(|e| e.to_string());
-        let from_file = scene::load(&dir().join(&name))
-            .map(|_| ())
-            .map_err(|e| e.to_string());
+        let from_file = scene::load(&dir().join(&name)).map(|_| ()).map_err(|e| e.to_string());
         assert_eq!(from_text, from_file, "{name}");
     }
 }

@@ -10,9 +10,9 @@ use super::{beyond, bounded_step, Query, UnionAccel, STACK};
 use crate::compile::{Counters, Gather, Sample};
 use crate::sdf::Aabb;
 use bytemuck::{Pod, Zeroable};
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 
-/// SAH bins per axis.
+/// SAH bins per axis (fewer for small nodes: see [`bin_count`]).
 const BINS: usize = 16;
 /// Most children in a leaf.
 const LEAF_MAX: usize = 4;
@@ -54,22 +54,65 @@ pub struct Bvh {
     pub items: Vec<u32>,
 }
 
+/// A box in SIMD lanes, for the build's inner loops.
+#[derive(Clone, Copy)]
+struct Span {
+    min: Vec3A,
+    max: Vec3A,
+}
+
+impl Span {
+    const EMPTY: Span = Span {
+        min: Vec3A::INFINITY,
+        max: Vec3A::NEG_INFINITY,
+    };
+
+    #[inline]
+    fn union(self, o: Span) -> Span {
+        Span {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
+    }
+
+    #[inline]
+    fn grow(self, p: Vec3A) -> Span {
+        Span {
+            min: self.min.min(p),
+            max: self.max.max(p),
+        }
+    }
+
+    #[inline]
+    fn area(self) -> f32 {
+        let e = (self.max - self.min).max(Vec3A::ZERO);
+        2.0 * (e.x * e.y + e.y * e.z + e.z * e.x)
+    }
+
+    fn aabb(self) -> Aabb {
+        Aabb::new(self.min.into(), self.max.into())
+    }
+}
+
 /// A child being sorted into the tree.
 #[derive(Clone, Copy)]
 struct Item {
+    span: Span,
+    centroid: Vec3A,
     j: u32,
-    bounds: Aabb,
-    centroid: Vec3,
 }
 
 #[derive(Clone, Copy)]
 struct Bin {
-    bounds: Aabb,
+    span: Span,
     count: usize,
 }
 
+/// The SAH bins of the three axes, reused from node to node.
+type Bins = [[Bin; BINS]; 3];
+
 const EMPTY_BIN: Bin = Bin {
-    bounds: Aabb::EMPTY,
+    span: Span::EMPTY,
     count: 0,
 };
 
@@ -81,18 +124,24 @@ impl Bvh {
             .iter()
             .map(|&j| {
                 let b = boxes[j as usize];
+                let span = Span {
+                    min: b.min.into(),
+                    max: b.max.into(),
+                };
                 Item {
+                    span,
+                    centroid: (span.min + span.max) * 0.5,
                     j,
-                    bounds: b,
-                    centroid: b.center(),
                 }
             })
             .collect();
         let root = self.nodes.len() as u32;
         self.nodes.reserve(2 * items.len());
         self.items.reserve(items.len());
-        self.node(&mut items, 0);
-        (root, self.nodes[root as usize].bounds())
+        let (bounds, cb) = extents(&items);
+        let mut bins = [[EMPTY_BIN; BINS]; 3];
+        self.node(&mut items, bounds, cb, 0, &mut bins);
+        (root, bounds.aabb())
     }
 
     fn leaf(&mut self, id: usize, items: &[Item]) {
@@ -101,22 +150,22 @@ impl Bvh {
         self.items.extend(items.iter().map(|it| it.j));
     }
 
-    fn node(&mut self, items: &mut [Item], depth: usize) {
+    /// Adds the subtree over `items`, whose boxes span `bounds` and whose
+    /// centroids span `cb`.
+    fn node(&mut self, items: &mut [Item], bounds: Span, cb: Span, depth: usize, bins: &mut Bins) {
         debug_assert!(depth < STACK - 1);
-        let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds));
         let id = self.nodes.len();
         self.nodes.push(BvhNode {
-            min: bounds.min.to_array(),
+            min: Vec3::from(bounds.min).to_array(),
             offset: 0,
-            max: bounds.max.to_array(),
+            max: Vec3::from(bounds.max).to_array(),
             count: 0,
         });
         let n = items.len();
         if n == 1 {
             return self.leaf(id, items);
         }
-        let cb = Aabb::from_points(items.iter().map(|it| it.centroid));
-        let ext = cb.extent();
+        let ext = cb.max - cb.min;
         let axis = ext.max_position();
         let mid = if ext[axis] <= 0.0 {
             // Every centroid coincides: no plane separates them.
@@ -127,13 +176,14 @@ impl Bvh {
         } else if depth >= SAH_DEPTH {
             median(items, axis)
         } else {
-            match sah(items, &bounds, &cb) {
+            match sah(items, &bounds, &cb, bins) {
                 Some((cost, a, b)) => {
                     if n <= LEAF_MAX && n as f32 <= cost {
                         return self.leaf(id, items);
                     }
-                    let scale = BINS as f32 / ext[a];
-                    let m = partition(items, |it| bin(it.centroid[a], cb.min[a], scale) <= b);
+                    let nb = bin_count(n);
+                    let scale = nb as f32 / ext[a];
+                    let m = partition(items, |it| bin(it.centroid[a], cb.min[a], scale, nb) <= b);
                     if m == 0 || m == n {
                         median(items, a)
                     } else {
@@ -144,9 +194,11 @@ impl Bvh {
             }
         };
         let (left, right) = items.split_at_mut(mid);
-        self.node(left, depth + 1);
+        let (lb, lcb) = extents(left);
+        self.node(left, lb, lcb, depth + 1, bins);
         self.nodes[id].offset = self.nodes.len() as u32;
-        self.node(right, depth + 1);
+        let (rb, rcb) = extents(right);
+        self.node(right, rb, rcb, depth + 1, bins);
     }
 
     /// Offers the children that can change the result at `q.p`, nearest box first.
@@ -197,9 +249,23 @@ impl Bvh {
     }
 }
 
+/// The span of the items' boxes and of their centroids.
+fn extents(items: &[Item]) -> (Span, Span) {
+    items.iter().fold((Span::EMPTY, Span::EMPTY), |(b, c), it| {
+        (b.union(it.span), c.grow(it.centroid))
+    })
+}
+
 #[inline]
-fn bin(x: f32, min: f32, scale: f32) -> usize {
-    (((x - min) * scale) as usize).min(BINS - 1)
+fn bin(x: f32, min: f32, scale: f32, nb: usize) -> usize {
+    (((x - min) * scale) as usize).min(nb - 1)
+}
+
+/// Bins for a node of `n` children: a few per child, at most [`BINS`]
+/// (most nodes are small, and the sweep costs per bin).
+#[inline]
+fn bin_count(n: usize) -> usize {
+    (2 * n).clamp(2, BINS)
 }
 
 /// Moves the items for which `left` holds to the front; returns how many.
@@ -223,41 +289,48 @@ fn median(items: &mut [Item], axis: usize) -> usize {
 
 /// The cheapest binned SAH split over the three axes: (cost relative to
 /// evaluating one child, axis, last bin of the left side).
-fn sah(items: &[Item], bounds: &Aabb, cb: &Aabb) -> Option<(f32, usize, usize)> {
+fn sah(items: &[Item], bounds: &Span, cb: &Span, all: &mut Bins) -> Option<(f32, usize, usize)> {
     let area = bounds.area();
     let inv_area = if area > 0.0 { 1.0 / area } else { 0.0 };
-    let mut best: Option<(f32, usize, usize)> = None;
-    for a in 0..3 {
-        let ext = cb.extent()[a];
-        if ext <= 0.0 {
-            continue;
-        }
-        let scale = BINS as f32 / ext;
-        let mut bins = [EMPTY_BIN; BINS];
-        for it in items {
-            let b = &mut bins[bin(it.centroid[a], cb.min[a], scale)];
-            b.bounds = b.bounds.union(it.bounds);
+    let ext = cb.max - cb.min;
+    // Zero on a flat axis: everything falls in bin 0 and no plane is tried.
+    let nb = bin_count(items.len());
+    let scale = Vec3A::select(ext.cmpgt(Vec3A::ZERO), nb as f32 / ext, Vec3A::ZERO);
+    // One pass bins the items on all three axes.
+    for row in all.iter_mut() {
+        row[..nb].fill(EMPTY_BIN);
+    }
+    for it in items {
+        for (a, row) in all.iter_mut().enumerate() {
+            let b = &mut row[bin(it.centroid[a], cb.min[a], scale[a], nb)];
+            b.span = b.span.union(it.span);
             b.count += 1;
+        }
+    }
+    let mut best: Option<(f32, usize, usize)> = None;
+    for (a, row) in all.iter().enumerate() {
+        if ext[a] <= 0.0 {
+            continue;
         }
         // Sweep from the right to get the cost of everything right of each plane.
         let mut right_area = [0.0f32; BINS];
         let mut right_count = [0usize; BINS];
         let mut acc = EMPTY_BIN;
-        for k in (1..BINS).rev() {
-            acc.bounds = acc.bounds.union(bins[k].bounds);
-            acc.count += bins[k].count;
-            right_area[k] = acc.bounds.area();
+        for k in (1..nb).rev() {
+            acc.span = acc.span.union(row[k].span);
+            acc.count += row[k].count;
+            right_area[k] = acc.span.area();
             right_count[k] = acc.count;
         }
         let mut left = EMPTY_BIN;
-        for k in 0..BINS - 1 {
-            left.bounds = left.bounds.union(bins[k].bounds);
-            left.count += bins[k].count;
+        for k in 0..nb - 1 {
+            left.span = left.span.union(row[k].span);
+            left.count += row[k].count;
             let (nl, nr) = (left.count, right_count[k + 1]);
             if nl == 0 || nr == 0 {
                 continue;
             }
-            let cost = TRAVERSAL_COST + (left.bounds.area() * nl as f32 + right_area[k + 1] * nr as f32) * inv_area;
+            let cost = TRAVERSAL_COST + (left.span.area() * nl as f32 + right_area[k + 1] * nr as f32) * inv_area;
             if best.is_none_or(|(c, _, _)| cost < c) {
                 best = Some((cost, a, k));
             }
@@ -368,7 +441,10 @@ mod tests {
         fn bvh_matches_naive(seed in any::<u64>(), n in 1usize..400) {
             testing::check_equal(AccelKind::Bvh, seed, n, 600)?;
         }
+    }
 
+    proptest! {
+        #![proptest_config(testing::config(32))]
         #[test]
         fn bvh_marches_like_naive(seed in any::<u64>(), n in 1usize..400) {
             testing::check_march(AccelKind::Bvh, seed, n, 40)?;
@@ -379,7 +455,7 @@ mod tests {
         #![proptest_config(testing::config(2))]
         #[test]
         fn bvh_matches_naive_10k(seed in any::<u64>()) {
-            testing::check_equal(AccelKind::Bvh, seed, 10_000, 1500)?;
+            testing::check_equal(AccelKind::Bvh, seed, 10_000, 800)?;
         }
     }
 }

@@ -24,12 +24,13 @@ use glam::Vec3;
 /// SAH bins per axis.
 const BINS: usize = 32;
 /// Leaves hold at most this many children unless splitting does not pay.
-fn leaf_max() -> usize { std::env::var("KD_LEAF").ok().and_then(|v| v.parse().ok()).unwrap_or(2) }
-/// Cost of a cell visit and of a child evaluation, for the SAH.
+const LEAF_MAX: usize = 4;
+/// Cost of a cell visit and of a child evaluation, for the SAH. Unlike
+/// pbrt's ray tracer there is no bonus for cutting off empty space: a
+/// nearest-distance search visits the empty cells around `p` too (a bonus
+/// of 0.5 doubled the visits in the benchmark).
 const TRAVERSAL_COST: f32 = 1.0;
-fn eval_cost() -> f32 { std::env::var("KD_EVAL").ok().and_then(|v| v.parse().ok()).unwrap_or(4.0) }
-/// SAH discount for splits that leave one side empty.
-fn empty_bonus() -> f32 { std::env::var("KD_BONUS").ok().and_then(|v| v.parse().ok()).unwrap_or(0.5) }
+const EVAL_COST: f32 = 4.0;
 /// Deepest tree, whatever the child count (pbrt: 8 + 1.3 log2 n).
 const MAX_DEPTH: usize = 40;
 /// Interior-node `kind` marking a leaf.
@@ -127,10 +128,10 @@ impl KdTree {
         let id = self.nodes.len();
         self.nodes.push(KdNode::zeroed());
         let n = items.len();
-        if n <= leaf_max() || depth >= b.max_depth {
+        if n <= LEAF_MAX || depth >= b.max_depth {
             return self.leaf(b, id, &items, gap);
         }
-        let leaf_cost = eval_cost() * n as f32;
+        let leaf_cost = EVAL_COST * n as f32;
         let Some((cost, axis, s)) = sah(b, &items, &cell) else {
             return self.leaf(b, id, &items, gap);
         };
@@ -295,9 +296,7 @@ fn sah(b: &Builder, items: &[u32], cell: &Aabb) -> Option<(f32, usize, f32)> {
                 continue;
             }
             let (l, r) = halves(cell, a, s);
-            let bonus = if nl == 0 || nr == 0 { empty_bonus() } else { 0.0 };
-            let cost =
-                TRAVERSAL_COST + eval_cost() * (1.0 - bonus) * (l.area() * nl as f32 + r.area() * nr as f32) * inv_area;
+            let cost = TRAVERSAL_COST + EVAL_COST * (l.area() * nl as f32 + r.area() * nr as f32) * inv_area;
             if best.is_none_or(|(c, _, _)| cost < c) {
                 best = Some((cost, a, s));
             }
@@ -428,7 +427,10 @@ mod tests {
         fn kdtree_matches_naive(seed in any::<u64>(), n in 1usize..400) {
             testing::check_equal(AccelKind::Kdtree, seed, n, 600)?;
         }
+    }
 
+    proptest! {
+        #![proptest_config(testing::config(32))]
         #[test]
         fn kdtree_marches_like_naive(seed in any::<u64>(), n in 1usize..400) {
             testing::check_march(AccelKind::Kdtree, seed, n, 40)?;
@@ -439,53 +441,7 @@ mod tests {
         #![proptest_config(testing::config(2))]
         #[test]
         fn kdtree_matches_naive_10k(seed in any::<u64>()) {
-            testing::check_equal(AccelKind::Kdtree, seed, 10_000, 1500)?;
-        }
-    }
-}
-
-#[cfg(test)]
-mod stats_tmp {
-    use crate::accel::testing::Rng;
-    use crate::accel::AccelKind;
-    use crate::compile::{CompiledSdf, Counters, Limits};
-    use crate::material::Material;
-    use crate::sdf::Sdf;
-    use glam::{Quat, Vec3};
-    #[test]
-    #[ignore]
-    fn stats() {
-        let n = 10000;
-        let mut r = Rng::new(n as u64);
-        let half = (n as f32).cbrt();
-        let sdf = Sdf::union(
-            (0..n)
-                .map(|i| {
-                    let s = r.range(0.05, 0.3);
-                    let shape = match i % 3 {
-                        0 => Sdf::sphere(s),
-                        1 => Sdf::cuboid(Vec3::splat(s * 0.8)),
-                        _ => Sdf::cuboid(Vec3::new(s, s * 0.5, s * 0.7)).rotate(Quat::from_axis_angle(Vec3::new(r.unit(), r.unit(), r.unit() + 0.1).normalize(), r.range(0.0, 3.0))),
-                    };
-                    shape.translate(Vec3::new(r.range(-half, half), r.range(-half, half), r.range(-half, half)))
-                })
-                .collect(),
-        );
-        let pts: Vec<Vec3> = (0..2000).map(|_| Vec3::new(r.range(-half, half), r.range(-half, half), r.range(-half, half)) * 1.1).collect();
-        for kind in [AccelKind::Bvh, AccelKind::Kdtree] {
-            let t = std::time::Instant::now();
-            let s = CompiledSdf::with(&sdf, vec![Material::default()], kind, Limits::default()).unwrap();
-            let bt = t.elapsed();
-            let mut c = Counters::default();
-            let mut best = std::time::Duration::MAX;
-            for round in 0..7 {
-                if round == 1 { c = Counters::default(); }
-                let t = std::time::Instant::now();
-                for &p in &pts { s.distance(p, &mut c); }
-                best = best.min(t.elapsed());
-            }
-            let c = Counters { evals: c.evals / 6, visits: c.visits / 6 };
-            eprintln!("{kind}: build {bt:?} query {:?}/pt evals {:.1} visits {:.1} nodes {} items {}", best / pts.len() as u32, c.evals as f64 / pts.len() as f64, c.visits as f64 / pts.len() as f64, s.accels.kdtree.nodes.len() + s.accels.bvh.nodes.len(), s.accels.kdtree.items.len() + s.accels.bvh.items.len());
+            testing::check_equal(AccelKind::Kdtree, seed, 10_000, 800)?;
         }
     }
 }

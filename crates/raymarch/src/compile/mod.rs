@@ -109,6 +109,14 @@ pub struct CompileError {
     pub message: String,
 }
 
+/// Deepest tree [`CompiledSdf::with`] accepts by default, counted in
+/// [`Sdf`] nodes from the root to a leaf (every wrapper counts: transform,
+/// material, round...). Compilation and evaluation recurse once per level,
+/// so the depth is bounded to keep them far from the end of the stack; a
+/// scene file cannot nest deeper than about 63 nodes of 5 levels each
+/// (`scene::MAX_DEPTH`), well inside it.
+pub const MAX_DEPTH: usize = 512;
+
 /// Limits on what a tree may hold.
 #[derive(Clone, Copy, Debug)]
 pub struct Limits {
@@ -116,6 +124,13 @@ pub struct Limits {
     pub max_nodes: usize,
     /// Most copies one limited repetition may make.
     pub max_repeat: u64,
+    /// Deepest tree, in [`Sdf`] levels (see [`MAX_DEPTH`]).
+    pub max_depth: usize,
+    /// Most copies of one child a single distance query may evaluate
+    /// through nested repetitions: each repetition evaluates its child in
+    /// up to two cells per repeated axis (the neighbour check), so nesting
+    /// multiplies the cost. 4096 allows four nested 3-axis repetitions.
+    pub max_cells: u64,
 }
 
 impl Default for Limits {
@@ -123,6 +138,8 @@ impl Default for Limits {
         Limits {
             max_nodes: 4_000_000,
             max_repeat: 1_000_000,
+            max_depth: MAX_DEPTH,
+            max_cells: 4096,
         }
     }
 }
@@ -166,6 +183,8 @@ impl CompiledSdf {
             links: Vec::new(),
             materials: materials.len() as u32,
             limits,
+            depth: 0,
+            cells: 1,
         };
         let root = c.compile(sdf, &mut String::new())?;
         let mut out = CompiledSdf {
@@ -211,6 +230,11 @@ struct Compiler {
     links: Vec<u32>,
     materials: u32,
     limits: Limits,
+    /// Levels of the tree above the node being compiled.
+    depth: usize,
+    /// Copies of the node being compiled that one query evaluates (the
+    /// product of the enclosing repetitions' cells).
+    cells: u64,
 }
 
 fn err(path: &str, field: &str, message: impl Into<String>) -> CompileError {
@@ -297,9 +321,26 @@ impl Compiler {
     }
 
     fn compile(&mut self, sdf: &Sdf, path: &mut String) -> Result<u32, CompileError> {
+        if self.depth >= self.limits.max_depth {
+            // The path is as deep as the tree; its first steps say where.
+            let mut shown: String = path.chars().take(120).collect();
+            if shown.len() < path.len() {
+                shown.push_str("...");
+            }
+            return Err(err(
+                &shown,
+                "",
+                format!(
+                    "the tree is nested deeper than {} levels",
+                    self.limits.max_depth
+                ),
+            ));
+        }
+        self.depth += 1;
         let mark = path.len();
         let r = self.compile_inner(sdf, path);
         path.truncate(mark);
+        self.depth -= 1;
         r
     }
 
@@ -570,8 +611,27 @@ impl Compiler {
                     spacing.x, spacing.y, spacing.z, cnt[0], cnt[1], cnt[2], 0., 0., 0., 0., 0., 0.,
                 ];
                 let id = self.push(op::REPEAT, params, path)?;
+                // Two cells per repeated axis (one where a count is 1).
+                let factor = (0..3)
+                    .filter(|&a| spacing[a] > 0.0 && count.is_none_or(|n| n[a] > 1))
+                    .fold(1u64, |f, _| f * 2);
+                let outer = self.cells;
+                if outer.saturating_mul(factor) > self.limits.max_cells {
+                    return Err(err(
+                        path,
+                        "repeat",
+                        format!(
+                            "nested repetitions would evaluate their child {} times per query, more than the limit of {}",
+                            outer.saturating_mul(factor),
+                            self.limits.max_cells
+                        ),
+                    ));
+                }
+                self.cells = outer * factor;
                 Self::segment(path, "repeat.child");
-                let c = self.compile(child, path)?;
+                let c = self.compile(child, path);
+                self.cells = outer;
+                let c = c?;
                 path.truncate(path.len() - ".child".len().min(path.len()));
                 let cn = *self.node(c);
                 let cb = cn.bounds();

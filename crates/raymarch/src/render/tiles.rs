@@ -29,6 +29,11 @@ pub(crate) fn render_tiles(it: &Integrator, w: u32, h: u32, opts: &RenderOptions
                 let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
                 for j in y0..y1 {
                     for i in x0..x1 {
+                        // Checked per pixel too: one tile of many samples
+                        // and steps can take long.
+                        if cancelled() {
+                            return None;
+                        }
                         px.push(it.pixel(i, j, opts.aovs, &mut st));
                     }
                 }

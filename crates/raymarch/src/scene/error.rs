@@ -5,8 +5,8 @@
 //! that do not apply (a syntax error has no meaningful path when it is at the
 //! top level) are left out.
 
-use super::locate::{self, Seg};
 pub use super::locate::Location;
+use super::locate::{self, Seg};
 use std::fmt;
 use std::path::PathBuf;
 
@@ -80,9 +80,7 @@ impl SceneError {
 
     /// The JSON path of the offending value, when there is one.
     pub fn path(&self) -> Option<&str> {
-        self.diagnostic()
-            .map(|d| d.path.as_str())
-            .filter(|p| !p.is_empty())
+        self.diagnostic().map(|d| d.path.as_str()).filter(|p| !p.is_empty())
     }
 
     /// Line and column of the offending value.
@@ -96,12 +94,10 @@ impl SceneError {
     }
 }
 
-/// A problem found after parsing: the path, and whether the location to
-/// report is the key (for a key that should not be there) or the value.
+/// A problem found after parsing: the path of the offending value.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Problem {
     pub path: Vec<Seg>,
-    pub at_key: bool,
     pub message: String,
 }
 
@@ -109,21 +105,15 @@ impl Problem {
     pub(crate) fn new(path: Vec<Seg>, message: impl Into<String>) -> Problem {
         Problem {
             path,
-            at_key: false,
             message: message.into(),
         }
     }
 
-    /// The error, located in `text` when there is one.
+    /// The error, located in `text` when there is one: at the value, or at
+    /// the deepest part of its path that the text has (a defaulted field
+    /// points at the object that leaves it out).
     pub(crate) fn into_error(self, text: Option<&str>) -> SceneError {
-        let location = text.map(|t| {
-            let f = locate::locate(t, &self.path);
-            let off = match (self.at_key, f.key) {
-                (true, Some(k)) if f.matched == self.path.len() => k,
-                _ => f.value,
-            };
-            locate::location(t, off)
-        });
+        let location = text.map(|t| locate::location(t, locate::locate(t, &self.path).value));
         SceneError::Invalid(Diagnostic {
             path: locate::display(&self.path),
             location,
@@ -133,10 +123,7 @@ impl Problem {
 }
 
 /// Maps a serde error to a located [`SceneError`].
-pub(crate) fn from_serde_path(
-    text: &str,
-    err: serde_path_to_error::Error<serde_json::Error>,
-) -> SceneError {
+pub(crate) fn from_serde_path(text: &str, err: serde_path_to_error::Error<serde_json::Error>) -> SceneError {
     use serde_path_to_error::Segment;
     let mut path = Vec::new();
     for seg in err.path().iter() {
@@ -212,28 +199,26 @@ pub(crate) fn from_serde(text: &str, mut path: Vec<Seg>, inner: serde_json::Erro
     } else if message.starts_with("unknown variant `") {
         let mut p = path.clone();
         p.push(Seg::Key("type".into()));
-        if !matches!(path.last(), Some(Seg::Key(k)) if k == "type")
-            && locate::locate(text, &p).matched == p.len()
-        {
+        if !matches!(path.last(), Some(Seg::Key(k)) if k == "type") && locate::locate(text, &p).matched == p.len() {
             path = p;
         }
         message = explain_unknown(&message);
     }
 
-    if let Some(name) = quoted(&message, "duplicate field `")
-        .or_else(|| quoted(&message, "duplicate material `"))
-    {
-        // serde stops right after the repeated key: point at its start.
-        let key_at = serde_at.and_then(|l| {
-            let end = offset_of(text, l)?;
-            text[..end].rfind(&format!("\"{name}\""))
-        });
-        path.push(Seg::Key(name));
-        return SceneError::Schema(Diagnostic {
-            path: locate::display(&path),
-            location: key_at.map(|o| locate::location(text, o)).or(serde_at),
-            message,
-        });
+    // A repeated key, or a node's second shape key: serde stops right after
+    // the key, so the key is the string that ends there.
+    if message.starts_with("duplicate ") || message.starts_with(super::file::SECOND_KEY) {
+        if let Some((at, key)) = serde_at
+            .and_then(|l| offset_of(text, l))
+            .and_then(|end| key_ending_at(text, end))
+        {
+            path.push(Seg::Key(key));
+            return SceneError::Schema(Diagnostic {
+                path: locate::display(&path),
+                location: Some(locate::location(text, at)),
+                message,
+            });
+        }
     }
 
     // Errors inside internally tagged enums (lights) lose the path below
@@ -264,14 +249,29 @@ pub(crate) fn from_serde(text: &str, mut path: Vec<Seg>, inner: serde_json::Erro
 /// Byte offset just after the last byte serde read at `l` (serde counts
 /// bytes in its column; [`locate::from_serde`] turned that into characters).
 fn offset_of(text: &str, l: Location) -> Option<usize> {
-    let line_start: usize = text
-        .split_inclusive('\n')
-        .take(l.line - 1)
-        .map(str::len)
-        .sum();
+    let line_start: usize = text.split_inclusive('\n').take(l.line - 1).map(str::len).sum();
     let line = text[line_start..].split('\n').next()?;
     let bytes: usize = line.chars().take(l.column).map(char::len_utf8).sum();
     Some(line_start + bytes)
+}
+
+/// The JSON string that ends just before byte `end`: its start and value.
+fn key_ending_at(text: &str, end: usize) -> Option<(usize, String)> {
+    let b = text.as_bytes();
+    if end < 2 || b.get(end - 1) != Some(&b'"') {
+        return None;
+    }
+    let mut i = end - 1;
+    while i > 0 {
+        i -= 1;
+        if b[i] == b'"' {
+            let backslashes = b[..i].iter().rev().take_while(|&&c| c == b'\\').count();
+            if backslashes % 2 == 0 {
+                return Some((i, serde_json::from_str(&text[i..end]).ok()?));
+            }
+        }
+    }
+    None
 }
 
 /// For a type error reported at an object that serde buffered (an
@@ -339,9 +339,7 @@ fn explain_unknown(message: &str) -> String {
         let what = message.split('`').next().unwrap_or("unknown field ");
         match hint {
             Some(h) => format!("{what}`{unknown}`, {h}"),
-            None => format!(
-                "{what}`{unknown}`: not a shape, operator or node key (`raymarch schema` lists them)"
-            ),
+            None => format!("{what}`{unknown}`: not a shape, operator or node key (`raymarch schema` lists them)"),
         }
     } else {
         match hint {

@@ -1,11 +1,14 @@
 //! The scene file's serde types: exactly what a `.json` scene may contain.
 //!
-//! Every struct denies unknown fields. A [`Node`] is one struct with an
-//! optional field per shape, operator and modifier key (not a `flatten`ed
-//! enum, which would lose both `deny_unknown_fields` and error positions);
-//! that a node holds exactly one shape or operator key is checked when it is
-//! lowered to an [`crate::sdf::Sdf`] (see `validate.rs`) and stated in the
-//! schema as a `oneOf` of `required` lists.
+//! Every struct denies unknown fields. A [`Node`] object has one shape or
+//! operator key and optional modifier keys. It is read by a hand-written
+//! visitor over the object's keys, not a `flatten`ed enum (which would lose
+//! both `deny_unknown_fields` and error positions) nor a derived struct with
+//! an `Option` per key (which costs about 800 bytes a node, 5× more, in
+//! scenes of a million objects). The visitor refuses unknown, repeated and
+//! second shape keys as it meets them, so errors point at the key. The
+//! schema is still derived: from `NodeSchema`, one optional property per
+//! key, plus a `oneOf` of one-key `required` lists (see `schema.rs`).
 
 use crate::material::Material;
 use crate::render::{Camera, Environment, Light, RenderSettings};
@@ -14,6 +17,7 @@ use crate::sdf::Blend;
 use glam::{Quat, Vec3};
 use schemars::JsonSchema;
 use serde::de::{self, value::SeqAccessDeserializer, Deserializer, MapAccess, SeqAccess, Visitor};
+use serde::ser::SerializeMap;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -68,9 +72,7 @@ impl<'de> Deserialize<'de> for Materials {
                 let mut out: Vec<(String, Material)> = Vec::new();
                 while let Some(name) = map.next_key::<String>()? {
                     if out.iter().any(|(n, _)| *n == name) {
-                        return Err(de::Error::custom(format_args!(
-                            "duplicate material `{name}`"
-                        )));
+                        return Err(de::Error::custom(format_args!("duplicate material `{name}`")));
                     }
                     let m = map.next_value()?;
                     out.push((name, m));
@@ -82,99 +84,86 @@ impl<'de> Deserialize<'de> for Materials {
     }
 }
 
-/// Deserializes a present field as `Some`, so that `null` is refused.
-fn some<'de, D: Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<Option<T>, D::Error> {
-    T::deserialize(d).map(Some)
-}
-
-macro_rules! node {
+macro_rules! node_keys {
     ($( $(#[$m:meta])* $key:literal $field:ident : $ty:ident => $variant:ident ),* $(,)?) => {
-        /// A node of the SDF tree: exactly one shape or operator key, plus
-        /// optional modifiers (`translate`, `rotate`, `scale`, `material`,
-        /// `round`, `onion`).
-        #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
-        #[serde(deny_unknown_fields)]
-        pub struct Node {
+        /// The schema of [`Node`]: one optional property per key. Only the
+        /// schema is derived from it; [`Node`] itself stores the one shape or
+        /// operator as a [`NodeKind`], which keeps large scenes small.
+        #[derive(JsonSchema)]
+        #[schemars(rename = "Node", deny_unknown_fields)]
+        #[allow(dead_code)]
+        struct NodeSchema {
             $(
                 $(#[$m])*
-                #[serde(rename = $key, default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-                pub $field: Option<shape::$ty>,
+                #[serde(rename = $key)]
+                $field: Option<shape::$ty>,
             )*
             /// Union of the children: inside any of them.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub union: Option<Vec<Node>>,
+            union: Option<Vec<Node>>,
             /// Intersection of the children: inside all of them.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub intersect: Option<Vec<Node>>,
+            intersect: Option<Vec<Node>>,
             /// The first child minus all the others.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub subtract: Option<Vec<Node>>,
+            subtract: Option<Vec<Node>>,
             /// Inside exactly one of two children (folded left for more).
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub xor: Option<Vec<Node>>,
+            xor: Option<Vec<Node>>,
             /// Smooth union with blend radius `k`.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub smooth_union: Option<Smooth>,
+            smooth_union: Option<Smooth>,
             /// Smooth intersection with blend radius `k`.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub smooth_intersect: Option<Smooth>,
+            smooth_intersect: Option<Smooth>,
             /// The first child smoothly minus the others.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub smooth_subtract: Option<Smooth>,
+            smooth_subtract: Option<Smooth>,
             /// The child stretched by `size` on each side of the origin.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub elongate: Option<Elongate>,
+            elongate: Option<Elongate>,
             /// The child mirrored across coordinate planes.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub mirror: Option<Mirror>,
+            mirror: Option<Mirror>,
             /// The child repeated on a grid.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub repeat: Option<Repeat>,
+            repeat: Option<Repeat>,
             /// The child twisted around Y by `rate` radians per unit of height.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub twist: Option<Warp>,
+            twist: Option<Warp>,
             /// The child bent in the XY plane by `rate` radians per unit along X.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub bend: Option<Warp>,
+            bend: Option<Warp>,
             /// Translation [x, y, z], applied last.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub translate: Option<[f32; 3]>,
+            translate: Option<[f32; 3]>,
             /// Rotation, applied after the scale and before the translation.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub rotate: Option<Rotate>,
+            rotate: Option<Rotate>,
             /// Scale, applied first: a number (uniform) or [x, y, z] (a bound, not exact).
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub scale: Option<Scale>,
+            scale: Option<Scale>,
             /// Name of a material from `materials`; children without one inherit it.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub material: Option<String>,
+            material: Option<String>,
             /// Inflates the shape by this radius (rounds its edges), >= 0.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub round: Option<f32>,
+            round: Option<f32>,
             /// Keeps only a shell of this half thickness around the surface, >= 0.
-            #[serde(default, deserialize_with = "some", skip_serializing_if = "Option::is_none")]
-            pub onion: Option<f32>,
+            onion: Option<f32>,
         }
 
         /// The shape keys, as [`Shape::key`] names them.
         pub const SHAPE_KEYS: &[&str] = &[$($key),*];
 
-        impl Node {
-            /// The node's shapes (a valid node has at most one), with their keys.
-            pub fn shapes(&self) -> Vec<(&'static str, Shape)> {
-                let mut v = Vec::new();
-                $(
-                    if let Some(s) = self.$field {
-                        v.push(($key, Shape::$variant(s)));
-                    }
-                )*
-                v
+        /// Every key a node may have: shapes, operators, then modifiers.
+        pub const NODE_KEYS: &[&str] = &[
+            $($key,)*
+            "union", "intersect", "subtract", "xor",
+            "smooth_union", "smooth_intersect", "smooth_subtract",
+            "elongate", "mirror", "repeat", "twist", "bend",
+            "translate", "rotate", "scale", "material", "round", "onion",
+        ];
+
+        fn shape_value<'de, A: MapAccess<'de>>(key: &str, map: &mut A) -> Result<Shape, A::Error> {
+            Ok(match key {
+                $($key => Shape::$variant(map.next_value()?),)*
+                _ => unreachable!("{key} is not a shape key"),
+            })
+        }
+
+        fn serialize_shape<M: SerializeMap>(s: &Shape, map: &mut M) -> Result<(), M::Error> {
+            match s {
+                $(Shape::$variant(p) => map.serialize_entry($key, p),)*
             }
         }
     };
 }
 
-node! {
+node_keys! {
     /// Half-space below a plane.
     "plane" plane: Plane => Plane,
     /// Sphere.
@@ -235,33 +224,275 @@ pub const OPERATOR_KEYS: &[&str] = &[
     "bend",
 ];
 
+/// The modifier keys, which any node may have.
+pub const MODIFIER_KEYS: &[&str] = &["translate", "rotate", "scale", "material", "round", "onion"];
+
+/// A node of the SDF tree: exactly one shape or operator ([`NodeKind`]),
+/// plus optional modifiers. In the file it is one object:
+/// `{"sphere": {"radius": 1}, "translate": [0, 1, 0], "material": "red"}`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Node {
+    /// The shape or operator.
+    pub kind: NodeKind,
+    /// Translation [x, y, z], applied last.
+    pub translate: Option<[f32; 3]>,
+    /// Rotation, applied after the scale and before the translation.
+    pub rotate: Option<Rotate>,
+    /// Scale, applied first.
+    pub scale: Option<Scale>,
+    /// Name of a material from the file's `materials`.
+    pub material: Option<String>,
+    /// Inflate by this radius.
+    pub round: Option<f32>,
+    /// Shell of this half thickness.
+    pub onion: Option<f32>,
+}
+
+/// The shape or operator of a [`Node`]; the variant is the node's key.
+#[derive(Clone, Debug, PartialEq)]
+pub enum NodeKind {
+    /// A primitive (`sphere`, `box`, ...).
+    Shape(Shape),
+    /// `union`: inside any child.
+    Union(Vec<Node>),
+    /// `intersect`: inside every child.
+    Intersect(Vec<Node>),
+    /// `subtract`: the first child minus the others.
+    Subtract(Vec<Node>),
+    /// `xor`: inside exactly one of two children.
+    Xor(Vec<Node>),
+    /// `smooth_union`.
+    SmoothUnion(Smooth),
+    /// `smooth_intersect`.
+    SmoothIntersect(Smooth),
+    /// `smooth_subtract`.
+    SmoothSubtract(Smooth),
+    /// `elongate`.
+    Elongate(Elongate),
+    /// `mirror`.
+    Mirror(Mirror),
+    /// `repeat`.
+    Repeat(Repeat),
+    /// `twist`.
+    Twist(Warp),
+    /// `bend`.
+    Bend(Warp),
+}
+
+impl NodeKind {
+    /// The key naming this shape or operator in a scene file.
+    pub fn key(&self) -> &'static str {
+        match self {
+            NodeKind::Shape(s) => s.key(),
+            NodeKind::Union(_) => "union",
+            NodeKind::Intersect(_) => "intersect",
+            NodeKind::Subtract(_) => "subtract",
+            NodeKind::Xor(_) => "xor",
+            NodeKind::SmoothUnion(_) => "smooth_union",
+            NodeKind::SmoothIntersect(_) => "smooth_intersect",
+            NodeKind::SmoothSubtract(_) => "smooth_subtract",
+            NodeKind::Elongate(_) => "elongate",
+            NodeKind::Mirror(_) => "mirror",
+            NodeKind::Repeat(_) => "repeat",
+            NodeKind::Twist(_) => "twist",
+            NodeKind::Bend(_) => "bend",
+        }
+    }
+}
+
 impl Node {
-    /// The shape and operator keys present, in [`SHAPE_KEYS`] then
-    /// [`OPERATOR_KEYS`] order (a valid node has exactly one).
-    pub fn keys(&self) -> Vec<&'static str> {
-        let ops = [
-            self.union.is_some(),
-            self.intersect.is_some(),
-            self.subtract.is_some(),
-            self.xor.is_some(),
-            self.smooth_union.is_some(),
-            self.smooth_intersect.is_some(),
-            self.smooth_subtract.is_some(),
-            self.elongate.is_some(),
-            self.mirror.is_some(),
-            self.repeat.is_some(),
-            self.twist.is_some(),
-            self.bend.is_some(),
-        ];
-        let mut keys: Vec<&'static str> = self.shapes().into_iter().map(|(k, _)| k).collect();
-        keys.extend(
-            OPERATOR_KEYS
-                .iter()
-                .zip(ops)
-                .filter(|&(_, on)| on)
-                .map(|(k, _)| *k),
-        );
-        keys
+    /// A node with no modifiers.
+    pub fn new(kind: NodeKind) -> Node {
+        Node {
+            kind,
+            translate: None,
+            rotate: None,
+            scale: None,
+            material: None,
+            round: None,
+            onion: None,
+        }
+    }
+}
+
+impl From<Shape> for Node {
+    fn from(s: Shape) -> Node {
+        Node::new(NodeKind::Shape(s))
+    }
+}
+
+impl JsonSchema for Node {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "Node".into()
+    }
+    fn json_schema(generator: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        NodeSchema::json_schema(generator)
+    }
+}
+
+impl Serialize for Node {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut m = s.serialize_map(None)?;
+        match &self.kind {
+            NodeKind::Shape(sh) => serialize_shape(sh, &mut m)?,
+            NodeKind::Union(c) | NodeKind::Intersect(c) | NodeKind::Subtract(c) | NodeKind::Xor(c) => {
+                m.serialize_entry(self.kind.key(), c)?
+            }
+            NodeKind::SmoothUnion(v) | NodeKind::SmoothIntersect(v) | NodeKind::SmoothSubtract(v) => {
+                m.serialize_entry(self.kind.key(), v)?
+            }
+            NodeKind::Elongate(v) => m.serialize_entry("elongate", v)?,
+            NodeKind::Mirror(v) => m.serialize_entry("mirror", v)?,
+            NodeKind::Repeat(v) => m.serialize_entry("repeat", v)?,
+            NodeKind::Twist(v) | NodeKind::Bend(v) => m.serialize_entry(self.kind.key(), v)?,
+        }
+        if let Some(v) = &self.translate {
+            m.serialize_entry("translate", v)?;
+        }
+        if let Some(v) = &self.rotate {
+            m.serialize_entry("rotate", v)?;
+        }
+        if let Some(v) = &self.scale {
+            m.serialize_entry("scale", v)?;
+        }
+        if let Some(v) = &self.material {
+            m.serialize_entry("material", v)?;
+        }
+        if let Some(v) = &self.round {
+            m.serialize_entry("round", v)?;
+        }
+        if let Some(v) = &self.onion {
+            m.serialize_entry("onion", v)?;
+        }
+        m.end()
+    }
+}
+
+/// A key of a node object, checked against [`NODE_KEYS`].
+struct NodeKey(&'static str);
+
+impl<'de> Deserialize<'de> for NodeKey {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = NodeKey;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a shape, operator or modifier key")
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<NodeKey, E> {
+                NODE_KEYS
+                    .iter()
+                    .find(|k| **k == v)
+                    .map(|k| NodeKey(k))
+                    .ok_or_else(|| E::unknown_field(v, NODE_KEYS))
+            }
+        }
+        d.deserialize_identifier(V)
+    }
+}
+
+/// The message of a node with no shape or operator key.
+pub(crate) fn no_key_message() -> String {
+    format!(
+        "a node must have exactly one shape or operator key, and this one has none \
+         (shapes: {}; operators: {})",
+        SHAPE_KEYS.join(", "),
+        OPERATOR_KEYS.join(", ")
+    )
+}
+
+/// The start of the message of a node with a second shape or operator key.
+pub(crate) const SECOND_KEY: &str = "a node must have exactly one shape or operator key";
+
+impl<'de> Deserialize<'de> for Node {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Node;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a node: an object with one shape or operator key")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Node, A::Error> {
+                fn once<T, E: de::Error>(slot: &Option<T>, key: &'static str) -> Result<(), E> {
+                    match slot {
+                        Some(_) => Err(E::duplicate_field(key)),
+                        None => Ok(()),
+                    }
+                }
+                let mut kind: Option<NodeKind> = None;
+                let (mut translate, mut rotate, mut scale) = (None, None, None);
+                let (mut material, mut round, mut onion) = (None, None, None);
+                while let Some(NodeKey(key)) = map.next_key()? {
+                    match key {
+                        "translate" => {
+                            once(&translate, key)?;
+                            translate = Some(map.next_value()?);
+                        }
+                        "rotate" => {
+                            once(&rotate, key)?;
+                            rotate = Some(map.next_value()?);
+                        }
+                        "scale" => {
+                            once(&scale, key)?;
+                            scale = Some(map.next_value()?);
+                        }
+                        "material" => {
+                            once(&material, key)?;
+                            material = Some(map.next_value()?);
+                        }
+                        "round" => {
+                            once(&round, key)?;
+                            round = Some(map.next_value()?);
+                        }
+                        "onion" => {
+                            once(&onion, key)?;
+                            onion = Some(map.next_value()?);
+                        }
+                        _ => {
+                            if let Some(k) = &kind {
+                                let first = k.key();
+                                return Err(if first == key {
+                                    de::Error::duplicate_field(key)
+                                } else {
+                                    de::Error::custom(format_args!(
+                                        "{SECOND_KEY}, and this one already has `{first}` \
+                                         (combine several shapes with `union`)"
+                                    ))
+                                });
+                            }
+                            kind = Some(match key {
+                                "union" => NodeKind::Union(map.next_value()?),
+                                "intersect" => NodeKind::Intersect(map.next_value()?),
+                                "subtract" => NodeKind::Subtract(map.next_value()?),
+                                "xor" => NodeKind::Xor(map.next_value()?),
+                                "smooth_union" => NodeKind::SmoothUnion(map.next_value()?),
+                                "smooth_intersect" => NodeKind::SmoothIntersect(map.next_value()?),
+                                "smooth_subtract" => NodeKind::SmoothSubtract(map.next_value()?),
+                                "elongate" => NodeKind::Elongate(map.next_value()?),
+                                "mirror" => NodeKind::Mirror(map.next_value()?),
+                                "repeat" => NodeKind::Repeat(map.next_value()?),
+                                "twist" => NodeKind::Twist(map.next_value()?),
+                                "bend" => NodeKind::Bend(map.next_value()?),
+                                shape => NodeKind::Shape(shape_value(shape, &mut map)?),
+                            });
+                        }
+                    }
+                }
+                let Some(kind) = kind else {
+                    return Err(de::Error::custom(no_key_message()));
+                };
+                Ok(Node {
+                    kind,
+                    translate,
+                    rotate,
+                    scale,
+                    material,
+                    round,
+                    onion,
+                })
+            }
+        }
+        d.deserialize_struct("Node", NODE_KEYS, V)
     }
 }
 
@@ -402,8 +633,7 @@ impl Rotate {
         match *self {
             Rotate::AxisAngle { axis, degrees } => {
                 let a = Vec3::from_array(axis);
-                (a.is_finite() && a.length() > 1e-6)
-                    .then(|| Quat::from_axis_angle(a.normalize(), degrees.to_radians()))
+                (a.is_finite() && a.length() > 1e-6).then(|| Quat::from_axis_angle(a.normalize(), degrees.to_radians()))
             }
             Rotate::Euler { euler: [x, y, z] } => Some(
                 Quat::from_rotation_z(z.to_radians())
@@ -435,9 +665,9 @@ impl<'de> Deserialize<'de> for Rotate {
             + usize::from(r.quaternion.is_some());
         let err = |m: &str| Err(de::Error::custom(m));
         match (r.axis, r.degrees, r.euler, r.quaternion) {
-            _ if forms > 1 => err(
-                "give one form of rotation: `axis` and `degrees`, `euler`, or `quaternion`, not several",
-            ),
+            _ if forms > 1 => {
+                err("give one form of rotation: `axis` and `degrees`, `euler`, or `quaternion`, not several")
+            }
             (Some(axis), Some(degrees), None, None) => Ok(Rotate::AxisAngle { axis, degrees }),
             (Some(_), None, _, _) => err("`axis` needs `degrees`"),
             (None, Some(_), _, _) => err("`degrees` needs an `axis`"),

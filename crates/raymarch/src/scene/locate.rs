@@ -36,8 +36,7 @@ impl std::fmt::Display for Location {
 
 fn is_ident(k: &str) -> bool {
     !k.is_empty()
-        && k
-            .bytes()
+        && k.bytes()
             .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'$' || b == b'-')
 }
 
@@ -374,15 +373,13 @@ pub fn path_at(text: &str, off: usize) -> Vec<Seg> {
                 None => {}
             },
             b'"' => {
-                let at = c.i;
                 let Some(k) = c.string() else { break };
+                if c.i > end {
+                    break; // `off` is inside this string.
+                }
                 if let Some((seg, expect_key @ true)) = stack.last_mut() {
                     *seg = Some(Seg::Key(k));
                     *expect_key = false;
-                }
-                if c.i > end {
-                    c.i = at;
-                    break;
                 }
                 continue;
             }
@@ -410,8 +407,7 @@ pub fn find_f32_overflow(text: &str) -> Option<(usize, &str)> {
             }
             b'-' | b'0'..=b'9' => {
                 let start = i;
-                while i < b.len() && matches!(b[i], b'0'..=b'9' | b'-' | b'+' | b'.' | b'e' | b'E')
-                {
+                while i < b.len() && matches!(b[i], b'0'..=b'9' | b'-' | b'+' | b'.' | b'e' | b'E') {
                     i += 1;
                 }
                 let tok = &text[start..i];

@@ -20,16 +20,23 @@
 //! assert_eq!(err.to_string(), "line 3, column 35: root.sphere.radius: must be > 0, got -1");
 //! ```
 //!
+//! Programs that build scenes can use the file's types directly: a
+//! [`SceneFile`] serializes to the format, `text.parse::<SceneFile>()` checks
+//! syntax and types only, and [`SceneFile::to_scene`] checks the values.
+//!
 //! Every error names the place: the JSON path and the line and column (see
 //! [`SceneError`]). Limits: files up to [`MAX_FILE_BYTES`], arrays and
 //! objects nested at most [`MAX_DEPTH`] deep (serde_json's recursion limit;
 //! a deeper file is refused with an error, never a stack overflow), and
 //! numbers within the range of `f32` (`1e39` is refused rather than read as
-//! infinity; JSON cannot spell NaN or infinity).
+//! infinity; JSON cannot spell NaN or infinity). Every number is at most
+//! [`MAX_MAGNITUDE`] (1e6) in magnitude, and a size that is not 0 at least
+//! [`MIN_SIZE`] (1e-6); see `docs/robustness.md`.
 
 mod error;
 mod file;
 mod locate;
+mod numbers;
 mod schema;
 mod validate;
 
@@ -38,9 +45,10 @@ mod tests;
 
 pub use error::{Diagnostic, Location, SceneError};
 pub use file::{
-    Elongate, Materials, Mirror, MirrorAxes, Node, Repeat, Rotate, Scale, SceneFile, Smooth, Warp,
-    OPERATOR_KEYS, SHAPE_KEYS,
+    Elongate, Materials, Mirror, MirrorAxes, Node, NodeKind, Repeat, Rotate, Scale, SceneFile, Smooth, Warp,
+    MODIFIER_KEYS, NODE_KEYS, OPERATOR_KEYS, SHAPE_KEYS,
 };
+pub use numbers::{MAX_MAGNITUDE, MIN_SIZE, SIZE_KEYS};
 pub use schema::schema;
 
 use crate::accel::AccelKind;
@@ -88,6 +96,7 @@ impl Scene {
 /// Parses and validates a scene from JSON text.
 pub fn parse(text: &str) -> Result<Scene, SceneError> {
     let (text, file) = parse_file(text)?;
+    numbers::check(text).map_err(|p| p.into_error(Some(text)))?;
     validate::scene(&file).map_err(|p| p.into_error(Some(text)))
 }
 
@@ -106,9 +115,7 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
         });
     }
     let mut bytes = Vec::with_capacity(size as usize);
-    f.take(MAX_FILE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(io)?;
+    f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(io)?;
     let text = String::from_utf8(bytes).map_err(|e| {
         let valid = &e.as_bytes()[..e.utf8_error().valid_up_to()];
         // The prefix is valid UTF-8 by definition.
@@ -133,11 +140,19 @@ fn parse_file(text: &str) -> Result<(&str, SceneFile), SceneError> {
         });
     }
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut de = serde_json::Deserializer::from_str(text);
-    let file: SceneFile = serde_path_to_error::deserialize(&mut de)
-        .map_err(|e| error::from_serde_path(text, e))?;
-    de.end()
-        .map_err(|e| error::from_serde(text, Vec::new(), e))?;
+    // Parse at full speed; only a file that fails is read again, tracking
+    // the path, to say where.
+    let file: SceneFile = match serde_json::from_str(text) {
+        Ok(file) => file,
+        Err(plain) => {
+            let mut de = serde_json::Deserializer::from_str(text);
+            let tracked: Result<SceneFile, _> = serde_path_to_error::deserialize(&mut de);
+            return Err(match tracked {
+                Err(e) => error::from_serde_path(text, e),
+                Ok(_) => error::from_serde(text, Vec::new(), de.end().err().unwrap_or(plain)),
+            });
+        }
+    };
     if let Some((off, number)) = locate::find_f32_overflow(text) {
         return Err(SceneError::Syntax(Diagnostic {
             path: locate::display(&locate::path_at(text, off)),

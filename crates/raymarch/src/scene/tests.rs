@@ -147,10 +147,7 @@ fn modifiers_lower_as_shape_round_onion_material_transform() {
         Transform::translate(Vec3::new(1.0, 2.0, 3.0)),
         Box::new(Sdf::Material(
             1,
-            Box::new(Sdf::Onion(
-                0.1,
-                Box::new(Sdf::Round(0.2, Box::new(Sdf::sphere(1.0)))),
-            )),
+            Box::new(Sdf::Onion(0.1, Box::new(Sdf::Round(0.2, Box::new(Sdf::sphere(1.0)))))),
         )),
     );
     assert_eq!(s.root, expected);
@@ -212,15 +209,24 @@ fn every_shape_key_is_the_shapes_own_key() {
         ("cylinder", r#"{"radius": 1, "half_height": 1}"#),
         ("infinite_cylinder", r#"{"radius": 1}"#),
         ("capsule", r#"{"a": [0, 0, 0], "b": [0, 1, 0], "radius": 0.2}"#),
-        ("capped_cone", r#"{"half_height": 1, "bottom_radius": 1, "top_radius": 0.5}"#),
-        ("round_cone", r#"{"bottom_radius": 0.5, "top_radius": 0.2, "height": 1}"#),
+        (
+            "capped_cone",
+            r#"{"half_height": 1, "bottom_radius": 1, "top_radius": 0.5}"#,
+        ),
+        (
+            "round_cone",
+            r#"{"bottom_radius": 0.5, "top_radius": 0.2, "height": 1}"#,
+        ),
         ("pyramid", r#"{"height": 1}"#),
         ("octahedron", r#"{"size": 1}"#),
         ("hex_prism", r#"{"radius": 1, "half_length": 1}"#),
         ("tri_prism", r#"{"half_side": 1, "half_length": 1}"#),
         ("ellipsoid", r#"{"radii": [1, 2, 3]}"#),
         ("triangle", r#"{"a": [0, 0, 0], "b": [1, 0, 0], "c": [0, 1, 0]}"#),
-        ("quad", r#"{"a": [0, 0, 0], "b": [1, 0, 0], "c": [1, 1, 0], "d": [0, 1, 0]}"#),
+        (
+            "quad",
+            r#"{"a": [0, 0, 0], "b": [1, 0, 0], "c": [1, 1, 0], "d": [0, 1, 0]}"#,
+        ),
         ("cut_sphere", r#"{"radius": 1, "cut": 0.5}"#),
     ];
     assert_eq!(shapes.len(), SHAPE_KEYS.len());
@@ -252,10 +258,7 @@ fn every_operator_parses() {
         format!(r#"{{"twist": {{"rate": 1, "child": {leaf}}}}}"#),
         format!(r#"{{"bend": {{"rate": -1, "child": {leaf}}}}}"#),
     ];
-    let keys: Vec<&str> = ops
-        .iter()
-        .map(|op| root_of(op).key())
-        .collect();
+    let keys: Vec<&str> = ops.iter().map(|op| root_of(op).key()).collect();
     assert_eq!(
         keys,
         [
@@ -278,7 +281,13 @@ fn every_operator_parses() {
     assert!(matches!(root_of(&ops[9]), Sdf::Mirror([true, false, true], _)));
     assert!(matches!(root_of(&ops[8]), Sdf::Mirror([true, false, true], _)));
     let blend = root_of(&ops[5]);
-    assert!(matches!(blend, Sdf::SmoothIntersect { blend: crate::sdf::Blend::Cubic, .. }));
+    assert!(matches!(
+        blend,
+        Sdf::SmoothIntersect {
+            blend: crate::sdf::Blend::Cubic,
+            ..
+        }
+    ));
 }
 
 #[test]
@@ -287,10 +296,7 @@ fn a_scene_file_round_trips_through_json() {
     let text = serde_json::to_string_pretty(&file).unwrap();
     let again: SceneFile = text.parse().unwrap();
     assert_eq!(file, again);
-    assert_eq!(
-        file.to_scene().unwrap().root,
-        parse(ISSUE_EXAMPLE).unwrap().root
-    );
+    assert_eq!(file.to_scene().unwrap().root, parse(ISSUE_EXAMPLE).unwrap().root);
 }
 
 #[test]
@@ -397,7 +403,13 @@ fn the_schema_says_one_key_per_node() {
     for key in ["translate", "rotate", "scale", "material", "round", "onion"] {
         assert!(props.contains_key(key), "{key}");
     }
-    assert_eq!(props.len(), one_of.len() + 6);
+    let mut keys: Vec<&str> = props.keys().map(String::as_str).collect();
+    let mut all = NODE_KEYS.to_vec();
+    keys.sort();
+    all.sort();
+    assert_eq!(keys, all);
+    let listed: Vec<&str> = [SHAPE_KEYS, OPERATOR_KEYS, MODIFIER_KEYS].concat();
+    assert_eq!(listed, NODE_KEYS);
     assert_eq!(node["additionalProperties"], false);
     // Node keys are never null.
     assert!(!node.to_string().contains("\"null\""), "{node}");
@@ -408,27 +420,4 @@ fn the_schema_says_one_key_per_node() {
         s["properties"]["environment"]["default"]["horizon"],
         serde_json::json!([0.75, 0.82, 0.95])
     );
-}
-
-#[test]
-#[ignore]
-fn big_scene_timing() {
-    eprintln!("Node is {} bytes, Sdf {} bytes", std::mem::size_of::<Node>(), std::mem::size_of::<Sdf>());
-    let n = 200_000;
-    let mut s = String::from("{\"union\": [");
-    for i in 0..n {
-        if i > 0 { s.push_str(",\n"); }
-        s.push_str(&format!("{{\"sphere\": {{\"radius\": 0.1}}, \"translate\": [{}, 0, {}], \"material\": \"red\"}}", i % 1000, i / 1000));
-    }
-    s.push_str("]}");
-    let text = scene_with(&s, r#""materials": {"red": {"color": [1, 0, 0]}}, "#);
-    let t = std::time::Instant::now();
-    let f: SceneFile = text.parse().unwrap();
-    eprintln!("{} MB: parse_file {:?}", text.len() >> 20, t.elapsed());
-    let t = std::time::Instant::now();
-    f.to_scene().unwrap();
-    eprintln!("to_scene {:?}", t.elapsed());
-    let t = std::time::Instant::now();
-    parse(&text).unwrap();
-    eprintln!("parse {:?}", t.elapsed());
 }

@@ -5,7 +5,7 @@
 //! is refused here, with its path.
 
 use super::error::{Problem, SceneError};
-use super::file::{Node, SceneFile, Smooth, OPERATOR_KEYS, SHAPE_KEYS};
+use super::file::{Node, NodeKind, SceneFile, Smooth};
 use super::locate::{parse_path, Seg};
 use super::Scene;
 use crate::accel::AccelKind;
@@ -72,13 +72,11 @@ pub(crate) fn scene(file: &SceneFile) -> Result<Scene, Problem> {
 
     // The compiler checks what lowering leaves to it (smooth k, repeat
     // cells, twist bounds, node limits); its paths are relative to the root.
-    CompiledSdf::with(&root, materials.clone(), AccelKind::Naive, Limits::default()).map_err(
-        |e| {
-            let mut path = vec![key("root")];
-            path.extend(parse_path(&e.path));
-            Problem::new(path, e.message)
-        },
-    )?;
+    CompiledSdf::with(&root, materials.clone(), AccelKind::Naive, Limits::default()).map_err(|e| {
+        let mut path = vec![key("root")];
+        path.extend(parse_path(&e.path));
+        Problem::new(path, e.message)
+    })?;
 
     Ok(Scene {
         camera: file.camera,
@@ -98,34 +96,6 @@ struct Lower<'a> {
 
 impl Lower<'_> {
     fn node(&self, n: &Node, path: &mut Vec<Seg>) -> Result<Sdf, Problem> {
-        let keys = n.keys();
-        match keys.len() {
-            1 => {}
-            0 => {
-                return Err(Problem::new(
-                    path.clone(),
-                    format!(
-                        "a node must have exactly one shape or operator key, and this one has \
-                         none (shapes: {}; operators: {})",
-                        SHAPE_KEYS.join(", "),
-                        OPERATOR_KEYS.join(", ")
-                    ),
-                ))
-            }
-            _ => {
-                let list: Vec<String> = keys.iter().map(|k| format!("`{k}`")).collect();
-                return Err(Problem::new(
-                    path.clone(),
-                    format!(
-                        "a node must have exactly one shape or operator key, and this one has \
-                         {}: {} (combine several shapes with `union`)",
-                        keys.len(),
-                        list.join(", ")
-                    ),
-                ));
-            }
-        }
-
         let mut sdf = self.core(n, path)?;
         if let Some(r) = n.round {
             sdf = Sdf::Round(r, Box::new(sdf));
@@ -138,10 +108,7 @@ impl Lower<'_> {
                 let known: Vec<String> = self.names.iter().map(|k| format!("`{k}`")).collect();
                 return Err(Problem::new(
                     at(path, &["material"]),
-                    format!(
-                        "unknown material `{name}` (the file defines {})",
-                        known.join(", ")
-                    ),
+                    format!("unknown material `{name}` (the file defines {})", known.join(", ")),
                 ));
             };
             sdf = Sdf::Material(id, Box::new(sdf));
@@ -159,14 +126,10 @@ impl Lower<'_> {
         }
         if let Some(r) = &n.rotate {
             t.rotation = r.quat().ok_or_else(|| match r {
-                super::Rotate::Quaternion { .. } => Problem::new(
-                    at(path, &["rotate", "quaternion"]),
-                    "must not be the zero quaternion",
-                ),
-                _ => Problem::new(
-                    at(path, &["rotate", "axis"]),
-                    "must not be the zero vector",
-                ),
+                super::Rotate::Quaternion { .. } => {
+                    Problem::new(at(path, &["rotate", "quaternion"]), "must not be the zero quaternion")
+                }
+                _ => Problem::new(at(path, &["rotate", "axis"]), "must not be the zero vector"),
             })?;
         }
         if let Some(s) = &n.scale {
@@ -209,79 +172,57 @@ impl Lower<'_> {
         r.map(Box::new)
     }
 
-    fn smooth(
-        &self,
-        s: &Smooth,
-        op: &str,
-        path: &mut Vec<Seg>,
-    ) -> Result<(f32, crate::sdf::Blend, Vec<Sdf>), Problem> {
+    fn smooth(&self, s: &Smooth, op: &str, path: &mut Vec<Seg>) -> Result<(f32, crate::sdf::Blend, Vec<Sdf>), Problem> {
         if !(s.k.is_finite() && s.k >= 0.0) {
-            return Err(Problem::new(
-                at(path, &[op, "k"]),
-                format!("must be >= 0, got {}", s.k),
-            ));
+            return Err(Problem::new(at(path, &[op, "k"]), format!("must be >= 0, got {}", s.k)));
         }
         Ok((s.k, s.blend, self.list(&s.children, &[op, "children"], path)?))
     }
 
-    /// The node's shape or operator (exactly one is present).
+    /// The node's shape or operator.
     fn core(&self, n: &Node, path: &mut Vec<Seg>) -> Result<Sdf, Problem> {
-        if let Some((k, s)) = n.shapes().into_iter().next() {
-            s.validate()
-                .map_err(|e| Problem::new(at(path, &[k, e.field]), e.message))?;
-            return Ok(Sdf::Shape(s));
-        }
-        if let Some(c) = &n.union {
-            return Ok(Sdf::Union(self.list(c, &["union"], path)?));
-        }
-        if let Some(c) = &n.intersect {
-            return Ok(Sdf::Intersect(self.list(c, &["intersect"], path)?));
-        }
-        if let Some(c) = &n.subtract {
-            return Ok(Sdf::Subtract(self.list(c, &["subtract"], path)?));
-        }
-        if let Some(c) = &n.xor {
-            return Ok(Sdf::Xor(self.list(c, &["xor"], path)?));
-        }
-        if let Some(s) = &n.smooth_union {
-            let (k, blend, children) = self.smooth(s, "smooth_union", path)?;
-            return Ok(Sdf::SmoothUnion { k, blend, children });
-        }
-        if let Some(s) = &n.smooth_intersect {
-            let (k, blend, children) = self.smooth(s, "smooth_intersect", path)?;
-            return Ok(Sdf::SmoothIntersect { k, blend, children });
-        }
-        if let Some(s) = &n.smooth_subtract {
-            let (k, blend, children) = self.smooth(s, "smooth_subtract", path)?;
-            return Ok(Sdf::SmoothSubtract { k, blend, children });
-        }
-        if let Some(e) = &n.elongate {
-            let h = Vec3::from_array(e.size);
-            if !(h.is_finite() && h.min_element() >= 0.0) {
-                let [x, y, z] = e.size;
-                return Err(Problem::new(
-                    at(path, &["elongate", "size"]),
-                    format!("every component must be >= 0, got [{x}, {y}, {z}]"),
-                ));
+        let key = n.kind.key();
+        Ok(match &n.kind {
+            NodeKind::Shape(s) => {
+                s.validate()
+                    .map_err(|e| Problem::new(at(path, &[key, e.field]), e.message))?;
+                Sdf::Shape(*s)
             }
-            return Ok(Sdf::Elongate(h, self.child(&e.child, "elongate", path)?));
-        }
-        if let Some(m) = &n.mirror {
-            return Ok(Sdf::Mirror(m.axes.flags(), self.child(&m.child, "mirror", path)?));
-        }
-        if let Some(r) = &n.repeat {
-            return Ok(Sdf::Repeat {
+            NodeKind::Union(c) => Sdf::Union(self.list(c, &[key], path)?),
+            NodeKind::Intersect(c) => Sdf::Intersect(self.list(c, &[key], path)?),
+            NodeKind::Subtract(c) => Sdf::Subtract(self.list(c, &[key], path)?),
+            NodeKind::Xor(c) => Sdf::Xor(self.list(c, &[key], path)?),
+            NodeKind::SmoothUnion(s) => {
+                let (k, blend, children) = self.smooth(s, key, path)?;
+                Sdf::SmoothUnion { k, blend, children }
+            }
+            NodeKind::SmoothIntersect(s) => {
+                let (k, blend, children) = self.smooth(s, key, path)?;
+                Sdf::SmoothIntersect { k, blend, children }
+            }
+            NodeKind::SmoothSubtract(s) => {
+                let (k, blend, children) = self.smooth(s, key, path)?;
+                Sdf::SmoothSubtract { k, blend, children }
+            }
+            NodeKind::Elongate(e) => {
+                let h = Vec3::from_array(e.size);
+                if !(h.is_finite() && h.min_element() >= 0.0) {
+                    let [x, y, z] = e.size;
+                    return Err(Problem::new(
+                        at(path, &[key, "size"]),
+                        format!("every component must be >= 0, got [{x}, {y}, {z}]"),
+                    ));
+                }
+                Sdf::Elongate(h, self.child(&e.child, key, path)?)
+            }
+            NodeKind::Mirror(m) => Sdf::Mirror(m.axes.flags(), self.child(&m.child, key, path)?),
+            NodeKind::Repeat(r) => Sdf::Repeat {
                 spacing: Vec3::from_array(r.spacing),
                 count: r.count,
-                child: self.child(&r.child, "repeat", path)?,
-            });
-        }
-        if let Some(w) = &n.twist {
-            return Ok(Sdf::Twist(w.rate, self.child(&w.child, "twist", path)?));
-        }
-        if let Some(w) = &n.bend {
-            return Ok(Sdf::Bend(w.rate, self.child(&w.child, "bend", path)?));
-        }
-        unreachable!("node() checked that one shape or operator key is present")
+                child: self.child(&r.child, key, path)?,
+            },
+            NodeKind::Twist(w) => Sdf::Twist(w.rate, self.child(&w.child, key, path)?),
+            NodeKind::Bend(w) => Sdf::Bend(w.rate, self.child(&w.child, key, path)?),
+        })
     }
 }

@@ -55,12 +55,7 @@ fn inside(op: Op, ins: &[bool]) -> bool {
 }
 
 fn op() -> impl Strategy<Value = Op> {
-    prop_oneof![
-        Just(Op::Union),
-        Just(Op::Intersect),
-        Just(Op::Subtract),
-        Just(Op::Xor)
-    ]
+    prop_oneof![Just(Op::Union), Just(Op::Intersect), Just(Op::Subtract), Just(Op::Xor)]
 }
 
 proptest! {

@@ -106,23 +106,20 @@ proptest! {
     }
 
     /// Smooth unions of many children whose surfaces are all at the same
-    /// distance from a point outside every child's box (grown by k): the
-    /// n-ary blend lowers the value there by more than k.
+    /// distance g > k from a point outside every child's box grown by k: each
+    /// further blend of the n-ary fold lowers the value there again (by up to
+    /// 4k, 6k in all), so the point is inside and its box must say so.
     #[test]
-    fn smooth_union_of_many_equidistant_children(
+    fn smooth_union_of_many_equal_children(
         k in 0.05f32..0.5,
         blend in blend(),
-        n in 2usize..8,
+        n in 2usize..30,
         r in 0.2f32..2.0,
+        gap in 1.0f32..3.0,
         seed in any::<u64>(),
     ) {
-        // Spheres around the origin on the ±axes, each 1.2k away from it.
-        let dirs = [Vec3::X, Vec3::Y, Vec3::Z, -Vec3::X, -Vec3::Y, -Vec3::Z, Vec3::ONE.normalize()];
-        let children: Vec<Sdf> = dirs[..n.min(dirs.len())]
-            .iter()
-            .map(|&d| Sdf::sphere(r).translate(d * (r + 1.2 * k)))
-            .collect();
-        let s = Sdf::SmoothUnion { k, blend, children };
+        let child = Sdf::sphere(r).translate(Vec3::X * (r + gap * k));
+        let s = Sdf::SmoothUnion { k, blend, children: vec![child; n] };
         check(&s, seed)?;
         let c = compile(&s);
         if dist(&c, Vec3::ZERO) <= 0.0 {
@@ -143,7 +140,11 @@ fn nearly_axis_aligned_plane() {
             let p = Vec3::new(-1.0 / tilt, sign * 0.9, 0.0);
             let f = dist(&c, p);
             if f <= 0.0 {
-                assert!(c.bounds().contains(p), "tilt {tilt}: f({p}) = {f}, box {:?}", c.bounds());
+                assert!(
+                    c.bounds().contains(p),
+                    "tilt {tilt}: f({p}) = {f}, box {:?}",
+                    c.bounds()
+                );
             }
         }
     }
@@ -162,7 +163,11 @@ fn round_and_onion_of_bounds() {
             for _ in 0..20000 {
                 let p = rng.in_box(enlarge(c.bounds(), 1.0, 1.0));
                 if dist(&c, p) <= 0.0 {
-                    assert!(c.bounds().inflate(1e-4).contains(p), "{s:?} at {p}: box {:?}", c.bounds());
+                    assert!(
+                        c.bounds().inflate(1e-4).contains(p),
+                        "{s:?} at {p}: box {:?}",
+                        c.bounds()
+                    );
                 }
             }
         }

@@ -25,20 +25,11 @@ enum Kind {
 }
 
 /// Checks `shape` against `truth` (with chord error `err`) at the points of `seed`.
-fn check(
-    shape: Shape,
-    seed: u64,
-    kind: Kind,
-    err: f64,
-    truth: impl Fn(DVec3) -> f64,
-) -> Result<(), TestCaseError> {
+fn check(shape: Shape, seed: u64, kind: Kind, err: f64, truth: impl Fn(DVec3) -> f64) -> Result<(), TestCaseError> {
     prop_assert!(shape.validate().is_ok(), "{shape:?}");
     let compiled = compile(&Sdf::Shape(shape));
     let mut rng = Rng::new(seed);
-    for (i, p) in sample_points(&mut rng, shape.bounds(), POINTS)
-        .into_iter()
-        .enumerate()
-    {
+    for (i, p) in sample_points(&mut rng, shape.bounds(), POINTS).into_iter().enumerate() {
         let f = shape.distance(p);
         let t = truth(p.as_dvec3());
         prop_assert!(!f.is_nan(), "{shape:?} at {p}: NaN");
@@ -291,8 +282,14 @@ fn truth_by_hand() {
     assert!(close(truth::ellipsoid_distance(DVec3::new(0.3, 0.0, 0.0), r), -0.7));
     // Triangle: above the face, beyond a vertex.
     let (a, b, cc) = (DVec3::ZERO, DVec3::X, DVec3::Y);
-    assert!(close(truth::triangle_distance(DVec3::new(0.2, 0.2, 1.0), a, b, cc), 1.0));
-    assert!(close(truth::triangle_distance(DVec3::new(2.0, 0.0, 0.0), a, b, cc), 1.0));
+    assert!(close(
+        truth::triangle_distance(DVec3::new(0.2, 0.2, 1.0), a, b, cc),
+        1.0
+    ));
+    assert!(close(
+        truth::triangle_distance(DVec3::new(2.0, 0.0, 0.0), a, b, cc),
+        1.0
+    ));
     // Convex hull of two discs: a capsule section.
     let h = truth::two_disc_hull_section(0.0, 0.5, 1.0, 0.5);
     assert!((h.signed_distance(DVec2::new(1.0, 0.5)) - 0.5).abs() < 1e-5);

@@ -24,11 +24,14 @@ use glam::{Quat, Vec3};
 use proptest::prelude::*;
 use proptest::test_runner::Config;
 
-/// Proptest configuration: `cases` cases, no regression files written into
-/// the source tree.
+/// Proptest configuration: `cases` cases (or `PROPTEST_CASES` when set, for
+/// longer runs), no regression files written into the source tree.
 pub fn config(cases: u32) -> Config {
     Config {
-        cases,
+        cases: std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(cases),
         failure_persistence: None,
         ..Config::default()
     }
@@ -79,11 +82,7 @@ impl Rng {
     /// Uniform on the unit sphere.
     pub fn unit(&mut self) -> Vec3 {
         loop {
-            let v = Vec3::new(
-                self.range(-1.0, 1.0),
-                self.range(-1.0, 1.0),
-                self.range(-1.0, 1.0),
-            );
+            let v = Vec3::new(self.range(-1.0, 1.0), self.range(-1.0, 1.0), self.range(-1.0, 1.0));
             let l = v.length();
             if l > 1e-3 && l <= 1.0 {
                 return v / l;
@@ -233,8 +232,7 @@ pub mod params {
             n[a] = if s { 1.0 } else { -1.0 };
             n
         });
-        (prop_oneof![axis, unit_vec3()], -1.0f32..1.0)
-            .prop_map(|(normal, offset)| Plane { normal, offset })
+        (prop_oneof![axis, unit_vec3()], -1.0f32..1.0).prop_map(|(normal, offset)| Plane { normal, offset })
     }
     /// A sphere.
     pub fn sphere() -> impl Strategy<Value = Sphere> {
@@ -268,41 +266,31 @@ pub mod params {
     /// A capped torus whose tube does not overlap itself: minor below half
     /// the major radius, and below the half gap between the ends.
     pub fn capped_torus() -> impl Strategy<Value = CappedTorus> {
-        (0.2f32..2.0, 0.05f32..0.45, prop_oneof![5.0f32..175.0, Just(180.0)]).prop_map(
-            |(major, f, angle)| {
-                let a = angle.to_radians();
-                let room = if angle < 180.0 && a > std::f32::consts::FRAC_PI_2 {
-                    a.sin().min(1.0) * 0.9
-                } else {
-                    1.0
-                };
-                CappedTorus {
-                    major,
-                    minor: f * major * room,
-                    angle,
-                }
-            },
-        )
+        (0.2f32..2.0, 0.05f32..0.45, prop_oneof![5.0f32..175.0, Just(180.0)]).prop_map(|(major, f, angle)| {
+            let a = angle.to_radians();
+            let room = if angle < 180.0 && a > std::f32::consts::FRAC_PI_2 {
+                a.sin().min(1.0) * 0.9
+            } else {
+                1.0
+            };
+            CappedTorus {
+                major,
+                minor: f * major * room,
+                angle,
+            }
+        })
     }
     /// A link whose tube does not close the hole (minor < major).
     pub fn link() -> impl Strategy<Value = Link> {
-        (
-            prop_oneof![Just(0.0f32), 0.0f32..1.5],
-            0.2f32..1.5,
-            0.05f32..0.9,
-        )
-            .prop_map(|(half_length, major, f)| Link {
-                half_length,
-                major,
-                minor: f * major,
-            })
+        (prop_oneof![Just(0.0f32), 0.0f32..1.5], 0.2f32..1.5, 0.05f32..0.9).prop_map(|(half_length, major, f)| Link {
+            half_length,
+            major,
+            minor: f * major,
+        })
     }
     /// A capped cylinder.
     pub fn cylinder() -> impl Strategy<Value = Cylinder> {
-        (0.1f32..2.0, 0.1f32..2.0).prop_map(|(radius, half_height)| Cylinder {
-            radius,
-            half_height,
-        })
+        (0.1f32..2.0, 0.1f32..2.0).prop_map(|(radius, half_height)| Cylinder { radius, half_height })
     }
     /// An infinite cylinder.
     pub fn infinite_cylinder() -> impl Strategy<Value = InfiniteCylinder> {
@@ -343,17 +331,11 @@ pub mod params {
     }
     /// A hexagonal prism.
     pub fn hex_prism() -> impl Strategy<Value = HexPrism> {
-        (0.1f32..2.0, 0.1f32..2.0).prop_map(|(radius, half_length)| HexPrism {
-            radius,
-            half_length,
-        })
+        (0.1f32..2.0, 0.1f32..2.0).prop_map(|(radius, half_length)| HexPrism { radius, half_length })
     }
     /// A triangular prism.
     pub fn tri_prism() -> impl Strategy<Value = TriPrism> {
-        (0.1f32..2.0, 0.1f32..2.0).prop_map(|(half_side, half_length)| TriPrism {
-            half_side,
-            half_length,
-        })
+        (0.1f32..2.0, 0.1f32..2.0).prop_map(|(half_side, half_length)| TriPrism { half_side, half_length })
     }
     /// An ellipsoid.
     pub fn ellipsoid() -> impl Strategy<Value = Ellipsoid> {
@@ -437,8 +419,8 @@ pub fn every_shape() -> impl Strategy<Value = Vec<Shape>> {
     )
         .prop_map(|(a, b)| {
             vec![
-                a.0, a.1, a.2, a.3, a.4, a.5, a.6, a.7, a.8, a.9, a.10, b.0, b.1, b.2, b.3, b.4,
-                b.5, b.6, b.7, b.8, b.9,
+                a.0, a.1, a.2, a.3, a.4, a.5, a.6, a.7, a.8, a.9, a.10, b.0, b.1, b.2, b.3, b.4, b.5, b.6, b.7, b.8,
+                b.9,
             ]
         })
 }
@@ -452,7 +434,16 @@ pub fn blend() -> impl Strategy<Value = Blend> {
 /// hold its box (times `room` ≥ 1), forever or `count` times. The child is
 /// returned alone when its box is infinite on every chosen axis.
 pub fn make_repeat(child: Sdf, mask: u8, count: Option<[u32; 3]>, room: f32) -> Sdf {
-    let b = compile(&child).bounds();
+    make_repeat_if(child, mask, count, room, false)
+}
+
+/// [`make_repeat`], but only over an exact child when `exact_only`.
+fn make_repeat_if(child: Sdf, mask: u8, count: Option<[u32; 3]>, room: f32, exact_only: bool) -> Sdf {
+    let compiled = compile(&child);
+    if exact_only && compiled.root_node().exactness() != crate::sdf::Exactness::Exact {
+        return child;
+    }
+    let b = compiled.bounds();
     let mut spacing = Vec3::ZERO;
     for a in 0..3 {
         if mask & (1 << a) != 0 && b.min[a].is_finite() && b.max[a].is_finite() {
@@ -484,6 +475,11 @@ pub fn make_warp(child: Sdf, rate: f32, twist: bool) -> Sdf {
 
 /// One random operator over trees from `inner`.
 pub fn operator(inner: BoxedStrategy<Sdf>) -> BoxedStrategy<Sdf> {
+    operator_if(inner, false)
+}
+
+/// [`operator`]; repetition only of exact children when `exact_repeats`.
+fn operator_if(inner: BoxedStrategy<Sdf>, exact_repeats: bool) -> BoxedStrategy<Sdf> {
     let list = |lo: usize, hi: usize| prop::collection::vec(inner.clone(), lo..=hi);
     let one = || inner.clone().prop_map(Box::new);
     prop_oneof![
@@ -508,7 +504,7 @@ pub fn operator(inner: BoxedStrategy<Sdf>) -> BoxedStrategy<Sdf> {
             prop::option::of(prop::array::uniform3(1u32..4)),
             1.0f32..1.6
         )
-            .prop_map(|(c, m, n, room)| make_repeat(c, m, n, room)),
+            .prop_map(move |(c, m, n, room)| make_repeat_if(c, m, n, room, exact_repeats)),
         1 => (inner.clone(), -1.5f32..1.5, any::<bool>()).prop_map(|(c, k, t)| make_warp(c, k, t)),
         1 => one().prop_map(|c| Sdf::Material(0, c)),
     ]
@@ -520,5 +516,14 @@ pub fn tree(depth: u32) -> BoxedStrategy<Sdf> {
     shape(false)
         .prop_map(Sdf::Shape)
         .prop_recursive(depth, 24, 3, operator)
+        .boxed()
+}
+
+/// [`tree`], repeating only exact children: repetition of a child that is
+/// only a bound is not Lipschitz (see `lipschitz::repeat_of_a_bound_child_is_lipschitz`).
+pub fn lipschitz_tree(depth: u32) -> BoxedStrategy<Sdf> {
+    shape(false)
+        .prop_map(Sdf::Shape)
+        .prop_recursive(depth, 24, 3, |inner| operator_if(inner, true))
         .boxed()
 }

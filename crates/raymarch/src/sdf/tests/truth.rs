@@ -404,10 +404,7 @@ pub fn pyramid_polyhedron(base: f64, h: f64) -> Polyhedron {
         DVec3::new(-b, 0.0, b),
         DVec3::new(0.0, h, 0.0),
     ];
-    Polyhedron::new(
-        &v,
-        &[&[0, 1, 2, 3], &[0, 1, 4], &[1, 2, 4], &[2, 3, 4], &[3, 0, 4]],
-    )
+    Polyhedron::new(&v, &[&[0, 1, 2, 3], &[0, 1, 4], &[1, 2, 4], &[2, 3, 4], &[3, 0, 4]])
 }
 
 /// Regular octahedron with vertices at ±`s` on each axis.
@@ -439,9 +436,7 @@ pub fn prism_polyhedron(poly: &[DVec2], h: f64) -> Polyhedron {
     v.extend(poly.iter().map(|p| DVec3::new(p.x, p.y, h)));
     let bottom: Vec<usize> = (0..n).collect();
     let top: Vec<usize> = (n..2 * n).collect();
-    let sides: Vec<[usize; 4]> = (0..n)
-        .map(|i| [i, (i + 1) % n, n + (i + 1) % n, n + i])
-        .collect();
+    let sides: Vec<[usize; 4]> = (0..n).map(|i| [i, (i + 1) % n, n + (i + 1) % n, n + i]).collect();
     let mut faces: Vec<&[usize]> = vec![&bottom, &top];
     faces.extend(sides.iter().map(|s| &s[..]));
     Polyhedron::new(&v, &faces)

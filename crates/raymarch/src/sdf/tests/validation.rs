@@ -62,36 +62,129 @@ macro_rules! every_field_bad {
 #[test]
 fn non_finite_parameters_name_their_field() {
     let v = Vec3::new;
-    every_field_bad!(Plane, Plane { normal: Vec3::Y, offset: 0.0 }, [normal, offset]);
+    every_field_bad!(
+        Plane,
+        Plane {
+            normal: Vec3::Y,
+            offset: 0.0
+        },
+        [normal, offset]
+    );
     every_field_bad!(Sphere, Sphere { radius: 1.0 }, [radius]);
     every_field_bad!(Box, Cuboid { half_size: Vec3::ONE }, [half_size]);
-    every_field_bad!(RoundBox, RoundBox { half_size: Vec3::ONE, radius: 0.1 }, [half_size, radius]);
-    every_field_bad!(BoxFrame, BoxFrame { half_size: Vec3::ONE, thickness: 0.1 }, [half_size, thickness]);
+    every_field_bad!(
+        RoundBox,
+        RoundBox {
+            half_size: Vec3::ONE,
+            radius: 0.1
+        },
+        [half_size, radius]
+    );
+    every_field_bad!(
+        BoxFrame,
+        BoxFrame {
+            half_size: Vec3::ONE,
+            thickness: 0.1
+        },
+        [half_size, thickness]
+    );
     every_field_bad!(Torus, Torus { major: 1.0, minor: 0.2 }, [major, minor]);
-    every_field_bad!(CappedTorus, CappedTorus { major: 1.0, minor: 0.2, angle: 90.0 }, [major, minor, angle]);
-    every_field_bad!(Link, Link { half_length: 0.5, major: 1.0, minor: 0.2 }, [half_length, major, minor]);
-    every_field_bad!(Cylinder, Cylinder { radius: 1.0, half_height: 1.0 }, [radius, half_height]);
+    every_field_bad!(
+        CappedTorus,
+        CappedTorus {
+            major: 1.0,
+            minor: 0.2,
+            angle: 90.0
+        },
+        [major, minor, angle]
+    );
+    every_field_bad!(
+        Link,
+        Link {
+            half_length: 0.5,
+            major: 1.0,
+            minor: 0.2
+        },
+        [half_length, major, minor]
+    );
+    every_field_bad!(
+        Cylinder,
+        Cylinder {
+            radius: 1.0,
+            half_height: 1.0
+        },
+        [radius, half_height]
+    );
     every_field_bad!(InfiniteCylinder, InfiniteCylinder { radius: 1.0 }, [radius]);
-    every_field_bad!(Capsule, Capsule { a: Vec3::ZERO, b: Vec3::Y, radius: 0.2 }, [a, b, radius]);
+    every_field_bad!(
+        Capsule,
+        Capsule {
+            a: Vec3::ZERO,
+            b: Vec3::Y,
+            radius: 0.2
+        },
+        [a, b, radius]
+    );
     every_field_bad!(
         CappedCone,
-        CappedCone { half_height: 1.0, bottom_radius: 1.0, top_radius: 0.5 },
+        CappedCone {
+            half_height: 1.0,
+            bottom_radius: 1.0,
+            top_radius: 0.5
+        },
         [half_height, bottom_radius, top_radius]
     );
     every_field_bad!(
         RoundCone,
-        RoundCone { bottom_radius: 1.0, top_radius: 0.5, height: 2.0 },
+        RoundCone {
+            bottom_radius: 1.0,
+            top_radius: 0.5,
+            height: 2.0
+        },
         [bottom_radius, top_radius, height]
     );
     every_field_bad!(Pyramid, Pyramid { base: 1.0, height: 1.0 }, [base, height]);
     every_field_bad!(Octahedron, Octahedron { size: 1.0 }, [size]);
-    every_field_bad!(HexPrism, HexPrism { radius: 1.0, half_length: 1.0 }, [radius, half_length]);
-    every_field_bad!(TriPrism, TriPrism { half_side: 1.0, half_length: 1.0 }, [half_side, half_length]);
-    every_field_bad!(Ellipsoid, Ellipsoid { radii: v(1.0, 2.0, 3.0) }, [radii]);
-    every_field_bad!(Triangle, Triangle { a: Vec3::ZERO, b: Vec3::X, c: Vec3::Y }, [a, b, c]);
+    every_field_bad!(
+        HexPrism,
+        HexPrism {
+            radius: 1.0,
+            half_length: 1.0
+        },
+        [radius, half_length]
+    );
+    every_field_bad!(
+        TriPrism,
+        TriPrism {
+            half_side: 1.0,
+            half_length: 1.0
+        },
+        [half_side, half_length]
+    );
+    every_field_bad!(
+        Ellipsoid,
+        Ellipsoid {
+            radii: v(1.0, 2.0, 3.0)
+        },
+        [radii]
+    );
+    every_field_bad!(
+        Triangle,
+        Triangle {
+            a: Vec3::ZERO,
+            b: Vec3::X,
+            c: Vec3::Y
+        },
+        [a, b, c]
+    );
     every_field_bad!(
         Quad,
-        Quad { a: Vec3::ZERO, b: Vec3::X, c: v(1.0, 1.0, 0.0), d: Vec3::Y },
+        Quad {
+            a: Vec3::ZERO,
+            b: Vec3::X,
+            c: v(1.0, 1.0, 0.0),
+            d: Vec3::Y
+        },
         [a, b, c, d]
     );
     every_field_bad!(CutSphere, CutSphere { radius: 1.0, cut: 0.5 }, [radius, cut]);
@@ -107,31 +200,51 @@ fn out_of_range_parameters_name_their_field() {
     fails_at(Sdf::cuboid(v(1.0, 1.0, -1.0)), "box.half_size");
     fails_at(Sdf::plane(Vec3::ZERO, 0.0), "plane.normal");
     fails_at(
-        shape(Shape::RoundBox(RoundBox { half_size: Vec3::ONE, radius: 1.5 })),
+        shape(Shape::RoundBox(RoundBox {
+            half_size: Vec3::ONE,
+            radius: 1.5,
+        })),
         "round_box.radius",
     );
     fails_at(
-        shape(Shape::RoundBox(RoundBox { half_size: Vec3::ONE, radius: -0.1 })),
+        shape(Shape::RoundBox(RoundBox {
+            half_size: Vec3::ONE,
+            radius: -0.1,
+        })),
         "round_box.radius",
     );
     fails_at(
-        shape(Shape::BoxFrame(BoxFrame { half_size: Vec3::ONE, thickness: 0.0 })),
+        shape(Shape::BoxFrame(BoxFrame {
+            half_size: Vec3::ONE,
+            thickness: 0.0,
+        })),
         "box_frame.thickness",
     );
     fails_at(
-        shape(Shape::BoxFrame(BoxFrame { half_size: Vec3::ONE, thickness: 2.0 })),
+        shape(Shape::BoxFrame(BoxFrame {
+            half_size: Vec3::ONE,
+            thickness: 2.0,
+        })),
         "box_frame.thickness",
     );
     fails_at(Sdf::torus(1.0, -0.1), "torus.minor");
     fails_at(Sdf::torus(0.0, 0.1), "torus.major");
     for angle in [0.0, -10.0, 180.5] {
         fails_at(
-            shape(Shape::CappedTorus(CappedTorus { major: 1.0, minor: 0.1, angle })),
+            shape(Shape::CappedTorus(CappedTorus {
+                major: 1.0,
+                minor: 0.1,
+                angle,
+            })),
             "capped_torus.angle",
         );
     }
     fails_at(
-        shape(Shape::Link(Link { half_length: -0.1, major: 1.0, minor: 0.1 })),
+        shape(Shape::Link(Link {
+            half_length: -0.1,
+            major: 1.0,
+            minor: 0.1,
+        })),
         "link.half_length",
     );
     fails_at(Sdf::cylinder(1.0, 0.0), "cylinder.half_height");
@@ -140,49 +253,93 @@ fn out_of_range_parameters_name_their_field() {
         "infinite_cylinder.radius",
     );
     fails_at(
-        shape(Shape::Capsule(Capsule { a: Vec3::ONE, b: Vec3::ONE, radius: 0.1 })),
+        shape(Shape::Capsule(Capsule {
+            a: Vec3::ONE,
+            b: Vec3::ONE,
+            radius: 0.1,
+        })),
         "capsule.b",
     );
     fails_at(
-        shape(Shape::CappedCone(CappedCone { half_height: 1.0, bottom_radius: 0.0, top_radius: 0.0 })),
+        shape(Shape::CappedCone(CappedCone {
+            half_height: 1.0,
+            bottom_radius: 0.0,
+            top_radius: 0.0,
+        })),
         "capped_cone.top_radius",
     );
     fails_at(
-        shape(Shape::CappedCone(CappedCone { half_height: 1.0, bottom_radius: -1.0, top_radius: 1.0 })),
+        shape(Shape::CappedCone(CappedCone {
+            half_height: 1.0,
+            bottom_radius: -1.0,
+            top_radius: 1.0,
+        })),
         "capped_cone.bottom_radius",
     );
     fails_at(
-        shape(Shape::RoundCone(RoundCone { bottom_radius: 1.0, top_radius: 0.2, height: 0.5 })),
+        shape(Shape::RoundCone(RoundCone {
+            bottom_radius: 1.0,
+            top_radius: 0.2,
+            height: 0.5,
+        })),
         "round_cone.height",
     );
-    fails_at(shape(Shape::Pyramid(Pyramid { base: 0.0, height: 1.0 })), "pyramid.base");
+    fails_at(
+        shape(Shape::Pyramid(Pyramid { base: 0.0, height: 1.0 })),
+        "pyramid.base",
+    );
     fails_at(shape(Shape::Octahedron(Octahedron { size: -1.0 })), "octahedron.size");
     fails_at(
-        shape(Shape::HexPrism(HexPrism { radius: 1.0, half_length: 0.0 })),
+        shape(Shape::HexPrism(HexPrism {
+            radius: 1.0,
+            half_length: 0.0,
+        })),
         "hex_prism.half_length",
     );
     fails_at(
-        shape(Shape::TriPrism(TriPrism { half_side: 0.0, half_length: 1.0 })),
+        shape(Shape::TriPrism(TriPrism {
+            half_side: 0.0,
+            half_length: 1.0,
+        })),
         "tri_prism.half_side",
     );
     fails_at(
-        shape(Shape::Ellipsoid(Ellipsoid { radii: v(1.0, 0.0, 1.0) })),
+        shape(Shape::Ellipsoid(Ellipsoid {
+            radii: v(1.0, 0.0, 1.0),
+        })),
         "ellipsoid.radii",
     );
     fails_at(
-        shape(Shape::Triangle(Triangle { a: Vec3::ZERO, b: Vec3::X, c: v(2.0, 0.0, 0.0) })),
+        shape(Shape::Triangle(Triangle {
+            a: Vec3::ZERO,
+            b: Vec3::X,
+            c: v(2.0, 0.0, 0.0),
+        })),
         "triangle.c",
     );
     fails_at(
-        shape(Shape::Quad(Quad { a: Vec3::ZERO, b: Vec3::X, c: v(1.0, 1.0, 0.5), d: Vec3::Y })),
+        shape(Shape::Quad(Quad {
+            a: Vec3::ZERO,
+            b: Vec3::X,
+            c: v(1.0, 1.0, 0.5),
+            d: Vec3::Y,
+        })),
         "quad.c",
     );
     fails_at(
-        shape(Shape::Quad(Quad { a: Vec3::ZERO, b: Vec3::X, c: v(2.0, 0.0, 0.0), d: v(3.0, 0.0, 0.0) })),
+        shape(Shape::Quad(Quad {
+            a: Vec3::ZERO,
+            b: Vec3::X,
+            c: v(2.0, 0.0, 0.0),
+            d: v(3.0, 0.0, 0.0),
+        })),
         "quad.d",
     );
     for cut in [1.0, -1.0, 2.0] {
-        fails_at(shape(Shape::CutSphere(CutSphere { radius: 1.0, cut })), "cut_sphere.cut");
+        fails_at(
+            shape(Shape::CutSphere(CutSphere { radius: 1.0, cut })),
+            "cut_sphere.cut",
+        );
     }
 }
 
@@ -220,18 +377,33 @@ fn operator_errors_name_their_field_and_position() {
         ),
         "rotate",
     );
-    fails_at(Sdf::Elongate(Vec3::new(-1.0, 0.0, 0.0), Box::new(ok())), "elongate.size");
     fails_at(
-        Sdf::Repeat { spacing: Vec3::ZERO, count: None, child: Box::new(ok()) },
+        Sdf::Elongate(Vec3::new(-1.0, 0.0, 0.0), Box::new(ok())),
+        "elongate.size",
+    );
+    fails_at(
+        Sdf::Repeat {
+            spacing: Vec3::ZERO,
+            count: None,
+            child: Box::new(ok()),
+        },
         "repeat.spacing",
     );
     fails_at(
-        Sdf::Repeat { spacing: Vec3::new(3.0, 0.0, 0.0), count: Some([0, 1, 1]), child: Box::new(ok()) },
+        Sdf::Repeat {
+            spacing: Vec3::new(3.0, 0.0, 0.0),
+            count: Some([0, 1, 1]),
+            child: Box::new(ok()),
+        },
         "repeat.count",
     );
     // The child (radius 1) is wider than its cell (1.5).
     fails_at(
-        Sdf::Repeat { spacing: Vec3::new(1.5, 0.0, 0.0), count: None, child: Box::new(ok()) },
+        Sdf::Repeat {
+            spacing: Vec3::new(1.5, 0.0, 0.0),
+            count: None,
+            child: Box::new(ok()),
+        },
         "repeat.spacing",
     );
     fails_at(Sdf::Twist(NAN, Box::new(ok())), "twist.rate");
@@ -280,25 +452,88 @@ proptest! {
 fn parameters_at_their_limits_never_give_nan() {
     let v = Vec3::new;
     let edge = [
-        Shape::RoundBox(RoundBox { half_size: v(1.0, 0.5, 2.0), radius: 0.5 }),
-        Shape::RoundBox(RoundBox { half_size: v(1.0, 0.5, 2.0), radius: 0.0 }),
-        Shape::BoxFrame(BoxFrame { half_size: v(1.0, 0.5, 2.0), thickness: 0.5 }),
-        Shape::CappedTorus(CappedTorus { major: 1.0, minor: 0.2, angle: 180.0 }),
-        Shape::CappedTorus(CappedTorus { major: 1.0, minor: 0.2, angle: 1e-3 }),
-        Shape::Link(Link { half_length: 0.0, major: 1.0, minor: 0.2 }),
-        Shape::CappedCone(CappedCone { half_height: 1.0, bottom_radius: 0.0, top_radius: 1.0 }),
-        Shape::CappedCone(CappedCone { half_height: 1.0, bottom_radius: 1.0, top_radius: 0.0 }),
-        Shape::CappedCone(CappedCone { half_height: 1.0, bottom_radius: 1.0, top_radius: 1.0 }),
-        Shape::RoundCone(RoundCone { bottom_radius: 1.0, top_radius: 0.5, height: 0.5001 }),
-        Shape::RoundCone(RoundCone { bottom_radius: 0.5, top_radius: 0.5, height: 1.0 }),
-        Shape::Capsule(Capsule { a: Vec3::ZERO, b: v(0.0, 1e-5, 0.0), radius: 0.5 }),
-        Shape::CutSphere(CutSphere { radius: 1.0, cut: 0.9999 }),
-        Shape::CutSphere(CutSphere { radius: 1.0, cut: -0.9999 }),
+        Shape::RoundBox(RoundBox {
+            half_size: v(1.0, 0.5, 2.0),
+            radius: 0.5,
+        }),
+        Shape::RoundBox(RoundBox {
+            half_size: v(1.0, 0.5, 2.0),
+            radius: 0.0,
+        }),
+        Shape::BoxFrame(BoxFrame {
+            half_size: v(1.0, 0.5, 2.0),
+            thickness: 0.5,
+        }),
+        Shape::CappedTorus(CappedTorus {
+            major: 1.0,
+            minor: 0.2,
+            angle: 180.0,
+        }),
+        Shape::CappedTorus(CappedTorus {
+            major: 1.0,
+            minor: 0.2,
+            angle: 1e-3,
+        }),
+        Shape::Link(Link {
+            half_length: 0.0,
+            major: 1.0,
+            minor: 0.2,
+        }),
+        Shape::CappedCone(CappedCone {
+            half_height: 1.0,
+            bottom_radius: 0.0,
+            top_radius: 1.0,
+        }),
+        Shape::CappedCone(CappedCone {
+            half_height: 1.0,
+            bottom_radius: 1.0,
+            top_radius: 0.0,
+        }),
+        Shape::CappedCone(CappedCone {
+            half_height: 1.0,
+            bottom_radius: 1.0,
+            top_radius: 1.0,
+        }),
+        Shape::RoundCone(RoundCone {
+            bottom_radius: 1.0,
+            top_radius: 0.5,
+            height: 0.5001,
+        }),
+        Shape::RoundCone(RoundCone {
+            bottom_radius: 0.5,
+            top_radius: 0.5,
+            height: 1.0,
+        }),
+        Shape::Capsule(Capsule {
+            a: Vec3::ZERO,
+            b: v(0.0, 1e-5, 0.0),
+            radius: 0.5,
+        }),
+        Shape::CutSphere(CutSphere {
+            radius: 1.0,
+            cut: 0.9999,
+        }),
+        Shape::CutSphere(CutSphere {
+            radius: 1.0,
+            cut: -0.9999,
+        }),
         Shape::CutSphere(CutSphere { radius: 1.0, cut: 0.0 }),
-        Shape::Ellipsoid(Ellipsoid { radii: v(1e-3, 1.0, 1e3) }),
-        Shape::Pyramid(Pyramid { base: 1.0, height: 1e-3 }),
-        Shape::Triangle(Triangle { a: Vec3::ZERO, b: v(1e-2, 0.0, 0.0), c: v(0.0, 1e-2, 0.0) }),
-        Shape::Plane(Plane { normal: v(0.0, 1e-3, 0.0), offset: 0.0 }),
+        Shape::Ellipsoid(Ellipsoid {
+            radii: v(1e-3, 1.0, 1e3),
+        }),
+        Shape::Pyramid(Pyramid {
+            base: 1.0,
+            height: 1e-3,
+        }),
+        Shape::Triangle(Triangle {
+            a: Vec3::ZERO,
+            b: v(1e-2, 0.0, 0.0),
+            c: v(0.0, 1e-2, 0.0),
+        }),
+        Shape::Plane(Plane {
+            normal: v(0.0, 1e-3, 0.0),
+            offset: 0.0,
+        }),
     ];
     for s in edge {
         assert!(s.validate().is_ok(), "{s:?}");

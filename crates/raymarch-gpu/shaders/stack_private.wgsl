@@ -1,0 +1,72 @@
+// The evaluator's memory (see eval.wgsl) in private arrays: one set per
+// invocation, shared by eval_d and eval_m (never active together), and
+// zero-initialised once per invocation rather than at every evaluation.
+// Both evaluators are called from one place each in the render kernel, so a
+// driver that inlines everything inlines each once.
+
+struct Frame {
+    node: u32,
+    mat: u32,
+    k: u32,
+    j: u32,
+    i: u32,
+    a: u32,
+    b: u32,
+    t: u32,
+    bl: u32,
+    d: f32,
+    x: f32,
+    p: vec3<f32>,
+}
+
+// A BVH traversal entry (box distance, node) or a blend entry (distance, child).
+struct Entry {
+    d: f32,
+    i: u32,
+}
+
+var<private> frames: array<Frame, MAX_DEPTH>;
+var<private> frames_s: array<Material, MAX_DEPTH>;
+var<private> tstack: array<Entry, TSTACK_SLOTS>;
+var<private> blend: array<Entry, BLEND_POOL>;
+var<private> blend_s: array<Material, BLEND_POOL>;
+
+fn frame_save(i: u32, f: Frame) {
+    frames[i] = f;
+}
+
+fn frame_load(i: u32) -> Frame {
+    return frames[i];
+}
+
+fn frame_save_s(i: u32, m: Material) {
+    frames_s[i] = m;
+}
+
+fn frame_load_s(i: u32) -> Material {
+    return frames_s[i];
+}
+
+fn tstack_save(i: u32, e: Entry) {
+    tstack[i] = e;
+}
+
+fn tstack_load(i: u32) -> Entry {
+    return tstack[i];
+}
+
+fn blend_save(i: u32, e: Entry) {
+    blend[i] = e;
+}
+
+fn blend_load(i: u32) -> Entry {
+    return blend[i];
+}
+
+fn blend_save_s(i: u32, m: Material) {
+    blend_s[i] = m;
+}
+
+fn blend_load_s(i: u32) -> Material {
+    return blend_s[i];
+}
