@@ -236,7 +236,8 @@ fn a_timeout_stops_inside_one_heavy_tile() {
 #[test]
 fn bad_timeouts_are_bad_input_not_a_panic() {
     for t in ["0", "-1", "nan", "inf", "1e300"] {
-        let o = raymarch(&["render", "-o", "/nonexistent-dir/x.png", "--timeout", t, "--quiet"]);
+        let flag = format!("--timeout={t}");
+        let o = raymarch(&["render", "-o", "/nonexistent-dir/x.png", &flag, "--quiet"]);
         assert_eq!(o.status.code(), Some(2), "{t}: {}", stderr(&o));
         assert!(stderr(&o).contains("--timeout"), "{t}: {}", stderr(&o));
         assert!(!stderr(&o).contains("panicked"), "{t}: {}", stderr(&o));

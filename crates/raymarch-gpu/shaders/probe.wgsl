@@ -9,6 +9,7 @@ fn probe(@builtin(global_invocation_id) gid: vec3<u32>) {
     if i >= params.width {
         return;
     }
+    slot = i;
     let p = pixels[i].color;
     let d = eval_d(params.root, p);
     let s = eval_m(params.root, p);

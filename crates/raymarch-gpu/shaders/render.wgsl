@@ -156,6 +156,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if i >= params.width || j >= params.height {
         return;
     }
+    slot = (j - params.row_offset) * params.width + i;
     let n_samples = params.samples;
     let cols = params.cols;
     let rows = params.rows;

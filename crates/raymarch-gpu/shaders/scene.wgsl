@@ -86,6 +86,10 @@ struct Params {
     row_offset: u32,
     always_base: u32,       // offset of the union "always" lists in `indices`
     items_base: u32,        // offset of the BVH leaf items in `indices`
+    slots: u32,             // stack_scratch.wgsl: invocations of a dispatch
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 struct Pixel {

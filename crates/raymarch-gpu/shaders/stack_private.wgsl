@@ -1,29 +1,7 @@
-// The evaluator's memory (see eval.wgsl) in private arrays: one set per
-// invocation, shared by eval_d and eval_m (never active together), and
-// zero-initialised once per invocation rather than at every evaluation.
-// Both evaluators are called from one place each in the render kernel, so a
-// driver that inlines everything inlines each once.
-
-struct Frame {
-    node: u32,
-    mat: u32,
-    k: u32,
-    j: u32,
-    i: u32,
-    a: u32,
-    b: u32,
-    t: u32,
-    bl: u32,
-    d: f32,
-    x: f32,
-    p: vec3<f32>,
-}
-
-// A BVH traversal entry (box distance, node) or a blend entry (distance, child).
-struct Entry {
-    d: f32,
-    i: u32,
-}
+// The evaluator's memory in private arrays: one set per invocation, shared
+// by eval_d and eval_m (never active together), zero-initialised once per
+// invocation. Both evaluators are called from one place each in the render
+// kernel, so a driver that inlines everything inlines each once.
 
 var<private> frames: array<Frame, MAX_DEPTH>;
 var<private> frames_s: array<Material, MAX_DEPTH>;
@@ -70,3 +48,6 @@ fn blend_save_s(i: u32, m: Material) {
 fn blend_load_s(i: u32) -> Material {
     return blend_s[i];
 }
+
+// Unused here (stack_scratch.wgsl's slot of the invocation).
+var<private> slot: u32;

@@ -32,6 +32,11 @@ pub const TSTACK: u32 = STACK as u32;
 /// Lights whose BRDF is added after ambient occlusion, as on the CPU
 /// (`Integrator::radiance` keeps eight); more are added as they are found.
 pub const MAX_LIT: u32 = 8;
+/// 32-bit words of evaluator memory per invocation in a scratch buffer
+/// (`shaders/stack_scratch.wgsl`): frames, their materials, the BVH
+/// traversal stack, the blend buffers and their materials.
+pub const SCRATCH_WORDS: u32 = MAX_DEPTH * (14 + 8) + (TSTACK + 1) * 2 + BLEND_SLOTS * BLEND_CAP * (2 + 8);
+
 /// Threads per workgroup along x and y.
 pub const WORKGROUP: (u32, u32) = (8, 8);
 
@@ -114,7 +119,7 @@ pub const P_AOVS: u32 = 4;
 /// Shader flag: traverse the BVHs of the accelerated unions.
 pub const P_ACCEL: u32 = 8;
 
-/// The uniform block: camera, settings and environment, 256 bytes (see
+/// The uniform block: camera, settings and environment, 272 bytes (see
 /// `shaders/scene.wgsl` for the meaning of each lane).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
@@ -145,6 +150,8 @@ pub struct Params {
     pub row_offset: u32,
     pub always_base: u32,
     pub items_base: u32,
+    pub slots: u32,
+    pub pad: [u32; 3],
 }
 
 /// One pixel of the output buffer, 32 bytes.
@@ -218,6 +225,8 @@ pub fn params(scene: &Scene, sdf: &CompiledSdf, settings: &RenderSettings, alway
         row_offset: 0,
         always_base,
         items_base,
+        slots: 0,
+        pad: [0; 3],
     }
 }
 

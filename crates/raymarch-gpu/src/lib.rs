@@ -59,6 +59,12 @@ use wgpu::util::DeviceExt;
 /// rows (also when the pixel buffer would exceed the device's limits).
 pub const MAX_BAND_PIXELS: u64 = 1 << 22;
 
+/// Most invocations of one dispatch with [`Stacks::Scratch`]: the scratch
+/// buffer holds [`layout::SCRATCH_WORDS`] words for each.
+pub const MAX_SCRATCH_SLOTS: u64 = 8192;
+
+pub use shader::Stacks;
+
 /// How to open the device.
 #[derive(Clone, Debug, Default)]
 pub struct GpuOptions {
@@ -67,6 +73,9 @@ pub struct GpuOptions {
     pub max_buffer_bytes: Option<u64>,
     /// Prefer a low-power adapter over a discrete GPU.
     pub low_power: bool,
+    /// Where the evaluator keeps its stacks; by default private arrays on a
+    /// GPU and a scratch buffer on a CPU driver (lavapipe, llvmpipe).
+    pub stacks: Option<Stacks>,
 }
 
 /// What one GPU render did and how long each part took.
@@ -131,6 +140,7 @@ pub struct GpuRenderer {
     probe: Option<wgpu::ComputePipeline>,
     layout: wgpu::BindGroupLayout,
     info: wgpu::AdapterInfo,
+    stacks: Stacks,
     compile_seconds: f64,
     timestamps: Option<Timestamps>,
     errors: Arc<Mutex<Vec<String>>>,
@@ -144,6 +154,7 @@ pub struct GpuScene {
     pixels: wgpu::Buffer,
     staging: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
+    _scratch: Option<wgpu::Buffer>,
     band_rows: u32,
     accel: String,
     upload_seconds: f64,
@@ -228,11 +239,16 @@ impl GpuRenderer {
             }
         }));
 
+        let stacks = opts.stacks.unwrap_or(if info.device_type == wgpu::DeviceType::Cpu {
+            Stacks::Scratch
+        } else {
+            Stacks::Private
+        });
         let start = Instant::now();
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("raymarch render"),
-            source: wgpu::ShaderSource::Wgsl(shader::source().into()),
+            source: wgpu::ShaderSource::Wgsl(shader::source(stacks).into()),
         });
         let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
             binding,
@@ -256,6 +272,9 @@ impl GpuRenderer {
         }];
         entries.extend((1..7).map(|b| storage(b, true)));
         entries.push(storage(7, false));
+        if stacks == Stacks::Scratch {
+            entries.push(storage(8, false));
+        }
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("raymarch scene"),
             entries: &entries,
@@ -307,6 +326,7 @@ impl GpuRenderer {
             probe: None,
             layout,
             info,
+            stacks,
             compile_seconds,
             timestamps,
             errors,
@@ -329,6 +349,11 @@ impl GpuRenderer {
     /// Seconds spent compiling the shader and pipeline when the renderer was created.
     pub fn compile_seconds(&self) -> f64 {
         self.compile_seconds
+    }
+
+    /// Where the evaluator keeps its stacks on this device.
+    pub fn stacks(&self) -> Stacks {
+        self.stacks
     }
 
     /// True when frames are also timed by device timestamps.
@@ -401,7 +426,11 @@ impl GpuRenderer {
         let px_size = std::mem::size_of::<GpuPixel>() as u64;
         let l = self.device.limits();
         let max_bytes = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
-        let band_rows = (max_bytes / (w * px_size)).min(MAX_BAND_PIXELS / w).min(settings.height as u64) as u32;
+        let mut band_rows = (max_bytes / (w * px_size)).min(MAX_BAND_PIXELS / w).min(settings.height as u64);
+        if self.stacks == Stacks::Scratch {
+            band_rows = band_rows.min((MAX_SCRATCH_SLOTS / w).max(1));
+        }
+        let band_rows = band_rows as u32;
         if band_rows == 0 {
             return Err(GpuError::BufferLimit {
                 buffer: "pixels",
@@ -411,6 +440,8 @@ impl GpuRenderer {
             });
         }
         let pixel_bytes = band_rows as u64 * w * px_size;
+        let mut params = params;
+        params.slots = band_rows * settings.width;
 
         let b = self.upload_buffers(sdf, &lights, &params, pixel_bytes)?;
         Ok(GpuScene {
@@ -419,6 +450,7 @@ impl GpuRenderer {
             pixels: b.pixels,
             staging: b.staging,
             bind_group: b.bind_group,
+            _scratch: b._scratch,
             band_rows,
             accel: if bvh { "bvh".into() } else { "naive".into() },
             upload_seconds: start.elapsed().as_secs_f64(),
@@ -470,7 +502,20 @@ impl GpuRenderer {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let buffers = [&uniform, &nodes, &indices_buf, &materials_buf, &lights_buf, &unions, &bvh_buf, &pixels];
+        let scratch = if self.stacks == Stacks::Scratch {
+            let size = params.slots.max(1) as u64 * layout::SCRATCH_WORDS as u64 * 4;
+            self.check_size("scratch", size)?;
+            Some(self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("scratch"),
+                size,
+                usage: wgpu::BufferUsages::STORAGE,
+                mapped_at_creation: false,
+            }))
+        } else {
+            None
+        };
+        let mut buffers = vec![&uniform, &nodes, &indices_buf, &materials_buf, &lights_buf, &unions, &bvh_buf, &pixels];
+        buffers.extend(scratch.as_ref());
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
             .enumerate()
@@ -497,6 +542,7 @@ impl GpuRenderer {
             staging,
             bind_group,
             bytes,
+            _scratch: scratch,
         })
     }
 
@@ -649,6 +695,7 @@ impl GpuRenderer {
         params.root = sdf.root;
         params.always_base = always_base;
         params.items_base = items_base;
+        params.slots = points.len() as u32;
         if sdf.accels.kind == raymarch::accel::AccelKind::Bvh {
             params.flags |= layout::P_ACCEL;
         }
@@ -740,6 +787,7 @@ struct Uploaded {
     staging: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     bytes: u64,
+    _scratch: Option<wgpu::Buffer>,
 }
 
 /// The distance and material at one point, as the GPU evaluates them ([`GpuRenderer::probe`]).

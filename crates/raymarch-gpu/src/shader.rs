@@ -3,13 +3,25 @@
 //! functions, the evaluator template instantiated twice (distance only, and
 //! distance with material), and the render kernel.
 
-use crate::layout::{BLEND_CAP, BLEND_SLOTS, MAX_DEPTH, MAX_LIT, TSTACK, WORKGROUP};
+use crate::layout::{BLEND_CAP, BLEND_SLOTS, MAX_DEPTH, MAX_LIT, SCRATCH_WORDS, TSTACK, WORKGROUP};
 use raymarch::compile::{flag, op, INHERIT, NO_ACCEL};
 use raymarch::sdf::shape::code;
 use std::fmt::Write;
 
 const SCENE: &str = include_str!("../shaders/scene.wgsl");
-const STACK: &str = include_str!("../shaders/stack_private.wgsl");
+const STACK: &str = include_str!("../shaders/stack.wgsl");
+const STACK_PRIVATE: &str = include_str!("../shaders/stack_private.wgsl");
+const STACK_SCRATCH: &str = include_str!("../shaders/stack_scratch.wgsl");
+
+/// Where the evaluator keeps its stacks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stacks {
+    /// Private arrays (registers and local memory): for GPUs.
+    Private,
+    /// A storage buffer with one slot per invocation: for CPU drivers
+    /// (lavapipe), whose compile time grows with private array sizes.
+    Scratch,
+}
 const EVAL: &str = include_str!("../shaders/eval.wgsl");
 const RENDER: &str = include_str!("../shaders/render.wgsl");
 const PROBE: &str = include_str!("../shaders/probe.wgsl");
@@ -26,6 +38,12 @@ fn header() -> String {
         ("MAX_LIT", MAX_LIT),
         ("WG_X", WORKGROUP.0),
         ("WG_Y", WORKGROUP.1),
+        ("SCR_FRAMES", 0),
+        ("SCR_FRAMES_S", MAX_DEPTH * 14),
+        ("SCR_TSTACK", MAX_DEPTH * 22),
+        ("SCR_BLEND", MAX_DEPTH * 22 + (TSTACK + 1) * 2),
+        ("SCR_BLEND_S", MAX_DEPTH * 22 + (TSTACK + 1) * 2 + BLEND_SLOTS * BLEND_CAP * 2),
+        ("SCR_WORDS", SCRATCH_WORDS),
         ("MODE_CALL", 0),
         ("MODE_STEP", 1),
         ("MODE_RET", 2),
@@ -114,11 +132,16 @@ fn instantiate(template: &str, material: bool) -> String {
 
 /// The complete WGSL source: the render kernel (entry point `main`) and the
 /// probe kernel (entry point `probe`, distances and materials at points).
-pub fn source() -> String {
+pub fn source(stacks: Stacks) -> String {
     let mut s = header();
     s.push_str(SCENE);
     s.push('\n');
     s.push_str(STACK);
+    s.push('\n');
+    s.push_str(match stacks {
+        Stacks::Private => STACK_PRIVATE,
+        Stacks::Scratch => STACK_SCRATCH,
+    });
     s.push('\n');
     s.push_str(&instantiate(EVAL, false));
     s.push('\n');
@@ -155,10 +178,12 @@ mod tests {
 
     #[test]
     fn the_source_parses_and_validates() {
-        let src = source();
-        let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+        for stacks in [Stacks::Private, Stacks::Scratch] {
+            let src = source(stacks);
+            let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+            naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
+                .validate(&module)
+                .unwrap_or_else(|e| panic!("{stacks:?}: {}", e.emit_to_string(&src)));
+        }
     }
 }

@@ -44,6 +44,7 @@ fn op_name(o: u32) -> &'static str {
         op::REPEAT => "repeat",
         op::TWIST => "twist",
         op::BEND => "bend",
+        op::MESH => "mesh",
         _ => "unknown",
     }
 }
@@ -91,6 +92,27 @@ pub fn describe(scene: &Scene, sdf: &CompiledSdf) -> String {
     let unsigned = sdf.nodes.iter().filter(|n| n.op < code::LAST && n.flags & flag::UNSIGNED != 0).count();
     if unsigned > 0 {
         let _ = writeln!(s, "unsigned shapes (triangles, quads): {unsigned}, rendered as thin sheets");
+    }
+    for (i, m) in sdf.meshes.iter().enumerate() {
+        let t = m.topology();
+        let _ = writeln!(
+            s,
+            "mesh {i}: {}: {} triangles, {} vertices, BVH {} nodes (depth {}); sign: {}{}",
+            m.name(),
+            m.triangle_count(),
+            m.vertex_count(),
+            m.bvh().nodes.len(),
+            m.bvh().depth,
+            m.sign_method(),
+            if m.sign_method() == crate::mesh::SignMethod::Unsigned {
+                format!(
+                    " ({} boundary, {} non-manifold, {} inconsistently oriented edges)",
+                    t.boundary_edges, t.nonmanifold_edges, t.flipped_edges
+                )
+            } else {
+                String::new()
+            }
+        );
     }
     let accelerated = sdf.nodes.iter().filter(|n| n.accel != NO_ACCEL).count();
     let _ = writeln!(s, "accelerator: {} over {} union(s)", sdf.accels.kind, accelerated);

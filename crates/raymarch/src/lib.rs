@@ -34,6 +34,7 @@ pub mod compile;
 pub mod gen;
 pub mod info;
 pub mod material;
+pub mod mesh;
 pub mod render;
 pub mod scene;
 pub mod sdf;

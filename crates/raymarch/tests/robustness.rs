@@ -138,7 +138,7 @@ fn a_code_built_tree_at_the_depth_limit_compiles_and_renders() {
     }
     // One level more is refused.
     let deeper = Sdf::Union(vec![tree]);
-    let e = CompiledSdf::new(&deeper).unwrap_err();
+    let e = CompiledSdf::with(&deeper, materials, AccelKind::Naive, Limits::default()).unwrap_err();
     assert!(e.message.contains("nested deeper than"), "{e}");
     dismantle(deeper);
 }

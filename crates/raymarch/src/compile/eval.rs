@@ -160,6 +160,10 @@ impl CompiledSdf {
                 let d = d / k[2];
                 (if outside > 0.0 { d.max(outside) } else { d }, s)
             }
+            op::MESH => {
+                c.evals += 1;
+                (self.meshes[k[0] as usize].distance(p), S::leaf(self, mat))
+            }
             code => {
                 c.evals += 1;
                 (shape::eval(code, k, p), S::leaf(self, mat))

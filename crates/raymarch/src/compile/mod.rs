@@ -16,7 +16,9 @@ use crate::sdf::domain::warp_lipschitz;
 use crate::sdf::ops::smin;
 use crate::sdf::{Aabb, Exactness, Sdf};
 use bytemuck::{Pod, Zeroable};
+use crate::mesh::{SignMethod, TriMesh};
 use glam::Vec3;
+use std::sync::Arc;
 
 /// Material index meaning "inherit from the parent".
 pub const INHERIT: u32 = u32::MAX;
@@ -41,6 +43,8 @@ pub mod op {
     pub const REPEAT: u32 = 115;
     pub const TWIST: u32 = 116;
     pub const BEND: u32 = 117;
+    /// A triangle mesh: `params[0]` indexes [`super::CompiledSdf::meshes`].
+    pub const MESH: u32 = 118;
 }
 
 /// Node flags.
@@ -157,6 +161,8 @@ pub struct CompiledSdf {
     pub materials: Vec<Material>,
     /// Accelerators over the large unions.
     pub accels: Accels,
+    /// The meshes that `MESH` nodes index (each with its own triangle BVH).
+    pub meshes: Vec<Arc<TriMesh>>,
 }
 
 impl CompiledSdf {
@@ -185,6 +191,7 @@ impl CompiledSdf {
             limits,
             depth: 0,
             cells: 1,
+            meshes: Vec::new(),
         };
         let root = c.compile(sdf, &mut String::new())?;
         let mut out = CompiledSdf {
@@ -193,6 +200,7 @@ impl CompiledSdf {
             root,
             materials,
             accels: Accels::default(),
+            meshes: c.meshes,
         };
         out.build_accels(accel);
         Ok(out)
@@ -235,6 +243,8 @@ struct Compiler {
     /// Copies of the node being compiled that one query evaluates (the
     /// product of the enclosing repetitions' cells).
     cells: u64,
+    /// The mesh table (each mesh once, however often the tree uses it).
+    meshes: Vec<Arc<TriMesh>>,
 }
 
 fn err(path: &str, field: &str, message: impl Into<String>) -> CompileError {
@@ -728,6 +738,21 @@ impl Compiler {
                     Exactness::Bound,
                     cn.flags & flag::UNSIGNED != 0,
                 ))
+            }
+            Sdf::Mesh(m) => {
+                let index = match self.meshes.iter().position(|x| Arc::ptr_eq(x, m)) {
+                    Some(i) => i,
+                    None => {
+                        self.meshes.push(m.clone());
+                        self.meshes.len() - 1
+                    }
+                };
+                let mut params = [0.0; 12];
+                params[0] = index as f32;
+                let id = self.push(op::MESH, params, path)?;
+                let signed = m.sign_method() == SignMethod::PseudoNormal;
+                // Exact either way: the Euclidean distance, signed when closed.
+                Ok(self.finish(id, &[], m.bounds(), 1.0, Exactness::Exact, !signed))
             }
             Sdf::Material(m, child) => {
                 if *m >= self.materials {

@@ -122,6 +122,8 @@ macro_rules! node_keys {
             twist: Option<Warp>,
             /// The child bent in the XY plane by `rate` radians per unit along X.
             bend: Option<Warp>,
+            /// A triangle mesh from an OBJ, glTF or GLB file.
+            mesh: Option<MeshRef>,
             /// Translation [x, y, z], applied last.
             translate: Option<[f32; 3]>,
             /// Rotation, applied after the scale and before the translation.
@@ -145,6 +147,7 @@ macro_rules! node_keys {
             "union", "intersect", "subtract", "xor",
             "smooth_union", "smooth_intersect", "smooth_subtract",
             "elongate", "mirror", "repeat", "twist", "bend",
+            "mesh",
             "translate", "rotate", "scale", "material", "round", "onion",
         ];
 
@@ -277,6 +280,8 @@ pub enum NodeKind {
     Twist(Warp),
     /// `bend`.
     Bend(Warp),
+    /// `mesh`: a triangle mesh from a file.
+    Mesh(MeshRef),
 }
 
 impl NodeKind {
@@ -296,6 +301,7 @@ impl NodeKind {
             NodeKind::Repeat(_) => "repeat",
             NodeKind::Twist(_) => "twist",
             NodeKind::Bend(_) => "bend",
+            NodeKind::Mesh(_) => "mesh",
         }
     }
 }
@@ -345,6 +351,7 @@ impl Serialize for Node {
             NodeKind::Mirror(v) => m.serialize_entry("mirror", v)?,
             NodeKind::Repeat(v) => m.serialize_entry("repeat", v)?,
             NodeKind::Twist(v) | NodeKind::Bend(v) => m.serialize_entry(self.kind.key(), v)?,
+            NodeKind::Mesh(v) => m.serialize_entry("mesh", v)?,
         }
         if let Some(v) = &self.translate {
             m.serialize_entry("translate", v)?;
@@ -395,8 +402,9 @@ impl<'de> Deserialize<'de> for NodeKey {
 pub(crate) fn no_key_message() -> String {
     format!(
         "a node must have exactly one shape or operator key, and this one has none \
-         (shapes: {}; operators: {})",
+         (shapes: {}, {}; operators: {})",
         SHAPE_KEYS.join(", "),
+        ASSET_KEYS.join(", "),
         OPERATOR_KEYS.join(", ")
     )
 }
@@ -473,6 +481,7 @@ impl<'de> Deserialize<'de> for Node {
                                 "repeat" => NodeKind::Repeat(map.next_value()?),
                                 "twist" => NodeKind::Twist(map.next_value()?),
                                 "bend" => NodeKind::Bend(map.next_value()?),
+                                "mesh" => NodeKind::Mesh(map.next_value()?),
                                 shape => NodeKind::Shape(shape_value(shape, &mut map)?),
                             });
                         }
@@ -494,6 +503,18 @@ impl<'de> Deserialize<'de> for Node {
         }
         d.deserialize_struct("Node", NODE_KEYS, V)
     }
+}
+
+/// The keys of shapes read from files (not in [`SHAPE_KEYS`], which are primitives).
+pub const ASSET_KEYS: &[&str] = &["mesh"];
+
+/// `{"path": "models/spot.obj"}`: a triangle mesh file (`.obj`, `.gltf`,
+/// `.glb`), relative to the scene file's directory.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MeshRef {
+    /// The mesh file, relative to the scene file's directory (or absolute).
+    pub path: String,
 }
 
 /// A smooth boolean: `{"k": 0.2, "blend": "quadratic", "children": [...]}`.

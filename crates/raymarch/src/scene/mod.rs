@@ -45,8 +45,8 @@ mod tests;
 
 pub use error::{Diagnostic, Location, SceneError};
 pub use file::{
-    Elongate, Materials, Mirror, MirrorAxes, Node, NodeKind, Repeat, Rotate, Scale, SceneFile, Smooth, Warp,
-    MODIFIER_KEYS, NODE_KEYS, OPERATOR_KEYS, SHAPE_KEYS,
+    Elongate, Materials, MeshRef, Mirror, MirrorAxes, Node, NodeKind, Repeat, Rotate, Scale, SceneFile, Smooth, Warp,
+    ASSET_KEYS, MODIFIER_KEYS, NODE_KEYS, OPERATOR_KEYS, SHAPE_KEYS,
 };
 pub use numbers::{MAX_MAGNITUDE, MIN_SIZE, SIZE_KEYS};
 pub use schema::schema;
@@ -91,13 +91,58 @@ impl Scene {
     pub fn compile(&self, accel: AccelKind) -> Result<CompiledSdf, CompileError> {
         CompiledSdf::with(&self.root, self.materials.clone(), accel, Limits::default())
     }
+
+    /// The meshes in the tree, each once, in the order first met.
+    pub fn meshes(&self) -> Vec<std::sync::Arc<crate::mesh::TriMesh>> {
+        fn walk(s: &Sdf, out: &mut Vec<std::sync::Arc<crate::mesh::TriMesh>>) {
+            match s {
+                Sdf::Mesh(m) => {
+                    if !out.iter().any(|x| std::sync::Arc::ptr_eq(x, m)) {
+                        out.push(m.clone());
+                    }
+                }
+                Sdf::Shape(_) => {}
+                Sdf::Union(c) | Sdf::Intersect(c) | Sdf::Subtract(c) | Sdf::Xor(c) => {
+                    c.iter().for_each(|c| walk(c, out))
+                }
+                Sdf::SmoothUnion { children, .. }
+                | Sdf::SmoothIntersect { children, .. }
+                | Sdf::SmoothSubtract { children, .. } => children.iter().for_each(|c| walk(c, out)),
+                Sdf::Transform(_, c)
+                | Sdf::Round(_, c)
+                | Sdf::Onion(_, c)
+                | Sdf::Elongate(_, c)
+                | Sdf::Mirror(_, c)
+                | Sdf::Twist(_, c)
+                | Sdf::Bend(_, c)
+                | Sdf::Material(_, c) => walk(c, out),
+                Sdf::Repeat { child, .. } => walk(child, out),
+            }
+        }
+        let mut out = Vec::new();
+        walk(&self.root, &mut out);
+        out
+    }
+
+    /// Load-time warnings the caller may print: degenerate triangles, open
+    /// or non-manifold meshes (rendered unsigned).
+    pub fn warnings(&self) -> Vec<String> {
+        self.meshes().iter().flat_map(|m| m.warnings()).collect()
+    }
 }
 
-/// Parses and validates a scene from JSON text.
+/// Parses and validates a scene from JSON text; mesh paths are relative
+/// to the current directory (see [`parse_in`]).
 pub fn parse(text: &str) -> Result<Scene, SceneError> {
+    parse_in(text, Path::new("."))
+}
+
+/// Parses and validates a scene from JSON text whose mesh paths are
+/// relative to `base_dir` (the scene file's directory).
+pub fn parse_in(text: &str, base_dir: &Path) -> Result<Scene, SceneError> {
     let (text, file) = parse_file(text)?;
     numbers::check(text).map_err(|p| p.into_error(Some(text)))?;
-    validate::scene(&file).map_err(|p| p.into_error(Some(text)))
+    validate::scene(&file, base_dir).map_err(|p| p.into_error(Some(text)))
 }
 
 /// Reads, parses and validates a scene file.
@@ -126,7 +171,7 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
             message: "the file is not valid UTF-8".into(),
         })
     })?;
-    parse(&text)
+    parse_in(&text, path.parent().unwrap_or(Path::new("")))
 }
 
 /// Parses JSON text into a [`SceneFile`] without validating the values:

@@ -111,13 +111,15 @@ pub(crate) fn check(text: &str) -> Result<(), Problem> {
 
 /// What is wrong with number `token` under `key`, if anything.
 fn problem(token: &str, key: Option<String>) -> Option<String> {
-    let v: f64 = token.parse().ok()?;
-    if !(v.abs() <= MAX_MAGNITUDE) {
+    // Compared as the `f32` the reader makes of it, so that a program that
+    // writes 1e-6f32 as 9.999999974752427e-7 is not refused.
+    let v: f32 = token.parse().ok()?;
+    if !(v.abs() <= MAX_MAGNITUDE as f32) {
         return Some(format!("{token} is out of range: numbers in a scene must be within ±1e6"));
     }
     let size = key.is_some_and(|k| SIZE_KEYS.contains(&k.as_str()));
     // A negative size gets its field's own error ("must be > 0").
-    if size && v > 0.0 && v < MIN_SIZE {
+    if size && v > 0.0 && v < MIN_SIZE as f32 {
         return Some(format!("{token} is too small: a size must be 0 or at least 1e-6"));
     }
     None
@@ -164,7 +166,8 @@ mod tests {
         assert_eq!(err(r#"{"half_size": [1, 1e-30, 1]}"#).unwrap().0, "half_size[1]");
         // Tiny coordinates, zero sizes and numbers inside strings are fine.
         assert_eq!(err(r#"{"translate": [1e-30, 0, -1e-7], "round": 0, "n": "1e99"}"#), None);
-        assert_eq!(err(r#"{"x": 1e6, "y": -1e6, "radius": 1e-6}"#), None);
+        assert_eq!(err(r#"{"x": 1e6, "y": -1e6, "radius": 1e-6, "k": 9.999999974752427e-7}"#), None);
+        assert_eq!(err(r#"{"x": 1000000.1}"#).unwrap().0, "x");
         // Escaped keys are decoded.
         assert_eq!(err(r#"{"rad\u0069us": 1e-9}"#).unwrap().0, "radius");
     }

@@ -13,13 +13,22 @@ use crate::compile::{CompiledSdf, Limits};
 use crate::material::Material;
 use crate::sdf::{MaterialId, Sdf, Transform};
 use glam::Vec3;
+use crate::mesh::TriMesh;
+use std::cell::RefCell;
 use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 impl SceneFile {
     /// Validates the file and builds the scene. Errors carry the path but
     /// no line and column (use [`super::parse`] on the text for those).
     pub fn to_scene(&self) -> Result<Scene, SceneError> {
-        scene(self).map_err(|p| p.into_error(None))
+        scene(self, Path::new(".")).map_err(|p| p.into_error(None))
+    }
+
+    /// As [`SceneFile::to_scene`], with mesh paths relative to `base_dir`.
+    pub fn to_scene_in(&self, base_dir: &Path) -> Result<Scene, SceneError> {
+        scene(self, base_dir).map_err(|p| p.into_error(None))
     }
 }
 
@@ -39,8 +48,8 @@ fn field(r: Check, path: &[Seg]) -> Result<(), Problem> {
     r.map_err(|(f, m)| Problem::new(at(path, &[f]), m))
 }
 
-/// Checks everything and lowers the tree.
-pub(crate) fn scene(file: &SceneFile) -> Result<Scene, Problem> {
+/// Checks everything and lowers the tree; mesh paths are relative to `base`.
+pub(crate) fn scene(file: &SceneFile, base: &Path) -> Result<Scene, Problem> {
     field(file.camera.validate(), &[key("camera")])?;
     for (i, l) in file.lights.iter().enumerate() {
         field(l.validate(), &[key("lights"), Seg::Index(i)])?;
@@ -67,6 +76,8 @@ pub(crate) fn scene(file: &SceneFile) -> Result<Scene, Problem> {
     let lower = Lower {
         ids: &ids,
         names: &names,
+        base,
+        meshes: RefCell::new(HashMap::new()),
     };
     let root = lower.node(&file.root, &mut vec![key("root")])?;
 
@@ -92,6 +103,10 @@ pub(crate) fn scene(file: &SceneFile) -> Result<Scene, Problem> {
 struct Lower<'a> {
     ids: &'a HashMap<&'a str, MaterialId>,
     names: &'a [String],
+    /// Directory that mesh paths are relative to.
+    base: &'a Path,
+    /// Meshes loaded so far, so that a file used twice is loaded once.
+    meshes: RefCell<HashMap<PathBuf, Arc<TriMesh>>>,
 }
 
 impl Lower<'_> {
@@ -223,6 +238,17 @@ impl Lower<'_> {
             },
             NodeKind::Twist(w) => Sdf::Twist(w.rate, self.child(&w.child, key, path)?),
             NodeKind::Bend(w) => Sdf::Bend(w.rate, self.child(&w.child, key, path)?),
+            NodeKind::Mesh(m) => {
+                let file = self.base.join(&m.path);
+                if let Some(mesh) = self.meshes.borrow().get(&file) {
+                    return Ok(Sdf::Mesh(mesh.clone()));
+                }
+                let mesh = TriMesh::load(&file)
+                    .map(Arc::new)
+                    .map_err(|e| Problem::new(at(path, &[key, "path"]), e.to_string()))?;
+                self.meshes.borrow_mut().insert(file, mesh.clone());
+                Sdf::Mesh(mesh)
+            }
         })
     }
 }

@@ -116,6 +116,8 @@ pub enum Sdf {
     Bend(f32, Box<Sdf>),
     /// Sets the material of the subtree (children with their own keep theirs).
     Material(MaterialId, Box<Sdf>),
+    /// A triangle mesh: exact signed distance when closed, unsigned otherwise.
+    Mesh(std::sync::Arc<crate::mesh::TriMesh>),
 }
 
 impl Sdf {
@@ -191,6 +193,11 @@ impl Sdf {
         Sdf::Onion(t, Box::new(self))
     }
 
+    /// A triangle mesh.
+    pub fn mesh(m: std::sync::Arc<crate::mesh::TriMesh>) -> Sdf {
+        Sdf::Mesh(m)
+    }
+
     /// With material `m`.
     pub fn material(self, m: MaterialId) -> Sdf {
         Sdf::Material(m, Box::new(self))
@@ -216,6 +223,7 @@ impl Sdf {
             Sdf::Twist(..) => "twist",
             Sdf::Bend(..) => "bend",
             Sdf::Material(..) => "material",
+            Sdf::Mesh(..) => "mesh",
         }
     }
 }

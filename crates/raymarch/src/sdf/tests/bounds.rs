@@ -105,10 +105,10 @@ proptest! {
         check(&s, seed)?;
     }
 
-    /// Smooth unions of many children whose surfaces are all at the same
-    /// distance g > k from a point outside every child's box grown by k: each
-    /// further blend of the n-ary fold lowers the value there again (by up to
-    /// 4k, 6k in all), so the point is inside and its box must say so.
+    /// Smooth unions of n equal children, at a point more than k outside
+    /// their box: each blend of the n-ary fold lowers the value there again
+    /// (in all by up to 4k for the quadratic blend, 6k for the cubic), so the
+    /// point can be inside, and then the union's box must hold it.
     #[test]
     fn smooth_union_of_many_equal_children(
         k in 0.05f32..0.5,

@@ -1,7 +1,7 @@
 //! Lipschitz bounds: `|f(a) − f(b)| ≤ L·|a − b|` for the `L` each compiled
 //! node declares, for every primitive and every operator, on random pairs of
-//! points close together (1e-3 apart) and far apart (across and far beyond the
-//! bounding box). Float slack: `1e-4 · max(1, |f(a)|, |f(b)|)`.
+//! points close together (1e-3 to 0.1 apart) and far apart (across and far
+//! beyond the bounding box). Float slack: `1e-4 · max(1, |f(a)|, |f(b)|)`.
 
 use super::*;
 use crate::sdf::Exactness;

@@ -1,0 +1,249 @@
+//! A triangle BVH: binned SAH build over the triangles' boxes, flat node
+//! array (32 bytes a node), and a branch-and-bound nearest-triangle query
+//! with a fixed stack (no allocation per query).
+
+use super::{closest_point_triangle, Closest};
+use crate::sdf::Aabb;
+use glam::Vec3;
+
+/// Most triangles in a leaf.
+const LEAF_SIZE: usize = 4;
+/// SAH bins per axis.
+const BINS: usize = 12;
+/// Deepest tree built; deeper ranges become (large) leaves. The query's
+/// stack holds at most one entry per level.
+const MAX_DEPTH: usize = 60;
+
+/// One BVH node: its box and either two children (`count == 0`: the left
+/// child is the next node, the right one `index`) or a leaf of `count`
+/// triangles from `index`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
+pub struct BvhNode {
+    /// Box minimum.
+    pub min: [f32; 3],
+    /// Right child (inner) or first triangle (leaf).
+    pub index: u32,
+    /// Box maximum.
+    pub max: [f32; 3],
+    /// Triangles in a leaf; 0 for an inner node.
+    pub count: u32,
+}
+
+impl BvhNode {
+    #[inline(always)]
+    fn dist2(&self, p: Vec3) -> f32 {
+        let lo = Vec3::from_array(self.min);
+        let hi = Vec3::from_array(self.max);
+        let d = (lo - p).max(p - hi).max(Vec3::ZERO);
+        d.length_squared()
+    }
+}
+
+/// The flat BVH over a mesh's triangles.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Bvh {
+    /// Nodes, root first, in depth-first order.
+    pub nodes: Vec<BvhNode>,
+    /// Depth of the tree (root = 1).
+    pub depth: usize,
+}
+
+struct Builder<'a> {
+    boxes: &'a [Aabb],
+    centroids: Vec<Vec3>,
+    order: Vec<u32>,
+    nodes: Vec<BvhNode>,
+    depth: usize,
+}
+
+impl Bvh {
+    /// Builds over `boxes`; returns the tree and the order of the boxes in
+    /// its leaves (leaf ranges index into that order).
+    pub fn build(boxes: &[Aabb]) -> (Bvh, Vec<u32>) {
+        let mut b = Builder {
+            boxes,
+            centroids: boxes.iter().map(|b| b.center()).collect(),
+            order: (0..boxes.len() as u32).collect(),
+            nodes: Vec::with_capacity(2 * boxes.len() / LEAF_SIZE + 1),
+            depth: 0,
+        };
+        if !boxes.is_empty() {
+            b.node(0, boxes.len(), 1);
+        }
+        (
+            Bvh {
+                nodes: b.nodes,
+                depth: b.depth,
+            },
+            b.order,
+        )
+    }
+
+    /// The closest point of the triangles `tris` (in leaf order) to `p`.
+    pub fn closest(&self, tris: &[[Vec3; 3]], p: Vec3) -> Closest {
+        let mut best = Closest {
+            dist2: f32::INFINITY,
+            point: Vec3::ZERO,
+            tri: 0,
+            feature: 0,
+        };
+        if self.nodes.is_empty() {
+            return best;
+        }
+        let mut stack = [(0u32, 0.0f32); MAX_DEPTH + 2];
+        let mut sp = 0usize;
+        let mut node = 0usize;
+        loop {
+            let n = &self.nodes[node];
+            if n.count > 0 {
+                let first = n.index as usize;
+                for (j, t) in tris[first..first + n.count as usize].iter().enumerate() {
+                    let (q, f) = closest_point_triangle(p, t[0], t[1], t[2]);
+                    let d2 = (p - q).length_squared();
+                    if d2 < best.dist2 {
+                        best = Closest {
+                            dist2: d2,
+                            point: q,
+                            tri: (first + j) as u32,
+                            feature: f,
+                        };
+                    }
+                }
+            } else {
+                let (l, r) = (node + 1, n.index as usize);
+                let (dl, dr) = (self.nodes[l].dist2(p), self.nodes[r].dist2(p));
+                let (near, dn, far, df) = if dl <= dr {
+                    (l, dl, r, dr)
+                } else {
+                    (r, dr, l, dl)
+                };
+                if dn < best.dist2 {
+                    if df < best.dist2 {
+                        stack[sp] = (far as u32, df);
+                        sp += 1;
+                    }
+                    node = near;
+                    continue;
+                }
+            }
+            // Pop the next node still closer than the best.
+            loop {
+                if sp == 0 {
+                    return best;
+                }
+                sp -= 1;
+                let (i, d) = stack[sp];
+                if d < best.dist2 {
+                    node = i as usize;
+                    break;
+                }
+            }
+        }
+    }
+}
+
+impl Builder<'_> {
+    fn bounds(&self, lo: usize, hi: usize) -> (Aabb, Aabb) {
+        let mut b = Aabb::EMPTY;
+        let mut c = Aabb::EMPTY;
+        for &i in &self.order[lo..hi] {
+            b = b.union(self.boxes[i as usize]);
+            c = c.grow(self.centroids[i as usize]);
+        }
+        (b, c)
+    }
+
+    fn node(&mut self, lo: usize, hi: usize, depth: usize) -> usize {
+        self.depth = self.depth.max(depth);
+        let (b, cb) = self.bounds(lo, hi);
+        let id = self.nodes.len();
+        self.nodes.push(BvhNode {
+            min: b.min.to_array(),
+            index: lo as u32,
+            max: b.max.to_array(),
+            count: (hi - lo) as u32,
+        });
+        let n = hi - lo;
+        if n <= LEAF_SIZE || depth >= MAX_DEPTH {
+            return id;
+        }
+        let Some(mid) = self.split(lo, hi, b, cb) else {
+            return id;
+        };
+        self.node(lo, mid, depth + 1);
+        let right = self.node(mid, hi, depth + 1);
+        self.nodes[id].count = 0;
+        self.nodes[id].index = right as u32;
+        id
+    }
+
+    /// Partitions `order[lo..hi]` by the best binned SAH plane; the split
+    /// index, or None when a leaf is cheaper.
+    fn split(&mut self, lo: usize, hi: usize, b: Aabb, cb: Aabb) -> Option<usize> {
+        let ext = cb.extent();
+        let n = hi - lo;
+        let mut best = (f32::INFINITY, 0usize, 0usize); // cost, axis, bin
+        for axis in 0..3 {
+            if ext[axis] <= 0.0 {
+                continue;
+            }
+            let scale = BINS as f32 / ext[axis];
+            let mut boxes = [Aabb::EMPTY; BINS];
+            let mut counts = [0usize; BINS];
+            for &i in &self.order[lo..hi] {
+                let k = (((self.centroids[i as usize][axis] - cb.min[axis]) * scale) as usize)
+                    .min(BINS - 1);
+                boxes[k] = boxes[k].union(self.boxes[i as usize]);
+                counts[k] += 1;
+            }
+            // Sweep from the right, then from the left.
+            let mut right_area = [0.0f32; BINS];
+            let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
+            let mut right_count = [0usize; BINS];
+            for k in (1..BINS).rev() {
+                acc = acc.union(boxes[k]);
+                cnt += counts[k];
+                right_area[k] = if cnt > 0 { acc.area() } else { 0.0 };
+                right_count[k] = cnt;
+            }
+            let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
+            for k in 0..BINS - 1 {
+                acc = acc.union(boxes[k]);
+                cnt += counts[k];
+                if cnt == 0 || right_count[k + 1] == 0 {
+                    continue;
+                }
+                let cost =
+                    cnt as f32 * acc.area() + right_count[k + 1] as f32 * right_area[k + 1];
+                if cost < best.0 {
+                    best = (cost, axis, k);
+                }
+            }
+        }
+        let leaf_cost = n as f32 * b.area();
+        if !best.0.is_finite() {
+            // All centroids coincide: split in the middle so ranges shrink.
+            return (n > LEAF_SIZE).then_some(lo + n / 2);
+        }
+        if best.0 >= leaf_cost && n <= 4 * LEAF_SIZE {
+            return None;
+        }
+        let (_, axis, bin) = best;
+        let scale = BINS as f32 / ext[axis];
+        let (cmin, cents) = (cb.min[axis], &self.centroids);
+        let slice = &mut self.order[lo..hi];
+        let mut i = 0;
+        let mut j = slice.len();
+        while i < j {
+            let k = (((cents[slice[i] as usize][axis] - cmin) * scale) as usize).min(BINS - 1);
+            if k <= bin {
+                i += 1;
+            } else {
+                j -= 1;
+                slice.swap(i, j);
+            }
+        }
+        (i > 0 && i < n).then_some(lo + i).or(Some(lo + n / 2))
+    }
+}

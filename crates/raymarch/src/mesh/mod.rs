@@ -1,0 +1,402 @@
+//! Triangle meshes as distance fields: OBJ and glTF loading, a triangle BVH
+//! for the nearest-triangle query, and the sign from angle-weighted
+//! pseudo-normals.
+//!
+//! A [`TriMesh`] is built once (welded, checked, its BVH built) and shared
+//! by [`std::sync::Arc`] between the SDF tree and the compiled scene, which
+//! evaluates it through its `MESH` node.
+//!
+//! ```
+//! use raymarch::mesh::{SignMethod, TriMesh};
+//! use glam::Vec3;
+//! // A tetrahedron, counter-clockwise seen from outside.
+//! let p = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z];
+//! let t = vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+//! let m = TriMesh::new(p, t, "tetra").unwrap();
+//! assert_eq!(m.sign_method(), SignMethod::PseudoNormal);
+//! assert!(m.distance(Vec3::splat(0.1)) < 0.0);
+//! assert!((m.distance(Vec3::new(0.2, 0.2, -1.0)) - 1.0).abs() < 1e-6);
+//! ```
+
+mod bvh;
+mod gltf;
+mod obj;
+mod sign;
+
+#[cfg(test)]
+mod tests;
+
+pub use bvh::{Bvh, BvhNode};
+pub use sign::Topology;
+
+use crate::sdf::Aabb;
+use glam::Vec3;
+use std::path::{Path, PathBuf};
+
+/// Most triangles a mesh may have.
+pub const MAX_TRIANGLES: usize = 10_000_000;
+
+/// How the sign of a mesh's distance is decided.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SignMethod {
+    /// Angle-weighted pseudo-normals (Bærentzen & Aanæs 2005) of the
+    /// closest feature: exact for closed, consistently oriented, manifold meshes.
+    PseudoNormal,
+    /// The mesh is open or non-manifold: the distance is unsigned (a thin
+    /// sheet with no inside).
+    Unsigned,
+}
+
+impl std::fmt::Display for SignMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str(match self {
+            SignMethod::PseudoNormal => "angle-weighted pseudo-normals (closed mesh)",
+            SignMethod::Unsigned => "unsigned (open or non-manifold mesh)",
+        })
+    }
+}
+
+/// Why a mesh could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    /// The file could not be read.
+    #[error("cannot read mesh {}: {error}", file.display())]
+    Io {
+        /// The file.
+        file: PathBuf,
+        /// The cause.
+        error: std::io::Error,
+    },
+    /// The file is not a valid mesh of its format.
+    #[error("{}: {message}", file.display())]
+    Format {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong, with the line where known (`line 12: ...`).
+        message: String,
+    },
+    /// The mesh's data is unusable.
+    #[error("{name}: {message}")]
+    Invalid {
+        /// The mesh's name (its file).
+        name: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// The closest point of a mesh to a query point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Closest {
+    /// Squared distance.
+    pub dist2: f32,
+    /// The closest point.
+    pub point: Vec3,
+    /// The triangle (in the mesh's BVH order).
+    pub tri: u32,
+    /// The feature of the triangle it lies on: 0..3 vertex, 3..6 edge
+    /// (ab, bc, ca), 6 the face.
+    pub feature: u8,
+}
+
+/// A triangle mesh ready for distance queries.
+pub struct TriMesh {
+    name: String,
+    /// Welded vertex positions.
+    positions: Vec<Vec3>,
+    /// Triangles, in BVH leaf order.
+    tris: Vec<[u32; 3]>,
+    /// The triangles' corners in BVH leaf order (for cache-friendly queries).
+    corners: Vec<[Vec3; 3]>,
+    bvh: Bvh,
+    topology: Topology,
+    bounds: Aabb,
+    degenerate: usize,
+}
+
+impl std::fmt::Debug for TriMesh {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.debug_struct("TriMesh")
+            .field("name", &self.name)
+            .field("triangles", &self.tris.len())
+            .field("vertices", &self.positions.len())
+            .field("sign", &self.topology.sign)
+            .finish()
+    }
+}
+
+impl PartialEq for TriMesh {
+    fn eq(&self, o: &TriMesh) -> bool {
+        std::ptr::eq(self, o) || (self.positions == o.positions && self.tris == o.tris)
+    }
+}
+
+/// Welds vertices with bit-identical positions; returns the new positions
+/// and triangles.
+fn weld(positions: &[Vec3], tris: &[[u32; 3]]) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let mut map = std::collections::HashMap::with_capacity(positions.len());
+    let mut out = Vec::with_capacity(positions.len());
+    let remap: Vec<u32> = positions
+        .iter()
+        .map(|p| {
+            let key = [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+            *map.entry(key).or_insert_with(|| {
+                out.push(*p);
+                out.len() as u32 - 1
+            })
+        })
+        .collect();
+    let tris = tris.iter().map(|t| t.map(|i| remap[i as usize])).collect();
+    (out, tris)
+}
+
+impl TriMesh {
+    /// Builds a mesh from positions and triangles (counter-clockwise seen
+    /// from outside). Welds identical positions, drops degenerate
+    /// (zero-area) triangles, builds the BVH and the pseudo-normals.
+    pub fn new(
+        positions: Vec<Vec3>,
+        tris: Vec<[u32; 3]>,
+        name: impl Into<String>,
+    ) -> Result<TriMesh, MeshError> {
+        let name = name.into();
+        let invalid = |message: String| MeshError::Invalid {
+            name: name.clone(),
+            message,
+        };
+        if tris.is_empty() {
+            return Err(invalid("the mesh has no triangles".into()));
+        }
+        if tris.len() > MAX_TRIANGLES {
+            return Err(invalid(format!(
+                "the mesh has {} triangles, more than the limit of {MAX_TRIANGLES}",
+                tris.len()
+            )));
+        }
+        if let Some((i, t)) = tris
+            .iter()
+            .enumerate()
+            .find(|(_, t)| t.iter().any(|&v| v as usize >= positions.len()))
+        {
+            return Err(invalid(format!(
+                "triangle {i} has vertex index {} but there are {} vertices",
+                t.iter().max().unwrap_or(&0),
+                positions.len()
+            )));
+        }
+        if let Some(p) = positions.iter().find(|p| !p.is_finite()) {
+            return Err(invalid(format!("a vertex is not finite: {p}")));
+        }
+        let (positions, tris) = weld(&positions, &tris);
+        let before = tris.len();
+        let tris: Vec<[u32; 3]> = tris
+            .into_iter()
+            .filter(|t| {
+                let [a, b, c] = t.map(|i| positions[i as usize]);
+                t[0] != t[1] && t[1] != t[2] && t[2] != t[0] && (b - a).cross(c - a) != Vec3::ZERO
+            })
+            .collect();
+        let degenerate = before - tris.len();
+        if tris.is_empty() {
+            return Err(invalid(format!(
+                "all {before} triangles are degenerate (zero area)"
+            )));
+        }
+        let boxes: Vec<Aabb> = tris
+            .iter()
+            .map(|t| Aabb::from_points(t.map(|i| positions[i as usize])))
+            .collect();
+        let (bvh, order) = Bvh::build(&boxes);
+        let tris: Vec<[u32; 3]> = order.iter().map(|&i| tris[i as usize]).collect();
+        let corners = tris
+            .iter()
+            .map(|t| t.map(|i| positions[i as usize]))
+            .collect();
+        let topology = Topology::build(&positions, &tris);
+        let bounds = Aabb::from_points(positions.iter().copied());
+        Ok(TriMesh {
+            name,
+            positions,
+            tris,
+            corners,
+            bvh,
+            topology,
+            bounds,
+            degenerate,
+        })
+    }
+
+    /// Loads an OBJ (`.obj`), glTF (`.gltf`) or GLB (`.glb`) file, all its
+    /// objects' or primitives' triangles.
+    pub fn load(path: &Path) -> Result<TriMesh, MeshError> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+            .unwrap_or_default();
+        let (positions, tris) = match ext.as_str() {
+            "obj" => obj::read(path)?,
+            "gltf" | "glb" => gltf::read(path)?,
+            _ => {
+                return Err(MeshError::Format {
+                    file: path.to_path_buf(),
+                    message: "unknown mesh format (expected .obj, .gltf or .glb)".into(),
+                })
+            }
+        };
+        TriMesh::new(positions, tris, path.display().to_string())
+    }
+
+    /// The mesh's name (its file, when loaded).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Number of triangles (degenerate ones dropped).
+    pub fn triangle_count(&self) -> usize {
+        self.tris.len()
+    }
+
+    /// Number of welded vertices.
+    pub fn vertex_count(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Degenerate (zero-area) triangles dropped at load.
+    pub fn degenerate_count(&self) -> usize {
+        self.degenerate
+    }
+
+    /// The topology: boundary and non-manifold edge counts, the sign method.
+    pub fn topology(&self) -> &Topology {
+        &self.topology
+    }
+
+    /// How the sign is decided.
+    pub fn sign_method(&self) -> SignMethod {
+        self.topology.sign
+    }
+
+    /// Bounding box of the vertices.
+    pub fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    /// The triangle BVH.
+    pub fn bvh(&self) -> &Bvh {
+        &self.bvh
+    }
+
+    /// The triangles' corners, in BVH order.
+    pub fn triangles(&self) -> &[[Vec3; 3]] {
+        &self.corners
+    }
+
+    /// Load-time warnings: degenerate triangles, open or non-manifold edges.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        if self.degenerate > 0 {
+            w.push(format!(
+                "{}: {} degenerate (zero-area) triangle(s) dropped",
+                self.name, self.degenerate
+            ));
+        }
+        let t = &self.topology;
+        if t.sign == SignMethod::Unsigned {
+            w.push(format!(
+                "{}: the mesh is not closed ({} open boundary edge(s), {} non-manifold edge(s), {} inconsistently oriented edge(s)); its distance is unsigned (a thin sheet, no inside)",
+                self.name, t.boundary_edges, t.nonmanifold_edges, t.flipped_edges
+            ));
+        }
+        w
+    }
+
+    /// The closest point on the mesh to `p` (BVH branch and bound).
+    #[inline]
+    pub fn closest(&self, p: Vec3) -> Closest {
+        self.bvh.closest(&self.corners, p)
+    }
+
+    /// The closest point by testing every triangle (for tests and benchmarks).
+    pub fn closest_brute(&self, p: Vec3) -> Closest {
+        let mut best = Closest {
+            dist2: f32::INFINITY,
+            point: Vec3::ZERO,
+            tri: 0,
+            feature: 0,
+        };
+        for (i, t) in self.corners.iter().enumerate() {
+            let (q, f) = closest_point_triangle(p, t[0], t[1], t[2]);
+            let d2 = (p - q).length_squared();
+            if d2 < best.dist2 {
+                best = Closest {
+                    dist2: d2,
+                    point: q,
+                    tri: i as u32,
+                    feature: f,
+                };
+            }
+        }
+        best
+    }
+
+    /// Unsigned distance to the mesh.
+    #[inline]
+    pub fn unsigned_distance(&self, p: Vec3) -> f32 {
+        self.closest(p).dist2.sqrt()
+    }
+
+    /// Signed distance (negative inside) for closed meshes, unsigned otherwise.
+    #[inline]
+    pub fn distance(&self, p: Vec3) -> f32 {
+        let c = self.closest(p);
+        let d = c.dist2.sqrt();
+        match self.topology.sign {
+            SignMethod::Unsigned => d,
+            SignMethod::PseudoNormal => {
+                let n = self.topology.pseudo_normal(&self.tris, c.tri, c.feature);
+                if (p - c.point).dot(n) < 0.0 {
+                    -d
+                } else {
+                    d
+                }
+            }
+        }
+    }
+}
+
+/// Closest point on triangle abc to p, and its Voronoi feature (0..3
+/// vertex a, b, c; 3..6 edge ab, bc, ca; 6 face): Ericson, Real-Time
+/// Collision Detection, §5.1.5 `ClosestPtPointTriangle`.
+#[inline]
+pub fn closest_point_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> (Vec3, u8) {
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return (a, 0);
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return (b, 1);
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return (a + ab * (d1 / (d1 - d3)), 3);
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return (c, 2);
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return (a + ac * (d2 / (d2 - d6)), 5);
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        return (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))), 4);
+    }
+    let denom = 1.0 / (va + vb + vc);
+    (a + ab * (vb * denom) + ac * (vc * denom), 6)
+}

@@ -1,0 +1,502 @@
+//! Mesh tests: BVH against brute force, the sign against ray parity,
+//! tessellated primitives against the analytic ones, glTF against OBJ,
+//! and the load-time errors and warnings.
+
+use super::*;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+fn data(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/meshes")
+        .join(name)
+}
+
+fn load(name: &str) -> TriMesh {
+    TriMesh::load(&data(name)).unwrap()
+}
+
+/// A small deterministic generator (xorshift64*), uniform in [0, 1).
+struct Rng(u64);
+impl Rng {
+    fn f(&mut self) -> f32 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        ((self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 40) as f32) / (1u64 << 24) as f32
+    }
+    fn in_box(&mut self, b: Aabb) -> Vec3 {
+        Vec3::new(self.f(), self.f(), self.f()) * (b.max - b.min) + b.min
+    }
+    fn dir(&mut self) -> Vec3 {
+        loop {
+            let v = Vec3::new(self.f(), self.f(), self.f()) * 2.0 - 1.0;
+            if v.length_squared() > 0.01 && v.length_squared() <= 1.0 {
+                return v.normalize();
+            }
+        }
+    }
+}
+
+/// Points near the mesh (its box grown by 10%) and far (5 times as big).
+fn sample_points(m: &TriMesh, n: usize, seed: u64) -> Vec<Vec3> {
+    let b = m.bounds();
+    let size = (b.max - b.min).max_element();
+    let near = b.inflate(0.1 * size);
+    let far = b.inflate(5.0 * size);
+    let mut r = Rng(seed);
+    (0..n)
+        .map(|i| {
+            if i % 4 == 3 {
+                r.in_box(far)
+            } else {
+                r.in_box(near)
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn data_meshes_are_closed_and_signed() {
+    for (name, tris) in [("spot.obj", 5856), ("bunny.obj", 3674)] {
+        let m = load(name);
+        assert_eq!(m.triangle_count(), tris, "{name}");
+        assert_eq!(m.sign_method(), SignMethod::PseudoNormal, "{name}: {:?}", m.topology());
+        assert!(m.warnings().is_empty(), "{name}: {:?}", m.warnings());
+    }
+}
+
+#[test]
+fn bvh_distance_equals_brute_force() {
+    // Tolerance 1e-5 absolute (both are f32 over the same triangles).
+    for name in ["spot.obj", "bunny.obj"] {
+        let m = load(name);
+        for p in sample_points(&m, 3000, 7) {
+            let fast = m.closest(p).dist2.sqrt();
+            let slow = m.closest_brute(p).dist2.sqrt();
+            assert!((fast - slow).abs() <= 1e-5, "{name} at {p}: bvh {fast}, brute {slow}");
+        }
+    }
+}
+
+/// Möller–Trumbore ray/triangle test: hit distance t > 0.
+fn ray_hits(o: Vec3, d: Vec3, t: &[Vec3; 3]) -> bool {
+    let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
+    let h = d.cross(e2);
+    let a = e1.dot(h);
+    if a.abs() < 1e-12 {
+        return false;
+    }
+    let f = 1.0 / a;
+    let s = o - t[0];
+    let u = f * s.dot(h);
+    if !(0.0..=1.0).contains(&u) {
+        return false;
+    }
+    let q = s.cross(e1);
+    let v = f * d.dot(q);
+    if v < 0.0 || u + v > 1.0 {
+        return false;
+    }
+    f * e2.dot(q) > 0.0
+}
+
+/// Inside by ray parity: odd crossings, majority over 5 random rays.
+fn inside_by_parity(m: &TriMesh, p: Vec3, r: &mut Rng) -> bool {
+    let votes = (0..5)
+        .filter(|_| {
+            let d = r.dir();
+            m.triangles().iter().filter(|t| ray_hits(p, d, t)).count() % 2 == 1
+        })
+        .count();
+    votes >= 3
+}
+
+#[test]
+fn sign_matches_ray_parity() {
+    let mut r = Rng(99);
+    for name in ["spot.obj", "bunny.obj"] {
+        let m = load(name);
+        let b = m.bounds();
+        let mut inside = 0;
+        let mut checked = 0;
+        for _ in 0..400 {
+            let p = r.in_box(b);
+            let d = m.distance(p);
+            // Points within 1e-4 of the surface are too close to call.
+            if d.abs() < 1e-4 {
+                continue;
+            }
+            checked += 1;
+            let parity = inside_by_parity(&m, p, &mut r);
+            assert_eq!(d < 0.0, parity, "{name} at {p}: distance {d}, parity inside {parity}");
+            inside += parity as usize;
+        }
+        assert!(inside > 20 && checked > 300, "{name}: {inside} of {checked} inside");
+    }
+}
+
+#[test]
+fn closest_point_regions() {
+    let (a, b, c) = (Vec3::ZERO, Vec3::X, Vec3::Y);
+    assert_eq!(closest_point_triangle(Vec3::new(-1.0, -1.0, 0.0), a, b, c), (a, 0));
+    assert_eq!(closest_point_triangle(Vec3::new(2.0, -0.1, 0.0), a, b, c), (b, 1));
+    assert_eq!(closest_point_triangle(Vec3::new(-0.1, 2.0, 0.0), a, b, c), (c, 2));
+    assert_eq!(
+        closest_point_triangle(Vec3::new(0.5, -1.0, 0.0), a, b, c),
+        (Vec3::new(0.5, 0.0, 0.0), 3)
+    );
+    assert_eq!(
+        closest_point_triangle(Vec3::new(1.0, 1.0, 0.0), a, b, c),
+        (Vec3::new(0.5, 0.5, 0.0), 4)
+    );
+    assert_eq!(
+        closest_point_triangle(Vec3::new(-1.0, 0.5, 0.0), a, b, c),
+        (Vec3::new(0.0, 0.5, 0.0), 5)
+    );
+    assert_eq!(
+        closest_point_triangle(Vec3::new(0.25, 0.25, 3.0), a, b, c),
+        (Vec3::new(0.25, 0.25, 0.0), 6)
+    );
+}
+
+/// A UV sphere of radius `r` with `n` segments around and `n / 2` from pole to pole.
+fn uv_sphere(r: f32, n: u32) -> TriMesh {
+    let rows = n / 2;
+    let mut p = vec![Vec3::new(0.0, r, 0.0), Vec3::new(0.0, -r, 0.0)];
+    for i in 1..rows {
+        let th = std::f32::consts::PI * i as f32 / rows as f32;
+        for j in 0..n {
+            let ph = std::f32::consts::TAU * j as f32 / n as f32;
+            p.push(r * Vec3::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()));
+        }
+    }
+    let v = |i: u32, j: u32| 2 + (i - 1) * n + j % n;
+    let mut t = Vec::new();
+    for j in 0..n {
+        t.push([0, v(1, j + 1), v(1, j)]);
+        t.push([1, v(rows - 1, j), v(rows - 1, j + 1)]);
+        for i in 1..rows - 1 {
+            t.push([v(i, j), v(i, j + 1), v(i + 1, j)]);
+            t.push([v(i + 1, j), v(i, j + 1), v(i + 1, j + 1)]);
+        }
+    }
+    TriMesh::new(p, t, "uv sphere").unwrap()
+}
+
+/// A torus in the XZ plane with `n` segments around and `m` around the tube.
+fn torus(major: f32, minor: f32, n: u32, m: u32) -> TriMesh {
+    let mut p = Vec::new();
+    for i in 0..n {
+        let u = std::f32::consts::TAU * i as f32 / n as f32;
+        for j in 0..m {
+            let v = std::f32::consts::TAU * j as f32 / m as f32;
+            let rr = major + minor * v.cos();
+            p.push(Vec3::new(rr * u.cos(), minor * v.sin(), rr * u.sin()));
+        }
+    }
+    let id = |i: u32, j: u32| (i % n) * m + j % m;
+    let mut t = Vec::new();
+    for i in 0..n {
+        for j in 0..m {
+            t.push([id(i, j), id(i, j + 1), id(i + 1, j)]);
+            t.push([id(i + 1, j), id(i, j + 1), id(i + 1, j + 1)]);
+        }
+    }
+    TriMesh::new(p, t, "torus").unwrap()
+}
+
+#[test]
+fn tessellated_meshes_are_closed_and_signed_right() {
+    let s = uv_sphere(1.0, 64);
+    assert_eq!(s.sign_method(), SignMethod::PseudoNormal);
+    assert!(s.distance(Vec3::ZERO) < -0.99);
+    assert!((s.distance(Vec3::new(0.0, 3.0, 0.0)) - 2.0).abs() < 1e-5);
+    let t = torus(1.0, 0.3, 96, 48);
+    assert_eq!(t.sign_method(), SignMethod::PseudoNormal);
+    assert!(t.distance(Vec3::new(1.0, 0.0, 0.0)) < -0.29);
+    assert!(t.distance(Vec3::ZERO) > 0.69);
+}
+
+/// Renders the depth AOV of `root` at 64×64.
+fn depth(root: crate::sdf::Sdf) -> Vec<f32> {
+    use crate::render::{render, Camera, Environment, Light, RenderOptions, RenderSettings};
+    let scene = crate::scene::Scene {
+        camera: Camera {
+            position: Vec3::new(0.3, 1.6, -3.5),
+            look_at: Vec3::ZERO,
+            fov_y: 45.0,
+            ..Default::default()
+        },
+        lights: vec![Light::Directional {
+            direction: Vec3::new(0.3, -1.0, 0.5),
+            color: Vec3::ONE,
+            intensity: 1.0,
+            softness: 16.0,
+        }],
+        environment: Environment::default(),
+        render: RenderSettings::default(),
+        materials: vec![crate::material::Material::default()],
+        material_names: vec!["default".into()],
+        root,
+    };
+    let settings = RenderSettings {
+        width: 64,
+        height: 64,
+        max_steps: 1024,
+        hit_scale: 0.0005,
+        ..Default::default()
+    };
+    let sdf = scene.compile(crate::accel::AccelKind::Bvh).unwrap();
+    let opts = RenderOptions {
+        threads: 2,
+        aovs: true,
+        ..Default::default()
+    };
+    render(&scene, &sdf, &settings, &opts).unwrap().0.depth
+}
+
+/// Compares depth images: pixels where both hit agree within `tol`, and
+/// at most `edge` pixels (silhouette) hit in one only.
+fn compare_depth(mesh: &[f32], exact: &[f32], tol: f32, edge: usize, what: &str) {
+    let mut mismatched = 0;
+    let mut hits = 0;
+    for (a, b) in mesh.iter().zip(exact) {
+        match (a.is_finite(), b.is_finite()) {
+            (true, true) => {
+                hits += 1;
+                assert!((a - b).abs() <= tol, "{what}: mesh depth {a}, analytic {b}");
+            }
+            (false, false) => {}
+            _ => mismatched += 1,
+        }
+    }
+    assert!(hits > 400, "{what}: only {hits} pixels hit");
+    assert!(mismatched <= edge, "{what}: {mismatched} silhouette pixels disagree");
+}
+
+#[test]
+fn tessellated_sphere_and_torus_render_like_the_primitives() {
+    use crate::sdf::Sdf;
+    // Chord error of a polygon with segments of angle a on radius r:
+    // r (1 - cos(a / 2)). Sphere: 64 around, 32 rows -> a = pi/32, about
+    // 0.0012; the view rays meet the surface at up to ~75 degrees, so the
+    // depth may differ by ~4x that. Torus tube: 48 around radius 0.3.
+    let sphere_err = 1.0 - (std::f32::consts::PI / 64.0).cos();
+    let s = depth(Sdf::Mesh(Arc::new(uv_sphere(1.0, 64))));
+    let e = depth(Sdf::sphere(1.0));
+    compare_depth(&s, &e, 6.0 * sphere_err + 2e-3, 64, "sphere");
+
+    let torus_err = 1.3 * (1.0 - (std::f32::consts::PI / 96.0).cos())
+        + 0.3 * (1.0 - (std::f32::consts::PI / 48.0).cos());
+    let t = depth(Sdf::Mesh(Arc::new(torus(1.0, 0.3, 96, 48))));
+    let e = depth(Sdf::torus(1.0, 0.3));
+    compare_depth(&t, &e, 6.0 * torus_err + 2e-3, 96, "torus");
+}
+
+/// The positions and triangles of a mesh as a glTF buffer: f32 positions, then u32 indices.
+fn gltf_buffer(m: &TriMesh) -> (Vec<u8>, usize, usize) {
+    let mut buf = Vec::new();
+    for p in &m.positions {
+        for c in p.to_array() {
+            buf.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    let pos_len = buf.len();
+    for t in &m.tris {
+        for i in t {
+            buf.extend_from_slice(&i.to_le_bytes());
+        }
+    }
+    let idx_len = buf.len() - pos_len;
+    (buf, pos_len, idx_len)
+}
+
+fn gltf_json(m: &TriMesh, uri: Option<&str>, pos_len: usize, idx_len: usize) -> String {
+    let b = m.bounds();
+    let uri = uri.map(|u| format!(r#""uri": "{u}", "#)).unwrap_or_default();
+    format!(
+        r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}],
+ "nodes": [{{"mesh": 0}}],
+ "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0}}, "indices": 1}}]}}],
+ "buffers": [{{{uri}"byteLength": {total}}}],
+ "bufferViews": [{{"buffer": 0, "byteOffset": 0, "byteLength": {pos_len}}},
+                 {{"buffer": 0, "byteOffset": {pos_len}, "byteLength": {idx_len}}}],
+ "accessors": [{{"bufferView": 0, "componentType": 5126, "count": {nv}, "type": "VEC3",
+                 "min": [{}, {}, {}], "max": [{}, {}, {}]}},
+               {{"bufferView": 1, "componentType": 5125, "count": {ni}, "type": "SCALAR"}}]}}"#,
+        b.min.x,
+        b.min.y,
+        b.min.z,
+        b.max.x,
+        b.max.y,
+        b.max.z,
+        total = pos_len + idx_len,
+        nv = m.positions.len(),
+        ni = m.tris.len() * 3,
+    )
+}
+
+#[test]
+fn gltf_and_glb_give_the_obj_distances() {
+    use base64::Engine;
+    let obj = load("spot.obj");
+    let (buf, pos_len, idx_len) = gltf_buffer(&obj);
+    let dir = tempfile::tempdir().unwrap();
+
+    // .gltf with an embedded base64 buffer.
+    let b64 = base64::engine::general_purpose::STANDARD.encode(&buf);
+    let uri = format!("data:application/octet-stream;base64,{b64}");
+    let embedded = dir.path().join("spot.gltf");
+    std::fs::write(&embedded, gltf_json(&obj, Some(&uri), pos_len, idx_len)).unwrap();
+
+    // .gltf with an adjacent .bin.
+    std::fs::write(dir.path().join("spot.bin"), &buf).unwrap();
+    let adjacent = dir.path().join("spot_bin.gltf");
+    std::fs::write(&adjacent, gltf_json(&obj, Some("spot.bin"), pos_len, idx_len)).unwrap();
+
+    // .glb: header, JSON chunk (space padded), BIN chunk (zero padded).
+    let mut json = gltf_json(&obj, None, pos_len, idx_len).into_bytes();
+    while json.len() % 4 != 0 {
+        json.push(b' ');
+    }
+    let mut bin = buf.clone();
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let total = 12 + 8 + json.len() + 8 + bin.len();
+    let mut glb = Vec::new();
+    glb.extend_from_slice(b"glTF");
+    glb.extend_from_slice(&2u32.to_le_bytes());
+    glb.extend_from_slice(&(total as u32).to_le_bytes());
+    glb.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"JSON");
+    glb.extend_from_slice(&json);
+    glb.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"BIN\0");
+    glb.extend_from_slice(&bin);
+    let binary = dir.path().join("spot.glb");
+    std::fs::write(&binary, glb).unwrap();
+
+    for path in [embedded, adjacent, binary] {
+        let g = TriMesh::load(&path).unwrap();
+        assert_eq!(g.triangle_count(), obj.triangle_count());
+        assert_eq!(g.sign_method(), SignMethod::PseudoNormal);
+        for p in sample_points(&obj, 500, 3) {
+            assert_eq!(g.distance(p), obj.distance(p), "{} at {p}", path.display());
+        }
+    }
+}
+
+fn write(dir: &tempfile::TempDir, name: &str, text: &str) -> PathBuf {
+    let p = dir.path().join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn load_errors_name_the_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nope.obj");
+    let e = TriMesh::load(&missing).unwrap_err().to_string();
+    assert!(e.contains("cannot read mesh") && e.contains("nope.obj"), "{e}");
+
+    let bad = write(&dir, "bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
+    let e = TriMesh::load(&bad).unwrap_err().to_string();
+    assert!(e.contains("bad.obj") && e.contains("line 4") && e.contains("face index 9"), "{e}");
+
+    let neg = write(&dir, "neg.obj", "v 0 0 0\nf -1 -2 -3\nv 1 0 0\nv 0 1 0\n");
+    let e = TriMesh::load(&neg).unwrap_err().to_string();
+    assert!(e.contains("line 2"), "{e}");
+
+    let empty = write(&dir, "empty.obj", "# nothing\nv 0 0 0\nv 1 0 0\n");
+    let e = TriMesh::load(&empty).unwrap_err().to_string();
+    assert!(e.contains("empty.obj") && e.contains("no triangles"), "{e}");
+
+    let degenerate = write(&dir, "flat.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n");
+    let e = TriMesh::load(&degenerate).unwrap_err().to_string();
+    assert!(e.contains("degenerate"), "{e}");
+
+    let e = TriMesh::load(&write(&dir, "x.stl", "")).unwrap_err().to_string();
+    assert!(e.contains("unknown mesh format"), "{e}");
+}
+
+#[test]
+fn open_meshes_are_unsigned_with_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    // A square of two triangles, plus one degenerate triangle.
+    let quad = write(
+        &dir,
+        "quad.obj",
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\nf 1 2 2\n",
+    );
+    let m = TriMesh::load(&quad).unwrap();
+    assert_eq!(m.sign_method(), SignMethod::Unsigned);
+    assert_eq!(m.topology().boundary_edges, 4);
+    assert_eq!(m.degenerate_count(), 1);
+    let w = m.warnings().join("\n");
+    assert!(w.contains("1 degenerate") && w.contains("4 open boundary edge"), "{w}");
+    // Both sides are positive: a sheet.
+    assert!((m.distance(Vec3::new(0.5, 0.5, -0.25)) - 0.25).abs() < 1e-6);
+    assert!((m.distance(Vec3::new(0.5, 0.5, 0.25)) - 0.25).abs() < 1e-6);
+}
+
+#[test]
+fn scene_mesh_node_loads_relative_to_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("models")).unwrap();
+    std::fs::copy(data("spot.obj"), dir.path().join("models/spot.obj")).unwrap();
+    let text = r#"{
+        "camera": {"position": [0, 1, -4], "look_at": [0, 0, 0]},
+        "root": {"smooth_union": {"k": 0.1, "children": [
+            {"mesh": {"path": "models/spot.obj"}, "translate": [0, 0.5, 0], "round": 0.01},
+            {"sphere": {"radius": 0.3}}
+        ]}}
+    }"#;
+    let file = write(&dir, "scene.json", text);
+    let scene = crate::scene::load(&file).unwrap();
+    assert!(scene.warnings().is_empty());
+    let sdf = scene.compile(crate::accel::AccelKind::Bvh).unwrap();
+    assert_eq!(sdf.meshes.len(), 1);
+    let info = crate::info::describe(&scene, &sdf);
+    assert!(info.contains("angle-weighted pseudo-normals"), "{info}");
+
+    // The same text without a directory cannot find the mesh; the error
+    // names the node's path, the line and the file.
+    let e = crate::scene::parse_in(text, &dir.path().join("elsewhere"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("line 4") && e.contains("root.smooth_union.children[0].mesh.path"), "{e}");
+    assert!(e.contains("elsewhere") && e.contains("spot.obj"), "{e}");
+}
+
+/// Timing, not a test: `cargo test --release -p raymarch --lib
+/// mesh::tests::nearest_query_speed -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn nearest_query_speed() {
+    let m = load("spot.obj");
+    let pts = sample_points(&m, 20_000, 11);
+    let t = std::time::Instant::now();
+    let mut s = 0.0;
+    for p in &pts {
+        s += m.closest(*p).dist2;
+    }
+    let fast = t.elapsed().as_secs_f64() / pts.len() as f64;
+    let t = std::time::Instant::now();
+    let mut s2 = 0.0;
+    for p in &pts[..2000] {
+        s2 += m.closest_brute(*p).dist2;
+    }
+    let slow = t.elapsed().as_secs_f64() / 2000.0;
+    println!(
+        "spot ({} triangles, {} BVH nodes, depth {}): bvh {:.3} us/query, brute {:.3} us/query, {:.0}x ({s} {s2})",
+        m.triangle_count(),
+        m.bvh().nodes.len(),
+        m.bvh().depth,
+        fast * 1e6,
+        slow * 1e6,
+        slow / fast
+    );
+    assert!(slow / fast >= 100.0);
+}
