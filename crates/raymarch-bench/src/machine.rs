@@ -21,6 +21,10 @@ pub struct Machine {
     pub command: String,
     /// `release` or `debug`: how raymarch-bench itself was built.
     pub build: String,
+    /// The 1, 5 and 15 minute load averages (/proc/loadavg) at the start:
+    /// other work on the machine makes the times noisy.
+    #[serde(default)]
+    pub load_average: String,
 }
 
 impl Machine {
@@ -34,6 +38,7 @@ impl Machine {
             date: rfc3339_utc(SystemTime::now()),
             command: command.to_string(),
             build: if cfg!(debug_assertions) { "debug" } else { "release" }.into(),
+            load_average: load_average(),
         }
     }
 }
@@ -51,6 +56,15 @@ pub fn cpu_model() -> String {
         }
     }
     "unknown".into()
+}
+
+/// The first three fields of /proc/loadavg, or "unknown".
+pub fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "unknown".into())
 }
 
 fn os() -> String {

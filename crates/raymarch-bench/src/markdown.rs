@@ -101,6 +101,7 @@ pub fn render(r: &Results) -> String {
     let _ = writeln!(out, "- Commit: `{}`", m.git_commit);
     let _ = writeln!(out, "- CPU: {} ({} logical cores)", m.cpu, m.logical_cores);
     let _ = writeln!(out, "- OS: {}", m.os);
+    let _ = writeln!(out, "- Load average at the start (1, 5, 15 min): {}", m.load_average);
     let _ = writeln!(out, "- Backend: {} on {}", s.backend, s.device);
     let _ = writeln!(
         out,

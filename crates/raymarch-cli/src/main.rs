@@ -120,6 +120,12 @@ struct RenderArgs {
     /// Write render statistics (rays, steps, evaluations, time by phase) as JSON
     #[arg(long, value_name = "FILE.json")]
     stats: Option<PathBuf>,
+    /// Turn soft shadows off (overrides the scene)
+    #[arg(long)]
+    no_shadows: bool,
+    /// Turn ambient occlusion off (overrides the scene)
+    #[arg(long)]
+    no_ao: bool,
     /// Stop after this many seconds (exit code 3; existing outputs are kept)
     #[arg(long, value_name = "SECONDS")]
     timeout: Option<f64>,
@@ -233,6 +239,8 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
     if let Some(k) = a.accel {
         settings.accel = k.into();
     }
+    settings.shadows &= !a.no_shadows;
+    settings.ao &= !a.no_ao;
     settings.validate().map_err(|(f, m)| bad_input(format!("render.{f}: {m}")))?;
     // Refuse before rendering if an output cannot be written.
     for p in [Some(&a.output), a.depth.as_ref(), a.normals.as_ref(), a.steps.as_ref(), a.stats.as_ref()].into_iter().flatten() {

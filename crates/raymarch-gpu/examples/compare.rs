@@ -19,7 +19,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let accel = if args.get(2).is_some_and(|a| a == "naive") { AccelKind::Naive } else { AccelKind::Bvh };
     let sdf = scene.compile(accel)?;
     let (cpu, _) = render(&scene, &sdf, &s, &RenderOptions { aovs: true, ..Default::default() })?;
-    let mut gpu = GpuRenderer::new()?;
+    // COMPARE_STACKS=private|scratch, COMPARE_LIMITS=depth,blend,traversal
+    let mut opts = raymarch_gpu::GpuOptions::default();
+    match std::env::var("COMPARE_STACKS").as_deref() {
+        Ok("private") => opts.stacks = Some(raymarch_gpu::Stacks::Private),
+        Ok("scratch") => opts.stacks = Some(raymarch_gpu::Stacks::Scratch),
+        _ => {}
+    }
+    if let Ok(l) = std::env::var("COMPARE_LIMITS") {
+        let v: Vec<u32> = l.split(',').map(|x| x.parse().unwrap()).collect();
+        opts.limits = raymarch_gpu::StackLimits { depth: v[0], blend_slots: v[1], traversal: v[2] };
+    }
+    let mut gpu = GpuRenderer::with_options(&opts)?;
     let (g, _) = gpu.render(&scene, &sdf, &s, true)?;
     let (a, b) = (cpu.to_srgb8(), g.to_srgb8());
     let mut diffs: Vec<(i32, usize)> = (0..cpu.color.len())
@@ -39,6 +50,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             g.normal[i].to_array().map(|v| (v * 100.0).round() / 100.0),
             g.steps[i]
         );
+    }
+    // Probe the CPU's hit points of the worst pixels on the GPU.
+    let cam = scene.camera;
+    let frame = cam.frame();
+    let mut pts = Vec::new();
+    for &(_, i) in diffs.iter().take(6) {
+        let (x, y) = (i as u32 % s.width, i as u32 / s.width);
+        let ray = cam.ray(&frame, x as f32 + 0.5, y as f32 + 0.5, s.width, s.height);
+        if cpu.depth[i].is_finite() {
+            let t = cpu.depth[i] / ray.dir.dot(frame.forward);
+            pts.push(ray.at(t));
+        }
+    }
+    let probes = gpu.probe(&sdf, &pts)?;
+    for (p, o) in pts.iter().zip(&probes) {
+        let mut c = raymarch::compile::Counters::default();
+        let (d, m) = sdf.surface(*p, &mut c);
+        println!("at {p:?}: gpu {o:?}\n          cpu d={d} {m:?}");
+    }
+    for &(_, i) in diffs.iter().take(3) {
+        println!("linear cpu {:?} gpu {:?}", cpu.color[i], g.color[i]);
     }
     let big = |f: &raymarch::render::Film| {
         let im = f.to_image();

@@ -180,7 +180,7 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                         if u.root != NO_ACCEL {
                             let r = bvh[u.root];
                             tstack_save(tsp, Entry(box_distance(r.bmin, r.bmax, p), u.root));
-                            tsp = min(tsp + 1u, TSTACK - 1u);
+                            tsp = min(tsp + 1u, TSTACK);
                         }
                     }
                     loop {
@@ -191,7 +191,7 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                             fr_a += 1u;
                             let c = indices[kids + j];
                             let bd = box_distance(nodes[c].bmin.xyz, nodes[c].bmax.xyz, p);
-                            if bd < cut {
+                            if !beyond(bd, cut) {
                                 next = j;
                                 break;
                             }
@@ -202,7 +202,7 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                         }
                         tsp -= 1u;
                         let top = tstack_load(tsp);
-                        if top.d >= cut {
+                        if beyond(top.d, cut) {
                             continue;
                         }
                         let bn = bvh[top.i];
@@ -222,13 +222,13 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                             near = Entry(dr, r);
                             far = Entry(dl, l);
                         }
-                        if far.d < cut {
+                        if !beyond(far.d, cut) {
                             tstack_save(tsp, far);
-                            tsp = min(tsp + 1u, TSTACK - 1u);
+                            tsp = min(tsp + 1u, TSTACK);
                         }
-                        if near.d < cut {
+                        if !beyond(near.d, cut) {
                             tstack_save(tsp, near);
-                            tsp = min(tsp + 1u, TSTACK - 1u);
+                            tsp = min(tsp + 1u, TSTACK);
                         }
                     }
                 }
@@ -305,7 +305,9 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
         } else if op == OP_REPEAT {
             let spacing = nodes[ni].k0.xyz;
             let cnt = vec3<f32>(nodes[ni].k0.w, nodes[ni].k1.x, nodes[ni].k1.y);
-            let cells = repeat_cells(p, spacing, cnt);
+            let child = indices[kids];
+            let center = (nodes[child].bmin.xyz + nodes[child].bmax.xyz) * 0.5;
+            let cells = repeat_cells(p, spacing, cnt, center);
             if has {
                 // Nearest::offer with the cell's index.
                 let j = fr_k - 1u;
@@ -318,7 +320,7 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
             if fr_k < cells.n.x * cells.n.y * cells.n.z {
                 c_p = repeat_point(p, spacing, cells, fr_k);
                 fr_k += 1u;
-                c_node = indices[kids];
+                c_node = child;
                 c_mat = mat;
                 mode = MODE_CALL;
             } else {

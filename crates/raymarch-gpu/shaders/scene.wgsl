@@ -126,6 +126,12 @@ fn box_distance(bmin: vec3<f32>, bmax: vec3<f32>, p: vec3<f32>) -> f32 {
     return length(d);
 }
 
+// accel::beyond: a box `box_d` away holds nothing below `cutoff`. A box
+// around p may hold negative values, so it is never skipped.
+fn beyond(box_d: f32, cutoff: f32) -> bool {
+    return box_d > 0.0 && box_d >= cutoff;
+}
+
 // ---------------------------------------------------------------- primitives
 // One function per primitive, the same formulas as sdf/primitives.rs
 // (iq, https://iquilezles.org/articles/distfunctions/).
@@ -570,7 +576,7 @@ struct Cells {
     n: vec3<u32>,
 }
 
-fn repeat_cells(p: vec3<f32>, spacing: vec3<f32>, count: vec3<f32>) -> Cells {
+fn repeat_cells(p: vec3<f32>, spacing: vec3<f32>, count: vec3<f32>, center: vec3<f32>) -> Cells {
     var c: Cells;
     let limited = count.x > 0.0 || count.y > 0.0 || count.z > 0.0;
     for (var a = 0; a < 3; a++) {
@@ -585,7 +591,8 @@ fn repeat_cells(p: vec3<f32>, spacing: vec3<f32>, count: vec3<f32>) -> Cells {
         if limited {
             shift = (count[a] - 1.0) * 0.5;
         }
-        let x = p[a] / s + shift;
+        // Relative to the centre of the child's box (of the nearest copy).
+        let x = (p[a] - center[a]) / s + shift;
         var id = round_away(x);
         if limited {
             id = clamp(id, 0.0, count[a] - 1.0);

@@ -18,25 +18,51 @@ use raymarch::render::{Light, Projection, RenderSettings};
 use raymarch::scene::Scene;
 use raymarch::sdf::shape::code;
 
-/// Most operator nodes (everything but primitives) on one root-to-leaf path:
-/// the depth of the shader's frame stack.
-pub const MAX_DEPTH: u32 = 32;
-/// Most smooth unions on one root-to-leaf path: each holds a blend buffer.
-pub const BLEND_SLOTS: u32 = 4;
 /// Entries of one blend buffer: `BLEND_CAPACITY` of the core's smooth-union
 /// gather (`compile/gather.rs`).
 pub const BLEND_CAP: u32 = 24;
-/// Entries of the BVH traversal stack shared by the accelerated unions on
-/// one root-to-leaf path (each needs its tree's depth + 1).
-pub const TSTACK: u32 = STACK as u32;
+
+/// The sizes of the evaluator's fixed stacks, compiled into the shader
+/// (WGSL has no recursion and no dynamic allocation). A scene that needs
+/// more is refused before upload with [`GpuError::TooDeep`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StackLimits {
+    /// Most operator nodes (everything but primitives) on one root-to-leaf
+    /// path: the frames of the stack machine.
+    pub depth: u32,
+    /// Most smooth unions on one root-to-leaf path: each holds a buffer of
+    /// [`BLEND_CAP`] children while it is evaluated.
+    pub blend_slots: u32,
+    /// Entries of the BVH traversal stack shared by the accelerated unions
+    /// on one root-to-leaf path (each needs its tree's depth + 1).
+    pub traversal: u32,
+}
+
+impl Default for StackLimits {
+    /// 32 levels of nesting, 4 nested smooth unions, 64 traversal entries
+    /// (the core's `accel::STACK`: every BVH it builds fits).
+    fn default() -> Self {
+        StackLimits {
+            depth: 32,
+            blend_slots: 4,
+            traversal: STACK as u32,
+        }
+    }
+}
+
+impl StackLimits {
+    /// 32-bit words of evaluator memory per invocation in a scratch buffer
+    /// (`shaders/stack_scratch.wgsl`): frames (14 words) and their materials
+    /// (8), the traversal stack (2 per entry, one spare), the blend buffers
+    /// (2 per entry) and their materials (8).
+    pub fn scratch_words(&self) -> u32 {
+        self.depth * (14 + 8) + (self.traversal + 1) * 2 + self.blend_slots * BLEND_CAP * (2 + 8)
+    }
+}
+
 /// Lights whose BRDF is added after ambient occlusion, as on the CPU
 /// (`Integrator::radiance` keeps eight); more are added as they are found.
 pub const MAX_LIT: u32 = 8;
-/// 32-bit words of evaluator memory per invocation in a scratch buffer
-/// (`shaders/stack_scratch.wgsl`): frames, their materials, the BVH
-/// traversal stack, the blend buffers and their materials.
-pub const SCRATCH_WORDS: u32 = MAX_DEPTH * (14 + 8) + (TSTACK + 1) * 2 + BLEND_SLOTS * BLEND_CAP * (2 + 8);
-
 /// Threads per workgroup along x and y.
 pub const WORKGROUP: (u32, u32) = (8, 8);
 
@@ -233,11 +259,11 @@ pub fn params(scene: &Scene, sdf: &CompiledSdf, settings: &RenderSettings, alway
 /// What a compiled scene needs of the shader's stacks.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Needs {
-    /// Operator nodes on the deepest path (frames; at most [`MAX_DEPTH`]).
+    /// Operator nodes on the deepest path (frames; [`StackLimits::depth`]).
     pub depth: u32,
-    /// Smooth unions on one path (blend buffers; at most [`BLEND_SLOTS`]).
+    /// Smooth unions on one path (blend buffers; [`StackLimits::blend_slots`]).
     pub blend: u32,
-    /// BVH traversal entries on one path (at most [`TSTACK`]).
+    /// BVH traversal entries on one path ([`StackLimits::traversal`]).
     pub traversal: u32,
 }
 
@@ -268,8 +294,8 @@ fn invalid(msg: String) -> GpuError {
 
 /// Checks that every index of `sdf` is in range and the tree is acyclic,
 /// and measures what it needs of the shader's stacks; refuses a scene that
-/// needs more than the shader holds.
-pub fn check(sdf: &CompiledSdf) -> Result<Needs, GpuError> {
+/// needs more than `limits` hold.
+pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError> {
     let nodes = &sdf.nodes;
     let acc = &sdf.accels;
     if sdf.materials.is_empty() {
@@ -378,14 +404,18 @@ pub fn check(sdf: &CompiledSdf) -> Result<Needs, GpuError> {
     }
     let needs = need[sdf.root as usize];
     let too_deep = |what, needed, limit| Err(GpuError::TooDeep { what, needed, limit });
-    if needs.depth > MAX_DEPTH {
-        return too_deep("levels of operator nesting", needs.depth, MAX_DEPTH);
+    if needs.depth > limits.depth {
+        return too_deep("levels of operator nesting", needs.depth, limits.depth);
     }
-    if needs.blend > BLEND_SLOTS {
-        return too_deep("smooth unions nested in one another", needs.blend, BLEND_SLOTS);
+    if needs.blend > limits.blend_slots {
+        return too_deep("smooth unions nested in one another", needs.blend, limits.blend_slots);
     }
-    if needs.traversal > TSTACK {
-        return too_deep("BVH traversal stack entries (nested accelerated unions)", needs.traversal, TSTACK);
+    if needs.traversal > limits.traversal {
+        return too_deep(
+            "BVH traversal stack entries (nested accelerated unions)",
+            needs.traversal,
+            limits.traversal,
+        );
     }
     Ok(needs)
 }

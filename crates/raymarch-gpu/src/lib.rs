@@ -46,6 +46,7 @@ pub mod shader;
 pub use error::GpuError;
 
 use bytemuck::Zeroable;
+pub use layout::StackLimits;
 use layout::{GpuLight, GpuMaterial, GpuPixel, Params};
 use raymarch::compile::CompiledSdf;
 use raymarch::render::{Film, RenderError, RenderSettings};
@@ -60,7 +61,7 @@ use wgpu::util::DeviceExt;
 pub const MAX_BAND_PIXELS: u64 = 1 << 22;
 
 /// Most invocations of one dispatch with [`Stacks::Scratch`]: the scratch
-/// buffer holds [`layout::SCRATCH_WORDS`] words for each.
+/// buffer holds [`StackLimits::scratch_words`] words for each.
 pub const MAX_SCRATCH_SLOTS: u64 = 8192;
 
 pub use shader::Stacks;
@@ -76,6 +77,9 @@ pub struct GpuOptions {
     /// Where the evaluator keeps its stacks; by default private arrays on a
     /// GPU and a scratch buffer on a CPU driver (lavapipe, llvmpipe).
     pub stacks: Option<Stacks>,
+    /// The sizes of those stacks (the default holds every scene up to 32
+    /// levels of nesting).
+    pub limits: StackLimits,
 }
 
 /// What one GPU render did and how long each part took.
@@ -141,6 +145,7 @@ pub struct GpuRenderer {
     layout: wgpu::BindGroupLayout,
     info: wgpu::AdapterInfo,
     stacks: Stacks,
+    limits: StackLimits,
     compile_seconds: f64,
     timestamps: Option<Timestamps>,
     errors: Arc<Mutex<Vec<String>>>,
@@ -248,7 +253,7 @@ impl GpuRenderer {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("raymarch render"),
-            source: wgpu::ShaderSource::Wgsl(shader::source(stacks).into()),
+            source: wgpu::ShaderSource::Wgsl(shader::source(stacks, &opts.limits).into()),
         });
         let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
             binding,
@@ -327,6 +332,7 @@ impl GpuRenderer {
             layout,
             info,
             stacks,
+            limits: opts.limits,
             compile_seconds,
             timestamps,
             errors,
@@ -354,6 +360,11 @@ impl GpuRenderer {
     /// Where the evaluator keeps its stacks on this device.
     pub fn stacks(&self) -> Stacks {
         self.stacks
+    }
+
+    /// The sizes of the evaluator's stacks in the compiled shader.
+    pub fn stack_limits(&self) -> StackLimits {
+        self.limits
     }
 
     /// True when frames are also timed by device timestamps.
@@ -416,7 +427,7 @@ impl GpuRenderer {
         let start = Instant::now();
         settings.validate().map_err(|(f, m)| RenderError::Settings(f, m))?;
         scene.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
-        layout::check(sdf)?;
+        layout::check(sdf, &self.limits)?;
         let bvh = sdf.accels.kind == raymarch::accel::AccelKind::Bvh;
         let lights: Vec<GpuLight> = scene.lights.iter().map(GpuLight::from).collect();
         let (always_base, items_base) = bases(sdf);
@@ -503,7 +514,7 @@ impl GpuRenderer {
             mapped_at_creation: false,
         });
         let scratch = if self.stacks == Stacks::Scratch {
-            let size = params.slots.max(1) as u64 * layout::SCRATCH_WORDS as u64 * 4;
+            let size = params.slots.max(1) as u64 * self.limits.scratch_words() as u64 * 4;
             self.check_size("scratch", size)?;
             Some(self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("scratch"),
@@ -669,7 +680,7 @@ impl GpuRenderer {
     /// material, as [`CompiledSdf::distance`] and [`CompiledSdf::surface`]
     /// give them on the CPU. For tests and debugging.
     pub fn probe(&mut self, sdf: &CompiledSdf, points: &[glam::Vec3]) -> Result<Vec<Probe>, GpuError> {
-        layout::check(sdf)?;
+        layout::check(sdf, &self.limits)?;
         if points.is_empty() {
             return Ok(Vec::new());
         }

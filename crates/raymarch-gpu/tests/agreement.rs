@@ -7,6 +7,8 @@ mod common;
 
 use common::{at_size, cpu_vs_gpu, gpu};
 use raymarch::accel::AccelKind;
+use raymarch::gen::Family;
+use serde_json::json;
 
 #[test]
 fn every_scene_file_matches_the_cpu() {
@@ -27,6 +29,100 @@ fn every_scene_file_matches_the_cpu() {
         let a = cpu_vs_gpu(&mut g, &name, &scene, AccelKind::Bvh, &s);
         if !a.ok() {
             bad.push(format!("{name}: {a}"));
+        }
+    }
+    assert!(bad.is_empty(), "{bad:#?}");
+}
+
+/// A ring of `n` small objects of alternating shapes and materials.
+fn ring(n: usize, radius: f32, y: f32, size: f32) -> Vec<serde_json::Value> {
+    let mats = ["red", "gold", "chrome", "glow"];
+    (0..n)
+        .map(|i| {
+            let a = i as f32 / n as f32 * std::f32::consts::TAU;
+            let t = [radius * a.cos(), y, radius * a.sin()];
+            let m = mats[i % mats.len()];
+            match i % 3 {
+                0 => json!({"sphere": {"radius": size}, "translate": t, "material": m}),
+                1 => json!({"box": {"half_size": [size, 0.8 * size, size]}, "translate": t, "rotate": {"euler": [20.0 * i as f32, 35.0, 0]}, "material": m}),
+                _ => json!({"ellipsoid": {"radii": [size, 0.6 * size, 0.8 * size]}, "translate": t, "round": 0.02, "material": m}),
+            }
+        })
+        .collect()
+}
+
+/// Everything the integrator does: ten lights (more than the eight kept
+/// for after AO), point lights, fog with its own colour, supersampling with
+/// the centre AOV ray, over-relaxation, exposure, metals and emission; and
+/// in the tree nested accelerated unions, a BVH over a smooth union with
+/// materials, infinite repetition (an unbounded child: the "always" list),
+/// non-uniform scale, twist, onion and round over a bound.
+fn features(projection: &str) -> String {
+    let mut lights = vec![json!({"type": "directional", "direction": [0.4, -1.0, 0.3], "intensity": 1.2, "softness": 10})];
+    for i in 0..9 {
+        let a = i as f32 * 0.7;
+        lights.push(json!({"type": "point", "position": [3.0 * a.cos(), 2.5 + 0.2 * i as f32, 3.0 * a.sin()], "color": [0.5 + 0.05 * i as f32, 0.6, 0.8], "intensity": 1.5, "softness": 6 + 2 * i}));
+    }
+    let mut inner = ring(10, 0.9, 0.25, 0.12);
+    inner.push(json!({"torus": {"major": 0.4, "minor": 0.08}, "translate": [0, 0.3, 0], "material": "gold"}));
+    let mut outer = ring(12, 2.2, 0.35, 0.25);
+    outer.push(json!({"union": inner}));
+    let blob: Vec<_> = (0..12)
+        .map(|i| {
+            let a = i as f32 * 0.52;
+            let m = ["red", "gold", "glow"][i % 3];
+            json!({"sphere": {"radius": 0.18 + 0.01 * i as f32}, "translate": [0.3 * a.cos(), 1.0 + 0.05 * i as f32, 0.3 * a.sin()], "material": m})
+        })
+        .collect();
+    let scene = json!({
+        "camera": {"position": [2.5, 3.0, -5.5], "look_at": [0, 0.6, 0], "fov_y": 48, "projection": projection, "height": 5.0},
+        "lights": lights,
+        "materials": {
+            "red": {"color": [0.8, 0.2, 0.15], "roughness": 0.4},
+            "gold": {"color": [0.9, 0.7, 0.3], "roughness": 0.25, "metallic": 1.0},
+            "chrome": {"color": [0.9, 0.9, 0.92], "roughness": 0.08, "metallic": 1.0},
+            "glow": {"color": [0.2, 0.5, 0.9], "roughness": 0.6, "emission": [0.2, 0.4, 0.9]},
+            "floor": {"color": [0.5, 0.5, 0.45], "roughness": 0.9}
+        },
+        "environment": {"fog_density": 0.06, "fog_color": [0.55, 0.5, 0.45], "ambient": 0.35},
+        "render": {"samples": 4, "over_relaxation": 1.5, "exposure": 1.3, "max_steps": 300, "max_distance": 40},
+        "root": {"union": [
+            {"union": outer},
+            {"smooth_union": {"k": 0.08, "blend": "cubic", "children": blob}},
+            {"repeat": {"spacing": [0, 0, 1.5], "child": {"capsule": {"a": [0, 0, 0], "b": [0, 0.5, 0], "radius": 0.06}}}, "translate": [-3.2, 0, 0], "material": "chrome"},
+            {"twist": {"rate": 1.5, "child": {"box": {"half_size": [0.2, 0.5, 0.2]}}}, "scale": [1.0, 1.4, 0.8], "translate": [3.0, 0.7, 1.5], "material": "red"},
+            {"sphere": {"radius": 0.35}, "onion": 0.03, "translate": [-1.5, 0.35, -1.6], "material": "gold"},
+            {"plane": {"normal": [0, 1, 0]}, "material": "floor"}
+        ]}
+    });
+    scene.to_string()
+}
+
+#[test]
+fn built_scenes_match_the_cpu() {
+    let Some(mut g) = gpu() else { return };
+    let mut cases: Vec<(String, String)> = vec![
+        ("features-perspective".into(), features("perspective")),
+        ("features-orthographic".into(), features("orthographic")),
+        ("blob-60".into(), raymarch::gen::generate(Family::Blob, 60, 3)),
+        ("city-150".into(), raymarch::gen::generate(Family::City, 150, 4)),
+    ];
+    // No shadows and no AO, one sample: the AOVs come from the only ray.
+    let mut plain: serde_json::Value = serde_json::from_str(&cases[0].1).unwrap();
+    plain["render"] = json!({"samples": 1, "shadows": false, "ao": false});
+    cases.push(("features-plain".into(), plain.to_string()));
+    let mut bad = Vec::new();
+    for (name, text) in &cases {
+        let scene = raymarch::scene::parse(text).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let (w, h) = if scene.render.samples > 1 { (40, 24) } else { (64, 36) };
+        let s = at_size(&scene, w, h);
+        for accel in [AccelKind::Naive, AccelKind::Bvh] {
+            let a = cpu_vs_gpu(&mut g, &format!("{name}-{accel}"), &scene, accel, &s);
+            if !a.ok() {
+                let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/gpu-diff");
+                let _ = std::fs::write(dir.join(format!("{name}.json")), text);
+                bad.push(format!("{name} {accel}: {a}"));
+            }
         }
     }
     assert!(bad.is_empty(), "{bad:#?}");

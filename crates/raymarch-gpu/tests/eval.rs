@@ -103,3 +103,14 @@ fn every_showcase_object_alone_matches_the_cpu() {
     }
     assert!(failed.is_empty(), "{failed:?}");
 }
+
+#[test]
+fn generated_scenes_match_the_cpu() {
+    for (family, n) in [(raymarch::gen::Family::City, 150), (raymarch::gen::Family::Blob, 60), (raymarch::gen::Family::Random, 300)] {
+        let scene = raymarch::scene::parse(&raymarch::gen::generate(family, n, 4)).unwrap();
+        for accel in [AccelKind::Naive, AccelKind::Bvh] {
+            let sdf = scene.compile(accel).unwrap();
+            check(&format!("{family:?} {n} {accel}"), &sdf, &points(&sdf, 4, 9));
+        }
+    }
+}

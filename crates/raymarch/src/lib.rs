@@ -28,6 +28,8 @@
 //! assert!(compiled.bounds().max.y.is_finite());
 //! ```
 #![warn(missing_docs)]
+// Range checks are written `!(x > 0.0)` on purpose: they also reject NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod accel;
 pub mod compile;

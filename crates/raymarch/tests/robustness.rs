@@ -394,3 +394,14 @@ fn unreadable_and_oversized_files_are_errors() {
     let e = scene::load(&bad).unwrap_err();
     assert_eq!(e.to_string(), "line 2, column 13: the file is not valid UTF-8");
 }
+
+#[test]
+fn the_bad_scenes_corpus_has_at_least_50_files() {
+    // Each is checked against its expected error by tests/bad_scenes.rs.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_scenes");
+    let n = std::fs::read_dir(dir)
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "json"))
+        .count();
+    assert!(n >= 50, "only {n} bad scenes");
+}

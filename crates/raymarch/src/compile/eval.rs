@@ -137,8 +137,9 @@ impl CompiledSdf {
                 } else {
                     None
                 };
-                let (cells, m) = domain::repeat_cells(p, spacing, count);
                 let child = self.links[n.first as usize];
+                let center = self.nodes[child as usize].bounds().center();
+                let (cells, m) = domain::repeat_cells(p, spacing, count, center);
                 let mut g = Nearest::new(S::leaf(self, mat));
                 for (j, q) in cells[..m].iter().enumerate() {
                     let (d, s) = self.eval::<S>(child, *q, mat, c);

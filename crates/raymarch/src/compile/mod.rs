@@ -566,12 +566,10 @@ impl Compiler {
                 let c = self.compile(child, path)?;
                 let cn = *self.node(c);
                 let mut b = cn.bounds();
-                for a in 0..3 {
-                    if axes[a] {
-                        let m = b.max[a].abs().max(b.min[a].abs());
-                        b.min[a] = -m;
-                        b.max[a] = m;
-                    }
+                for (a, _) in axes.iter().enumerate().filter(|(_, on)| **on) {
+                    let m = b.max[a].abs().max(b.min[a].abs());
+                    b.min[a] = -m;
+                    b.max[a] = m;
                 }
                 Ok(self.finish(
                     id,

@@ -2,9 +2,9 @@
 //! array (32 bytes a node), and a branch-and-bound nearest-triangle query
 //! with a fixed stack (no allocation per query).
 
-use super::{closest_point_triangle, Closest};
+use super::{closest_point_triangle_a, Closest};
 use crate::sdf::Aabb;
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 
 /// Most triangles in a leaf.
 const LEAF_SIZE: usize = 4;
@@ -19,6 +19,7 @@ const MAX_DEPTH: usize = 60;
 /// triangles from `index`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]
+#[repr(align(16))]
 pub struct BvhNode {
     /// Box minimum.
     pub min: [f32; 3],
@@ -32,10 +33,10 @@ pub struct BvhNode {
 
 impl BvhNode {
     #[inline(always)]
-    fn dist2(&self, p: Vec3) -> f32 {
-        let lo = Vec3::from_array(self.min);
-        let hi = Vec3::from_array(self.max);
-        let d = (lo - p).max(p - hi).max(Vec3::ZERO);
+    fn dist2(&self, p: Vec3A) -> f32 {
+        let lo = Vec3A::from_array(self.min);
+        let hi = Vec3A::from_array(self.max);
+        let d = (lo - p).max(p - hi).max(Vec3A::ZERO);
         d.length_squared()
     }
 }
@@ -81,7 +82,8 @@ impl Bvh {
     }
 
     /// The closest point of the triangles `tris` (in leaf order) to `p`.
-    pub fn closest(&self, tris: &[[Vec3; 3]], p: Vec3) -> Closest {
+    pub fn closest(&self, tris: &[[Vec3A; 3]], p: Vec3) -> Closest {
+        let p = Vec3A::from(p);
         let mut best = Closest {
             dist2: f32::INFINITY,
             point: Vec3::ZERO,
@@ -99,12 +101,12 @@ impl Bvh {
             if n.count > 0 {
                 let first = n.index as usize;
                 for (j, t) in tris[first..first + n.count as usize].iter().enumerate() {
-                    let (q, f) = closest_point_triangle(p, t[0], t[1], t[2]);
+                    let (q, f) = closest_point_triangle_a(p, t[0], t[1], t[2]);
                     let d2 = (p - q).length_squared();
                     if d2 < best.dist2 {
                         best = Closest {
                             dist2: d2,
-                            point: q,
+                            point: q.into(),
                             tri: (first + j) as u32,
                             feature: f,
                         };
@@ -113,11 +115,7 @@ impl Bvh {
             } else {
                 let (l, r) = (node + 1, n.index as usize);
                 let (dl, dr) = (self.nodes[l].dist2(p), self.nodes[r].dist2(p));
-                let (near, dn, far, df) = if dl <= dr {
-                    (l, dl, r, dr)
-                } else {
-                    (r, dr, l, dl)
-                };
+                let (near, dn, far, df) = if dl <= dr { (l, dl, r, dr) } else { (r, dr, l, dl) };
                 if dn < best.dist2 {
                     if df < best.dist2 {
                         stack[sp] = (far as u32, df);
@@ -192,8 +190,7 @@ impl Builder<'_> {
             let mut boxes = [Aabb::EMPTY; BINS];
             let mut counts = [0usize; BINS];
             for &i in &self.order[lo..hi] {
-                let k = (((self.centroids[i as usize][axis] - cb.min[axis]) * scale) as usize)
-                    .min(BINS - 1);
+                let k = (((self.centroids[i as usize][axis] - cb.min[axis]) * scale) as usize).min(BINS - 1);
                 boxes[k] = boxes[k].union(self.boxes[i as usize]);
                 counts[k] += 1;
             }
@@ -214,8 +211,7 @@ impl Builder<'_> {
                 if cnt == 0 || right_count[k + 1] == 0 {
                     continue;
                 }
-                let cost =
-                    cnt as f32 * acc.area() + right_count[k + 1] as f32 * right_area[k + 1];
+                let cost = cnt as f32 * acc.area() + right_count[k + 1] as f32 * right_area[k + 1];
                 if cost < best.0 {
                     best = (cost, axis, k);
                 }

@@ -11,11 +11,7 @@ use std::path::Path;
 
 type Out = (Vec<Vec3>, Vec<[u32; 3]>);
 
-fn buffer_data(
-    gltf: &gltf::Gltf,
-    dir: &Path,
-    file: &Path,
-) -> Result<Vec<Vec<u8>>, MeshError> {
+fn buffer_data(gltf: &gltf::Gltf, dir: &Path, file: &Path) -> Result<Vec<Vec<u8>>, MeshError> {
     let format = |message: String| MeshError::Format {
         file: file.to_path_buf(),
         message,
@@ -54,23 +50,14 @@ fn buffer_data(
         .collect()
 }
 
-fn primitives(
-    mesh: gltf::Mesh,
-    m: Mat4,
-    buffers: &[Vec<u8>],
-    out: &mut Out,
-    file: &Path,
-) -> Result<(), MeshError> {
+fn primitives(mesh: gltf::Mesh, m: Mat4, buffers: &[Vec<u8>], out: &mut Out, file: &Path) -> Result<(), MeshError> {
     let format = |message: String| MeshError::Format {
         file: file.to_path_buf(),
         message,
     };
     for prim in mesh.primitives() {
         let mode = prim.mode();
-        if !matches!(
-            mode,
-            Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
-        ) {
+        if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
             continue;
         }
         let reader = prim.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));

@@ -8,7 +8,7 @@
 //!
 //! ```
 //! use raymarch::mesh::{SignMethod, TriMesh};
-//! use glam::Vec3;
+//! use glam::{Vec3, Vec3A};
 //! // A tetrahedron, counter-clockwise seen from outside.
 //! let p = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z];
 //! let t = vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
@@ -30,7 +30,7 @@ pub use bvh::{Bvh, BvhNode};
 pub use sign::Topology;
 
 use crate::sdf::Aabb;
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 use std::path::{Path, PathBuf};
 
 /// Most triangles a mesh may have.
@@ -107,7 +107,7 @@ pub struct TriMesh {
     /// Triangles, in BVH leaf order.
     tris: Vec<[u32; 3]>,
     /// The triangles' corners in BVH leaf order (for cache-friendly queries).
-    corners: Vec<[Vec3; 3]>,
+    corners: Vec<[Vec3A; 3]>,
     bvh: Bvh,
     topology: Topology,
     bounds: Aabb,
@@ -154,11 +154,7 @@ impl TriMesh {
     /// Builds a mesh from positions and triangles (counter-clockwise seen
     /// from outside). Welds identical positions, drops degenerate
     /// (zero-area) triangles, builds the BVH and the pseudo-normals.
-    pub fn new(
-        positions: Vec<Vec3>,
-        tris: Vec<[u32; 3]>,
-        name: impl Into<String>,
-    ) -> Result<TriMesh, MeshError> {
+    pub fn new(positions: Vec<Vec3>, tris: Vec<[u32; 3]>, name: impl Into<String>) -> Result<TriMesh, MeshError> {
         let name = name.into();
         let invalid = |message: String| MeshError::Invalid {
             name: name.clone(),
@@ -198,9 +194,7 @@ impl TriMesh {
             .collect();
         let degenerate = before - tris.len();
         if tris.is_empty() {
-            return Err(invalid(format!(
-                "all {before} triangles are degenerate (zero area)"
-            )));
+            return Err(invalid(format!("all {before} triangles are degenerate (zero area)")));
         }
         let boxes: Vec<Aabb> = tris
             .iter()
@@ -210,7 +204,7 @@ impl TriMesh {
         let tris: Vec<[u32; 3]> = order.iter().map(|&i| tris[i as usize]).collect();
         let corners = tris
             .iter()
-            .map(|t| t.map(|i| positions[i as usize]))
+            .map(|t| t.map(|i| Vec3A::from(positions[i as usize])))
             .collect();
         let topology = Topology::build(&positions, &tris);
         let bounds = Aabb::from_points(positions.iter().copied());
@@ -288,7 +282,7 @@ impl TriMesh {
     }
 
     /// The triangles' corners, in BVH order.
-    pub fn triangles(&self) -> &[[Vec3; 3]] {
+    pub fn triangles(&self) -> &[[Vec3A; 3]] {
         &self.corners
     }
 
@@ -326,12 +320,13 @@ impl TriMesh {
             feature: 0,
         };
         for (i, t) in self.corners.iter().enumerate() {
-            let (q, f) = closest_point_triangle(p, t[0], t[1], t[2]);
-            let d2 = (p - q).length_squared();
+            let pa = Vec3A::from(p);
+            let (q, f) = closest_point_triangle_a(pa, t[0], t[1], t[2]);
+            let d2 = (pa - q).length_squared();
             if d2 < best.dist2 {
                 best = Closest {
                     dist2: d2,
-                    point: q,
+                    point: q.into(),
                     tri: i as u32,
                     feature: f,
                 };
@@ -368,8 +363,14 @@ impl TriMesh {
 /// Closest point on triangle abc to p, and its Voronoi feature (0..3
 /// vertex a, b, c; 3..6 edge ab, bc, ca; 6 face): Ericson, Real-Time
 /// Collision Detection, §5.1.5 `ClosestPtPointTriangle`.
-#[inline]
 pub fn closest_point_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> (Vec3, u8) {
+    let (q, f) = closest_point_triangle_a(p.into(), a.into(), b.into(), c.into());
+    (q.into(), f)
+}
+
+/// [`closest_point_triangle`] on SIMD vectors.
+#[inline(always)]
+pub(crate) fn closest_point_triangle_a(p: Vec3A, a: Vec3A, b: Vec3A, c: Vec3A) -> (Vec3A, u8) {
     let (ab, ac, ap) = (b - a, c - a, p - a);
     let (d1, d2) = (ab.dot(ap), ac.dot(ap));
     if d1 <= 0.0 && d2 <= 0.0 {

@@ -20,9 +20,9 @@ fn check_indices(text: &str) -> Result<(), String> {
             Some("f") => {
                 for w in words {
                     let v = w.split('/').next().unwrap_or("");
-                    let i: i64 = v.parse().map_err(|_| {
-                        format!("line {}: face index `{w}` is not an integer", n + 1)
-                    })?;
+                    let i: i64 = v
+                        .parse()
+                        .map_err(|_| format!("line {}: face index `{w}` is not an integer", n + 1))?;
                     let ok = if i > 0 { i <= total } else { i < 0 && -i <= seen };
                     if !ok {
                         return Err(format!(
@@ -61,20 +61,13 @@ pub(super) fn read(path: &Path) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), MeshError>
         ignore_lines: true,
         ..Default::default()
     };
-    let (models, _) = tobj::load_obj_buf(&mut text.as_bytes(), &opts, |_| {
-        Err(tobj::LoadError::OpenFileFailed)
-    })
-    .map_err(|e| format(format!("not a valid OBJ file: {e}")))?;
+    let (models, _) = tobj::load_obj_buf(&mut text.as_bytes(), &opts, |_| Err(tobj::LoadError::OpenFileFailed))
+        .map_err(|e| format(format!("not a valid OBJ file: {e}")))?;
     let mut positions = Vec::new();
     let mut tris = Vec::new();
     for m in &models {
         let base = positions.len() as u32;
-        positions.extend(
-            m.mesh
-                .positions
-                .chunks_exact(3)
-                .map(|c| Vec3::new(c[0], c[1], c[2])),
-        );
+        positions.extend(m.mesh.positions.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])));
         tris.extend(
             m.mesh
                 .indices

@@ -35,18 +35,14 @@ impl Default for SignMethod {
 }
 
 fn angle(u: Vec3, v: Vec3) -> f32 {
-    u.normalize_or_zero()
-        .dot(v.normalize_or_zero())
-        .clamp(-1.0, 1.0)
-        .acos()
+    u.normalize_or_zero().dot(v.normalize_or_zero()).clamp(-1.0, 1.0).acos()
 }
 
 impl Topology {
     /// Counts the edges and, for a closed mesh, computes the pseudo-normals.
     pub fn build(positions: &[Vec3], tris: &[[u32; 3]]) -> Topology {
         // (count, orientation balance, sum of face normals)
-        let mut edges: HashMap<(u32, u32), (u32, i32, Vec3)> =
-            HashMap::with_capacity(tris.len() * 3 / 2);
+        let mut edges: HashMap<(u32, u32), (u32, i32, Vec3)> = HashMap::with_capacity(tris.len() * 3 / 2);
         let mut face = Vec::with_capacity(tris.len());
         let mut vertex = vec![Vec3::ZERO; positions.len()];
         for t in tris {

@@ -19,6 +19,7 @@ pub fn normal(sdf: &CompiledSdf, p: Vec3, h: f32, c: &mut Counters) -> Vec3 {
 /// 1 is lit, 0 is in full shadow. Uses the improved penumbra estimate of
 /// Aaltonen (GDC 2018), as in iq's "soft shadows" article; `k` sets the
 /// penumbra's sharpness. Returns the visibility and the steps taken.
+#[allow(clippy::too_many_arguments)]
 // iq calcSoftshadow (improved): y = h^2/(2 ph); d = sqrt(h^2 - y^2); res = min(res, k d / max(0, t - y))
 pub fn soft_shadow(sdf: &CompiledSdf, ro: Vec3, dir: Vec3, min_t: f32, max_t: f32, k: f32, max_steps: u32, c: &mut Counters) -> (f32, u32) {
     let mut res = 1.0f32;

@@ -211,7 +211,8 @@ node_keys! {
     "cut_sphere" cut_sphere: CutSphere => CutSphere,
 }
 
-/// The operator keys.
+/// The keys that are not primitives ([`SHAPE_KEYS`]): the operators, and
+/// `mesh` (a shape read from a file, which [`Shape`] cannot hold).
 pub const OPERATOR_KEYS: &[&str] = &[
     "union",
     "intersect",
@@ -225,6 +226,7 @@ pub const OPERATOR_KEYS: &[&str] = &[
     "repeat",
     "twist",
     "bend",
+    "mesh",
 ];
 
 /// The modifier keys, which any node may have.
@@ -402,9 +404,8 @@ impl<'de> Deserialize<'de> for NodeKey {
 pub(crate) fn no_key_message() -> String {
     format!(
         "a node must have exactly one shape or operator key, and this one has none \
-         (shapes: {}, {}; operators: {})",
+         (shapes: {}; operators: {})",
         SHAPE_KEYS.join(", "),
-        ASSET_KEYS.join(", "),
         OPERATOR_KEYS.join(", ")
     )
 }
@@ -504,9 +505,6 @@ impl<'de> Deserialize<'de> for Node {
         d.deserialize_struct("Node", NODE_KEYS, V)
     }
 }
-
-/// The keys of shapes read from files (not in [`SHAPE_KEYS`], which are primitives).
-pub const ASSET_KEYS: &[&str] = &["mesh"];
 
 /// `{"path": "models/spot.obj"}`: a triangle mesh file (`.obj`, `.gltf`,
 /// `.glb`), relative to the scene file's directory.

@@ -46,7 +46,7 @@ mod tests;
 pub use error::{Diagnostic, Location, SceneError};
 pub use file::{
     Elongate, Materials, MeshRef, Mirror, MirrorAxes, Node, NodeKind, Repeat, Rotate, Scale, SceneFile, Smooth, Warp,
-    ASSET_KEYS, MODIFIER_KEYS, NODE_KEYS, OPERATOR_KEYS, SHAPE_KEYS,
+    MODIFIER_KEYS, NODE_KEYS, OPERATOR_KEYS, SHAPE_KEYS,
 };
 pub use numbers::{MAX_MAGNITUDE, MIN_SIZE, SIZE_KEYS};
 pub use schema::schema;

@@ -3,7 +3,7 @@
 //! a node has exactly one shape or operator key (a `oneOf` of one-key
 //! `required` lists), and a node's keys may not be `null`.
 
-use super::file::{SceneFile, ASSET_KEYS, OPERATOR_KEYS, SHAPE_KEYS};
+use super::file::{SceneFile, OPERATOR_KEYS, SHAPE_KEYS};
 use schemars::generate::SchemaSettings;
 use serde_json::{json, Value};
 
@@ -19,7 +19,6 @@ pub fn schema() -> Value {
         }
         let one_of: Vec<Value> = SHAPE_KEYS
             .iter()
-            .chain(ASSET_KEYS)
             .chain(OPERATOR_KEYS)
             .map(|k| json!({ "required": [k] }))
             .collect();

@@ -29,10 +29,13 @@ pub fn mirror(p: Vec3, axes: [bool; 3]) -> Vec3 {
 ///
 /// `spacing` is the cell size per axis, 0 for an axis that is not repeated.
 /// `count` is `Some(n)` for limited repetition: n copies per axis, centred on
-/// the origin; `None` repeats forever.
+/// the origin; `None` repeats forever. `center` is the centre of the child's
+/// bounding box: cells are chosen by where `p` lies relative to the nearest
+/// copy's box rather than the cell centre, so a child placed off-centre in its
+/// cell still has its two nearest copies evaluated.
 // iq sdfrepetition: id = round(p/s); o = sign(p - s*id); try id + {0,1}*o per axis
 #[inline]
-pub fn repeat_cells(p: Vec3, spacing: Vec3, count: Option<[u32; 3]>) -> ([Vec3; 8], usize) {
+pub fn repeat_cells(p: Vec3, spacing: Vec3, count: Option<[u32; 3]>, center: Vec3) -> ([Vec3; 8], usize) {
     let mut ids = [[0.0f32; 2]; 3];
     let mut n_axis = [1usize; 3];
     for a in 0..3 {
@@ -52,7 +55,7 @@ pub fn repeat_cells(p: Vec3, spacing: Vec3, count: Option<[u32; 3]>) -> ([Vec3; 
         } else {
             f32::NEG_INFINITY
         };
-        let x = p[a] / s + shift;
+        let x = (p[a] - center[a]) / s + shift;
         let id = x.round().clamp(lo, hi);
         let o = if x - id >= 0.0 { 1.0 } else { -1.0 };
         let nb = (id + o).clamp(lo, hi);

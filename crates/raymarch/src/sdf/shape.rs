@@ -64,6 +64,11 @@ fn finite3(field: &'static str, v: Vec3) -> Result<(), ParamError> {
     }
 }
 
+// A tube thicker than its ring intersects itself, and its inside is no longer exact.
+fn minor_below_major(minor: f32, major: f32) -> Result<(), ParamError> {
+    check(minor < major, "minor", || format!("must be < major ({major}), got {minor}"))
+}
+
 fn check(
     ok: bool,
     field: &'static str,
@@ -399,7 +404,9 @@ impl Shape {
     /// Whether the distance is exact or only a bound.
     pub fn exactness(&self) -> Exactness {
         match self {
-            Shape::Ellipsoid(_) => Exactness::Bound,
+            // Ellipsoids have no closed form; a box frame is exact outside but
+            // only a bound inside, where its bars overlap at the corners.
+            Shape::Ellipsoid(_) | Shape::BoxFrame(_) => Exactness::Bound,
             _ => Exactness::Exact,
         }
     }
@@ -449,11 +456,13 @@ impl Shape {
             }
             Shape::Torus(s) => {
                 positive("major", s.major)?;
-                positive("minor", s.minor)
+                positive("minor", s.minor)?;
+                minor_below_major(s.minor, s.major)
             }
             Shape::CappedTorus(s) => {
                 positive("major", s.major)?;
                 positive("minor", s.minor)?;
+                minor_below_major(s.minor, s.major)?;
                 check(
                     s.angle.is_finite() && s.angle > 0.0 && s.angle <= 180.0,
                     "angle",
@@ -463,7 +472,8 @@ impl Shape {
             Shape::Link(s) => {
                 non_negative("half_length", s.half_length)?;
                 positive("major", s.major)?;
-                positive("minor", s.minor)
+                positive("minor", s.minor)?;
+                minor_below_major(s.minor, s.major)
             }
             Shape::Cylinder(s) => {
                 positive("radius", s.radius)?;

@@ -245,15 +245,24 @@ proptest! {
 proptest! {
     #![proptest_config(config(64))]
 
-    /// `box_frame` is declared exact, but where two or three bars overlap (the
+    /// `box_frame` is exact outside, but where two or three bars overlap (the
     /// corner cubes) the minimum of the bars' distances is only a bound inside:
     /// e.g. half_size 1, thickness 0.1, at (0.85, 0.85, 0.85) it gives -0.05
-    /// while the true depth is 0.0707.
+    /// while the true depth is 0.0707. So it is tagged a bound, and this test
+    /// documents that it is not exact inside.
     #[test]
-    #[ignore = "box_frame is only a bound inside where bars overlap; Shape::exactness says Exact"]
-    fn box_frame_inside_is_exact(s in params::box_frame(), seed in any::<u64>()) {
+    fn box_frame_is_a_bound_inside(s in params::box_frame(), seed in any::<u64>()) {
+        let shape = Shape::BoxFrame(s);
+        prop_assert_eq!(shape.exactness(), crate::sdf::Exactness::Bound);
         let (b, e) = (dv(s.half_size), d(s.thickness));
-        check(Shape::BoxFrame(s), seed, Kind::Exact, 0.0, |p| truth::box_frame_distance(p, b, e))?;
+        let mut rng = Rng::new(seed);
+        for p in sample_points(&mut rng, shape.bounds(), POINTS) {
+            let (f, t) = (shape.distance(p), truth::box_frame_distance(dv(p), b, e));
+            prop_assert!(d(f).abs() <= t.abs() + tol(t), "{s:?} at {p}: |{f}| > true distance {t}");
+            if t.abs() > 1e-4 {
+                prop_assert_eq!(f < 0.0, t < 0.0, "{:?} at {}: {} vs {}", s, p, f, t);
+            }
+        }
     }
 }
 

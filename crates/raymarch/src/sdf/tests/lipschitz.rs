@@ -210,13 +210,11 @@ proptest! {
     }
 }
 
-/// Repeat evaluates the two nearest cells per axis. That is the nearest
-/// copy for an exact child, but when the child is only a bound (here a link
-/// under a non-uniform scale, whose value shrinks along the stretched axis) a
-/// farther copy can have the lower value, and the result jumps where the
-/// evaluated cells change (at the cell centres). It stays a bound.
+/// Repeat evaluates the two nearest cells per axis, chosen relative to the
+/// child's box centre. This case (a link under a non-uniform scale, placed
+/// off-centre in its cell, a bound) jumped by ~0.5 when the cells were chosen
+/// relative to the cell centre, because the nearer copy was skipped.
 #[test]
-#[ignore = "Repeat of a child that is only a bound is discontinuous at cell centres (jumps of ~0.5 here)"]
 fn repeat_of_a_bound_child_is_lipschitz() {
     let child = Sdf::Transform(
         Transform {
