@@ -19,19 +19,14 @@ fuzz_target!(|data: &[u8]| {
     match scene::parse(text) {
         Ok(s) => {
             // A scene that loads also compiles with every accelerator.
-            for accel in [
-                raymarch::accel::AccelKind::Bvh,
-                raymarch::accel::AccelKind::Kdtree,
-            ] {
+            for accel in [raymarch::accel::AccelKind::Bvh, raymarch::accel::AccelKind::Kdtree] {
                 s.compile(accel).expect("a loaded scene compiles");
             }
         }
         Err(e) => {
             let message = e.to_string();
             if !matches!(e, SceneError::TooLarge { .. } | SceneError::Io { .. }) {
-                let (line, column) = e
-                    .line_col()
-                    .unwrap_or_else(|| panic!("no line and column: {message}"));
+                let (line, column) = e.line_col().unwrap_or_else(|| panic!("no line and column: {message}"));
                 assert!(line >= 1 && column >= 1, "{message}");
                 assert!(line <= text.split('\n').count(), "past the end: {message}");
                 assert!(

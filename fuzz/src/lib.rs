@@ -28,14 +28,14 @@ const MAX_DEPTH: usize = 70;
 /// Signed values that are legal coordinates, angles or rates, biased to
 /// the extremes.
 const SIGNED: &[f64] = &[
-    0.0, 1.0, -1.0, 0.5, -0.5, 2.0, -3.0, 1e6, -1e6, 999_999.9, -999_999.9, 1e-30, -1e-30, 1e-6, -1e-6, 1e-7,
-    123.456, 1e3, -1e3, 1e5, 0.1, 90.0, 180.0, -180.0, 360.0, 720.0, 1.0000001, 0.9999999, 65504.0, 999_999.94,
+    0.0, 1.0, -1.0, 0.5, -0.5, 2.0, -3.0, 1e6, -1e6, 999_999.9, -999_999.9, 1e-30, -1e-30, 1e-6, -1e-6, 1e-7, 123.456,
+    1e3, -1e3, 1e5, 0.1, 90.0, 180.0, -180.0, 360.0, 720.0, 1.0000001, 0.9999999, 65504.0, 999_999.94,
 ];
 
 /// Legal positive sizes, biased to the extremes.
 const SIZES: &[f64] = &[
-    1e-6, 1.1e-6, 2e-6, 1e-5, 1e-4, 1e-3, 0.01, 0.1, 0.25, 0.5, 0.999, 1.0, 1.5, 2.0, 3.0, 10.0, 100.0, 1e3, 1e4,
-    1e5, 5e5, 999_999.0, 1e6,
+    1e-6, 1.1e-6, 2e-6, 1e-5, 1e-4, 1e-3, 0.01, 0.1, 0.25, 0.5, 0.999, 1.0, 1.5, 2.0, 3.0, 10.0, 100.0, 1e3, 1e4, 1e5,
+    5e5, 999_999.0, 1e6,
 ];
 
 struct Gen<'a, 'b> {
@@ -47,7 +47,9 @@ struct Gen<'a, 'b> {
 fn num(v: f64) -> Value {
     // Through f32, as the scene reader will see it.
     let f = v as f32;
-    serde_json::Number::from_f64(f as f64).map(Value::Number).unwrap_or(json!(0))
+    serde_json::Number::from_f64(f as f64)
+        .map(Value::Number)
+        .unwrap_or(json!(0))
 }
 
 impl Gen<'_, '_> {
@@ -127,25 +129,37 @@ impl Gen<'_, '_> {
     fn shape(&mut self) -> Result<(&'static str, Value)> {
         let s = self.size()?;
         Ok(match self.u.int_in_range(0u8..=20)? {
-            0 => ("plane", json!({"normal": self.direction()?, "offset": num(self.signed()?)})),
+            0 => (
+                "plane",
+                json!({"normal": self.direction()?, "offset": num(self.signed()?)}),
+            ),
             1 => ("sphere", json!({"radius": num(s)})),
             2 => ("box", json!({"half_size": self.size3()?})),
             3 => {
                 let h = [self.size()?, self.size()?, self.size()?];
                 let min = h.iter().cloned().fold(f64::INFINITY, f64::min);
                 let r = min * self.unit()?;
-                ("round_box", json!({"half_size": [num(h[0]), num(h[1]), num(h[2])], "radius": num(r)}))
+                (
+                    "round_box",
+                    json!({"half_size": [num(h[0]), num(h[1]), num(h[2])], "radius": num(r)}),
+                )
             }
             4 => {
                 let h = [self.size()?, self.size()?, self.size()?];
                 let min = h.iter().cloned().fold(f64::INFINITY, f64::min);
                 let t = (min * self.unit()?).max(min * 1e-3);
-                ("box_frame", json!({"half_size": [num(h[0]), num(h[1]), num(h[2])], "thickness": num(t)}))
+                (
+                    "box_frame",
+                    json!({"half_size": [num(h[0]), num(h[1]), num(h[2])], "thickness": num(t)}),
+                )
             }
             5 => ("torus", json!({"major": num(s), "minor": num(self.size()?)})),
             6 => {
                 let angle = *self.u.choose(&[1e-6, 0.5, 45.0, 90.0, 179.999, 180.0])?;
-                ("capped_torus", json!({"major": num(s), "minor": num(self.size()?), "angle": num(angle)}))
+                (
+                    "capped_torus",
+                    json!({"major": num(s), "minor": num(self.size()?), "angle": num(angle)}),
+                )
             }
             7 => (
                 "link",
@@ -153,23 +167,38 @@ impl Gen<'_, '_> {
             ),
             8 => ("cylinder", json!({"radius": num(s), "half_height": num(self.size()?)})),
             9 => ("infinite_cylinder", json!({"radius": num(s)})),
-            10 => ("capsule", json!({"a": self.vec3()?, "b": self.vec3()?, "radius": num(s)})),
+            10 => (
+                "capsule",
+                json!({"a": self.vec3()?, "b": self.vec3()?, "radius": num(s)}),
+            ),
             11 => {
                 let (b, t) = (self.non_negative()?, self.non_negative()?);
                 let t = if b + t == 0.0 { 1.0 } else { t };
-                ("capped_cone", json!({"half_height": num(s), "bottom_radius": num(b), "top_radius": num(t)}))
+                (
+                    "capped_cone",
+                    json!({"half_height": num(s), "bottom_radius": num(b), "top_radius": num(t)}),
+                )
             }
             12 => {
                 let (b, t) = (self.size()?, self.size()?);
                 let h = (b - t).abs() * 1.01 + self.size()?;
-                ("round_cone", json!({"bottom_radius": num(b), "top_radius": num(t), "height": num(h)}))
+                (
+                    "round_cone",
+                    json!({"bottom_radius": num(b), "top_radius": num(t), "height": num(h)}),
+                )
             }
             13 => ("pyramid", json!({"base": num(s), "height": num(self.size()?)})),
             14 => ("octahedron", json!({"size": num(s)})),
             15 => ("hex_prism", json!({"radius": num(s), "half_length": num(self.size()?)})),
-            16 => ("tri_prism", json!({"half_side": num(s), "half_length": num(self.size()?)})),
+            16 => (
+                "tri_prism",
+                json!({"half_side": num(s), "half_length": num(self.size()?)}),
+            ),
             17 => ("ellipsoid", json!({"radii": self.size3()?})),
-            18 => ("triangle", json!({"a": self.vec3()?, "b": self.vec3()?, "c": self.vec3()?})),
+            18 => (
+                "triangle",
+                json!({"a": self.vec3()?, "b": self.vec3()?, "c": self.vec3()?}),
+            ),
             19 => {
                 // A planar quad: a rectangle of sides s and t in a random axis plane.
                 let t = self.size()?;
@@ -181,7 +210,10 @@ impl Gen<'_, '_> {
                     v[(ax + 1) % 3] += dv;
                     json!([num(v[0]), num(v[1]), num(v[2])])
                 };
-                ("quad", json!({"a": p(0.0, 0.0), "b": p(s, 0.0), "c": p(s, t), "d": p(0.0, t)}))
+                (
+                    "quad",
+                    json!({"a": p(0.0, 0.0), "b": p(s, 0.0), "c": p(s, t), "d": p(0.0, t)}),
+                )
             }
             _ => {
                 let cut = s * (2.0 * self.unit()? - 1.0) * 0.999;
@@ -221,7 +253,11 @@ impl Gen<'_, '_> {
                 m.insert(key.into(), json!({"k": num(k), "blend": blend, "children": children}));
             }
             8 => {
-                let size = json!([num(self.non_negative()?), num(self.non_negative()?), num(self.non_negative()?)]);
+                let size = json!([
+                    num(self.non_negative()?),
+                    num(self.non_negative()?),
+                    num(self.non_negative()?)
+                ]);
                 m.insert("elongate".into(), json!({"size": size, "child": self.node(depth + 1)?}));
             }
             9 => {
@@ -263,12 +299,18 @@ impl Gen<'_, '_> {
             let r = match self.u.int_in_range(0u8..=2)? {
                 0 => json!({"axis": self.direction()?, "degrees": num(self.signed()?)}),
                 1 => json!({"euler": self.vec3()?}),
-                _ => json!({"quaternion": [num(self.signed()?), num(self.signed()?), num(self.signed()?), num(self.signed()?)]}),
+                _ => {
+                    json!({"quaternion": [num(self.signed()?), num(self.signed()?), num(self.signed()?), num(self.signed()?)]})
+                }
             };
             m.insert("rotate".into(), r);
         }
         if self.u.ratio(1, 5)? {
-            let s = if self.u.arbitrary()? { num(self.size()?) } else { self.size3()? };
+            let s = if self.u.arbitrary()? {
+                num(self.size()?)
+            } else {
+                self.size3()?
+            };
             m.insert("scale".into(), s);
         }
         if self.u.ratio(1, 6)? {
@@ -285,7 +327,11 @@ impl Gen<'_, '_> {
     }
 
     fn camera(&mut self) -> Result<Value> {
-        let up = if self.u.ratio(1, 4)? { self.direction()? } else { json!([0, 1, 0]) };
+        let up = if self.u.ratio(1, 4)? {
+            self.direction()?
+        } else {
+            json!([0, 1, 0])
+        };
         let (position, look_at) = match self.u.int_in_range(0u8..=6)? {
             0 => (json!([0, 1, -5]), json!([0, 0, 0])),
             // Inside whatever sits at the origin.

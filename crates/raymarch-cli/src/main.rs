@@ -181,10 +181,14 @@ fn check_output_dir(p: &Path) -> Result<(), Failure> {
 }
 
 fn load_scene(path: Option<&Path>) -> Result<Scene, Failure> {
-    match path {
-        Some(p) => scene::load(p).map_err(bad_input),
-        None => scene::parse(raymarch::scenes::SHOWCASE).map_err(|e| bad_input(format!("built-in showcase: {e}"))),
+    let scene = match path {
+        Some(p) => scene::load(p).map_err(|e| bad_input(format!("{}: {e}", p.display())))?,
+        None => scene::parse(raymarch::scenes::SHOWCASE).map_err(|e| bad_input(format!("built-in showcase: {e}")))?,
+    };
+    for w in scene.warnings() {
+        eprintln!("warning: {w}");
     }
+    Ok(scene)
 }
 
 fn main() -> ExitCode {

@@ -103,7 +103,10 @@ fn sigkill_mid_render_leaves_every_old_output_intact() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(400));
-    assert!(child.try_wait().unwrap().is_none(), "the showcase at 1920x1080 finished in 0.4 s?");
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the showcase at 1920x1080 finished in 0.4 s?"
+    );
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     out.assert_old();
@@ -144,12 +147,19 @@ fn sigkill_mid_write_leaves_the_old_output_intact() {
                 assert!(status.success(), "{side}: {status}");
                 break false;
             }
-            assert!(start.elapsed() < Duration::from_secs(60), "{side}: no temporary file in 60 s");
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "{side}: no temporary file in 60 s"
+            );
             std::thread::sleep(Duration::from_micros(200));
         };
         if caught {
             assert_eq!(std::fs::read(&out).unwrap(), old_bytes(&out), "the old PNG was damaged");
-            assert_eq!(std::fs::read(&depth).unwrap(), old_bytes(&depth), "the old EXR was damaged");
+            assert_eq!(
+                std::fs::read(&depth).unwrap(),
+                old_bytes(&depth),
+                "the old EXR was damaged"
+            );
             return;
         }
         // Not caught: the write was complete, and whole.
@@ -185,18 +195,36 @@ fn every_writer_replaces_its_file_by_a_rename() {
 
     for p in &all {
         let link = links.join(p.file_name().unwrap());
-        assert_eq!(std::fs::read(&link).unwrap(), old_bytes(p), "{} was written in place", p.display());
-        assert_ne!(std::fs::read(p).unwrap(), old_bytes(p), "{} was not written", p.display());
+        assert_eq!(
+            std::fs::read(&link).unwrap(),
+            old_bytes(p),
+            "{} was written in place",
+            p.display()
+        );
+        assert_ne!(
+            std::fs::read(p).unwrap(),
+            old_bytes(p),
+            "{} was not written",
+            p.display()
+        );
     }
     // The new files are whole.
     assert_eq!(image::open(&out.png).unwrap().width(), 40);
     for p in [&out.depth, &out.normals, &out.steps] {
-        assert_eq!(&std::fs::read(p).unwrap()[..4], &[0x76, 0x2f, 0x31, 0x01], "{}", p.display());
+        assert_eq!(
+            &std::fs::read(p).unwrap()[..4],
+            &[0x76, 0x2f, 0x31, 0x01],
+            "{}",
+            p.display()
+        );
     }
     let _: serde_json::Value = serde_json::from_slice(&std::fs::read(&out.stats).unwrap()).unwrap();
     let _: serde_json::Value = serde_json::from_slice(&std::fs::read(&generated).unwrap()).unwrap();
     // No temporary file is left behind.
-    let mut expected: Vec<String> = all.iter().map(|p| p.file_name().unwrap().to_string_lossy().into()).collect();
+    let mut expected: Vec<String> = all
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into())
+        .collect();
     expected.extend(["links".to_string(), "sky.json".to_string()]);
     expected.sort();
     assert_eq!(names(dir.path()), expected);
@@ -207,7 +235,16 @@ fn a_timeout_exits_3_and_keeps_every_old_output() {
     let dir = tempfile::tempdir().unwrap();
     let out = Outputs::new(dir.path());
     let before = names(dir.path());
-    let mut args = vec!["render", "--width", "1920", "--height", "1080", "--timeout", "0.3", "--quiet"];
+    let mut args = vec![
+        "render",
+        "--width",
+        "1920",
+        "--height",
+        "1080",
+        "--timeout",
+        "0.3",
+        "--quiet",
+    ];
     args.extend(out.args());
     let start = Instant::now();
     let o = raymarch(&args);
@@ -226,7 +263,18 @@ fn a_timeout_stops_inside_one_heavy_tile() {
     let png = dir.path().join("x.png");
     let start = Instant::now();
     let o = raymarch(&[
-        "render", "-o", s(&png), "--width", "16", "--height", "16", "--samples", "1024", "--timeout", "0.3", "--quiet",
+        "render",
+        "-o",
+        s(&png),
+        "--width",
+        "16",
+        "--height",
+        "16",
+        "--samples",
+        "1024",
+        "--timeout",
+        "0.3",
+        "--quiet",
     ]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     assert!(start.elapsed() < Duration::from_secs(5), "{:?}", start.elapsed());
@@ -251,10 +299,38 @@ fn output_directories_are_never_created() {
     let ok = s(&dir.path().join("ok.png")).to_string();
     let cases: Vec<Vec<String>> = vec![
         vec!["render".into(), "-o".into(), m("a"), "--quiet".into()],
-        vec!["render".into(), "-o".into(), ok.clone(), "--depth".into(), m("b"), "--quiet".into()],
-        vec!["render".into(), "-o".into(), ok.clone(), "--normals".into(), m("c"), "--quiet".into()],
-        vec!["render".into(), "-o".into(), ok.clone(), "--steps".into(), m("d"), "--quiet".into()],
-        vec!["render".into(), "-o".into(), ok.clone(), "--stats".into(), m("e"), "--quiet".into()],
+        vec![
+            "render".into(),
+            "-o".into(),
+            ok.clone(),
+            "--depth".into(),
+            m("b"),
+            "--quiet".into(),
+        ],
+        vec![
+            "render".into(),
+            "-o".into(),
+            ok.clone(),
+            "--normals".into(),
+            m("c"),
+            "--quiet".into(),
+        ],
+        vec![
+            "render".into(),
+            "-o".into(),
+            ok.clone(),
+            "--steps".into(),
+            m("d"),
+            "--quiet".into(),
+        ],
+        vec![
+            "render".into(),
+            "-o".into(),
+            ok.clone(),
+            "--stats".into(),
+            m("e"),
+            "--quiet".into(),
+        ],
         vec!["gen".into(), "-n".into(), "5".into(), "-o".into(), m("f")],
     ];
     for args in cases {
@@ -290,10 +366,22 @@ fn exit_codes_name_the_kind_of_failure() {
     std::fs::write(&hostile, SKY.replace("[0, -10, 0]", "[0, -1e30, 0]")).unwrap();
     let o = raymarch(&["render", s(&hostile), "-o", s(&png), "--quiet"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("line 3, column 54: root.translate[1]: -1e30 is out of range"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("line 3, column 54: root.translate[1]: -1e30 is out of range"),
+        "{}",
+        stderr(&o)
+    );
     let deep = dir.path().join("deep.json");
-    let nested = format!("{}{{\"sphere\": {{\"radius\": 1}}}}{}", "{\"union\": [".repeat(100_000), "]}".repeat(100_000));
-    std::fs::write(&deep, format!("{{\"camera\": {{\"position\": [0, 0, -5], \"look_at\": [0, 0, 0]}}, \"root\": {nested}}}")).unwrap();
+    let nested = format!(
+        "{}{{\"sphere\": {{\"radius\": 1}}}}{}",
+        "{\"union\": [".repeat(100_000),
+        "]}".repeat(100_000)
+    );
+    std::fs::write(
+        &deep,
+        format!("{{\"camera\": {{\"position\": [0, 0, -5], \"look_at\": [0, 0, 0]}}, \"root\": {nested}}}"),
+    )
+    .unwrap();
     let o = raymarch(&["render", s(&deep), "-o", s(&png), "--quiet"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("nesting deeper than 128"), "{}", stderr(&o));
@@ -303,9 +391,22 @@ fn exit_codes_name_the_kind_of_failure() {
     // directory); the directory is left alone.
     let taken = dir.path().join("taken.png");
     std::fs::create_dir(&taken).unwrap();
-    let o = raymarch(&["render", s(&scene), "-o", s(&taken), "--width", "8", "--height", "8", "--quiet"]);
+    let o = raymarch(&[
+        "render",
+        s(&scene),
+        "-o",
+        s(&taken),
+        "--width",
+        "8",
+        "--height",
+        "8",
+        "--quiet",
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(taken.is_dir());
     assert!(!png.exists());
-    assert_eq!(names(dir.path()), ["deep.json", "hostile.json", "sky.json", "taken.png"]);
+    assert_eq!(
+        names(dir.path()),
+        ["deep.json", "hostile.json", "sky.json", "taken.png"]
+    );
 }

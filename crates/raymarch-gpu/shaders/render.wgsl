@@ -459,6 +459,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         d = eval_d(params.root, q);
     }
     px.color = sum * (params.fog_color.w / f32(n_samples));
-    if all(sum == vec3<f32>(0.0)) { px.color = vec3<f32>(f32(ph), f32(k), f32(li) + 100.0 * f32(nlit) + 1000.0 * f32(s_steps)); px.normal = vec3<f32>(s_t, s_max, ao); }
     pixels[(j - params.row_offset) * params.width + i] = px;
 }

@@ -42,17 +42,23 @@ fn replay_parse(path: &Path) -> bool {
     match scene::parse(text) {
         Ok(s) => {
             for accel in [AccelKind::Bvh, AccelKind::Kdtree] {
-                s.compile(accel).unwrap_or_else(|e| panic!("{name}: loads but does not compile: {e}"));
+                s.compile(accel)
+                    .unwrap_or_else(|e| panic!("{name}: loads but does not compile: {e}"));
             }
             true
         }
         Err(e) => {
             let message = e.to_string();
             if !matches!(e, SceneError::TooLarge { .. } | SceneError::Io { .. }) {
-                let (line, column) = e.line_col().unwrap_or_else(|| panic!("{name}: no line and column: {message}"));
+                let (line, column) = e
+                    .line_col()
+                    .unwrap_or_else(|| panic!("{name}: no line and column: {message}"));
                 assert!(line >= 1 && column >= 1, "{name}: {message}");
                 assert!(line <= text.split('\n').count(), "{name}: past the end: {message}");
-                assert!(message.starts_with(&format!("line {line}, column {column}: ")), "{name}: {message}");
+                assert!(
+                    message.starts_with(&format!("line {line}, column {column}: ")),
+                    "{name}: {message}"
+                );
             }
             false
         }
@@ -97,11 +103,20 @@ fn the_scenes_of_the_scene_render_corpus_and_its_crashes_render() {
             continue;
         };
         for accel in [AccelKind::Naive, AccelKind::Bvh, AccelKind::Kdtree] {
-            let sdf = s.compile(accel).unwrap_or_else(|e| panic!("{name}: loads but does not compile: {e}"));
+            let sdf = s
+                .compile(accel)
+                .unwrap_or_else(|e| panic!("{name}: loads but does not compile: {e}"));
             let (film, _) = render::render(&s, &sdf, &s.render, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
-            assert_eq!(film.to_srgb8().len(), 3 * s.render.width as usize * s.render.height as usize);
+            assert_eq!(
+                film.to_srgb8().len(),
+                3 * s.render.width as usize * s.render.height as usize
+            );
         }
         rendered += 1;
     }
-    assert!(rendered >= 10, "only {rendered} of {} exported scenes render", scenes.len());
+    assert!(
+        rendered >= 10,
+        "only {rendered} of {} exported scenes render",
+        scenes.len()
+    );
 }

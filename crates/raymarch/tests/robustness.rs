@@ -147,7 +147,11 @@ fn a_code_built_tree_at_the_depth_limit_compiles_and_renders() {
 
 #[test]
 fn the_node_count_is_limited() {
-    let tree = Sdf::union((0..100).map(|i| Sdf::sphere(0.1).translate(glam::Vec3::X * i as f32)).collect());
+    let tree = Sdf::union(
+        (0..100)
+            .map(|i| Sdf::sphere(0.1).translate(glam::Vec3::X * i as f32))
+            .collect(),
+    );
     let limits = Limits {
         max_nodes: 150,
         ..Limits::default()
@@ -166,7 +170,10 @@ fn repetition_counts_and_nesting_are_limited() {
         child: Box::new(child),
     };
     let e = CompiledSdf::new(&rep(Some([1000, 1000, 2]), Sdf::sphere(1.0))).unwrap_err();
-    assert_eq!(e.to_string(), "repeat.count: 2000000 copies exceed the limit of 1000000");
+    assert_eq!(
+        e.to_string(),
+        "repeat.count: 2000000 copies exceed the limit of 1000000"
+    );
     // Four nested 3-axis repetitions evaluate 8^4 = 4096 copies per query: allowed.
     let mut tree = Sdf::sphere(1.0);
     let mut spacing = 4.0;
@@ -186,7 +193,10 @@ fn repetition_counts_and_nesting_are_limited() {
     };
     let e = CompiledSdf::new(&tree).unwrap_err();
     assert_eq!(e.path, "repeat.child.repeat.child.repeat.child.repeat.child.repeat");
-    assert!(e.message.contains("32768 times per query, more than the limit of 4096"), "{e}");
+    assert!(
+        e.message.contains("32768 times per query, more than the limit of 4096"),
+        "{e}"
+    );
     // An axis with one copy has no neighbour cell and costs nothing.
     let mut flat = Sdf::sphere(1.0);
     for _ in 0..20 {
@@ -204,8 +214,20 @@ fn image_size_and_samples_are_limited_before_any_memory_is_taken() {
     let base = small(&scene);
     let cases = [
         (RenderSettings { width: 0, ..base }, "width"),
-        (RenderSettings { width: MAX_SIDE + 1, ..base }, "width"),
-        (RenderSettings { height: u32::MAX, ..base }, "height"),
+        (
+            RenderSettings {
+                width: MAX_SIDE + 1,
+                ..base
+            },
+            "width",
+        ),
+        (
+            RenderSettings {
+                height: u32::MAX,
+                ..base
+            },
+            "height",
+        ),
         (
             RenderSettings {
                 width: MAX_SIDE,
@@ -214,11 +236,35 @@ fn image_size_and_samples_are_limited_before_any_memory_is_taken() {
             },
             "width",
         ),
-        (RenderSettings { samples: MAX_SAMPLES + 1, ..base }, "samples"),
+        (
+            RenderSettings {
+                samples: MAX_SAMPLES + 1,
+                ..base
+            },
+            "samples",
+        ),
         (RenderSettings { samples: 0, ..base }, "samples"),
-        (RenderSettings { max_steps: u32::MAX, ..base }, "max_steps"),
-        (RenderSettings { max_distance: f32::INFINITY, ..base }, "max_distance"),
-        (RenderSettings { over_relaxation: f32::NAN, ..base }, "over_relaxation"),
+        (
+            RenderSettings {
+                max_steps: u32::MAX,
+                ..base
+            },
+            "max_steps",
+        ),
+        (
+            RenderSettings {
+                max_distance: f32::INFINITY,
+                ..base
+            },
+            "max_distance",
+        ),
+        (
+            RenderSettings {
+                over_relaxation: f32::NAN,
+                ..base
+            },
+            "over_relaxation",
+        ),
         (RenderSettings { exposure: -1.0, ..base }, "exposure"),
     ];
     for (settings, field) in cases {
@@ -263,13 +309,41 @@ fn numbers_at_the_bounds_load_and_render() {
 #[test]
 fn hostile_numbers_are_refused_with_their_path() {
     for (root, path, message) in [
-        (r#"{"sphere": {"radius": 1}, "translate": [0, 1e30, 0]}"#, "root.translate[1]", "1e30 is out of range"),
-        (r#"{"sphere": {"radius": 1e-30}}"#, "root.sphere.radius", "1e-30 is too small"),
-        (r#"{"sphere": {"radius": 1}, "scale": [1, 1, 1e-7]}"#, "root.scale[2]", "1e-7 is too small"),
-        (r#"{"sphere": {"radius": 1e999}}"#, "root.sphere.radius", "number is out of range"),
-        (r#"{"sphere": {"radius": 1}, "rotate": {"quaternion": [0, 0, 0, 0]}}"#, "root.rotate.quaternion", "zero quaternion"),
-        (r#"{"sphere": {"radius": 1}, "rotate": {"axis": [0, 1e-9, 0], "degrees": 3}}"#, "root.rotate.axis", "zero vector"),
-        (r#"{"plane": {"normal": [0, 0, 0]}}"#, "root.plane.normal", "zero vector"),
+        (
+            r#"{"sphere": {"radius": 1}, "translate": [0, 1e30, 0]}"#,
+            "root.translate[1]",
+            "1e30 is out of range",
+        ),
+        (
+            r#"{"sphere": {"radius": 1e-30}}"#,
+            "root.sphere.radius",
+            "1e-30 is too small",
+        ),
+        (
+            r#"{"sphere": {"radius": 1}, "scale": [1, 1, 1e-7]}"#,
+            "root.scale[2]",
+            "1e-7 is too small",
+        ),
+        (
+            r#"{"sphere": {"radius": 1e999}}"#,
+            "root.sphere.radius",
+            "number is out of range",
+        ),
+        (
+            r#"{"sphere": {"radius": 1}, "rotate": {"quaternion": [0, 0, 0, 0]}}"#,
+            "root.rotate.quaternion",
+            "zero quaternion",
+        ),
+        (
+            r#"{"sphere": {"radius": 1}, "rotate": {"axis": [0, 1e-9, 0], "degrees": 3}}"#,
+            "root.rotate.axis",
+            "zero vector",
+        ),
+        (
+            r#"{"plane": {"normal": [0, 0, 0]}}"#,
+            "root.plane.normal",
+            "zero vector",
+        ),
     ] {
         let e = scene::parse(&with_root(root)).unwrap_err();
         assert_eq!(e.path(), Some(path), "{root}: {e}");
@@ -302,13 +376,23 @@ fn a_camera_inside_an_object_renders() {
 #[test]
 fn a_camera_along_its_up_vector_is_refused_and_one_nearly_along_it_renders() {
     let cam = |pos: &str, up: &str| {
-        format!(r#"{{"camera": {{"position": {pos}, "look_at": [0, 0, 0], "up": {up}}}, "root": {{"sphere": {{"radius": 1}}}}}}"#)
+        format!(
+            r#"{{"camera": {{"position": {pos}, "look_at": [0, 0, 0], "up": {up}}}, "root": {{"sphere": {{"radius": 1}}}}}}"#
+        )
     };
-    for (pos, up) in [("[0, 5, 0]", "[0, 1, 0]"), ("[0, -5, 0]", "[0, 1, 0]"), ("[0, 0, -5]", "[0, 0, 1e-7]")] {
+    for (pos, up) in [
+        ("[0, 5, 0]", "[0, 1, 0]"),
+        ("[0, -5, 0]", "[0, 1, 0]"),
+        ("[0, 0, -5]", "[0, 0, 1e-7]"),
+    ] {
         let e = scene::parse(&cam(pos, up)).unwrap_err();
         assert_eq!(e.path(), Some("camera.up"), "{e}");
     }
-    for (pos, up) in [("[0, 5, 0.01]", "[0, 1, 0]"), ("[1e6, 1e6, 1e6]", "[0, 1, 0]"), ("[0, 0, -5]", "[1e-6, 1e-6, 0]")] {
+    for (pos, up) in [
+        ("[0, 5, 0.01]", "[0, 1, 0]"),
+        ("[1e6, 1e6, 1e6]", "[0, 1, 0]"),
+        ("[0, 0, -5]", "[1e-6, 1e-6, 0]"),
+    ] {
         let s = scene::parse(&cam(pos, up)).unwrap_or_else(|e| panic!("{pos} {up}: {e}"));
         assert_finite(&render_small(&s, AccelKind::Bvh));
     }
@@ -367,7 +451,10 @@ fn a_failed_write_leaves_the_old_file_and_no_temporary() {
     .unwrap_err();
     assert!(e.to_string().contains("the disk is full"), "{e}");
     assert_eq!(std::fs::read(&out).unwrap(), b"old bytes");
-    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(names, ["image.png"]);
     // Into a directory that does not exist: refused, and not created.
     let missing = dir.path().join("no/such/dir/x.json");
@@ -383,10 +470,16 @@ fn a_failed_write_leaves_the_old_file_and_no_temporary() {
 fn unreadable_and_oversized_files_are_errors() {
     let dir = tempfile::tempdir().unwrap();
     assert!(matches!(scene::load(dir.path()), Err(SceneError::Io { .. })));
-    assert!(matches!(scene::load(&dir.path().join("missing.json")), Err(SceneError::Io { .. })));
+    assert!(matches!(
+        scene::load(&dir.path().join("missing.json")),
+        Err(SceneError::Io { .. })
+    ));
     // A sparse file one byte over the limit: refused before it is read.
     let big = dir.path().join("big.json");
-    std::fs::File::create(&big).unwrap().set_len(scene::MAX_FILE_BYTES + 1).unwrap();
+    std::fs::File::create(&big)
+        .unwrap()
+        .set_len(scene::MAX_FILE_BYTES + 1)
+        .unwrap();
     assert!(matches!(scene::load(&big), Err(SceneError::TooLarge { .. })));
     // Not UTF-8: an error at the first bad byte.
     let bad = dir.path().join("bad.json");

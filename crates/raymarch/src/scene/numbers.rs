@@ -50,8 +50,13 @@ pub const SIZE_KEYS: &[&str] = &[
 /// or the current index (arrays), and for objects whether the next string
 /// is a key.
 enum Open {
-    Object { key: Option<(usize, usize)>, expect_key: bool },
-    Array { index: usize },
+    Object {
+        key: Option<(usize, usize)>,
+        expect_key: bool,
+    },
+    Array {
+        index: usize,
+    },
 }
 
 /// Checks every number of `text`, which must be valid JSON.
@@ -115,7 +120,9 @@ fn problem(token: &str, key: Option<String>) -> Option<String> {
     // writes 1e-6f32 as 9.999999974752427e-7 is not refused.
     let v: f32 = token.parse().ok()?;
     if !(v.abs() <= MAX_MAGNITUDE as f32) {
-        return Some(format!("{token} is out of range: numbers in a scene must be within ±1e6"));
+        return Some(format!(
+            "{token} is out of range: numbers in a scene must be within ±1e6"
+        ));
     }
     let size = key.is_some_and(|k| SIZE_KEYS.contains(&k.as_str()));
     // A negative size gets its field's own error ("must be > 0").
@@ -165,8 +172,14 @@ mod tests {
         assert_eq!(err(r#"{"s": {"radius": 1e-7}}"#).unwrap().0, "s.radius");
         assert_eq!(err(r#"{"half_size": [1, 1e-30, 1]}"#).unwrap().0, "half_size[1]");
         // Tiny coordinates, zero sizes and numbers inside strings are fine.
-        assert_eq!(err(r#"{"translate": [1e-30, 0, -1e-7], "round": 0, "n": "1e99"}"#), None);
-        assert_eq!(err(r#"{"x": 1e6, "y": -1e6, "radius": 1e-6, "k": 9.999999974752427e-7}"#), None);
+        assert_eq!(
+            err(r#"{"translate": [1e-30, 0, -1e-7], "round": 0, "n": "1e99"}"#),
+            None
+        );
+        assert_eq!(
+            err(r#"{"x": 1e6, "y": -1e6, "radius": 1e-6, "k": 9.999999974752427e-7}"#),
+            None
+        );
         assert_eq!(err(r#"{"x": 1000000.1}"#).unwrap().0, "x");
         // Escaped keys are decoded.
         assert_eq!(err(r#"{"rad\u0069us": 1e-9}"#).unwrap().0, "radius");
