@@ -3,6 +3,9 @@
 //! compile with every accelerator, render at 8×8 with few steps. Nothing
 //! may panic, hang (libFuzzer's `-timeout`) or blow memory (`-rss_limit_mb`).
 //!
+//! Scenes whose distance query costs more than [`MAX_QUERY_COST`] node
+//! evaluations are compiled but not rendered (see there).
+//!
 //! With `RAYMARCH_FUZZ_EXPORT=DIR` set, every input's scene is also written
 //! to `DIR/<hash>.json`: that is how the corpus becomes the plain scene files
 //! that `crates/raymarch/tests/fuzz_corpus.rs` replays (see docs/robustness.md).
@@ -13,6 +16,28 @@ use arbitrary::Unstructured;
 use libfuzzer_sys::fuzz_target;
 use raymarch::accel::AccelKind;
 use raymarch::render::{self, RenderOptions};
+
+/// Most node evaluations one distance query may cost for the scene to be
+/// rendered here. Costly scenes are legal (up to 4 000 000 nodes, nested
+/// repetitions evaluating a child 4096 times per query) and merely slow, in
+/// proportion to that cost; rendering them would only make libFuzzer report
+/// slow inputs as hangs. They are still parsed and compiled.
+const MAX_QUERY_COST: u64 = 2_000;
+
+/// Node evaluations of one distance query, at most: every node once, times
+/// the cells of the repetitions above it.
+fn query_cost(sdf: &raymarch::compile::CompiledSdf, i: u32, cells: u64) -> u64 {
+    let n = &sdf.nodes[i as usize];
+    let cells = if n.op == raymarch::compile::op::REPEAT {
+        let repeated = (0..3).filter(|&a| n.params[a] > 0.0 && n.params[3 + a] != 1.0).count();
+        cells.saturating_mul(1 << repeated)
+    } else {
+        cells
+    };
+    sdf.children(n)
+        .iter()
+        .fold(cells, |sum, &c| sum.saturating_add(query_cost(sdf, c, cells)))
+}
 
 fn fnv1a(data: &[u8]) -> u64 {
     data.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
@@ -39,6 +64,9 @@ fuzz_target!(|data: &[u8]| {
     };
     for accel in [AccelKind::Naive, AccelKind::Bvh, AccelKind::Kdtree] {
         let sdf = scene.compile(accel).expect("a loaded scene compiles");
+        if query_cost(&sdf, sdf.root, 1) > MAX_QUERY_COST {
+            return;
+        }
         let (film, _) = render::render(&scene, &sdf, &scene.render, &opts).expect("renders");
         assert_eq!(film.color.len(), 64);
         // Colours may be anything (a million-unit emission is legal), but

@@ -45,9 +45,11 @@ struct Gen<'a, 'b> {
 }
 
 fn num(v: f64) -> Value {
-    // Through f32, as the scene reader will see it.
+    // Through f32, as the scene reader will see it, written with the fewest
+    // digits that read back as that f32 (`0.1`, not `0.10000000149011612`).
     let f = v as f32;
-    serde_json::Number::from_f64(f as f64)
+    let short: f64 = format!("{f}").parse().unwrap_or(0.0);
+    serde_json::Number::from_f64(short)
         .map(Value::Number)
         .unwrap_or(json!(0))
 }
@@ -424,5 +426,5 @@ pub fn scene_json(u: &mut Unstructured) -> Result<String> {
         materials: Vec::new(),
     };
     let v = g.scene()?;
-    Ok(serde_json::to_string_pretty(&v).expect("a JSON value serializes"))
+    Ok(serde_json::to_string(&v).expect("a JSON value serializes"))
 }

@@ -173,9 +173,16 @@ fn failure(e: impl std::error::Error) -> Failure {
 
 /// Outputs go into existing directories only: none is ever created.
 fn check_output_dir(p: &Path) -> Result<(), Failure> {
-    let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = p
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     if !dir.is_dir() {
-        return Err(bad_input(format!("cannot write {}: directory {} does not exist", p.display(), dir.display())));
+        return Err(bad_input(format!(
+            "cannot write {}: directory {} does not exist",
+            p.display(),
+            dir.display()
+        )));
     }
     Ok(())
 }
@@ -196,11 +203,19 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(args) => cmd_render(args),
         Command::Schema => {
-            println!("{}", serde_json::to_string_pretty(&scene::schema()).expect("schema serializes"));
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&scene::schema()).expect("schema serializes")
+            );
             Ok(())
         }
         Command::Info { scene } => cmd_info(scene.as_deref()),
-        Command::Gen { family, count, seed, output } => cmd_gen(family, count, seed, output.as_deref()),
+        Command::Gen {
+            family,
+            count,
+            seed,
+            output,
+        } => cmd_gen(family, count, seed, output.as_deref()),
         Command::Bench(args) => cmd_bench(args),
     };
     match result {
@@ -217,7 +232,9 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
     let cancel = Arc::new(AtomicBool::new(false));
     let timed_out = Arc::new(AtomicBool::new(false));
     if let Some(secs) = a.timeout {
-        let limit = Duration::try_from_secs_f64(secs).ok().filter(|d| !d.is_zero() && d.as_secs() <= 1_000_000_000);
+        let limit = Duration::try_from_secs_f64(secs)
+            .ok()
+            .filter(|d| !d.is_zero() && d.as_secs() <= 1_000_000_000);
         let Some(limit) = limit else {
             return Err(bad_input(format!("--timeout must be in (0, 1e9] seconds, got {secs}")));
         };
@@ -228,7 +245,12 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
             c.store(true, Ordering::SeqCst);
         });
     }
-    let timeout = || Failure(EXIT_TIMEOUT, format!("timed out after {} s; no output was written", a.timeout.unwrap_or(0.0)));
+    let timeout = || {
+        Failure(
+            EXIT_TIMEOUT,
+            format!("timed out after {} s; no output was written", a.timeout.unwrap_or(0.0)),
+        )
+    };
     let scene = load_scene(a.scene.as_deref())?;
     let mut settings = scene.render;
     if let Some(w) = a.width {
@@ -245,19 +267,36 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
     }
     settings.shadows &= !a.no_shadows;
     settings.ao &= !a.no_ao;
-    settings.validate().map_err(|(f, m)| bad_input(format!("render.{f}: {m}")))?;
+    settings
+        .validate()
+        .map_err(|(f, m)| bad_input(format!("render.{f}: {m}")))?;
     // Refuse before rendering if an output cannot be written.
-    for p in [Some(&a.output), a.depth.as_ref(), a.normals.as_ref(), a.steps.as_ref(), a.stats.as_ref()].into_iter().flatten() {
+    for p in [
+        Some(&a.output),
+        a.depth.as_ref(),
+        a.normals.as_ref(),
+        a.steps.as_ref(),
+        a.stats.as_ref(),
+    ]
+    .into_iter()
+    .flatten()
+    {
         check_output_dir(p)?;
     }
-    let sdf = scene.compile(settings.accel).map_err(|e| bad_input(format!("root.{e}")))?;
+    let sdf = scene
+        .compile(settings.accel)
+        .map_err(|e| bad_input(format!("root.{e}")))?;
     if timed_out.load(Ordering::SeqCst) {
         return Err(timeout());
     }
 
-    let bar = ProgressBar::with_draw_target(Some(settings.width as u64 * settings.height as u64), ProgressDrawTarget::hidden());
+    let bar = ProgressBar::with_draw_target(
+        Some(settings.width as u64 * settings.height as u64),
+        ProgressDrawTarget::hidden(),
+    );
     bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {percent}% ({eta} left)").expect("valid template"),
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {percent}% ({eta} left)")
+            .expect("valid template"),
     );
     let start = Instant::now();
     let shown = AtomicBool::new(false);
@@ -266,7 +305,10 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
             return;
         }
         // Only renders longer than about a second get a bar.
-        if !shown.load(Ordering::Relaxed) && start.elapsed() > Duration::from_millis(800) && !shown.swap(true, Ordering::Relaxed) {
+        if !shown.load(Ordering::Relaxed)
+            && start.elapsed() > Duration::from_millis(800)
+            && !shown.swap(true, Ordering::Relaxed)
+        {
             bar.set_draw_target(ProgressDrawTarget::stderr());
         }
         bar.set_position(done);
@@ -302,7 +344,11 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
             "nodes": sdf.nodes.len(),
             "stats": stats,
         });
-        film::write_bytes_atomic(p, serde_json::to_string_pretty(&json).expect("stats serialize").as_bytes()).map_err(failure)?;
+        film::write_bytes_atomic(
+            p,
+            serde_json::to_string_pretty(&json).expect("stats serialize").as_bytes(),
+        )
+        .map_err(failure)?;
     }
     if !a.quiet {
         eprintln!(
@@ -321,7 +367,9 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
 
 fn cmd_info(path: Option<&Path>) -> Result<(), Failure> {
     let scene = load_scene(path)?;
-    let sdf = scene.compile(scene.render.accel).map_err(|e| bad_input(format!("root.{e}")))?;
+    let sdf = scene
+        .compile(scene.render.accel)
+        .map_err(|e| bad_input(format!("root.{e}")))?;
     print!("{}", raymarch::info::describe(&scene, &sdf));
     Ok(())
 }
@@ -367,7 +415,11 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Failure> {
     };
     // Refuse before benchmarking if the results cannot be written.
     std::fs::create_dir_all(&a.out).map_err(|e| bad_input(format!("cannot create {}: {e}", a.out.display())))?;
-    let target = if a.quiet { ProgressDrawTarget::hidden() } else { ProgressDrawTarget::stderr() };
+    let target = if a.quiet {
+        ProgressDrawTarget::hidden()
+    } else {
+        ProgressDrawTarget::stderr()
+    };
     let bar = ProgressBar::with_draw_target(Some(config.cases() as u64), target);
     bar.set_style(
         ProgressStyle::with_template("[{elapsed_precise}] {wide_bar} {pos}/{len} {msg}").expect("valid template"),
@@ -384,7 +436,10 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Failure> {
     let results = raymarch_bench::write_outputs(&a.out, results).map_err(failure)?;
     if !a.quiet {
         let (charts, cases) = (results.charts.len(), results.cases.len());
-        eprintln!("{}: results.json, results.md and {charts} chart files for {cases} cases", a.out.display());
+        eprintln!(
+            "{}: results.json, results.md and {charts} chart files for {cases} cases",
+            a.out.display()
+        );
     }
     Ok(())
 }

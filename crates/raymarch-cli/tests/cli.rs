@@ -4,7 +4,10 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 fn raymarch(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_raymarch")).args(args).output().expect("run raymarch")
+    Command::new(env!("CARGO_BIN_EXE_raymarch"))
+        .args(args)
+        .output()
+        .expect("run raymarch")
 }
 
 fn stderr(o: &Output) -> String {
@@ -15,7 +18,16 @@ fn stderr(o: &Output) -> String {
 fn renders_the_built_in_showcase() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("showcase.png");
-    let o = raymarch(&["render", "-o", out.to_str().unwrap(), "--width", "160", "--height", "90", "--quiet"]);
+    let o = raymarch(&[
+        "render",
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "160",
+        "--height",
+        "90",
+        "--quiet",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let img = image::open(&out).unwrap().to_rgb8();
     assert_eq!(img.dimensions(), (160, 90));
@@ -24,7 +36,10 @@ fn renders_the_built_in_showcase() {
     colours.sort();
     colours.dedup();
     assert!(colours.len() > 500, "only {} distinct colours", colours.len());
-    let lum: Vec<f64> = img.pixels().map(|p| p.0.iter().map(|&c| c as f64).sum::<f64>() / 3.0).collect();
+    let lum: Vec<f64> = img
+        .pixels()
+        .map(|p| p.0.iter().map(|&c| c as f64).sum::<f64>() / 3.0)
+        .collect();
     let mean = lum.iter().sum::<f64>() / lum.len() as f64;
     let sd = (lum.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / lum.len() as f64).sqrt();
     assert!(sd > 15.0, "luminance standard deviation {sd}");
@@ -36,8 +51,22 @@ fn writes_aovs_and_stats() {
     let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
     let (png, depth, normals, steps, stats) = (p("a.png"), p("d.exr"), p("n.exr"), p("s.exr"), p("stats.json"));
     let o = raymarch(&[
-        "render", "-o", &png, "--width", "64", "--height", "36", "--depth", &depth, "--normals", &normals, "--steps", &steps,
-        "--stats", &stats, "--quiet",
+        "render",
+        "-o",
+        &png,
+        "--width",
+        "64",
+        "--height",
+        "36",
+        "--depth",
+        &depth,
+        "--normals",
+        &normals,
+        "--steps",
+        &steps,
+        "--stats",
+        &stats,
+        "--quiet",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     for f in [&depth, &normals, &steps] {
@@ -66,7 +95,12 @@ fn schema_is_json() {
 
 #[test]
 fn help_answers_for_every_subcommand() {
-    for args in [vec!["--help"], vec!["render", "--help"], vec!["schema", "--help"], vec!["info", "--help"]] {
+    for args in [
+        vec!["--help"],
+        vec!["render", "--help"],
+        vec!["schema", "--help"],
+        vec!["info", "--help"],
+    ] {
         let o = raymarch(&args);
         assert!(o.status.success(), "{args:?}");
         assert!(String::from_utf8_lossy(&o.stdout).contains("Usage"), "{args:?}");
@@ -75,26 +109,44 @@ fn help_answers_for_every_subcommand() {
 
 #[test]
 fn info_describes_a_scene() {
-    let o = raymarch(&["info", concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/showcase.json")]);
+    let o = raymarch(&[
+        "info",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/showcase.json"),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let s = String::from_utf8_lossy(&o.stdout);
-    assert!(s.contains("nodes:") && s.contains("bounds:") && s.contains("Lipschitz"), "{s}");
+    assert!(
+        s.contains("nodes:") && s.contains("bounds:") && s.contains("Lipschitz"),
+        "{s}"
+    );
 }
 
 #[test]
 fn bad_scene_exits_2_and_keeps_the_old_output() {
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("bad.json");
-    std::fs::write(&scene, r#"{"camera": {"position": [0,0,-5], "look_at": [0,0,0]}, "lights": [], "materials": {},
- "root": {"union": [{"sphere": {"radius": 1}}, {"sphere": {"radius": -1}}]}}"#)
+    std::fs::write(
+        &scene,
+        r#"{"camera": {"position": [0,0,-5], "look_at": [0,0,0]}, "lights": [], "materials": {},
+ "root": {"union": [{"sphere": {"radius": 1}}, {"sphere": {"radius": -1}}]}}"#,
+    )
     .unwrap();
     let out = dir.path().join("keep.png");
     std::fs::write(&out, b"previous image").unwrap();
-    let o = raymarch(&["render", scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--quiet"]);
+    let o = raymarch(&[
+        "render",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("root.union[1].sphere.radius"), "{}", stderr(&o));
     assert_eq!(std::fs::read(&out).unwrap(), b"previous image");
-    let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(leftovers.len(), 2, "{leftovers:?}");
 }
 
@@ -104,7 +156,17 @@ fn timeout_exits_3_and_keeps_the_old_output() {
     let out = dir.path().join("keep.png");
     std::fs::write(&out, b"previous image").unwrap();
     let o = raymarch(&[
-        "render", "-o", out.to_str().unwrap(), "--width", "4000", "--height", "4000", "--samples", "16", "--timeout", "0.5",
+        "render",
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "4000",
+        "--height",
+        "4000",
+        "--samples",
+        "16",
+        "--timeout",
+        "0.5",
         "--quiet",
     ]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));

@@ -257,8 +257,8 @@ fn a_timeout_exits_3_and_keeps_every_old_output() {
 
 #[test]
 fn a_timeout_stops_inside_one_heavy_tile() {
-    // A single 16×16 tile of 1024 samples per pixel takes far longer than
-    // the timeout: the render must stop between pixels, not after the tile.
+    // 16×16 tiles of 1024 samples per pixel each take far longer than the
+    // timeout: the render must stop between pixels, not after its tiles.
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("x.png");
     let start = Instant::now();
@@ -267,9 +267,9 @@ fn a_timeout_stops_inside_one_heavy_tile() {
         "-o",
         s(&png),
         "--width",
-        "16",
+        "32",
         "--height",
-        "16",
+        "32",
         "--samples",
         "1024",
         "--timeout",

@@ -72,6 +72,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for &(_, i) in diffs.iter().take(3) {
         println!("linear cpu {:?} gpu {:?}", cpu.color[i], g.color[i]);
     }
+    let mx = g.color.iter().map(|c| c.x).fold(0.0f32, f32::max);
+    let my = g.color.iter().map(|c| c.y).fold(0.0f32, f32::max);
+    println!("max iter {mx} max main {my}");
+    let mut v: Vec<(f32, f32, f32)> = g.color.iter().map(|c| (c.x, c.y, c.z)).collect();
+    v.sort_by(|a, b| b.0.total_cmp(&a.0));
+    println!("{:?}", &v[..10]);
     let big = |f: &raymarch::render::Film| {
         let im = f.to_image();
         image::imageops::resize(&im, im.width() * 8, im.height() * 8, image::imageops::FilterType::Nearest)

@@ -80,6 +80,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         None
     };
     let mut gpu = GpuRenderer::new()?;
+    let (_, one) = gpu.render(&scene, &sdf, &s, false)?;
     let times = gpu.time_frames(&scene, &sdf, &s, runs)?;
     let mut frames = times.frames.clone();
     let frame = median(&mut frames);
@@ -102,7 +103,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         println!("compile   {:.3} s", times.compile_seconds);
         println!("upload    {:.2} ms", times.upload_seconds * 1e3);
         println!("warm-up   {:.2} ms (first frame, untimed)", times.warm_up_seconds * 1e3);
-        println!("frame     {:.2} ms median of {runs} (wall, submit to done)", frame * 1e3);
+        println!("frame     {:.2} ms median of {runs} (wall, submit to done; {} dispatches)", frame * 1e3, one.dispatches);
         if let Some(g) = gpu_frame {
             println!("gpu       {:.2} ms median (timestamps)", g * 1e3);
         }

@@ -1,18 +1,22 @@
 // The evaluator of the compiled node array: compile/eval.rs without
-// recursion. `shader.rs` instantiates this template twice:
-//   eval_d, p -> f32         the distance (Sample = ())
-//   eval_m, p -> Surf        the distance and the blended material
+// recursion, as a coroutine. `shader.rs` instantiates this template twice:
+//   eval_begin_d / eval_step_d   the distance (Sample = ())
+//   eval_begin_m / eval_step_m   the distance and the blended material
 // Lines ending in `//@m` exist only in the material variant, lines ending
 // in `//@d` only in the distance variant, and `_V` becomes `_d` or `_m`.
 //
-// The stack machine. Primitives are evaluated in place. An operator node
-// gets a frame: the live frame (the node being stepped) sits in the local
-// variables fr_*, its suspended ancestors in the frame stack of stack.wgsl
-// (saved on a call, restored on a return: two memory sites in all). A step
-// either calls a child (sets c_node, c_p, c_mat: mode CALL) or returns
-// (leaves its value in rd / rs: mode RET); the parent is then stepped again
-// with the child's value. Limits, checked on the CPU before upload
-// (layout.rs):
+// The stack machine. `eval_begin` sets up an evaluation at p; every
+// `eval_step` does one step and returns true when the value is in st.rd
+// (and st.rs). Its state lives in the pixel's State `st` (render.wgsl), so
+// that the render kernel can suspend an evaluation anywhere between steps
+// and resume it in a later dispatch (stack_scratch.wgsl). Primitives are
+// evaluated in place. An operator node gets a frame: the live frame (the
+// node being stepped) is st.fr_*, its suspended ancestors sit in the frame
+// stack of stack.wgsl (saved on a call, restored on a return). A step
+// either calls a child (sets st.c_node, c_p, c_mat: mode CALL) or returns
+// (leaves its value in st.rd / rs: mode RET); the parent is then stepped
+// with the child's value; or, during a long BVH walk, asks to be stepped
+// again (mode STEP). Limits, checked on the CPU before upload (layout.rs):
 //   MAX_DEPTH    operator nodes on any root-to-leaf path
 //   BLEND_SLOTS  smooth unions on any path (each holds a sorted buffer of
 //                BLEND_CAP children, compile/gather.rs Blender)
@@ -20,34 +24,46 @@
 //                path (one shared stack; a union's entries sit above its
 //                parent's and are gone when it returns)
 
-fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
-    let use_accel = (params.flags & P_ACCEL) != 0u;
-    var sp = 0u;      // suspended frames
-    var live = false; // whether fr_* holds a frame
-    var tsp = 0u;     // BVH traversal stack entries
-    var nbl = 0u;     // blend slots in use
-    var mode = MODE_CALL;
-    var c_node = root;
-    var c_p = p0;
-    var c_mat = 0u;
-    var rd = 0.0;
-    var rs: Material; //@m
-    // The live frame.
-    var fr_node = 0u;
-    var fr_mat = 0u;
-    var fr_p = vec3<f32>(0.0);
-    var fr_k = 0u;    // progress: children called, cells done, BVH phase
-    var fr_j = 0u;    // position of the child being evaluated
-    var fr_i = 0u;    // Nearest: index of the nearest; Blender: entries
-    var fr_a = 0u;    // BVH leaf cursor
-    var fr_b = 0u;    // BVH leaf end
-    var fr_t = 0u;    // BVH traversal stack base
-    var fr_bl = 0u;   // smooth union: first entry of its blend slot
-    var fr_d = 0.0;   // accumulated distance / nearest / blender min
-    var fr_x = 0.0;   // twist and bend: distance outside the cylinder
-    var fr_s: Material; //@m
+fn eval_begin_V(root: u32, p0: vec3<f32>) {
+    st.e_sp = 0u;
+    st.e_live = 0u;
+    st.e_tsp = 0u;
+    st.e_nbl = 0u;
+    st.e_mode = MODE_CALL;
+    st.c_node = root;
+    st.c_p = p0;
+    st.c_mat = 0u;
+}
 
-    loop {
+fn eval_step_V() -> bool {
+    let use_accel = (params.flags & P_ACCEL) != 0u;
+    var sp = st.e_sp;
+    var live = st.e_live != 0u;
+    var tsp = st.e_tsp;
+    var nbl = st.e_nbl;
+    var mode = st.e_mode;
+    var c_node = st.c_node;
+    var c_p = st.c_p;
+    var c_mat = st.c_mat;
+    var rd = st.rd;
+    var rs = st.rs; //@m
+    // The live frame.
+    var fr_node = st.fr_node;
+    var fr_mat = st.fr_mat;
+    var fr_p = st.fr_p;
+    var fr_k = st.fr_k;   // progress: children called, cells done, BVH phase
+    var fr_j = st.fr_j;   // position of the child being evaluated
+    var fr_i = st.fr_i;   // Nearest: index of the nearest; Blender: entries
+    var fr_a = st.fr_a;   // BVH leaf cursor
+    var fr_b = st.fr_b;   // BVH leaf end
+    var fr_t = st.fr_t;   // BVH traversal stack base
+    var fr_bl = st.fr_bl; // smooth union: first entry of its blend slot
+    var fr_d = st.fr_d;   // accumulated distance / nearest / blender min
+    var fr_x = st.fr_x;   // twist and bend: distance outside the cylinder
+    var fr_s = st.fr_s; //@m
+    var done = false;
+
+    {
         if mode == MODE_CALL {
             let op = nodes[c_node].op;
             let nm = nodes[c_node].material;
@@ -58,13 +74,15 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                 rs = material(mat); //@m
                 mode = MODE_RET;
                 if !live {
-                    break;
+                    done = true;
                 }
             } else {
                 if live {
                     if sp + 1u >= MAX_DEPTH {
                         // Refused on the CPU before upload; never reached.
-                        return FAIL_V;
+                        st.rd = inf();
+                        st.e_live = 0u;
+                        return true;
                     }
                     frame_save(sp, Frame(fr_node, fr_mat, fr_k, fr_j, fr_i, fr_a, fr_b, fr_t, fr_bl, fr_d, fr_x, fr_p));
                     frame_save_s(sp, fr_s); //@m
@@ -88,6 +106,8 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                 mode = MODE_STEP;
             }
         }
+    }
+    if !done {
         let has = mode == MODE_RET;
         let ni = fr_node;
         let op = nodes[ni].op;
@@ -141,6 +161,7 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                     }
                     if keep {
                         loop {
+                            budget -= 1;
                             if at == 0u {
                                 break;
                             }
@@ -159,6 +180,7 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
             }
             // The next child to evaluate, if any.
             var next = 0xffffffffu;
+            var walking = false;
             let accel = nodes[ni].accel;
             if !use_accel || accel == NO_ACCEL {
                 if fr_k < count {
@@ -183,7 +205,15 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                             tsp = min(tsp + 1u, TSTACK);
                         }
                     }
+                    // At most BVH_ACTIONS visits per step; then the frame is stepped again.
+                    var actions = 0u;
                     loop {
+                        budget -= 1;
+                        actions += 1u;
+                        if actions > BVH_ACTIONS {
+                            walking = true;
+                            break;
+                        }
                         let cut = fr_d + reach;
                         if fr_a < fr_b {
                             // Query::offer: a leaf's children, unless their box is too far.
@@ -233,7 +263,9 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                     }
                 }
             }
-            if next != 0xffffffffu {
+            if walking {
+                mode = MODE_STEP;
+            } else if next != 0xffffffffu {
                 fr_j = next;
                 c_node = indices[kids + next];
                 c_p = p;
@@ -255,6 +287,7 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
                     rs = blend_load_s(base); //@m
                     let lim = fr_d + reach;
                     for (var e = 1u; e < n; e++) {
+                        budget -= 1;
                         let di = blend_load(base + e).d;
                         if di >= lim {
                             break;
@@ -382,24 +415,48 @@ fn eval_V(root: u32, p0: vec3<f32>) -> RET_V {
         if mode == MODE_RET {
             // The live frame returns: resume its parent, if any.
             if sp == 0u {
-                break;
+                done = true;
+            } else {
+                sp -= 1u;
+                let f = frame_load(sp);
+                fr_node = f.node;
+                fr_mat = f.mat;
+                fr_k = f.k;
+                fr_j = f.j;
+                fr_i = f.i;
+                fr_a = f.a;
+                fr_b = f.b;
+                fr_t = f.t;
+                fr_bl = f.bl;
+                fr_d = f.d;
+                fr_x = f.x;
+                fr_p = f.p;
+                fr_s = frame_load_s(sp); //@m
             }
-            sp -= 1u;
-            let f = frame_load(sp);
-            fr_node = f.node;
-            fr_mat = f.mat;
-            fr_k = f.k;
-            fr_j = f.j;
-            fr_i = f.i;
-            fr_a = f.a;
-            fr_b = f.b;
-            fr_t = f.t;
-            fr_bl = f.bl;
-            fr_d = f.d;
-            fr_x = f.x;
-            fr_p = f.p;
-            fr_s = frame_load_s(sp); //@m
         }
     }
-    return RESULT_V;
+    st.e_sp = sp;
+    st.e_live = select(0u, 1u, live);
+    st.e_tsp = tsp;
+    st.e_nbl = nbl;
+    st.e_mode = mode;
+    st.c_node = c_node;
+    st.c_p = c_p;
+    st.c_mat = c_mat;
+    st.rd = rd;
+    st.rs = rs; //@m
+    st.fr_node = fr_node;
+    st.fr_mat = fr_mat;
+    st.fr_p = fr_p;
+    st.fr_k = fr_k;
+    st.fr_j = fr_j;
+    st.fr_i = fr_i;
+    st.fr_a = fr_a;
+    st.fr_b = fr_b;
+    st.fr_t = fr_t;
+    st.fr_bl = fr_bl;
+    st.fr_d = fr_d;
+    st.fr_x = fr_x;
+    st.fr_s = fr_s; //@m
+    return done;
 }

@@ -112,29 +112,99 @@ fn at(r: Ray, t: f32) -> vec3<f32> {
 
 // The tetrahedron of shade::normal.
 fn tetra(i: u32) -> vec3<f32> {
-    switch i {
-        case 0u: {
-            return vec3<f32>(1.0, -1.0, -1.0);
-        }
-        case 1u: {
-            return vec3<f32>(-1.0, -1.0, 1.0);
-        }
-        case 2u: {
-            return vec3<f32>(-1.0, 1.0, -1.0);
-        }
-        default: {
-            return vec3<f32>(1.0, 1.0, 1.0);
-        }
+    if i == 0u {
+        return vec3<f32>(1.0, -1.0, -1.0);
     }
+    if i == 1u {
+        return vec3<f32>(-1.0, -1.0, 1.0);
+    }
+    if i == 2u {
+        return vec3<f32>(-1.0, 1.0, -1.0);
+    }
+    return vec3<f32>(1.0, 1.0, 1.0);
 }
 
-// The pixel is a state machine that asks for one distance at a time, so
-// that the evaluator is called (and inlined by the driver) in one place:
+// Everything a pixel's computation holds between two steps: the integrator's
+// variables and the evaluator's (eval.wgsl). It lives in the private `st`,
+// so that the kernel can stop after any step and, with stack_scratch.wgsl,
+// store it and resume in the next dispatch. Booleans are u32 (the struct is
+// also stored in a buffer).
+struct State {
+    // The integrator.
+    ph: u32,            // phase, PH_*
+    k: u32,             // ray: sample k, or the AOV ray when k == samples
+    ev: u32,            // evaluation under way: EV_NONE, EV_D, EV_M
+    d: f32,             // the distance at the last point asked for
+    ray_o: vec3<f32>,
+    ray_d: vec3<f32>,
+    t: f32,
+    t_prev: f32,
+    d_prev: f32,
+    t_end: f32,
+    omega: f32,
+    steps: u32,
+    hit: u32,
+    p: vec3<f32>,
+    h: f32,
+    tap: u32,
+    nrm: vec3<f32>,
+    m: Material,
+    origin: vec3<f32>,
+    li: u32,
+    l: vec3<f32>,
+    rad: vec3<f32>,
+    direct: vec3<f32>,
+    lit_l: array<vec3<f32>, MAX_LIT>,
+    lit_e: array<vec3<f32>, MAX_LIT>,
+    nlit: u32,
+    s_res: f32,
+    s_ph: f32,
+    s_t: f32,
+    s_max: f32,
+    s_k: f32,
+    s_steps: u32,
+    ao: f32,
+    occ: f32,
+    sca: f32,
+    sum: vec3<f32>,
+    px: Pixel,
+    // The evaluator.
+    e_mode: u32,
+    e_sp: u32,
+    e_live: u32,
+    e_tsp: u32,
+    e_nbl: u32,
+    c_node: u32,
+    c_mat: u32,
+    c_p: vec3<f32>,
+    rd: f32,
+    rs: Material,
+    fr_node: u32,
+    fr_mat: u32,
+    fr_p: vec3<f32>,
+    fr_k: u32,
+    fr_j: u32,
+    fr_i: u32,
+    fr_a: u32,
+    fr_b: u32,
+    fr_t: u32,
+    fr_bl: u32,
+    fr_d: f32,
+    fr_x: f32,
+    fr_s: Material,
+}
+
+var<private> st: State;
+// Steps left in this dispatch (stack_scratch.wgsl); inner loops count too.
+var<private> budget: i32;
+
+// The pixel's phases, one transition per step:
 //   SAMPLE  set up the next ray: a sample of the stratified grid, or the
 //           pixel-centre AOV ray after the samples
 //   MARCH   Marcher::march
 //   HIT     after the march: sky, or start the normal
-//   NORMAL  shade::normal (four taps), then the material (eval_m)
+//   NORMAL  shade::normal (four taps)
+//   MATERIAL the blended material at the hit (eval_m)
 //   LIGHT   the next light of Integrator::radiance
 //   SHADOW  shade::soft_shadow towards it
 //   AO      shade::ambient_occlusion (five taps)
@@ -143,11 +213,286 @@ const PH_SAMPLE: u32 = 0u;
 const PH_MARCH: u32 = 1u;
 const PH_HIT: u32 = 2u;
 const PH_NORMAL: u32 = 3u;
-const PH_LIGHT: u32 = 4u;
-const PH_SHADOW: u32 = 5u;
-const PH_AO: u32 = 6u;
-const PH_SHADE: u32 = 7u;
-const PH_END: u32 = 8u;
+const PH_MATERIAL: u32 = 4u;
+const PH_LIGHT: u32 = 5u;
+const PH_SHADOW: u32 = 6u;
+const PH_AO: u32 = 7u;
+const PH_SHADE: u32 = 8u;
+const PH_END: u32 = 9u;
+
+const EV_NONE: u32 = 0u;
+const EV_D: u32 = 1u;
+const EV_M: u32 = 2u;
+
+// Asks for the distance at q: the next steps evaluate it into st.d.
+fn ask(q: vec3<f32>) {
+    eval_begin_d(params.root, q);
+    st.ev = EV_D;
+}
+
+fn start_pixel() {
+    st.ph = PH_SAMPLE;
+    st.k = 0u;
+    st.ev = EV_NONE;
+    st.sum = vec3<f32>(0.0);
+    st.px.color = vec3<f32>(0.0);
+    st.px.depth = inf();
+    st.px.normal = vec3<f32>(0.0);
+    st.px.steps = 0u;
+}
+
+// One transition of the pixel's state machine (it may ask for a distance).
+fn advance(i: u32, j: u32) {
+    let n_samples = params.samples;
+    var n_rays = n_samples;
+    if (params.flags & P_AOVS) != 0u && n_samples > 1u {
+        // The centre ray for the AOVs: only when supersampling (one sample is its own AOV ray).
+        n_rays = n_samples + 1u;
+    }
+    let max_steps = params.max_steps;
+    let d = st.d;
+    let ph = st.ph;
+    var ray: Ray;
+    ray.o = st.ray_o;
+    ray.d = st.ray_d;
+    if ph == PH_SAMPLE {
+        let k = st.k;
+        if k >= n_rays {
+            st.ph = PH_END;
+            return;
+        }
+        if k < n_samples {
+            let sx = (f32(k % params.cols) + 0.5) / f32(params.cols);
+            let sy = (f32(k / params.cols) + 0.5) / f32(params.rows);
+            ray = camera_ray(f32(i) + sx, f32(j) + sy);
+        } else {
+            ray = camera_ray(f32(i) + 0.5, f32(j) + 0.5);
+        }
+        st.ray_o = ray.o;
+        st.ray_d = ray.d;
+        st.hit = 0u;
+        st.steps = 0u;
+        let span = ray_box(ray, params.march_min.xyz, params.march_max.xyz);
+        if span.x > span.y {
+            st.ph = PH_HIT;
+            return;
+        }
+        st.t_end = min(span.y, params.march.z);
+        st.t = span.x;
+        st.t_prev = st.t;
+        st.d_prev = 0.0;
+        st.omega = params.march.w;
+        st.ph = PH_MARCH;
+        ask(at(ray, st.t));
+    } else if ph == PH_MARCH {
+        let dd = d * params.misc.x;
+        st.steps += 1u;
+        if st.omega > 1.0 && st.steps > 1u && abs(dd) + st.d_prev < st.t - st.t_prev {
+            // Over-relaxed step overshot: back to the last safe step, unrelaxed.
+            st.t = st.t_prev + st.d_prev;
+            st.omega = 1.0;
+        } else if dd < footprint(st.t) {
+            st.t = st.t + dd;
+            st.hit = 1u;
+            st.ph = PH_HIT;
+            return;
+        } else if st.t > st.t_end {
+            st.ph = PH_HIT;
+            return;
+        } else {
+            st.t_prev = st.t;
+            st.d_prev = dd;
+            st.t += st.omega * dd;
+        }
+        if st.steps >= max_steps {
+            st.ph = PH_HIT;
+            return;
+        }
+        ask(at(ray, st.t));
+    } else if ph == PH_HIT {
+        let k = st.k;
+        let aov_ray = k == n_samples || (k == 0u && n_samples == 1u);
+        if aov_ray {
+            st.px.steps = st.steps;
+        }
+        if st.hit == 0u {
+            if k < n_samples {
+                st.sum += sky(ray.d);
+            }
+            st.k += 1u;
+            st.ph = PH_SAMPLE;
+            return;
+        }
+        if aov_ray {
+            st.px.depth = dot(at(ray, st.t) - params.cam_pos.xyz, params.cam_fwd.xyz);
+        }
+        st.p = at(ray, st.t);
+        st.h = max(0.5 * footprint(st.t), 1e-4);
+        st.tap = 0u;
+        st.nrm = vec3<f32>(0.0);
+        st.ph = PH_NORMAL;
+        ask(st.p + tetra(0u) * st.h);
+    } else if ph == PH_NORMAL {
+        st.nrm = st.nrm + tetra(st.tap) * d;
+        st.tap += 1u;
+        if st.tap < 4u {
+            ask(st.p + tetra(st.tap) * st.h);
+            return;
+        }
+        let rcp = 1.0 / length(st.nrm);
+        if rcp > 0.0 && rcp < inf() {
+            st.nrm = st.nrm * rcp;
+        } else {
+            st.nrm = vec3<f32>(0.0, 1.0, 0.0);
+        }
+        let k = st.k;
+        if k == n_samples || (k == 0u && n_samples == 1u) {
+            st.px.normal = st.nrm;
+        }
+        if k == n_samples {
+            // The AOV ray needs no shading.
+            st.k += 1u;
+            st.ph = PH_SAMPLE;
+            return;
+        }
+        st.ph = PH_MATERIAL;
+        eval_begin_m(params.root, st.p);
+        st.ev = EV_M;
+    } else if ph == PH_MATERIAL {
+        st.m = st.rs;
+        st.origin = st.p + st.nrm * max(2.0 * footprint(st.t), 2e-3);
+        st.direct = vec3<f32>(0.0);
+        st.nlit = 0u;
+        st.li = 0u;
+        st.ph = PH_LIGHT;
+    } else if ph == PH_LIGHT {
+        if st.li >= params.n_lights {
+            if (params.flags & P_AO) != 0u {
+                st.tap = 0u;
+                st.occ = 0.0;
+                st.sca = 1.0;
+                st.ph = PH_AO;
+                ask(st.p + st.nrm * 0.01);
+                return;
+            }
+            st.ao = 1.0;
+            st.ph = PH_SHADE;
+            return;
+        }
+        let lg = lights[st.li];
+        var dist: f32;
+        if lg.v.w < 0.5 {
+            st.l = lg.v.xyz;
+            dist = inf();
+            st.rad = lg.c.xyz;
+        } else {
+            let dv = lg.v.xyz - st.p;
+            let r2 = max(dot(dv, dv), 1e-8);
+            let rr = sqrt(r2);
+            st.l = dv / rr;
+            dist = rr;
+            st.rad = lg.c.xyz * (lg.c.w / r2);
+        }
+        if dot(st.nrm, st.l) <= 0.0 || max3(st.rad) <= 0.0 {
+            st.li += 1u;
+            return;
+        }
+        st.s_res = 1.0;
+        st.s_ph = 1e20;
+        st.s_t = 0.0;
+        st.s_steps = 0u;
+        st.s_k = lg.x.x;
+        st.s_max = 0.0;
+        st.ph = PH_SHADOW;
+        if (params.flags & P_SHADOWS) == 0u {
+            // Lit without a shadow ray.
+            st.s_steps = max_steps;
+            return;
+        }
+        var sray: Ray;
+        sray.o = st.origin;
+        sray.d = st.l;
+        let span = ray_box(sray, params.scene_min.xyz, params.scene_max.xyz);
+        if span.x <= span.y {
+            st.s_max = min(min(span.y, dist), params.march.z);
+        }
+        if st.s_t < st.s_max {
+            ask(st.origin + st.l * st.s_t);
+        }
+    } else if ph == PH_SHADOW {
+        // Here with d at the last point unless the march is over (no
+        // shadows, or nothing to march).
+        var vis = -1.0;
+        if st.s_steps < max_steps && st.s_t < st.s_max {
+            st.s_steps += 1u;
+            let hh = d;
+            if hh < 1e-4 * (1.0 + st.s_t) {
+                vis = 0.0;
+            } else {
+                let y = hh * hh / (2.0 * st.s_ph);
+                let dd = sqrt(max(hh * hh - y * y, 0.0));
+                st.s_res = min(st.s_res, st.s_k * dd / max(st.s_t - y, 1e-6));
+                st.s_ph = hh;
+                st.s_t += max(hh, 1e-3 * (1.0 + st.s_t));
+                if st.s_steps < max_steps && st.s_t < st.s_max {
+                    ask(st.origin + st.l * st.s_t);
+                    return;
+                }
+            }
+        }
+        if vis < 0.0 {
+            let r = clamp(st.s_res, 0.0, 1.0);
+            vis = r * r * (3.0 - 2.0 * r);
+        }
+        if (params.flags & P_SHADOWS) == 0u {
+            vis = 1.0;
+        }
+        if vis > 0.0 {
+            if st.nlit < MAX_LIT {
+                st.lit_l[st.nlit] = st.l;
+                st.lit_e[st.nlit] = st.rad * vis;
+                st.nlit += 1u;
+            } else {
+                st.direct += brdf(st.m, st.nrm, -ray.d, st.l) * st.rad * vis;
+            }
+        }
+        st.li += 1u;
+        st.ph = PH_LIGHT;
+    } else if ph == PH_AO {
+        let ht = 0.01 + 0.12 * f32(st.tap) / 4.0;
+        st.occ += (ht - d) * st.sca;
+        st.sca *= 0.95;
+        st.tap += 1u;
+        if st.tap < 5u {
+            ask(st.p + st.nrm * (0.01 + 0.12 * f32(st.tap) / 4.0));
+            return;
+        }
+        st.ao = clamp(1.0 - 3.0 * st.occ, 0.0, 1.0);
+        st.ph = PH_SHADE;
+    } else if ph == PH_SHADE {
+        var direct = st.direct;
+        for (var e = 0u; e < st.nlit; e++) {
+            budget -= 1;
+            direct += brdf(st.m, st.nrm, -ray.d, st.lit_l[e]) * st.lit_e[e];
+        }
+        let m = st.m;
+        let nrm = st.nrm;
+        let ambient = sky(nrm) * (params.zenith.w * st.ao * (0.5 + 0.5 * nrm.y)) * m.a.xyz * (1.0 - 0.5 * m.b.x);
+        var color = direct + ambient + m.b.yzw;
+        let density = params.horizon.w;
+        if density > 0.0 {
+            let fog = exp(-density * st.t);
+            if fog < 1.0 {
+                color = params.fog_color.xyz * (1.0 - fog) + color * fog;
+            }
+        }
+        st.sum += color;
+        st.k += 1u;
+        st.ph = PH_SAMPLE;
+    } else {
+        st.ph = PH_END;
+    }
+}
 
 @compute @workgroup_size(WG_X, WG_Y, 1)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -157,307 +502,51 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     slot = (j - params.row_offset) * params.width + i;
-    let n_samples = params.samples;
-    let cols = params.cols;
-    let rows = params.rows;
-    // The centre ray for the AOVs: only when supersampling (one sample is its own AOV ray).
-    var n_rays = n_samples;
-    if (params.flags & P_AOVS) != 0u && n_samples > 1u {
-        n_rays = n_samples + 1u;
+    if !resume() {
+        start_pixel();
+    } else if st.ph == PH_END {
+        // Finished in an earlier round.
+        return;
     }
-    let scale = params.misc.x;
-    let max_steps = params.max_steps;
-
-    var px: Pixel;
-    px.depth = inf();
-    px.normal = vec3<f32>(0.0);
-    px.steps = 0u;
-    var sum = vec3<f32>(0.0);
-
-    var ph = PH_SAMPLE;
-    var k = 0u;              // ray: sample k, or the AOV ray when k == n_samples
-    var q = vec3<f32>(0.0);  // where the next distance is wanted
-    var d = 0.0;             // the distance at q
-    // March.
-    var ray: Ray;
-    var t = 0.0;
-    var t_prev = 0.0;
-    var d_prev = 0.0;
-    var t_end = 0.0;
-    var omega = 1.0;
-    var steps = 0u;
-    var hit = false;
-    // Surface.
-    var p = vec3<f32>(0.0);
-    var h = 0.0;
-    var tap = 0u;
-    var nrm = vec3<f32>(0.0);
-    var m: Material;
-    var origin = vec3<f32>(0.0);
-    // Lights.
-    var li = 0u;
-    var l = vec3<f32>(0.0);
-    var rad = vec3<f32>(0.0);
-    var direct = vec3<f32>(0.0);
-    var lit_l: array<vec3<f32>, MAX_LIT>;
-    var lit_e: array<vec3<f32>, MAX_LIT>;
-    var nlit = 0u;
-    var s_res = 1.0;
-    var s_ph = 1e20;
-    var s_t = 0.0;
-    var s_max = 0.0;
-    var s_k = 0.0;
-    var s_steps = 0u;
-    // Ambient occlusion.
-    var ao = 1.0;
-    var occ = 0.0;
-    var sca = 1.0;
-
+    budget = params.budget;
+    // A transition, then the evaluation it asked for, step by step. Lanes
+    // that evaluate step together; every iteration of every loop counts in
+    // `budget`.
     loop {
-        // Advance until a distance is needed (break) or the pixel is done.
-        loop {
-            if ph == PH_SAMPLE {
-                if k >= n_rays {
-                    ph = PH_END;
-                    break;
-                }
-                if k < n_samples {
-                    let sx = (f32(k % cols) + 0.5) / f32(cols);
-                    let sy = (f32(k / cols) + 0.5) / f32(rows);
-                    ray = camera_ray(f32(i) + sx, f32(j) + sy);
-                } else {
-                    ray = camera_ray(f32(i) + 0.5, f32(j) + 0.5);
-                }
-                hit = false;
-                steps = 0u;
-                let span = ray_box(ray, params.march_min.xyz, params.march_max.xyz);
-                if span.x > span.y {
-                    ph = PH_HIT;
-                    continue;
-                }
-                t_end = min(span.y, params.march.z);
-                t = span.x;
-                t_prev = t;
-                d_prev = 0.0;
-                omega = params.march.w;
-                ph = PH_MARCH;
-                q = at(ray, t);
-                break;
-            } else if ph == PH_MARCH {
-                let dd = d * scale;
-                steps += 1u;
-                if omega > 1.0 && steps > 1u && abs(dd) + d_prev < t - t_prev {
-                    // Over-relaxed step overshot: back to the last safe step, unrelaxed.
-                    t = t_prev + d_prev;
-                    omega = 1.0;
-                } else if dd < footprint(t) {
-                    t = t + dd;
-                    hit = true;
-                    ph = PH_HIT;
-                    continue;
-                } else if t > t_end {
-                    ph = PH_HIT;
-                    continue;
-                } else {
-                    t_prev = t;
-                    d_prev = dd;
-                    t += omega * dd;
-                }
-                if steps >= max_steps {
-                    ph = PH_HIT;
-                    continue;
-                }
-                q = at(ray, t);
-                break;
-            } else if ph == PH_HIT {
-                let aov_ray = k == n_samples || (k == 0u && n_samples == 1u);
-                if aov_ray {
-                    px.steps = steps;
-                }
-                if !hit {
-                    if k < n_samples {
-                        sum += sky(ray.d);
-                    }
-                    k += 1u;
-                    ph = PH_SAMPLE;
-                    continue;
-                }
-                if aov_ray {
-                    px.depth = dot(at(ray, t) - params.cam_pos.xyz, params.cam_fwd.xyz);
-                }
-                p = at(ray, t);
-                h = max(0.5 * footprint(t), 1e-4);
-                tap = 0u;
-                nrm = vec3<f32>(0.0);
-                ph = PH_NORMAL;
-                q = p + tetra(0u) * h;
-                break;
-            } else if ph == PH_NORMAL {
-                nrm = nrm + tetra(tap) * d;
-                tap += 1u;
-                if tap < 4u {
-                    q = p + tetra(tap) * h;
-                    break;
-                }
-                let rcp = 1.0 / length(nrm);
-                if rcp > 0.0 && rcp < inf() {
-                    nrm = nrm * rcp;
-                } else {
-                    nrm = vec3<f32>(0.0, 1.0, 0.0);
-                }
-                if k == n_samples || (k == 0u && n_samples == 1u) {
-                    px.normal = nrm;
-                }
-                if k == n_samples {
-                    // The AOV ray needs no shading.
-                    k += 1u;
-                    ph = PH_SAMPLE;
-                    continue;
-                }
-                m = eval_m(params.root, p).m;
-                origin = p + nrm * max(2.0 * footprint(t), 2e-3);
-                direct = vec3<f32>(0.0);
-                nlit = 0u;
-                li = 0u;
-                ph = PH_LIGHT;
-                continue;
-            } else if ph == PH_LIGHT {
-                if li >= params.n_lights {
-                    if (params.flags & P_AO) != 0u {
-                        tap = 0u;
-                        occ = 0.0;
-                        sca = 1.0;
-                        ph = PH_AO;
-                        q = p + nrm * 0.01;
-                        break;
-                    }
-                    ao = 1.0;
-                    ph = PH_SHADE;
-                    continue;
-                }
-                let lg = lights[li];
-                var dist: f32;
-                if lg.v.w < 0.5 {
-                    l = lg.v.xyz;
-                    dist = inf();
-                    rad = lg.c.xyz;
-                } else {
-                    let dv = lg.v.xyz - p;
-                    let r2 = max(dot(dv, dv), 1e-8);
-                    let rr = sqrt(r2);
-                    l = dv / rr;
-                    dist = rr;
-                    rad = lg.c.xyz * (lg.c.w / r2);
-                }
-                if dot(nrm, l) <= 0.0 || max3(rad) <= 0.0 {
-                    li += 1u;
-                    continue;
-                }
-                if (params.flags & P_SHADOWS) == 0u {
-                    // Lit without a shadow ray.
-                    s_res = 1.0;
-                    s_steps = max_steps;
-                    s_max = 0.0;
-                    ph = PH_SHADOW;
-                    continue;
-                }
-                var sray: Ray;
-                sray.o = origin;
-                sray.d = l;
-                let span = ray_box(sray, params.scene_min.xyz, params.scene_max.xyz);
-                s_max = 0.0;
-                if span.x <= span.y {
-                    s_max = min(min(span.y, dist), params.march.z);
-                }
-                s_res = 1.0;
-                s_ph = 1e20;
-                s_t = 0.0;
-                s_steps = 0u;
-                s_k = lg.x.x;
-                ph = PH_SHADOW;
-                if s_t < s_max {
-                    q = origin + l * s_t;
-                    break;
-                }
-                continue;
-            } else if ph == PH_SHADOW {
-                // Here with d at q unless the march is over (no shadows, or nothing to march).
-                var vis = -1.0;
-                if s_steps < max_steps && s_t < s_max {
-                    s_steps += 1u;
-                    let hh = d;
-                    if hh < 1e-4 * (1.0 + s_t) {
-                        vis = 0.0;
-                    } else {
-                        let y = hh * hh / (2.0 * s_ph);
-                        let dd = sqrt(max(hh * hh - y * y, 0.0));
-                        s_res = min(s_res, s_k * dd / max(s_t - y, 1e-6));
-                        s_ph = hh;
-                        s_t += max(hh, 1e-3 * (1.0 + s_t));
-                        if s_steps < max_steps && s_t < s_max {
-                            q = origin + l * s_t;
-                            break;
-                        }
-                    }
-                }
-                if vis < 0.0 {
-                    let r = clamp(s_res, 0.0, 1.0);
-                    vis = r * r * (3.0 - 2.0 * r);
-                }
-                if (params.flags & P_SHADOWS) == 0u {
-                    vis = 1.0;
-                }
-                if vis > 0.0 {
-                    if nlit < MAX_LIT {
-                        lit_l[nlit] = l;
-                        lit_e[nlit] = rad * vis;
-                        nlit += 1u;
-                    } else {
-                        direct += brdf(m, nrm, -ray.d, l) * rad * vis;
-                    }
-                }
-                li += 1u;
-                ph = PH_LIGHT;
-                continue;
-            } else if ph == PH_AO {
-                let ht = 0.01 + 0.12 * f32(tap) / 4.0;
-                occ += (ht - d) * sca;
-                sca *= 0.95;
-                tap += 1u;
-                if tap < 5u {
-                    q = p + nrm * (0.01 + 0.12 * f32(tap) / 4.0);
-                    break;
-                }
-                ao = clamp(1.0 - 3.0 * occ, 0.0, 1.0);
-                ph = PH_SHADE;
-                continue;
-            } else if ph == PH_SHADE {
-                for (var e = 0u; e < nlit; e++) {
-                    direct += brdf(m, nrm, -ray.d, lit_l[e]) * lit_e[e];
-                }
-                let ambient = sky(nrm) * (params.zenith.w * ao * (0.5 + 0.5 * nrm.y)) * m.a.xyz * (1.0 - 0.5 * m.b.x);
-                var color = direct + ambient + m.b.yzw;
-                let density = params.horizon.w;
-                if density > 0.0 {
-                    let fog = exp(-density * t);
-                    if fog < 1.0 {
-                        color = params.fog_color.xyz * (1.0 - fog) + color * fog;
-                    }
-                }
-                sum += color;
-                k += 1u;
-                ph = PH_SAMPLE;
-                continue;
-            } else {
-                ph = PH_END;
-                break;
-            }
-        }
-        if ph == PH_END {
+        if st.ph == PH_END || budget <= 0 {
             break;
         }
-        d = eval_d(params.root, q);
+        if st.ev == EV_NONE {
+            budget -= 1;
+            advance(i, j);
+        }
+        loop {
+            if st.ev != EV_D || budget <= 0 {
+                break;
+            }
+            budget -= 1;
+            if eval_step_d() {
+                st.d = st.rd;
+                st.ev = EV_NONE;
+            }
+        }
+        loop {
+            if st.ev != EV_M || budget <= 0 {
+                break;
+            }
+            budget -= 1;
+            if eval_step_m() {
+                st.ev = EV_NONE;
+            }
+        }
     }
-    px.color = sum * (params.fog_color.w / f32(n_samples));
+    if st.ph != PH_END {
+        // Out of budget (stored for the next dispatch), or stopped by the driver.
+        suspend(budget <= 0);
+        return;
+    }
+    var px = st.px;
+    px.color = st.sum * (params.fog_color.w / f32(params.samples));
     pixels[(j - params.row_offset) * params.width + i] = px;
+    finish();
 }

@@ -87,9 +87,9 @@ struct Params {
     always_base: u32,       // offset of the union "always" lists in `indices`
     items_base: u32,        // offset of the BVH leaf items in `indices`
     slots: u32,             // stack_scratch.wgsl: invocations of a dispatch
+    round: u32,             // stack_scratch.wgsl: 0, then 1, 2, ... while pixels remain
+    budget: i32,            // steps per invocation and dispatch
     pad0: u32,
-    pad1: u32,
-    pad2: u32,
 }
 
 struct Pixel {

@@ -51,3 +51,15 @@ fn blend_load_s(i: u32) -> Material {
 
 // Unused here (stack_scratch.wgsl's slot of the invocation).
 var<private> slot: u32;
+
+// Dispatches are not resumable here: GPUs run every loop to its end, and
+// params.budget is unlimited.
+fn resume() -> bool {
+    return false;
+}
+
+fn suspend(out_of_budget: bool) {
+}
+
+fn finish() {
+}

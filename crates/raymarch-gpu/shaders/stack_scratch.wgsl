@@ -119,3 +119,40 @@ fn blend_save_s(i: u32, m: Material) {
 fn blend_load_s(i: u32) -> Material {
     return mat_load(SCR_BLEND_S + i * 8u);
 }
+
+// Resumable dispatches. A CPU driver may stop a long loop (lavapipe's
+// gallivm ends every loop after 65535 iterations in all), so the kernel
+// runs at most params.budget steps per dispatch, stores the pixel's State
+// and counts it in status[0]; the host dispatches again (params.round > 0)
+// until none is left. status[1] counts invocations whose loop ended before
+// their budget did: the driver's limit was reached, and the host retries
+// with a smaller budget.
+@group(0) @binding(9) var<storage, read_write> states: array<State>;
+@group(0) @binding(10) var<storage, read_write> status: array<atomic<u32>>;
+
+// Loads the State of an earlier round; false on the first.
+fn resume() -> bool {
+    if params.round == 0u {
+        return false;
+    }
+    if states[slot].ph == PH_END {
+        st.ph = PH_END;
+    } else {
+        st = states[slot];
+    }
+    return true;
+}
+
+fn suspend(out_of_budget: bool) {
+    states[slot] = st;
+    if out_of_budget {
+        atomicAdd(&status[0], 1u);
+    } else {
+        atomicAdd(&status[1], 1u);
+    }
+}
+
+// The pixel is done: later rounds skip it.
+fn finish() {
+    states[slot].ph = PH_END;
+}

@@ -177,7 +177,9 @@ pub struct Params {
     pub always_base: u32,
     pub items_base: u32,
     pub slots: u32,
-    pub pad: [u32; 3],
+    pub round: u32,
+    pub budget: i32,
+    pub pad: u32,
 }
 
 /// One pixel of the output buffer, 32 bytes.
@@ -252,7 +254,9 @@ pub fn params(scene: &Scene, sdf: &CompiledSdf, settings: &RenderSettings, alway
         always_base,
         items_base,
         slots: 0,
-        pad: [0; 3],
+        round: 0,
+        budget: i32::MAX,
+        pad: 0,
     }
 }
 
@@ -313,6 +317,11 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
     // Per union accelerator: traversal entries its tree needs.
     let mut tree_need = vec![0u32; acc.unions.len()];
     for (i, n) in nodes.iter().enumerate() {
+        if n.op == op::MESH {
+            return Err(GpuError::Unsupported(format!(
+                "triangle meshes (node {i}): the GPU kernel evaluates SDF primitives and operators only"
+            )));
+        }
         let prim = n.op > 0 && n.op < code::LAST;
         if !prim && !known_operator(n.op) {
             return Err(invalid(format!("node {i} has an unknown op code {}", n.op)));

@@ -45,6 +45,7 @@ fn header(l: &StackLimits) -> String {
         ("SCR_BLEND", depth * 22 + (tstack + 1) * 2),
         ("SCR_BLEND_S", depth * 22 + (tstack + 1) * 2 + slots * BLEND_CAP * 2),
         ("SCR_WORDS", l.scratch_words()),
+        ("BVH_ACTIONS", 8),
         ("MODE_CALL", 0),
         ("MODE_STEP", 1),
         ("MODE_RET", 2),
@@ -93,17 +94,12 @@ fn header(l: &StackLimits) -> String {
         let _ = writeln!(h, "const {name}: u32 = {v}u;");
     }
     h.push_str("const PI: f32 = 3.14159265358979;\n\n");
-    h.push_str("struct Surf {\n    d: f32,\n    m: Material,\n}\n\n");
     h
 }
 
 /// The evaluator template for one variant: `d` (distance) or `m` (material).
 fn instantiate(template: &str, material: bool) -> String {
-    let (suffix, ret, result, fail) = if material {
-        ("_m", "Surf", "Surf(rd, rs)", "Surf(inf(), rs)")
-    } else {
-        ("_d", "f32", "rd", "inf()")
-    };
+    let suffix = if material { "_m" } else { "_d" };
     let mut out = String::with_capacity(template.len());
     for line in template.lines() {
         let trimmed = line.trim_end();
@@ -120,11 +116,7 @@ fn instantiate(template: &str, material: bool) -> String {
         } else {
             trimmed
         };
-        let body = body
-            .replace("RET_V", ret)
-            .replace("RESULT_V", result)
-            .replace("FAIL_V", fail)
-            .replace("eval_V", &format!("eval{suffix}"));
+        let body = body.replace("_V(", &format!("{suffix}("));
         out.push_str(&body);
         out.push('\n');
     }
@@ -163,8 +155,8 @@ mod tests {
         let d = instantiate(EVAL, false);
         let m = instantiate(EVAL, true);
         let marked = |s: &str| s.lines().any(|l| l.ends_with("//@m") || l.ends_with("//@d"));
-        assert!(d.contains("fn eval_d(") && !d.contains("fr_s") && !d.contains("_s(") && !marked(&d));
-        assert!(m.contains("fn eval_m(") && m.contains("fr_s") && m.contains("blend_save_s(") && !marked(&m));
+        assert!(d.contains("fn eval_step_d(") && !d.contains("fr_s") && !d.contains("_s(") && !marked(&d));
+        assert!(m.contains("fn eval_step_m(") && m.contains("fr_s") && m.contains("blend_save_s(") && !marked(&m));
         let ends = |tag: &str| EVAL.lines().filter(|l| l.trim_end().ends_with(tag)).count();
         assert_eq!(d.lines().count() + ends("//@m"), m.lines().count() + ends("//@d"));
     }
@@ -184,9 +176,10 @@ mod tests {
     #[test]
     fn the_evaluators_are_called_from_one_place_each() {
         // The driver inlines every call; one site each keeps the kernel small.
-        assert_eq!(RENDER.matches("eval_d(").count(), 1);
-        assert_eq!(RENDER.matches("eval_m(").count(), 1);
-        assert!(!EVAL.contains("eval_d(") && !EVAL.contains("eval_m(") && !SCENE.contains("eval_"));
+        for f in ["eval_step_d(", "eval_step_m(", "eval_begin_d(", "eval_begin_m("] {
+            assert_eq!(RENDER.matches(f).count(), 1, "{f}");
+        }
+        assert!(!EVAL.contains("eval_step_d(") && !EVAL.contains("eval_step_m(") && !SCENE.contains("eval_"));
     }
 
     #[test]

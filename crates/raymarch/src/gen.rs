@@ -98,7 +98,10 @@ pub fn generate(family: Family, count: usize, seed: u64) -> String {
                     objects.push(json!({"box": {"half_size": [r4(h), r4(h), r4(h)]}, "translate": c, "rotate": rot, "material": mat}));
                 }
             }
-            (json!({"position": [9.5, 9.0, -13.0], "look_at": [0, 3.6, 0], "fov_y": 42}), json!({"max_distance": 60}))
+            (
+                json!({"position": [9.5, 9.0, -13.0], "look_at": [0, 3.6, 0], "fov_y": 42}),
+                json!({"max_distance": 60}),
+            )
         }
         Family::City => {
             let cells = n.sqrt().ceil() as usize;
@@ -117,7 +120,10 @@ pub fn generate(family: Family, count: usize, seed: u64) -> String {
                 }
             }
             let e = off + 1.0;
-            (json!({"position": [0.9 * e, 0.55 * e + 3.0, -1.1 * e], "look_at": [0, 0, 0], "fov_y": 45}), json!({"max_distance": 8.0 * e + 20.0}))
+            (
+                json!({"position": [0.9 * e, 0.55 * e + 3.0, -1.1 * e], "look_at": [0, 0, 0], "fov_y": 45}),
+                json!({"max_distance": 8.0 * e + 20.0}),
+            )
         }
         Family::Blob => {
             // Spheres in a ball whose volume grows with N; blended with k ∝ radius.
@@ -127,12 +133,19 @@ pub fn generate(family: Family, count: usize, seed: u64) -> String {
             for i in 0..count {
                 let (u, v, w) = (rng.f(), rng.f(), rng.f());
                 let (theta, phi, rho) = (2.0 * PI * u, (2.0 * v - 1.0).acos(), ball * w.cbrt());
-                let c = v3(rho * phi.sin() * theta.cos(), ball + r + rho * phi.cos(), rho * phi.sin() * theta.sin());
+                let c = v3(
+                    rho * phi.sin() * theta.cos(),
+                    ball + r + rho * phi.cos(),
+                    rho * phi.sin() * theta.sin(),
+                );
                 spheres.push(json!({"sphere": {"radius": r4(r * rng.range(0.7, 1.3))}, "translate": c, "material": PALETTE[i % PALETTE.len()]}));
             }
             objects.push(json!({"smooth_union": {"k": r4(0.3 * r), "children": spheres}}));
             let e = ball + r;
-            (json!({"position": [0.0, 1.3 * e, -3.4 * e], "look_at": [0, e, 0], "fov_y": 40}), json!({"max_distance": 10.0 * e + 10.0}))
+            (
+                json!({"position": [0.0, 1.3 * e, -3.4 * e], "look_at": [0, e, 0], "fov_y": 40}),
+                json!({"max_distance": 10.0 * e + 10.0}),
+            )
         }
     };
     objects.push(json!({"plane": {"normal": [0, 1, 0], "offset": 0}, "material": "ground"}));
@@ -169,7 +182,11 @@ mod tests {
             for n in [1, 10, 1000] {
                 let scene = crate::scene::parse(&generate(f, n, 1)).unwrap_or_else(|e| panic!("{f:?} {n}: {e}"));
                 let sdf = scene.compile(crate::accel::AccelKind::Naive).unwrap();
-                let prims = sdf.nodes.iter().filter(|x| x.op < crate::sdf::shape::code::LAST).count();
+                let prims = sdf
+                    .nodes
+                    .iter()
+                    .filter(|x| x.op < crate::sdf::shape::code::LAST)
+                    .count();
                 assert_eq!(prims, n + 1, "{f:?} {n}: objects plus the ground");
             }
         }

@@ -65,7 +65,15 @@ pub fn describe(scene: &Scene, sdf: &CompiledSdf) -> String {
     let b = sdf.bounds();
     let _ = writeln!(s, "nodes: {} ({} primitives)", sdf.nodes.len(), prims);
     for (k, (count, bound)) in &kinds {
-        let _ = writeln!(s, "  {k:<18} {count:>8}{}", if *bound > 0 { format!("  ({bound} bound, not exact)") } else { String::new() });
+        let _ = writeln!(
+            s,
+            "  {k:<18} {count:>8}{}",
+            if *bound > 0 {
+                format!("  ({bound} bound, not exact)")
+            } else {
+                String::new()
+            }
+        );
     }
     let _ = writeln!(
         s,
@@ -76,7 +84,11 @@ pub fn describe(scene: &Scene, sdf: &CompiledSdf) -> String {
         b.max.x,
         b.max.y,
         b.max.z,
-        if b.is_finite() { "" } else { "  (infinite: a plane or infinite repetition)" }
+        if b.is_finite() {
+            ""
+        } else {
+            "  (infinite: a plane or infinite repetition)"
+        }
     );
     let root = sdf.root_node();
     let _ = writeln!(
@@ -84,14 +96,26 @@ pub fn describe(scene: &Scene, sdf: &CompiledSdf) -> String {
         "distance: {}; Lipschitz bound {:.3}{}",
         match root.exactness() {
             crate::sdf::Exactness::Exact => "exact",
-            crate::sdf::Exactness::Bound => "a bound (never more than the true distance; exact outside hard unions of exact shapes)",
+            crate::sdf::Exactness::Bound =>
+                "a bound (never more than the true distance; exact outside hard unions of exact shapes)",
         },
         root.lipschitz,
-        if root.lipschitz > 1.0 { " (steps are scaled by 1/L)" } else { "" }
+        if root.lipschitz > 1.0 {
+            " (steps are scaled by 1/L)"
+        } else {
+            ""
+        }
     );
-    let unsigned = sdf.nodes.iter().filter(|n| n.op < code::LAST && n.flags & flag::UNSIGNED != 0).count();
+    let unsigned = sdf
+        .nodes
+        .iter()
+        .filter(|n| n.op < code::LAST && n.flags & flag::UNSIGNED != 0)
+        .count();
     if unsigned > 0 {
-        let _ = writeln!(s, "unsigned shapes (triangles, quads): {unsigned}, rendered as thin sheets");
+        let _ = writeln!(
+            s,
+            "unsigned shapes (triangles, quads): {unsigned}, rendered as thin sheets"
+        );
     }
     for (i, m) in sdf.meshes.iter().enumerate() {
         let t = m.topology();
@@ -116,9 +140,18 @@ pub fn describe(scene: &Scene, sdf: &CompiledSdf) -> String {
     }
     let accelerated = sdf.nodes.iter().filter(|n| n.accel != NO_ACCEL).count();
     let _ = writeln!(s, "accelerator: {} over {} union(s)", sdf.accels.kind, accelerated);
-    let _ = writeln!(s, "materials: {} ({})", scene.materials.len(), scene.material_names.join(", "));
+    let _ = writeln!(
+        s,
+        "materials: {} ({})",
+        scene.materials.len(),
+        scene.material_names.join(", ")
+    );
     let _ = writeln!(s, "lights: {}", scene.lights.len());
     let r = &scene.render;
-    let _ = writeln!(s, "render: {}x{}, {} spp, max {} steps, max distance {}", r.width, r.height, r.samples, r.max_steps, r.max_distance);
+    let _ = writeln!(
+        s,
+        "render: {}x{}, {} spp, max {} steps, max distance {}",
+        r.width, r.height, r.samples, r.max_steps, r.max_distance
+    );
     s
 }

@@ -35,7 +35,10 @@ impl Material {
     /// Checks the material; the error names the field.
     pub fn validate(&self) -> Result<(), (&'static str, String)> {
         if !(self.color.is_finite() && self.color.min_element() >= 0.0 && self.color.max_element() <= 1.0) {
-            return Err(("color", format!("components must be in [0, 1], got {:?}", self.color.to_array())));
+            return Err((
+                "color",
+                format!("components must be in [0, 1], got {:?}", self.color.to_array()),
+            ));
         }
         if !(0.0..=1.0).contains(&self.roughness) {
             return Err(("roughness", format!("must be in [0, 1], got {}", self.roughness)));

@@ -8,9 +8,9 @@
 //!   target, through `scene::parse` too (they are bytes for `arbitrary`,
 //!   so almost all are refused, which must not panic either).
 //! - `fuzz/regressions/scene_render/`: the scenes the `scene_render` target
-//!   generated from its minimized corpus and from every crash (exported with
-//!   `RAYMARCH_FUZZ_EXPORT`), each parsed, compiled with every accelerator
-//!   and rendered at 8×8, as the target does.
+//!   generated from its minimized corpus (those that load) and from every
+//!   crash or slow input (exported with `RAYMARCH_FUZZ_EXPORT`), each parsed,
+//!   compiled with every accelerator and rendered at 8×8, as the target does.
 
 use raymarch::accel::AccelKind;
 use raymarch::render::{self, RenderOptions};
@@ -86,6 +86,26 @@ fn the_scene_render_corpus_parses_without_panicking() {
     }
 }
 
+/// As in the `scene_render` target: scenes whose distance query costs more
+/// node evaluations than this are compiled but not rendered (they are legal
+/// and only slow, in proportion).
+const MAX_QUERY_COST: u64 = 2_000;
+
+/// Node evaluations of one distance query, at most: every node once, times
+/// the cells of the repetitions above it.
+fn query_cost(sdf: &raymarch::compile::CompiledSdf, i: u32, cells: u64) -> u64 {
+    let n = &sdf.nodes[i as usize];
+    let cells = if n.op == raymarch::compile::op::REPEAT {
+        let repeated = (0..3).filter(|&a| n.params[a] > 0.0 && n.params[3 + a] != 1.0).count();
+        cells.saturating_mul(1 << repeated)
+    } else {
+        cells
+    };
+    sdf.children(n)
+        .iter()
+        .fold(cells, |sum, &c| sum.saturating_add(query_cost(sdf, c, cells)))
+}
+
 #[test]
 fn the_scenes_of_the_scene_render_corpus_and_its_crashes_render() {
     let scenes = files("regressions/scene_render");
@@ -106,6 +126,9 @@ fn the_scenes_of_the_scene_render_corpus_and_its_crashes_render() {
             let sdf = s
                 .compile(accel)
                 .unwrap_or_else(|e| panic!("{name}: loads but does not compile: {e}"));
+            if query_cost(&sdf, sdf.root, 1) > MAX_QUERY_COST {
+                continue;
+            }
             let (film, _) = render::render(&s, &sdf, &s.render, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert_eq!(
                 film.to_srgb8().len(),

@@ -13,7 +13,12 @@ use std::path::{Path, PathBuf};
 const MIN_PSNR: f64 = 40.0;
 
 fn psnr(a: &[u8], b: &[u8]) -> f64 {
-    let mse = a.iter().zip(b).map(|(&x, &y)| (x as f64 - y as f64).powi(2)).sum::<f64>() / a.len() as f64;
+    let mse = a
+        .iter()
+        .zip(b)
+        .map(|(&x, &y)| (x as f64 - y as f64).powi(2))
+        .sum::<f64>()
+        / a.len() as f64;
     if mse == 0.0 {
         f64::INFINITY
     } else {
@@ -35,7 +40,9 @@ fn golden(name: &str, scene_text: &str, w: u32, h: u32) {
         actual.save(&reference).unwrap();
         return;
     }
-    let expected = image::open(&reference).unwrap_or_else(|e| panic!("{}: {e} (bless with RAYMARCH_BLESS=1)", reference.display())).to_rgb8();
+    let expected = image::open(&reference)
+        .unwrap_or_else(|e| panic!("{}: {e} (bless with RAYMARCH_BLESS=1)", reference.display()))
+        .to_rgb8();
     assert_eq!(expected.dimensions(), actual.dimensions(), "{name}: size");
     let p = psnr(expected.as_raw(), actual.as_raw());
     if p < MIN_PSNR {
@@ -44,7 +51,9 @@ fn golden(name: &str, scene_text: &str, w: u32, h: u32) {
         actual.save(out.join(format!("{name}-actual.png"))).unwrap();
         let diff = image::RgbImage::from_fn(w, h, |x, y| {
             let (a, b) = (expected.get_pixel(x, y).0, actual.get_pixel(x, y).0);
-            image::Rgb(std::array::from_fn(|c| ((a[c] as i32 - b[c] as i32).unsigned_abs() * 8).min(255) as u8))
+            image::Rgb(std::array::from_fn(|c| {
+                ((a[c] as i32 - b[c] as i32).unsigned_abs() * 8).min(255) as u8
+            }))
         });
         diff.save(out.join(format!("{name}-diff.png"))).unwrap();
         panic!("{name}: PSNR {p:.1} dB < {MIN_PSNR} dB; see {}", out.display());

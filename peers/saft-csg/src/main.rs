@@ -128,6 +128,10 @@ impl Agreement {
 }
 
 fn main() {
+    // The load before we start: other work on the machine makes the times noisy.
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_default();
     let args: Vec<u32> = std::env::args()
         .skip(1)
         .map(|a| a.parse().expect("WIDTH HEIGHT RUNS"))
@@ -323,7 +327,7 @@ fn main() {
 
     let json = format!(
         concat!(
-            "{{\n  \"size\": [{w}, {h}],\n  \"runs\": {runs},\n  \"threads\": 1,\n",
+            "{{\n  \"size\": [{w}, {h}],\n  \"runs\": {runs},\n  \"threads\": 1,\n  \"load_average\": \"{load}\",\n",
             "  \"field_max_abs_diff\": {fmax:e},\n  \"field_points\": {np},\n",
             "  \"saft_trace_ms\": {s:.3},\n  \"saft_trace_box_clipped_ms\": {c:.3},\n  \"raymarch_primary_ms\": {m:.3},\n",
             "  \"raymarch_primary_saft_threshold_ms\": {mm:.3},\n  \"raymarch_frame_ms\": {f:.3},\n",
@@ -339,6 +343,7 @@ fn main() {
         w = w,
         h = h,
         runs = runs,
+        load = load,
         fmax = field_max,
         np = n_points,
         s = s_ms,

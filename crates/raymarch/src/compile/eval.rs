@@ -73,11 +73,7 @@ impl CompiledSdf {
     /// Evaluates node `i` at `p`, with `mat` the inherited material.
     pub fn eval<S: Sample>(&self, i: u32, p: Vec3, mat: u32, c: &mut Counters) -> (f32, S) {
         let n = &self.nodes[i as usize];
-        let mat = if n.material != INHERIT {
-            n.material
-        } else {
-            mat
-        };
+        let mat = if n.material != INHERIT { n.material } else { mat };
         let k = &n.params;
         match n.op {
             op::UNION => self.union::<S, _>(n, p, mat, c, Nearest::new(S::leaf(self, mat))),
@@ -188,14 +184,7 @@ impl CompiledSdf {
         (d, s)
     }
 
-    fn union<S: Sample, G: Gather<S>>(
-        &self,
-        n: &Node,
-        p: Vec3,
-        mat: u32,
-        c: &mut Counters,
-        mut g: G,
-    ) -> (f32, S) {
+    fn union<S: Sample, G: Gather<S>>(&self, n: &Node, p: Vec3, mat: u32, c: &mut Counters, mut g: G) -> (f32, S) {
         if n.accel != NO_ACCEL {
             self.accels.query(n, self, p, mat, f32::INFINITY, c, &mut g);
         } else {

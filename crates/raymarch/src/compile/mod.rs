@@ -12,11 +12,11 @@ pub use gather::{Blender, Gather, Nearest};
 
 use crate::accel::{AccelKind, Accels};
 use crate::material::Material;
+use crate::mesh::{SignMethod, TriMesh};
 use crate::sdf::domain::warp_lipschitz;
 use crate::sdf::ops::smin;
 use crate::sdf::{Aabb, Exactness, Sdf};
 use bytemuck::{Pod, Zeroable};
-use crate::mesh::{SignMethod, TriMesh};
 use glam::Vec3;
 use std::sync::Arc;
 
@@ -168,12 +168,7 @@ pub struct CompiledSdf {
 impl CompiledSdf {
     /// Compiles `sdf` with the default material only and no acceleration.
     pub fn new(sdf: &Sdf) -> Result<CompiledSdf, CompileError> {
-        CompiledSdf::with(
-            sdf,
-            vec![Material::default()],
-            AccelKind::Naive,
-            Limits::default(),
-        )
+        CompiledSdf::with(sdf, vec![Material::default()], AccelKind::Naive, Limits::default())
     }
 
     /// Compiles `sdf` with a material table (index 0 is the default) and builds
@@ -318,11 +313,7 @@ impl Compiler {
         n.bounds_min = v4(bounds.min);
         n.bounds_max = v4(bounds.max);
         n.lipschitz = lipschitz;
-        n.flags = if exact == Exactness::Exact {
-            flag::EXACT
-        } else {
-            0
-        } | if unsigned { flag::UNSIGNED } else { 0 };
+        n.flags = if exact == Exactness::Exact { flag::EXACT } else { 0 } | if unsigned { flag::UNSIGNED } else { 0 };
         id
     }
 
@@ -340,10 +331,7 @@ impl Compiler {
             return Err(err(
                 &shown,
                 "",
-                format!(
-                    "the tree is nested deeper than {} levels",
-                    self.limits.max_depth
-                ),
+                format!("the tree is nested deeper than {} levels", self.limits.max_depth),
             ));
         }
         self.depth += 1;
@@ -361,12 +349,7 @@ impl Compiler {
         path.push_str(s);
     }
 
-    fn compile_list(
-        &mut self,
-        children: &[Sdf],
-        key: &str,
-        path: &mut String,
-    ) -> Result<Vec<u32>, CompileError> {
+    fn compile_list(&mut self, children: &[Sdf], key: &str, path: &mut String) -> Result<Vec<u32>, CompileError> {
         if children.is_empty() {
             return Err(err(path, key, "must have at least one child"));
         }
@@ -415,11 +398,7 @@ impl Compiler {
                 };
                 let (lip, exact) = self.combine(&ids);
                 // A union of one child is that child; anything else is exact only outside.
-                let exact = if ids.len() == 1 {
-                    exact
-                } else {
-                    Exactness::Bound
-                };
+                let exact = if ids.len() == 1 { exact } else { Exactness::Bound };
                 Ok(self.finish(id, &ids, bounds, lip, exact, false))
             }
             Sdf::SmoothUnion { k, blend, children }
@@ -427,11 +406,7 @@ impl Compiler {
             | Sdf::SmoothSubtract { k, blend, children } => {
                 let key = sdf.key();
                 if !(k.is_finite() && *k >= 0.0) {
-                    return Err(err(
-                        path,
-                        &format!("{key}.k"),
-                        format!("must be >= 0, got {k}"),
-                    ));
+                    return Err(err(path, &format!("{key}.k"), format!("must be >= 0, got {k}")));
                 }
                 let code = match sdf {
                     Sdf::SmoothUnion { .. } => op::SMOOTH_UNION,
@@ -524,11 +499,7 @@ impl Compiler {
                 if !(h.is_finite() && h.min_element() >= 0.0) {
                     return Err(err(path, "elongate.size", "every component must be >= 0"));
                 }
-                let id = self.push(
-                    op::ELONGATE,
-                    [h.x, h.y, h.z, 0., 0., 0., 0., 0., 0., 0., 0., 0.],
-                    path,
-                )?;
+                let id = self.push(op::ELONGATE, [h.x, h.y, h.z, 0., 0., 0., 0., 0., 0., 0., 0., 0.], path)?;
                 Self::segment(path, "elongate.child");
                 let c = self.compile(child, path)?;
                 let cn = *self.node(c);
@@ -546,20 +517,7 @@ impl Compiler {
                 let f = |b: bool| if b { 1.0 } else { 0.0 };
                 let id = self.push(
                     op::MIRROR,
-                    [
-                        f(axes[0]),
-                        f(axes[1]),
-                        f(axes[2]),
-                        0.,
-                        0.,
-                        0.,
-                        0.,
-                        0.,
-                        0.,
-                        0.,
-                        0.,
-                        0.,
-                    ],
+                    [f(axes[0]), f(axes[1]), f(axes[2]), 0., 0., 0., 0., 0., 0., 0., 0., 0.],
                     path,
                 )?;
                 Self::segment(path, "mirror.child");
@@ -580,15 +538,8 @@ impl Compiler {
                     cn.flags & flag::UNSIGNED != 0,
                 ))
             }
-            Sdf::Repeat {
-                spacing,
-                count,
-                child,
-            } => {
-                if !(spacing.is_finite()
-                    && spacing.min_element() >= 0.0
-                    && spacing.max_element() > 0.0)
-                {
+            Sdf::Repeat { spacing, count, child } => {
+                if !(spacing.is_finite() && spacing.min_element() >= 0.0 && spacing.max_element() > 0.0) {
                     return Err(err(
                         path,
                         "repeat.spacing",
@@ -607,10 +558,7 @@ impl Compiler {
                         return Err(err(
                             path,
                             "repeat.count",
-                            format!(
-                                "{total} copies exceed the limit of {}",
-                                self.limits.max_repeat
-                            ),
+                            format!("{total} copies exceed the limit of {}", self.limits.max_repeat),
                         ));
                     }
                 }
@@ -700,11 +648,7 @@ impl Compiler {
                 let cn = *self.node(c);
                 let cb = cn.bounds();
                 if !cb.is_finite() {
-                    return Err(err(
-                        path,
-                        "child",
-                        "must be bounded (a finite bounding box)",
-                    ));
+                    return Err(err(path, "child", "must be bounded (a finite bounding box)"));
                 }
                 // Largest distance from the warp axis (Y for twist, Z for bend).
                 let r = cb

@@ -37,13 +37,14 @@ use std::path::{Path, PathBuf};
 pub const MAX_TRIANGLES: usize = 10_000_000;
 
 /// How the sign of a mesh's distance is decided.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SignMethod {
     /// Angle-weighted pseudo-normals (Bærentzen & Aanæs 2005) of the
     /// closest feature: exact for closed, consistently oriented, manifold meshes.
     PseudoNormal,
     /// The mesh is open or non-manifold: the distance is unsigned (a thin
     /// sheet with no inside).
+    #[default]
     Unsigned,
 }
 

@@ -59,7 +59,6 @@ pub(super) fn read(path: &Path) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), MeshError>
         single_index: false,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let (models, _) = tobj::load_obj_buf(&mut text.as_bytes(), &opts, |_| Err(tobj::LoadError::OpenFileFailed))
         .map_err(|e| format(format!("not a valid OBJ file: {e}")))?;

@@ -28,12 +28,6 @@ pub struct Topology {
     vertex: Vec<Vec3>,
 }
 
-impl Default for SignMethod {
-    fn default() -> Self {
-        SignMethod::Unsigned
-    }
-}
-
 fn angle(u: Vec3, v: Vec3) -> f32 {
     u.normalize_or_zero().dot(v.normalize_or_zero()).clamp(-1.0, 1.0).acos()
 }

@@ -389,7 +389,7 @@ fn gltf_and_glb_give_the_obj_distances() {
 
     // .glb: header, JSON chunk (space padded), BIN chunk (zero padded).
     let mut json = gltf_json(&obj, None, pos_len, idx_len).into_bytes();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let mut bin = buf.clone();

@@ -142,7 +142,10 @@ impl Camera {
             Projection::Perspective => {
                 let t = (self.fov_y.to_radians() * 0.5).tan();
                 let dir = (f.forward + u * t * aspect * f.right + v * t * f.up).normalize();
-                Ray { origin: self.position, dir }
+                Ray {
+                    origin: self.position,
+                    dir,
+                }
             }
             Projection::Orthographic => {
                 let hh = self.height * 0.5;

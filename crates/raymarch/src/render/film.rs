@@ -42,7 +42,10 @@ pub fn write_atomic(
     path: &Path,
     write: impl FnOnce(&Path) -> Result<(), Box<dyn std::error::Error + Send + Sync>>,
 ) -> Result<(), WriteError> {
-    let fail = |e: Box<dyn std::error::Error + Send + Sync>| WriteError { path: path.to_path_buf(), source: e };
+    let fail = |e: Box<dyn std::error::Error + Send + Sync>| WriteError {
+        path: path.to_path_buf(),
+        source: e,
+    };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
@@ -51,7 +54,10 @@ pub fn write_atomic(
         return Err(fail(format!("directory {} does not exist", dir.display()).into()));
     }
     let name = path.file_name().ok_or_else(|| fail("not a file name".into()))?;
-    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{}.{}.tmp{ext}", name.to_string_lossy(), std::process::id()));
     let result = write(&tmp).and_then(|_| {
         std::fs::File::open(&tmp)?.sync_all()?;
@@ -122,7 +128,9 @@ impl Film {
                 let n = self.normal[p.y() * w + p.x()];
                 (n.x, n.y, n.z)
             });
-            Image::from_channels((w, self.height as usize), px).write().to_file(tmp)?;
+            Image::from_channels((w, self.height as usize), px)
+                .write()
+                .to_file(tmp)?;
             Ok(())
         })
     }
@@ -131,8 +139,12 @@ impl Film {
         use exr::prelude::*;
         let w = self.width as usize;
         write_atomic(path, |tmp| {
-            let px = SpecificChannels::build().with_channel(channel).with_pixel_fn(|p: Vec2<usize>| (f(p.y() * w + p.x()),));
-            Image::from_channels((w, self.height as usize), px).write().to_file(tmp)?;
+            let px = SpecificChannels::build()
+                .with_channel(channel)
+                .with_pixel_fn(|p: Vec2<usize>| (f(p.y() * w + p.x()),));
+            Image::from_channels((w, self.height as usize), px)
+                .write()
+                .to_file(tmp)?;
             Ok(())
         })
     }
@@ -140,7 +152,10 @@ impl Film {
 
 /// Reads a one-channel 32-bit float OpenEXR file (as written by this module):
 /// (width, height, values row by row).
-pub fn read_exr1(path: &Path, channel: &str) -> Result<(usize, usize, Vec<f32>), Box<dyn std::error::Error + Send + Sync>> {
+pub fn read_exr1(
+    path: &Path,
+    channel: &str,
+) -> Result<(usize, usize, Vec<f32>), Box<dyn std::error::Error + Send + Sync>> {
     use exr::prelude::*;
     let img = read()
         .no_deep_data()

@@ -56,8 +56,18 @@ impl Light {
     /// Checks the light; the error names the field.
     pub fn validate(&self) -> Result<(), (&'static str, String)> {
         let (v, color, intensity, softness, vname) = match *self {
-            Light::Directional { direction, color, intensity, softness } => (direction, color, intensity, softness, "direction"),
-            Light::Point { position, color, intensity, softness } => (position, color, intensity, softness, "position"),
+            Light::Directional {
+                direction,
+                color,
+                intensity,
+                softness,
+            } => (direction, color, intensity, softness, "direction"),
+            Light::Point {
+                position,
+                color,
+                intensity,
+                softness,
+            } => (position, color, intensity, softness, "position"),
         };
         if !v.is_finite() {
             return Err((vname, "must be finite".into()));
@@ -82,10 +92,18 @@ impl Light {
     #[inline]
     pub fn incident(&self, p: Vec3) -> (Vec3, f32, Vec3, f32) {
         match *self {
-            Light::Directional { direction, color, intensity, softness } => {
-                (-direction.normalize(), f32::INFINITY, color * intensity, softness)
-            }
-            Light::Point { position, color, intensity, softness } => {
+            Light::Directional {
+                direction,
+                color,
+                intensity,
+                softness,
+            } => (-direction.normalize(), f32::INFINITY, color * intensity, softness),
+            Light::Point {
+                position,
+                color,
+                intensity,
+                softness,
+            } => {
                 let d = position - p;
                 let r2 = d.length_squared().max(1e-8);
                 let r = r2.sqrt();
@@ -131,14 +149,24 @@ pub struct Environment {
 
 impl Default for Environment {
     fn default() -> Self {
-        Environment { zenith: zenith(), horizon: horizon(), ambient: ambient(), fog_density: 0.0, fog_color: None }
+        Environment {
+            zenith: zenith(),
+            horizon: horizon(),
+            ambient: ambient(),
+            fog_density: 0.0,
+            fog_color: None,
+        }
     }
 }
 
 impl Environment {
     /// Checks the environment; the error names the field.
     pub fn validate(&self) -> Result<(), (&'static str, String)> {
-        for (f, c) in [("zenith", self.zenith), ("horizon", self.horizon), ("fog_color", self.fog_color.unwrap_or(Vec3::ZERO))] {
+        for (f, c) in [
+            ("zenith", self.zenith),
+            ("horizon", self.horizon),
+            ("fog_color", self.fog_color.unwrap_or(Vec3::ZERO)),
+        ] {
             if !(c.is_finite() && c.min_element() >= 0.0) {
                 return Err((f, "components must be finite and >= 0".into()));
             }

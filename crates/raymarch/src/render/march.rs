@@ -96,7 +96,11 @@ impl<'a> Marcher<'a> {
 
     /// Traces `ray` until the distance falls below the footprint threshold.
     pub fn march(&self, ray: &Ray, fp: &Footprint, c: &mut Counters) -> Hit {
-        let miss = |steps| Hit { t: f32::INFINITY, steps, hit: false };
+        let miss = |steps| Hit {
+            t: f32::INFINITY,
+            steps,
+            hit: false,
+        };
         let Some((t_in, t_out)) = ray_box(ray, &self.bounds.inflate(1e-3)) else {
             return miss(0);
         };
@@ -118,7 +122,11 @@ impl<'a> Marcher<'a> {
             if d < fp.at(t) {
                 // The surface is at least d further along the ray: take that
                 // last safe step for free (it sharpens the depth).
-                return Hit { t: t + d, steps, hit: true };
+                return Hit {
+                    t: t + d,
+                    steps,
+                    hit: true,
+                };
             }
             if t > t_end {
                 break;

@@ -188,7 +188,10 @@ impl<'a> Integrator<'a> {
             lights: &scene.lights,
             env: scene.environment,
             settings: *settings,
-            footprint: Footprint { angle: angle * settings.hit_scale, size: size * settings.hit_scale },
+            footprint: Footprint {
+                angle: angle * settings.hit_scale,
+                size: size * settings.hit_scale,
+            },
             marcher: Marcher::new(sdf, settings.max_steps, settings.max_distance, settings.over_relaxation),
             timing,
         }
@@ -201,7 +204,12 @@ impl<'a> Integrator<'a> {
         let rows = n.div_ceil(cols);
         let (w, h) = (self.settings.width, self.settings.height);
         let mut sum = Vec3::ZERO;
-        let mut out = PixelOut { color: Vec3::ZERO, depth: f32::INFINITY, normal: Vec3::ZERO, steps: 0 };
+        let mut out = PixelOut {
+            color: Vec3::ZERO,
+            depth: f32::INFINITY,
+            normal: Vec3::ZERO,
+            steps: 0,
+        };
         for k in 0..n {
             let sx = ((k % cols) as f32 + 0.5) / cols as f32;
             let sy = ((k / cols) as f32 + 0.5) / rows as f32;
@@ -287,13 +295,18 @@ impl<'a> Integrator<'a> {
             }
         }
         clock.lap(&mut st.phases.shadows);
-        let ao = if self.settings.ao { shade::ambient_occlusion(self.sdf, p, n, c) } else { 1.0 };
+        let ao = if self.settings.ao {
+            shade::ambient_occlusion(self.sdf, p, n, c)
+        } else {
+            1.0
+        };
         clock.lap(&mut st.phases.ao);
 
         for &(l, e) in &lit[..nlit] {
             direct += shade::brdf(&m, n, -ray.dir, l) * e;
         }
-        let ambient = self.env.sky(n) * (self.env.ambient * ao * (0.5 + 0.5 * n.y)) * m.color * (1.0 - 0.5 * m.metallic);
+        let ambient =
+            self.env.sky(n) * (self.env.ambient * ao * (0.5 + 0.5 * n.y)) * m.color * (1.0 - 0.5 * m.metallic);
         let mut color = direct + ambient + m.emission;
         let fog = shade::fog_transmittance(self.env.fog_density, hit.t);
         if fog < 1.0 {
@@ -305,7 +318,12 @@ impl<'a> Integrator<'a> {
 }
 
 /// Renders `scene` (compiled as `sdf`) with `settings`.
-pub fn render(scene: &Scene, sdf: &CompiledSdf, settings: &RenderSettings, opts: &RenderOptions) -> Result<(Film, RenderStats), RenderError> {
+pub fn render(
+    scene: &Scene,
+    sdf: &CompiledSdf,
+    settings: &RenderSettings,
+    opts: &RenderOptions,
+) -> Result<(Film, RenderStats), RenderError> {
     settings.validate().map_err(|(f, m)| RenderError::Settings(f, m))?;
     scene.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
     let start = Instant::now();

@@ -106,19 +106,31 @@ impl RenderSettings {
             return Err(("height", format!("must be in 1..={MAX_SIDE}, got {}", self.height)));
         }
         if self.width as u64 * self.height as u64 > MAX_PIXELS {
-            return Err(("width", format!("{}x{} exceeds the limit of {MAX_PIXELS} pixels", self.width, self.height)));
+            return Err((
+                "width",
+                format!(
+                    "{}x{} exceeds the limit of {MAX_PIXELS} pixels",
+                    self.width, self.height
+                ),
+            ));
         }
         if self.samples == 0 || self.samples > MAX_SAMPLES {
             return Err(("samples", format!("must be in 1..={MAX_SAMPLES}, got {}", self.samples)));
         }
         if self.max_steps == 0 || self.max_steps > MAX_STEPS {
-            return Err(("max_steps", format!("must be in 1..={MAX_STEPS}, got {}", self.max_steps)));
+            return Err((
+                "max_steps",
+                format!("must be in 1..={MAX_STEPS}, got {}", self.max_steps),
+            ));
         }
         if !(self.max_distance.is_finite() && self.max_distance > 0.0) {
             return Err(("max_distance", format!("must be > 0, got {}", self.max_distance)));
         }
         if !(self.over_relaxation >= 1.0 && self.over_relaxation < 2.0) {
-            return Err(("over_relaxation", format!("must be in [1, 2), got {}", self.over_relaxation)));
+            return Err((
+                "over_relaxation",
+                format!("must be in [1, 2), got {}", self.over_relaxation),
+            ));
         }
         if !(self.hit_scale.is_finite() && self.hit_scale > 0.0) {
             return Err(("hit_scale", format!("must be > 0, got {}", self.hit_scale)));

@@ -10,8 +10,15 @@ use std::f32::consts::PI;
 /// (iq, <https://iquilezles.org/articles/normalsSDF/>).
 #[inline]
 pub fn normal(sdf: &CompiledSdf, p: Vec3, h: f32, c: &mut Counters) -> Vec3 {
-    const K: [Vec3; 4] = [Vec3::new(1.0, -1.0, -1.0), Vec3::new(-1.0, -1.0, 1.0), Vec3::new(-1.0, 1.0, -1.0), Vec3::new(1.0, 1.0, 1.0)];
-    let n = K.iter().fold(Vec3::ZERO, |acc, &k| acc + k * sdf.distance(p + k * h, c));
+    const K: [Vec3; 4] = [
+        Vec3::new(1.0, -1.0, -1.0),
+        Vec3::new(-1.0, -1.0, 1.0),
+        Vec3::new(-1.0, 1.0, -1.0),
+        Vec3::new(1.0, 1.0, 1.0),
+    ];
+    let n = K
+        .iter()
+        .fold(Vec3::ZERO, |acc, &k| acc + k * sdf.distance(p + k * h, c));
     n.try_normalize().unwrap_or(Vec3::Y)
 }
 
@@ -21,7 +28,16 @@ pub fn normal(sdf: &CompiledSdf, p: Vec3, h: f32, c: &mut Counters) -> Vec3 {
 /// penumbra's sharpness. Returns the visibility and the steps taken.
 #[allow(clippy::too_many_arguments)]
 // iq calcSoftshadow (improved): y = h^2/(2 ph); d = sqrt(h^2 - y^2); res = min(res, k d / max(0, t - y))
-pub fn soft_shadow(sdf: &CompiledSdf, ro: Vec3, dir: Vec3, min_t: f32, max_t: f32, k: f32, max_steps: u32, c: &mut Counters) -> (f32, u32) {
+pub fn soft_shadow(
+    sdf: &CompiledSdf,
+    ro: Vec3,
+    dir: Vec3,
+    min_t: f32,
+    max_t: f32,
+    k: f32,
+    max_steps: u32,
+    c: &mut Counters,
+) -> (f32, u32) {
     let mut res = 1.0f32;
     let mut ph = 1e20f32;
     let mut t = min_t;

@@ -9,7 +9,12 @@ use glam::{Quat, Vec3};
 fn scene_of(root: Sdf, camera: Camera) -> Scene {
     Scene {
         camera,
-        lights: vec![Light::Directional { direction: Vec3::new(0.3, -1.0, 0.5), color: Vec3::ONE, intensity: 1.0, softness: 16.0 }],
+        lights: vec![Light::Directional {
+            direction: Vec3::new(0.3, -1.0, 0.5),
+            color: Vec3::ONE,
+            intensity: 1.0,
+            softness: 16.0,
+        }],
         environment: Environment::default(),
         render: RenderSettings::default(),
         materials: vec![Material::default()],
@@ -19,12 +24,28 @@ fn scene_of(root: Sdf, camera: Camera) -> Scene {
 }
 
 fn settings(w: u32, h: u32) -> RenderSettings {
-    RenderSettings { width: w, height: h, max_steps: 2048, hit_scale: 0.002, ..Default::default() }
+    RenderSettings {
+        width: w,
+        height: h,
+        max_steps: 2048,
+        hit_scale: 0.002,
+        ..Default::default()
+    }
 }
 
 fn run(scene: &Scene, s: &RenderSettings, threads: usize) -> (Film, RenderStats) {
     let sdf = scene.compile(AccelKind::Naive).unwrap();
-    render(scene, &sdf, s, &RenderOptions { threads, aovs: true, ..Default::default() }).unwrap()
+    render(
+        scene,
+        &sdf,
+        s,
+        &RenderOptions {
+            threads,
+            aovs: true,
+            ..Default::default()
+        },
+    )
+    .unwrap()
 }
 
 /// The camera ray, computed here from the documented formula (not by `Camera::ray`).
@@ -32,14 +53,20 @@ fn reference_ray(c: &Camera, i: u32, j: u32, w: u32, h: u32) -> (Vec3, Vec3) {
     let f = (c.look_at - c.position).normalize();
     let r = f.cross(c.up).normalize();
     let u = r.cross(f);
-    let (su, sv) = (2.0 * (i as f32 + 0.5) / w as f32 - 1.0, 1.0 - 2.0 * (j as f32 + 0.5) / h as f32);
+    let (su, sv) = (
+        2.0 * (i as f32 + 0.5) / w as f32 - 1.0,
+        1.0 - 2.0 * (j as f32 + 0.5) / h as f32,
+    );
     let aspect = w as f32 / h as f32;
     match c.projection {
         Projection::Perspective => {
             let t = (c.fov_y.to_radians() / 2.0).tan();
             (c.position, (f + su * t * aspect * r + sv * t * u).normalize())
         }
-        Projection::Orthographic => (c.position + su * c.height / 2.0 * aspect * r + sv * c.height / 2.0 * u, f),
+        Projection::Orthographic => (
+            c.position + su * c.height / 2.0 * aspect * r + sv * c.height / 2.0 * u,
+            f,
+        ),
     }
 }
 
@@ -64,15 +91,34 @@ fn ray_box(o: Vec3, d: Vec3, center: Vec3, rot: Quat, half: Vec3) -> Option<f32>
 }
 
 fn depth_scene() -> (Sdf, impl Fn(Vec3, Vec3) -> Option<f32>) {
-    let spheres = [(Vec3::new(-1.2, 0.3, 0.5), 0.8), (Vec3::new(1.4, -0.2, 1.5), 0.6), (Vec3::new(0.2, 1.1, -0.4), 0.35)];
+    let spheres = [
+        (Vec3::new(-1.2, 0.3, 0.5), 0.8),
+        (Vec3::new(1.4, -0.2, 1.5), 0.6),
+        (Vec3::new(0.2, 1.1, -0.4), 0.35),
+    ];
     let boxes = [
-        (Vec3::new(0.1, -0.6, -0.2), Quat::from_rotation_y(0.6) * Quat::from_rotation_x(0.3), Vec3::new(0.5, 0.3, 0.4)),
-        (Vec3::new(1.0, 1.0, 0.8), Quat::from_rotation_z(0.8), Vec3::new(0.3, 0.6, 0.3)),
+        (
+            Vec3::new(0.1, -0.6, -0.2),
+            Quat::from_rotation_y(0.6) * Quat::from_rotation_x(0.3),
+            Vec3::new(0.5, 0.3, 0.4),
+        ),
+        (
+            Vec3::new(1.0, 1.0, 0.8),
+            Quat::from_rotation_z(0.8),
+            Vec3::new(0.3, 0.6, 0.3),
+        ),
         (Vec3::new(-0.5, -1.2, 1.8), Quat::IDENTITY, Vec3::new(1.5, 0.2, 0.6)),
     ];
     let mut kids: Vec<Sdf> = spheres.iter().map(|&(c, r)| Sdf::sphere(r).translate(c)).collect();
     kids.extend(boxes.iter().map(|&(c, q, h)| {
-        Sdf::Transform(Transform { translation: c, rotation: q, scale: Vec3::ONE }, Box::new(Sdf::cuboid(h)))
+        Sdf::Transform(
+            Transform {
+                translation: c,
+                rotation: q,
+                scale: Vec3::ONE,
+            },
+            Box::new(Sdf::cuboid(h)),
+        )
     }));
     let truth = move |o: Vec3, d: Vec3| {
         let s = spheres.iter().filter_map(|&(c, r)| ray_sphere(o, d, c, r));
@@ -106,13 +152,26 @@ fn check_depth(camera: Camera) {
         }
     }
     let frac = bad as f64 / (w * h) as f64;
-    assert!(hits > (w * h / 8) as usize, "the scene should cover the image ({hits} hits)");
-    assert!(frac <= 0.005, "{bad} of {} pixels ({:.2}%) disagree with the analytic depth", w * h, frac * 100.0);
+    assert!(
+        hits > (w * h / 8) as usize,
+        "the scene should cover the image ({hits} hits)"
+    );
+    assert!(
+        frac <= 0.005,
+        "{bad} of {} pixels ({:.2}%) disagree with the analytic depth",
+        w * h,
+        frac * 100.0
+    );
 }
 
 #[test]
 fn depth_matches_analytic_intersections_perspective() {
-    check_depth(Camera { position: Vec3::new(0.5, 1.0, -6.0), look_at: Vec3::new(0.0, 0.0, 0.5), fov_y: 40.0, ..Default::default() });
+    check_depth(Camera {
+        position: Vec3::new(0.5, 1.0, -6.0),
+        look_at: Vec3::new(0.0, 0.0, 0.5),
+        fov_y: 40.0,
+        ..Default::default()
+    });
 }
 
 #[test]
@@ -129,11 +188,19 @@ fn depth_matches_analytic_intersections_orthographic() {
 #[test]
 fn centre_ray_hits_look_at() {
     for projection in [Projection::Perspective, Projection::Orthographic] {
-        let cam = Camera { position: Vec3::new(3.0, 2.0, -4.0), look_at: Vec3::new(0.5, 0.2, 1.0), projection, ..Default::default() };
+        let cam = Camera {
+            position: Vec3::new(3.0, 2.0, -4.0),
+            look_at: Vec3::new(0.5, 0.2, 1.0),
+            projection,
+            ..Default::default()
+        };
         let f = cam.frame();
         let ray = cam.ray(&f, 50.0, 30.0, 100, 60);
         let to = cam.look_at - ray.origin;
-        assert!(to.cross(ray.dir).length() < 1e-5 && to.dot(ray.dir) > 0.0, "{projection:?}");
+        assert!(
+            to.cross(ray.dir).length() < 1e-5 && to.dot(ray.dir) > 0.0,
+            "{projection:?}"
+        );
         // And in a render: an odd-sized image's centre pixel sees a sphere at look_at.
         let scene = scene_of(Sdf::sphere(0.25).translate(cam.look_at), cam);
         let (film, _) = run(&scene, &settings(41, 31), 1);
@@ -160,15 +227,25 @@ fn centroid(film: &Film) -> (f32, f32) {
 
 #[test]
 fn right_is_right_and_row_zero_is_the_top() {
-    let cam = Camera { position: Vec3::new(1.0, 1.0, -5.0), look_at: Vec3::new(0.0, 0.5, 0.0), ..Default::default() };
+    let cam = Camera {
+        position: Vec3::new(1.0, 1.0, -5.0),
+        look_at: Vec3::new(0.0, 0.5, 0.0),
+        ..Default::default()
+    };
     let f = cam.frame();
     let (w, h) = (64, 48);
     let right = scene_of(Sdf::sphere(0.3).translate(cam.look_at + f.right * 1.2), cam);
     let (cx, cy) = centroid(&run(&right, &settings(w, h), 1).0);
-    assert!(cx > w as f32 * 0.6 && (cy - h as f32 / 2.0).abs() < 3.0, "right: ({cx}, {cy})");
+    assert!(
+        cx > w as f32 * 0.6 && (cy - h as f32 / 2.0).abs() < 3.0,
+        "right: ({cx}, {cy})"
+    );
     let up = scene_of(Sdf::sphere(0.3).translate(cam.look_at + f.up * 1.0), cam);
     let (cx, cy) = centroid(&run(&up, &settings(w, h), 1).0);
-    assert!(cy < h as f32 * 0.4 && (cx - w as f32 / 2.0).abs() < 3.0, "up: ({cx}, {cy})");
+    assert!(
+        cy < h as f32 * 0.4 && (cx - w as f32 / 2.0).abs() < 3.0,
+        "up: ({cx}, {cy})"
+    );
 }
 
 #[test]
@@ -176,24 +253,49 @@ fn thread_count_does_not_change_a_bit() {
     let (root, _) = depth_scene();
     let root = Sdf::union(vec![root, Sdf::plane(Vec3::Y, -1.5)]);
     let mut scene = scene_of(root, Camera::default());
-    scene.lights.push(Light::Point { position: Vec3::new(2.0, 3.0, -2.0), color: Vec3::ONE, intensity: 10.0, softness: 8.0 });
-    let s = RenderSettings { width: 80, height: 45, samples: 4, ..Default::default() };
+    scene.lights.push(Light::Point {
+        position: Vec3::new(2.0, 3.0, -2.0),
+        color: Vec3::ONE,
+        intensity: 10.0,
+        softness: 8.0,
+    });
+    let s = RenderSettings {
+        width: 80,
+        height: 45,
+        samples: 4,
+        ..Default::default()
+    };
     let bits = |f: &Film| -> Vec<u32> { f.color.iter().flat_map(|c| c.to_array()).map(f32::to_bits).collect() };
     let (one, st1) = run(&scene, &s, 1);
     for threads in [2, 4] {
         let (other, st) = run(&scene, &s, threads);
         assert_eq!(bits(&one), bits(&other), "{threads} threads");
-        assert_eq!(one.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(), other.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>());
+        assert_eq!(
+            one.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
+            other.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+        );
         assert_eq!(one.steps, other.steps);
-        assert_eq!((st1.evals, st1.primary_steps, st1.shadow_steps), (st.evals, st.primary_steps, st.shadow_steps));
+        assert_eq!(
+            (st1.evals, st1.primary_steps, st1.shadow_steps),
+            (st.evals, st.primary_steps, st.shadow_steps)
+        );
     }
 }
 
 #[test]
 fn supersampling_averages_a_stratified_grid() {
     // Half the pixel covered by a large box edge: 4 spp gives an intermediate value.
-    let cam = Camera { position: Vec3::new(0.0, 0.0, -5.0), look_at: Vec3::ZERO, projection: Projection::Orthographic, height: 2.0, ..Default::default() };
-    let mut scene = scene_of(Sdf::cuboid(Vec3::new(10.0, 10.0, 0.1)).translate(Vec3::new(10.0, 0.0, 0.0)), cam);
+    let cam = Camera {
+        position: Vec3::new(0.0, 0.0, -5.0),
+        look_at: Vec3::ZERO,
+        projection: Projection::Orthographic,
+        height: 2.0,
+        ..Default::default()
+    };
+    let mut scene = scene_of(
+        Sdf::cuboid(Vec3::new(10.0, 10.0, 0.1)).translate(Vec3::new(10.0, 0.0, 0.0)),
+        cam,
+    );
     scene.environment.ambient = 0.0;
     scene.lights = vec![];
     scene.materials[0].emission = Vec3::ONE;
@@ -202,10 +304,25 @@ fn supersampling_averages_a_stratified_grid() {
     // spans x in [0, 1], pixel 1 spans [−1, 0]. The box covers x > −0.5: pixel 0
     // fully, pixel 1 in two of its four samples.
     scene.root = Sdf::cuboid(Vec3::new(10.0, 10.0, 0.1)).translate(Vec3::new(9.5, 0.0, 0.0));
-    let s = RenderSettings { width: 2, height: 1, samples: 4, ao: false, shadows: false, ..Default::default() };
+    let s = RenderSettings {
+        width: 2,
+        height: 1,
+        samples: 4,
+        ao: false,
+        shadows: false,
+        ..Default::default()
+    };
     let (film, _) = run(&scene, &s, 1);
     let sky = scene.environment.sky(Vec3::Z);
     let expect = 0.5 * Vec3::ONE + 0.5 * sky;
-    assert!((film.color[1] - expect).abs().max_element() < 1e-4, "{:?} vs {expect:?}", film.color[1]);
-    assert!((film.color[0] - Vec3::ONE).abs().max_element() < 1e-4, "{:?}", film.color[0]);
+    assert!(
+        (film.color[1] - expect).abs().max_element() < 1e-4,
+        "{:?} vs {expect:?}",
+        film.color[1]
+    );
+    assert!(
+        (film.color[0] - Vec3::ONE).abs().max_element() < 1e-4,
+        "{:?}",
+        film.color[0]
+    );
 }

@@ -7,8 +7,15 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// Tile side in pixels.
 pub const TILE: u32 = 16;
 
-pub(crate) fn render_tiles(it: &Integrator, w: u32, h: u32, opts: &RenderOptions) -> Result<(Film, RenderStats, usize), RenderError> {
-    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE)).flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE))).collect();
+pub(crate) fn render_tiles(
+    it: &Integrator,
+    w: u32,
+    h: u32,
+    opts: &RenderOptions,
+) -> Result<(Film, RenderStats, usize), RenderError> {
+    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE))
+        .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE)))
+        .collect();
     let total = w as u64 * h as u64;
     let done = AtomicU64::new(0);
     let pool = rayon::ThreadPoolBuilder::new()

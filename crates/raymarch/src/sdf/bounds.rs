@@ -31,10 +31,7 @@ impl Aabb {
 
     /// The box centred on `c` with half extents `h`.
     pub fn centered(c: Vec3, h: Vec3) -> Aabb {
-        Aabb {
-            min: c - h,
-            max: c + h,
-        }
+        Aabb { min: c - h, max: c + h }
     }
 
     /// The smallest box holding all the points.
@@ -124,10 +121,7 @@ impl Aabb {
 
     /// Gap between two boxes: the distance between their closest points.
     pub fn gap(&self, o: &Aabb) -> f32 {
-        (self.min - o.max)
-            .max(o.min - self.max)
-            .max(Vec3::ZERO)
-            .length()
+        (self.min - o.max).max(o.min - self.max).max(Vec3::ZERO).length()
     }
 
     /// Centre (meaningful only for finite boxes).

@@ -50,11 +50,7 @@ pub fn repeat_cells(p: Vec3, spacing: Vec3, count: Option<[u32; 3]>, center: Vec
             Some(c) => ((c[a] as f32 - 1.0) * 0.5, c[a] as f32 - 1.0),
             None => (0.0, f32::INFINITY),
         };
-        let lo = if count.is_some() {
-            0.0
-        } else {
-            f32::NEG_INFINITY
-        };
+        let lo = if count.is_some() { 0.0 } else { f32::NEG_INFINITY };
         let x = (p[a] - center[a]) / s + shift;
         let id = x.round().clamp(lo, hi);
         let o = if x - id >= 0.0 { 1.0 } else { -1.0 };

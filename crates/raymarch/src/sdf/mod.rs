@@ -138,10 +138,7 @@ impl Sdf {
 
     /// A capped cylinder around Y.
     pub fn cylinder(radius: f32, half_height: f32) -> Sdf {
-        Sdf::Shape(Shape::Cylinder(shape::Cylinder {
-            radius,
-            half_height,
-        }))
+        Sdf::Shape(Shape::Cylinder(shape::Cylinder { radius, half_height }))
     }
 
     /// The half-space `dot(p, normal) <= offset`.

@@ -9,9 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 /// The polynomial used by a smooth blend.
-#[derive(
-    Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Blend {
     /// C1 continuous; influence extends to |a − b| < 4k.

@@ -123,10 +123,7 @@ pub fn capped_cone(p: Vec3, h: f32, r1: f32, r2: f32) -> f32 {
     let q = Vec2::new(p.xz().length(), p.y);
     let k1 = Vec2::new(r2, h);
     let k2 = Vec2::new(r2 - r1, 2.0 * h);
-    let ca = Vec2::new(
-        q.x - q.x.min(if q.y < 0.0 { r1 } else { r2 }),
-        q.y.abs() - h,
-    );
+    let ca = Vec2::new(q.x - q.x.min(if q.y < 0.0 { r1 } else { r2 }), q.y.abs() - h);
     let cb = q - k1 + k2 * ((k1 - q).dot(k2) / dot2_2(k2)).clamp(0.0, 1.0);
     let s = if cb.x < 0.0 && ca.y < 0.0 { -1.0 } else { 1.0 };
     s * dot2_2(ca).min(dot2_2(cb)).sqrt()
@@ -244,9 +241,7 @@ pub fn ud_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> f32 {
     let (cb, pb) = (c - b, p - b);
     let (ac, pc) = (a - c, p - c);
     let nor = ba.cross(ac);
-    let outside =
-        sign(ba.cross(nor).dot(pa)) + sign(cb.cross(nor).dot(pb)) + sign(ac.cross(nor).dot(pc))
-            < 2.0;
+    let outside = sign(ba.cross(nor).dot(pa)) + sign(cb.cross(nor).dot(pb)) + sign(ac.cross(nor).dot(pc)) < 2.0;
     if outside {
         edge2(ba, pa).min(edge2(cb, pb)).min(edge2(ac, pc)).sqrt()
     } else {

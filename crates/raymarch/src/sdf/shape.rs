@@ -45,10 +45,7 @@ fn positive3(field: &'static str, v: Vec3) -> Result<(), ParamError> {
     } else {
         Err(ParamError {
             field,
-            message: format!(
-                "every component must be > 0, got [{}, {}, {}]",
-                v.x, v.y, v.z
-            ),
+            message: format!("every component must be > 0, got [{}, {}, {}]", v.x, v.y, v.z),
         })
     }
 }
@@ -66,14 +63,12 @@ fn finite3(field: &'static str, v: Vec3) -> Result<(), ParamError> {
 
 // A tube thicker than its ring intersects itself, and its inside is no longer exact.
 fn minor_below_major(minor: f32, major: f32) -> Result<(), ParamError> {
-    check(minor < major, "minor", || format!("must be < major ({major}), got {minor}"))
+    check(minor < major, "minor", || {
+        format!("must be < major ({major}), got {minor}")
+    })
 }
 
-fn check(
-    ok: bool,
-    field: &'static str,
-    message: impl FnOnce() -> String,
-) -> Result<(), ParamError> {
+fn check(ok: bool, field: &'static str, message: impl FnOnce() -> String) -> Result<(), ParamError> {
     if ok {
         Ok(())
     } else {
@@ -442,17 +437,13 @@ impl Shape {
             Shape::BoxFrame(s) => {
                 positive3("half_size", s.half_size)?;
                 positive("thickness", s.thickness)?;
-                check(
-                    s.thickness <= s.half_size.min_element(),
-                    "thickness",
-                    || {
-                        format!(
-                            "must be <= the smallest half extent {}, got {}",
-                            s.half_size.min_element(),
-                            s.thickness
-                        )
-                    },
-                )
+                check(s.thickness <= s.half_size.min_element(), "thickness", || {
+                    format!(
+                        "must be <= the smallest half extent {}, got {}",
+                        s.half_size.min_element(),
+                        s.thickness
+                    )
+                })
             }
             Shape::Torus(s) => {
                 positive("major", s.major)?;
@@ -500,17 +491,13 @@ impl Shape {
                 positive("bottom_radius", s.bottom_radius)?;
                 positive("top_radius", s.top_radius)?;
                 positive("height", s.height)?;
-                check(
-                    s.height > (s.bottom_radius - s.top_radius).abs(),
-                    "height",
-                    || {
-                        format!(
-                            "must be > |bottom_radius - top_radius| = {}, got {}",
-                            (s.bottom_radius - s.top_radius).abs(),
-                            s.height
-                        )
-                    },
-                )
+                check(s.height > (s.bottom_radius - s.top_radius).abs(), "height", || {
+                    format!(
+                        "must be > |bottom_radius - top_radius| = {}, got {}",
+                        (s.bottom_radius - s.top_radius).abs(),
+                        s.height
+                    )
+                })
             }
             Shape::Pyramid(s) => {
                 positive("base", s.base)?;
@@ -531,18 +518,14 @@ impl Shape {
                 finite3("b", s.b)?;
                 finite3("c", s.c)?;
                 let area = (s.b - s.a).cross(s.c - s.a).length();
-                check(area > 1e-9, "c", || {
-                    "the triangle is degenerate (zero area)".into()
-                })
+                check(area > 1e-9, "c", || "the triangle is degenerate (zero area)".into())
             }
             Shape::Quad(s) => {
                 for (f, v) in [("a", s.a), ("b", s.b), ("c", s.c), ("d", s.d)] {
                     finite3(f, v)?;
                 }
                 let n = (s.b - s.a).cross(s.d - s.a);
-                check(n.length() > 1e-9, "d", || {
-                    "the quad is degenerate (zero area)".into()
-                })?;
+                check(n.length() > 1e-9, "d", || "the quad is degenerate (zero area)".into())?;
                 let off = n.normalize().dot(s.c - s.a).abs();
                 let size = (s.c - s.a).length().max((s.d - s.b).length());
                 check(off <= 1e-4 * size, "c", || {
@@ -608,11 +591,7 @@ impl Shape {
             }
             Shape::Link(s) => c(
                 z,
-                Vec3::new(
-                    s.major + s.minor,
-                    s.half_length + s.major + s.minor,
-                    s.minor,
-                ),
+                Vec3::new(s.major + s.minor, s.half_length + s.major + s.minor, s.minor),
             ),
             Shape::Cylinder(s) => c(z, Vec3::new(s.radius, s.half_height, s.radius)),
             Shape::InfiniteCylinder(s) => Aabb::new(
@@ -653,9 +632,7 @@ impl Shape {
             Shape::Ellipsoid(s) => c(z, s.radii),
             Shape::Triangle(s) => Aabb::from_points([s.a, s.b, s.c]),
             Shape::Quad(s) => Aabb::from_points([s.a, s.b, s.c, s.d]),
-            Shape::CutSphere(s) => {
-                Aabb::new(Vec3::splat(-s.radius), Vec3::new(s.radius, s.cut, s.radius))
-            }
+            Shape::CutSphere(s) => Aabb::new(Vec3::splat(-s.radius), Vec3::new(s.radius, s.cut, s.radius)),
         }
     }
 
@@ -688,14 +665,8 @@ impl Shape {
             Shape::Link(s) => (LINK, pack(&[s.half_length, s.major, s.minor])),
             Shape::Cylinder(s) => (CYLINDER, pack(&[s.radius, s.half_height])),
             Shape::InfiniteCylinder(s) => (INFINITE_CYLINDER, pack(&[s.radius])),
-            Shape::Capsule(s) => (
-                CAPSULE,
-                pack(&[s.a.x, s.a.y, s.a.z, s.b.x, s.b.y, s.b.z, s.radius]),
-            ),
-            Shape::CappedCone(s) => (
-                CAPPED_CONE,
-                pack(&[s.half_height, s.bottom_radius, s.top_radius]),
-            ),
+            Shape::Capsule(s) => (CAPSULE, pack(&[s.a.x, s.a.y, s.a.z, s.b.x, s.b.y, s.b.z, s.radius])),
+            Shape::CappedCone(s) => (CAPPED_CONE, pack(&[s.half_height, s.bottom_radius, s.top_radius])),
             Shape::RoundCone(s) => (ROUND_CONE, pack(&[s.bottom_radius, s.top_radius, s.height])),
             Shape::Pyramid(s) => (PYRAMID, pack(&[s.base, s.height])),
             Shape::Octahedron(s) => (OCTAHEDRON, pack(&[s.size])),

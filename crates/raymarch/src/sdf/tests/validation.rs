@@ -4,7 +4,8 @@
 
 use super::*;
 use crate::compile::CompileError;
-use std::f32::{INFINITY, NAN};
+const INFINITY: f32 = f32::INFINITY;
+const NAN: f32 = f32::NAN;
 
 /// The compile error of `s`, which must fail.
 fn error(s: &Sdf) -> CompileError {
