@@ -74,3 +74,31 @@ fn golden_blend() {
 fn golden_orthographic() {
     golden("orthographic", include_str!("golden/orthographic.json"), 128, 96);
 }
+
+/// Every reference scene in `scenes/` parses, validates and renders at 64×36.
+#[test]
+fn every_reference_scene_renders_small() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+    let mut names: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 5, "{names:?}");
+    for path in names {
+        let scene = raymarch::scene::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let mut s = scene.render;
+        s.width = 64;
+        s.height = 36;
+        let sdf = scene.compile(AccelKind::Bvh).unwrap();
+        let (_, stats) = render(&scene, &sdf, &s, &RenderOptions::default()).unwrap();
+        assert!(
+            stats.hits > 64 * 36 / 10,
+            "{}: only {} of {} rays hit",
+            path.display(),
+            stats.hits,
+            64 * 36
+        );
+    }
+}
