@@ -269,7 +269,7 @@ where
             }
         })
         .collect();
-    let center = (w as i32 * 2 / 5, h as i32 / 2 + 15);
+    let center = (w as i32 / 3, h as i32 / 2 + 15);
     let radius = (h as f64 * 0.33).min(w as f64 * 0.3);
     let mut pie = Pie::new(&center, &radius, &sizes, &colors, &names);
     pie.start_angle(-90.0);
@@ -277,7 +277,7 @@ where
     pie.label_offset(12.0);
     root.draw(&pie)?;
     // Legend with milliseconds and shares.
-    let x = w as i32 * 3 / 4 - 20;
+    let x = w as i32 * 2 / 3;
     for (row, &(i, v)) in kept.iter().enumerate() {
         let y = 80 + row as i32 * 28;
         root.draw(&Rectangle::new(
@@ -285,7 +285,7 @@ where
             PALETTE[i % PALETTE.len()].filled(),
         ))?;
         root.draw(&Text::new(
-            format!("{} {:.2} ms ({:.1} %)", labels[i], v, 100.0 * v / total),
+            format!("{}: {} ms ({:.1} %)", labels[i], num(v), 100.0 * v / total),
             (x + 24, y),
             (FAMILY, 15).into_font(),
         ))?;

@@ -87,13 +87,19 @@ pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), BenchError> {
 /// Writes `results.json`, `results.md` and the charts into `dir` (created
 /// if missing); returns the results with their chart file names filled in.
 pub fn write_outputs(dir: &Path, mut results: Results) -> Result<Results, BenchError> {
+    write_report(dir, &mut results)?;
+    let json = serde_json::to_string_pretty(&results).expect("results serialize");
+    write_file(&dir.join("results.json"), format!("{json}\n").as_bytes())?;
+    Ok(results)
+}
+
+/// Writes `results.md` and the charts (not `results.json`) into `dir`,
+/// created if missing, and fills in `results.charts`.
+pub fn write_report(dir: &Path, results: &mut Results) -> Result<(), BenchError> {
     std::fs::create_dir_all(dir).map_err(|source| BenchError::Write {
         path: dir.to_path_buf(),
         source,
     })?;
-    results.charts = charts::write_all(dir, &results)?;
-    let json = serde_json::to_string_pretty(&results).expect("results serialize");
-    write_file(&dir.join("results.json"), format!("{json}\n").as_bytes())?;
-    write_file(&dir.join("results.md"), markdown::render(&results).as_bytes())?;
-    Ok(results)
+    results.charts = charts::write_all(dir, results)?;
+    write_file(&dir.join("results.md"), markdown::render(results).as_bytes())
 }

@@ -179,3 +179,35 @@ fn missing_output_directory_is_bad_input() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(!Path::new("/nonexistent-dir").exists());
 }
+
+/// The bad-scenes table, end to end: each file exits with code 2, its
+/// message (path, line and column) is printed, and an existing output survives.
+#[test]
+fn every_bad_scene_exits_2_with_its_message_and_keeps_the_output() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../raymarch/tests/bad_scenes");
+    let table = std::fs::read_to_string(dir.join("expected.txt")).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("keep.png");
+    std::fs::write(&out, b"previous image").unwrap();
+    let mut n = 0;
+    for line in table.lines().filter(|l| !l.starts_with('#') && l.contains(" => ")) {
+        let (name, msg) = line.split_once(" => ").unwrap();
+        let expect = msg.strip_suffix("...").unwrap_or(msg);
+        let o = raymarch(&[
+            "render",
+            dir.join(name).to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(expect),
+            "{name}: expected {expect:?}, got {}",
+            stderr(&o)
+        );
+        assert_eq!(std::fs::read(&out).unwrap(), b"previous image", "{name}");
+        n += 1;
+    }
+    assert!(n >= 20, "only {n} bad scenes");
+}

@@ -16,9 +16,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         s.width = w.parse()?;
         s.height = h.parse()?;
     }
-    let accel = if args.get(2).is_some_and(|a| a == "naive") { AccelKind::Naive } else { AccelKind::Bvh };
+    let accel = if args.get(2).is_some_and(|a| a == "naive") {
+        AccelKind::Naive
+    } else {
+        AccelKind::Bvh
+    };
     let sdf = scene.compile(accel)?;
-    let (cpu, _) = render(&scene, &sdf, &s, &RenderOptions { aovs: true, ..Default::default() })?;
+    let (cpu, _) = render(
+        &scene,
+        &sdf,
+        &s,
+        &RenderOptions {
+            aovs: true,
+            ..Default::default()
+        },
+    )?;
     // COMPARE_STACKS=private|scratch, COMPARE_LIMITS=depth,blend,traversal
     let mut opts = raymarch_gpu::GpuOptions::default();
     match std::env::var("COMPARE_STACKS").as_deref() {
@@ -28,13 +40,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     if let Ok(l) = std::env::var("COMPARE_LIMITS") {
         let v: Vec<u32> = l.split(',').map(|x| x.parse().unwrap()).collect();
-        opts.limits = raymarch_gpu::StackLimits { depth: v[0], blend_slots: v[1], traversal: v[2] };
+        opts.limits = raymarch_gpu::StackLimits {
+            depth: v[0],
+            blend_slots: v[1],
+            traversal: v[2],
+        };
     }
     let mut gpu = GpuRenderer::with_options(&opts)?;
     let (g, _) = gpu.render(&scene, &sdf, &s, true)?;
     let (a, b) = (cpu.to_srgb8(), g.to_srgb8());
     let mut diffs: Vec<(i32, usize)> = (0..cpu.color.len())
-        .map(|i| ((0..3).map(|c| (a[3 * i + c] as i32 - b[3 * i + c] as i32).abs()).max().unwrap_or(0), i))
+        .map(|i| {
+            (
+                (0..3)
+                    .map(|c| (a[3 * i + c] as i32 - b[3 * i + c] as i32).abs())
+                    .max()
+                    .unwrap_or(0),
+                i,
+            )
+        })
         .collect();
     diffs.sort_by(|x, y| y.cmp(x));
     for &(d, i) in diffs.iter().take(12) {
@@ -80,7 +104,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("{:?}", &v[..10]);
     let big = |f: &raymarch::render::Film| {
         let im = f.to_image();
-        image::imageops::resize(&im, im.width() * 8, im.height() * 8, image::imageops::FilterType::Nearest)
+        image::imageops::resize(
+            &im,
+            im.width() * 8,
+            im.height() * 8,
+            image::imageops::FilterType::Nearest,
+        )
     };
     big(&cpu).save("/tmp/compare-cpu.png")?;
     big(&g).save("/tmp/compare-gpu.png")?;

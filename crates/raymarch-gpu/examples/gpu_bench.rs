@@ -94,16 +94,25 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             times.compile_seconds,
             times.upload_seconds * 1e3,
             frame * 1e3,
-            gpu_frame.map(|g| format!("{:.2}", g * 1e3)).unwrap_or_else(|| "-".into()),
+            gpu_frame
+                .map(|g| format!("{:.2}", g * 1e3))
+                .unwrap_or_else(|| "-".into()),
             cpu_s.map(|c| format!("{:.1}", c * 1e3)).unwrap_or_else(|| "-".into()),
         );
     } else {
-        println!("scene     {name} ({}x{}, {} spp, {accel})", s.width, s.height, s.samples);
+        println!(
+            "scene     {name} ({}x{}, {} spp, {accel})",
+            s.width, s.height, s.samples
+        );
         println!("adapter   {}", times.adapter);
         println!("compile   {:.3} s", times.compile_seconds);
         println!("upload    {:.2} ms", times.upload_seconds * 1e3);
         println!("warm-up   {:.2} ms (first frame, untimed)", times.warm_up_seconds * 1e3);
-        println!("frame     {:.2} ms median of {runs} (wall, submit to done; {} dispatches)", frame * 1e3, one.dispatches);
+        println!(
+            "frame     {:.2} ms median of {runs} (wall, submit to done; {} dispatches)",
+            frame * 1e3,
+            one.dispatches
+        );
         if let Some(g) = gpu_frame {
             println!("gpu       {:.2} ms median (timestamps)", g * 1e3);
         }

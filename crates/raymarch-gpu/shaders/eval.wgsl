@@ -68,10 +68,31 @@ fn eval_step_V() -> bool {
             let op = nodes[c_node].op;
             let nm = nodes[c_node].material;
             let mat = select(c_mat, nm, nm != INHERIT);
-            if op < PRIM_LAST {
-                let n = nodes[c_node];
-                rd = primitive(op, n.k0, n.k1, n.k2, c_p);
-                rs = material(mat); //@m
+            // A transform over a primitive (most children of a large union) is
+            // evaluated in place too: the same arithmetic as its frame would do.
+            var leaf = c_node;
+            var q = c_p;
+            var scale = 1.0;
+            var leaf_mat = mat;
+            if op == OP_TRANSFORM {
+                let c = indices[nodes[c_node].first];
+                if nodes[c].op < PRIM_LAST {
+                    let t = nodes[c_node];
+                    q = quat_rotate(t.k0, c_p - vec3<f32>(t.k1.x, t.k1.y, t.k1.z)) / vec3<f32>(t.k1.w, t.k2.x, t.k2.y);
+                    scale = t.k2.z;
+                    leaf = c;
+                    let cm = nodes[c].material;
+                    leaf_mat = select(mat, cm, cm != INHERIT);
+                }
+            }
+            let leaf_op = nodes[leaf].op;
+            if leaf_op < PRIM_LAST {
+                let n = nodes[leaf];
+                rd = primitive(leaf_op, n.k0, n.k1, n.k2, q);
+                if leaf != c_node {
+                    rd = rd * scale;
+                }
+                rs = material(leaf_mat); //@m
                 mode = MODE_RET;
                 if !live {
                     done = true;

@@ -201,7 +201,13 @@ fn v4(v: glam::Vec3, w: f32) -> [f32; 4] {
 }
 
 /// The uniform block for rendering `scene` (compiled as `sdf`) with `settings`.
-pub fn params(scene: &Scene, sdf: &CompiledSdf, settings: &RenderSettings, always_base: u32, items_base: u32) -> Params {
+pub fn params(
+    scene: &Scene,
+    sdf: &CompiledSdf,
+    settings: &RenderSettings,
+    always_base: u32,
+    items_base: u32,
+) -> Params {
     let cam = &scene.camera;
     let f = cam.frame();
     let (angle, size) = cam.pixel_footprint(settings.height);
@@ -306,7 +312,11 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
         return Err(invalid("the material table is empty".into()));
     }
     if sdf.root as usize >= nodes.len() {
-        return Err(invalid(format!("root {} is not one of the {} nodes", sdf.root, nodes.len())));
+        return Err(invalid(format!(
+            "root {} is not one of the {} nodes",
+            sdf.root,
+            nodes.len()
+        )));
     }
     if acc.kind == AccelKind::Kdtree && !acc.unions.is_empty() {
         return Err(GpuError::Unsupported(
@@ -334,10 +344,16 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
         }
         let end = n.first as u64 + n.count as u64;
         if end > sdf.links.len() as u64 {
-            return Err(invalid(format!("node {i}'s children run past the {} links", sdf.links.len())));
+            return Err(invalid(format!(
+                "node {i}'s children run past the {} links",
+                sdf.links.len()
+            )));
         }
         if let Some(&c) = sdf.children(n).iter().find(|&&c| c as usize >= nodes.len()) {
-            return Err(invalid(format!("node {i} links to node {c}, past the {} nodes", nodes.len())));
+            return Err(invalid(format!(
+                "node {i} links to node {c}, past the {} nodes",
+                nodes.len()
+            )));
         }
         if n.material != INHERIT && n.material as usize >= sdf.materials.len() {
             return Err(invalid(format!(
@@ -353,17 +369,28 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
             return Err(invalid(format!("node {i} has an accelerator but is not a union")));
         }
         let Some(u) = acc.unions.get(n.accel as usize) else {
-            return Err(invalid(format!("node {i} uses accelerator {}, past the {}", n.accel, acc.unions.len())));
+            return Err(invalid(format!(
+                "node {i} uses accelerator {}, past the {}",
+                n.accel,
+                acc.unions.len()
+            )));
         };
         let always = u.always_first as u64..u.always_first as u64 + u.always_count as u64;
         if always.end > acc.always.len() as u64 {
             return Err(invalid(format!("union {}'s always list runs past its array", n.accel)));
         }
-        if acc.always[always.start as usize..always.end as usize].iter().any(|&j| j >= n.count) {
-            return Err(invalid(format!("union {}'s always list names a child it does not have", n.accel)));
+        if acc.always[always.start as usize..always.end as usize]
+            .iter()
+            .any(|&j| j >= n.count)
+        {
+            return Err(invalid(format!(
+                "union {}'s always list names a child it does not have",
+                n.accel
+            )));
         }
         if u.root != NO_ACCEL {
-            tree_need[n.accel as usize] = bvh_need(sdf, u.root, n.count).map_err(|m| invalid(format!("union {}: {m}", n.accel)))?;
+            tree_need[n.accel as usize] =
+                bvh_need(sdf, u.root, n.count).map_err(|m| invalid(format!("union {}: {m}", n.accel)))?;
         }
     }
     // Post-order walk from the root with cycle detection (no recursion: a

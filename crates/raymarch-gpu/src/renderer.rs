@@ -64,7 +64,9 @@ fn describe(info: &wgpu::AdapterInfo) -> String {
 fn state_size(src: &str) -> Result<u64, GpuError> {
     let module = naga::front::wgsl::parse_str(src).map_err(|e| GpuError::Shader(e.emit_to_string(src)))?;
     let mut layouter = naga::proc::Layouter::default();
-    layouter.update(module.to_ctx()).map_err(|e| GpuError::Shader(e.to_string()))?;
+    layouter
+        .update(module.to_ctx())
+        .map_err(|e| GpuError::Shader(e.to_string()))?;
     let (h, _) = module
         .types
         .iter()
@@ -260,7 +262,10 @@ impl GpuRenderer {
     }
 
     fn take_error(&self) -> Result<(), GpuError> {
-        let mut v = self.errors.lock().map_err(|_| GpuError::Gpu("the error log is poisoned".into()))?;
+        let mut v = self
+            .errors
+            .lock()
+            .map_err(|_| GpuError::Gpu("the error log is poisoned".into()))?;
         if v.is_empty() {
             Ok(())
         } else {
@@ -377,7 +382,9 @@ impl GpuRenderer {
             }
             p.round += 1;
             if p.round >= MAX_ROUNDS {
-                return Err(GpuError::Gpu(format!("{pending} invocations still running after {MAX_ROUNDS} rounds")));
+                return Err(GpuError::Gpu(format!(
+                    "{pending} invocations still running after {MAX_ROUNDS} rounds"
+                )));
             }
         }
     }
@@ -404,7 +411,10 @@ impl GpuRenderer {
             if aovs {
                 p.flags |= layout::P_AOVS;
             }
-            let groups = (p.width.div_ceil(layout::WORKGROUP.0), rows.div_ceil(layout::WORKGROUP.1));
+            let groups = (
+                p.width.div_ceil(layout::WORKGROUP.0),
+                rows.div_ceil(layout::WORKGROUP.1),
+            );
             let r = self.run(&pipeline, &s.buffers, p, groups, None)?;
             total.wall += r.wall;
             total.gpu = total.gpu.zip(r.gpu).map(|(a, b)| a + b);

@@ -167,7 +167,13 @@ mod tests {
         let h = header(&l);
         let get = |name: &str| -> u32 {
             let line = h.lines().find(|x| x.starts_with(&format!("const {name}:"))).unwrap();
-            line.split('=').nth(1).unwrap().trim().trim_end_matches("u;").parse().unwrap()
+            line.split('=')
+                .nth(1)
+                .unwrap()
+                .trim()
+                .trim_end_matches("u;")
+                .parse()
+                .unwrap()
         };
         assert_eq!(get("SCR_BLEND_S") + l.blend_slots * BLEND_CAP * 8, l.scratch_words());
         assert_eq!(get("SCR_WORDS"), l.scratch_words());
@@ -187,9 +193,12 @@ mod tests {
         for stacks in [Stacks::Private, Stacks::Scratch] {
             let src = source(stacks, &StackLimits::default());
             let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
-            naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
-                .validate(&module)
-                .unwrap_or_else(|e| panic!("{stacks:?}: {}", e.emit_to_string(&src)));
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::default(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{stacks:?}: {}", e.emit_to_string(&src)));
         }
     }
 }

@@ -106,7 +106,12 @@ impl GpuRenderer {
 
     /// Checks `sdf` against the shader's limits and uploads it with the
     /// camera, lights and `settings`, ready for [`GpuRenderer::render_uploaded`].
-    pub fn upload(&mut self, scene: &Scene, sdf: &CompiledSdf, settings: &RenderSettings) -> Result<GpuScene, GpuError> {
+    pub fn upload(
+        &mut self,
+        scene: &Scene,
+        sdf: &CompiledSdf,
+        settings: &RenderSettings,
+    ) -> Result<GpuScene, GpuError> {
         let start = Instant::now();
         settings.validate().map_err(|(f, m)| RenderError::Settings(f, m))?;
         scene.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
@@ -120,7 +125,9 @@ impl GpuRenderer {
         let px_size = std::mem::size_of::<GpuPixel>() as u64;
         let l = self.device.limits();
         let max_bytes = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
-        let mut band_rows = (max_bytes / (w * px_size)).min(MAX_BAND_PIXELS / w).min(settings.height as u64);
+        let mut band_rows = (max_bytes / (w * px_size))
+            .min(MAX_BAND_PIXELS / w)
+            .min(settings.height as u64);
         if self.stacks == Stacks::Scratch {
             band_rows = band_rows.min((MAX_SCRATCH_SLOTS / w).max(1));
         }
@@ -139,7 +146,12 @@ impl GpuRenderer {
             params,
             buffers,
             band_rows,
-            accel: if sdf.accels.kind == AccelKind::Bvh { "bvh" } else { "naive" }.into(),
+            accel: if sdf.accels.kind == AccelKind::Bvh {
+                "bvh"
+            } else {
+                "naive"
+            }
+            .into(),
             upload_seconds: start.elapsed().as_secs_f64(),
         })
     }
@@ -203,7 +215,16 @@ impl GpuRenderer {
         } else {
             None
         };
-        let mut bound = vec![&uniform, &nodes, &indices_buf, &materials_buf, &lights_buf, &unions, &bvh_buf, &pixels_buf];
+        let mut bound = vec![
+            &uniform,
+            &nodes,
+            &indices_buf,
+            &materials_buf,
+            &lights_buf,
+            &unions,
+            &bvh_buf,
+            &pixels_buf,
+        ];
         if let Some(r) = &resumable {
             bound.extend([&r._scratch, &r._states, &r.status]);
         }

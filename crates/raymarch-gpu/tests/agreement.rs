@@ -29,7 +29,10 @@ fn every_scene_file_matches_the_cpu() {
         let sdf = scene.compile(AccelKind::Bvh).unwrap();
         if let Err(e @ raymarch_gpu::GpuError::Unsupported(_)) = g.upload(&scene, &sdf, &s) {
             // Triangle meshes are not on the GPU yet; everything else must be.
-            assert!(sdf.nodes.iter().any(|n| n.op == raymarch::compile::op::MESH), "{name}: {e}");
+            assert!(
+                sdf.nodes.iter().any(|n| n.op == raymarch::compile::op::MESH),
+                "{name}: {e}"
+            );
             eprintln!("{name}: SKIPPED, {e}");
             continue;
         }
@@ -65,7 +68,8 @@ fn ring(n: usize, radius: f32, y: f32, size: f32) -> Vec<serde_json::Value> {
 /// materials, infinite repetition (an unbounded child: the "always" list),
 /// non-uniform scale, twist, onion and round over a bound.
 fn features(projection: &str) -> String {
-    let mut lights = vec![json!({"type": "directional", "direction": [0.4, -1.0, 0.3], "intensity": 1.2, "softness": 10})];
+    let mut lights =
+        vec![json!({"type": "directional", "direction": [0.4, -1.0, 0.3], "intensity": 1.2, "softness": 10})];
     for i in 0..9 {
         let a = i as f32 * 0.7;
         lights.push(json!({"type": "point", "position": [3.0 * a.cos(), 2.5 + 0.2 * i as f32, 3.0 * a.sin()], "color": [0.5 + 0.05 * i as f32, 0.6, 0.8], "intensity": 1.5, "softness": 6 + 2 * i}));
@@ -121,9 +125,16 @@ fn built_scenes_match_the_cpu() {
     let mut bad = Vec::new();
     for (name, text) in &cases {
         let scene = raymarch::scene::parse(text).unwrap_or_else(|e| panic!("{name}: {e}"));
-        let (w, h) = if scene.render.samples > 1 { (40, 24) } else { (64, 36) };
+        // Supersampled scenes render fewer pixels (lavapipe is slow); the
+        // naive loop is checked on the cheaper ones (tests/bvh.rs compares
+        // it with the BVH everywhere).
+        let (w, h, accels): (u32, u32, &[AccelKind]) = if scene.render.samples > 1 {
+            (32, 18, &[AccelKind::Bvh])
+        } else {
+            (64, 36, &[AccelKind::Naive, AccelKind::Bvh])
+        };
         let s = at_size(&scene, w, h);
-        for accel in [AccelKind::Naive, AccelKind::Bvh] {
+        for &accel in accels {
             let a = cpu_vs_gpu(&mut g, &format!("{name}-{accel}"), &scene, accel, &s);
             if !a.ok() {
                 let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/gpu-diff");

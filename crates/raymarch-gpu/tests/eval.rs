@@ -69,8 +69,18 @@ fn check(name: &str, sdf: &CompiledSdf, pts: &[Vec3]) {
             ));
         }
     }
-    eprintln!("{name}: {} points, worst relative distance error {worst:.2e}, {} bad", pts.len(), bad.len());
-    assert!(bad.is_empty(), "{name}: {} of {} points differ, e.g.\n{}", bad.len(), pts.len(), bad[..bad.len().min(12)].join("\n"));
+    eprintln!(
+        "{name}: {} points, worst relative distance error {worst:.2e}, {} bad",
+        pts.len(),
+        bad.len()
+    );
+    assert!(
+        bad.is_empty(),
+        "{name}: {} of {} points differ, e.g.\n{}",
+        bad.len(),
+        pts.len(),
+        bad[..bad.len().min(12)].join("\n")
+    );
 }
 
 #[test]
@@ -93,11 +103,24 @@ fn every_showcase_object_alone_matches_the_cpu() {
         s["root"] = k.clone();
         let scene = raymarch::scene::parse(&s.to_string()).unwrap();
         let sdf = scene.compile(AccelKind::Naive).unwrap();
-        let b = sdf.bounds().inflate(0.3).intersect(Aabb::new(Vec3::splat(-8.0), Vec3::splat(8.0)));
+        let b = sdf
+            .bounds()
+            .inflate(0.3)
+            .intersect(Aabb::new(Vec3::splat(-8.0), Vec3::splat(8.0)));
         let mut r = Rng(i as u64);
         let pts: Vec<Vec3> = (0..400).map(|_| r.in_box(&b)).collect();
-        let key = k.as_object().unwrap().keys().find(|x| !["translate", "rotate", "scale", "material", "round", "onion"].contains(&x.as_str())).unwrap().clone();
-        if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| check(&format!("{i} {key}"), &sdf, &pts))).is_err() {
+        let key = k
+            .as_object()
+            .unwrap()
+            .keys()
+            .find(|x| !["translate", "rotate", "scale", "material", "round", "onion"].contains(&x.as_str()))
+            .unwrap()
+            .clone();
+        if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            check(&format!("{i} {key}"), &sdf, &pts)
+        }))
+        .is_err()
+        {
             failed.push(format!("{i} {key}"));
         }
     }
@@ -106,7 +129,11 @@ fn every_showcase_object_alone_matches_the_cpu() {
 
 #[test]
 fn generated_scenes_match_the_cpu() {
-    for (family, n) in [(raymarch::gen::Family::City, 150), (raymarch::gen::Family::Blob, 60), (raymarch::gen::Family::Random, 300)] {
+    for (family, n) in [
+        (raymarch::gen::Family::City, 150),
+        (raymarch::gen::Family::Blob, 60),
+        (raymarch::gen::Family::Random, 300),
+    ] {
         let scene = raymarch::scene::parse(&raymarch::gen::generate(family, n, 4)).unwrap();
         for accel in [AccelKind::Naive, AccelKind::Bvh] {
             let sdf = scene.compile(accel).unwrap();

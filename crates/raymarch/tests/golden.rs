@@ -102,3 +102,48 @@ fn every_reference_scene_renders_small() {
         );
     }
 }
+
+/// The accelerators change the speed, never the picture: BVH and KD-tree
+/// images are identical, bit for bit, to naive (the queries are exact).
+#[test]
+fn accelerators_give_the_naive_image() {
+    let scenes = [
+        ("showcase", raymarch::scenes::SHOWCASE.to_string()),
+        (
+            "random-300",
+            raymarch::gen::generate(raymarch::gen::Family::Random, 300, 5),
+        ),
+        ("city-200", raymarch::gen::generate(raymarch::gen::Family::City, 200, 5)),
+        ("blob-60", raymarch::gen::generate(raymarch::gen::Family::Blob, 60, 5)),
+    ];
+    for (name, text) in scenes {
+        let scene = raymarch::scene::parse(&text).unwrap();
+        let mut s = scene.render;
+        s.width = 64;
+        s.height = 36;
+        let image = |k: AccelKind| {
+            let sdf = scene.compile(k).unwrap();
+            render(
+                &scene,
+                &sdf,
+                &s,
+                &RenderOptions {
+                    aovs: true,
+                    ..Default::default()
+                },
+            )
+            .unwrap()
+            .0
+        };
+        let naive = image(AccelKind::Naive);
+        for k in [AccelKind::Bvh, AccelKind::Kdtree] {
+            let other = image(k);
+            assert_eq!(
+                naive.to_srgb8(),
+                other.to_srgb8(),
+                "{name}: {k} image differs from naive"
+            );
+            assert_eq!(naive.steps, other.steps, "{name}: {k} steps differ from naive");
+        }
+    }
+}

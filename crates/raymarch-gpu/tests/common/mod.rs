@@ -44,7 +44,12 @@ pub fn gpu() -> Option<MutexGuard<'static, GpuRenderer>> {
 }
 
 pub fn psnr(a: &[u8], b: &[u8]) -> f64 {
-    let mse = a.iter().zip(b).map(|(&x, &y)| (x as f64 - y as f64).powi(2)).sum::<f64>() / a.len() as f64;
+    let mse = a
+        .iter()
+        .zip(b)
+        .map(|(&x, &y)| (x as f64 - y as f64).powi(2))
+        .sum::<f64>()
+        / a.len() as f64;
     if mse == 0.0 {
         f64::INFINITY
     } else {
@@ -95,7 +100,13 @@ pub fn compare(a: &Film, b: &Film) -> Agreement {
         })
         .count() as f64
         / n;
-    let steps = a.steps.iter().zip(&b.steps).filter(|(&x, &y)| x.abs_diff(y) <= STEPS_TOL).count() as f64 / n;
+    let steps = a
+        .steps
+        .iter()
+        .zip(&b.steps)
+        .filter(|(&x, &y)| x.abs_diff(y) <= STEPS_TOL)
+        .count() as f64
+        / n;
     let normal = a
         .normal
         .iter()
@@ -124,9 +135,20 @@ pub fn at_size(scene: &Scene, w: u32, h: u32) -> RenderSettings {
 pub fn cpu_vs_gpu(gpu: &mut GpuRenderer, name: &str, scene: &Scene, accel: AccelKind, s: &RenderSettings) -> Agreement {
     let sdf = scene.compile(accel).unwrap_or_else(|e| panic!("{name}: {e}"));
     let t = std::time::Instant::now();
-    let (cpu, _) = render(scene, &sdf, s, &RenderOptions { aovs: true, ..Default::default() }).unwrap();
+    let (cpu, _) = render(
+        scene,
+        &sdf,
+        s,
+        &RenderOptions {
+            aovs: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let cpu_s = t.elapsed().as_secs_f64();
-    let (film, stats) = gpu.render(scene, &sdf, s, true).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let (film, stats) = gpu
+        .render(scene, &sdf, s, true)
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
     let a = compare(&cpu, &film);
     eprintln!(
         "{name} ({accel}, {}x{}, {} spp): {a}; CPU {:.0} ms, GPU frame {:.0} ms (upload {:.1} ms, readback {:.1} ms)",
@@ -153,7 +175,9 @@ pub fn write_diff(name: &str, cpu: &Film, gpu: &Film) {
     let _ = b.save(dir.join(format!("{name}-gpu.png")));
     let diff = image::RgbImage::from_fn(cpu.width, cpu.height, |x, y| {
         let (p, q) = (a.get_pixel(x, y).0, b.get_pixel(x, y).0);
-        image::Rgb(std::array::from_fn(|c| ((p[c] as i32 - q[c] as i32).unsigned_abs() * 8).min(255) as u8))
+        image::Rgb(std::array::from_fn(|c| {
+            ((p[c] as i32 - q[c] as i32).unsigned_abs() * 8).min(255) as u8
+        }))
     });
     let _ = diff.save(dir.join(format!("{name}-diff.png")));
     eprintln!("{name}: images in {}", dir.display());

@@ -326,3 +326,52 @@ fn supersampling_averages_a_stratified_grid() {
         film.color[0]
     );
 }
+
+#[test]
+fn over_relaxation_keeps_the_depth() {
+    let (root, _) = depth_scene();
+    let scene = scene_of(
+        root,
+        Camera {
+            position: Vec3::new(0.5, 1.0, -6.0),
+            look_at: Vec3::new(0.0, 0.0, 0.5),
+            ..Default::default()
+        },
+    );
+    let plain = settings(64, 48);
+    let relaxed = RenderSettings {
+        over_relaxation: 1.6,
+        ..plain
+    };
+    let (a, _) = run(&scene, &plain, 0);
+    let (b, _) = run(&scene, &relaxed, 0);
+    let agree = a
+        .depth
+        .iter()
+        .zip(&b.depth)
+        .filter(|(x, y)| (x.is_infinite() && y.is_infinite()) || (*x - *y).abs() <= 1e-3 * x.abs())
+        .count();
+    assert!(
+        agree as f64 >= 0.995 * a.depth.len() as f64,
+        "{agree} of {} depths agree",
+        a.depth.len()
+    );
+}
+
+#[test]
+fn a_lipschitz_bound_above_one_scales_the_step() {
+    let sdf = crate::compile::CompiledSdf::new(&Sdf::sphere(1.0)).unwrap();
+    let mut m = Marcher::new(&sdf, 64, 10.0, 1.0);
+    assert_eq!(m.step_scale, 1.0);
+    // A field claiming L = 2 must step half as far: twice the steps to reach the sphere head-on.
+    let ray = Ray {
+        origin: Vec3::new(0.0, 0.0, -5.0),
+        dir: Vec3::Z,
+    };
+    let fp = Footprint { angle: 0.0, size: 1e-4 };
+    let h1 = m.march(&ray, &fp, &mut Default::default());
+    m.step_scale = 0.5;
+    let h2 = m.march(&ray, &fp, &mut Default::default());
+    assert!(h1.hit && h2.hit && (h1.t - 4.0).abs() < 1e-3 && (h2.t - 4.0).abs() < 1e-3);
+    assert!(h2.steps > h1.steps, "{} vs {}", h2.steps, h1.steps);
+}
