@@ -23,7 +23,7 @@ pub const SIZE: (u32, u32) = (800, 500);
 
 const FAMILY: &str = "sans-serif";
 
-const PALETTE: [RGBColor; 8] = [
+const PALETTE: [RGBColor; 12] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -32,7 +32,13 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
     RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+    RGBColor(0, 0, 128),
+    RGBColor(128, 0, 0),
 ];
+
+const GREY: RGBColor = RGBColor(170, 170, 170);
 
 fn register_font() -> Result<(), BenchError> {
     static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
@@ -381,7 +387,18 @@ macro_rules! lines_body {
     // $l: a `Lines`; $xr, $yr: the axis ranges; $xf, $yf: the label formatters.
     ($root:expr, $l:expr, $xr:expr, $yr:expr, $xf:expr, $yf:expr) => {{
         let l: &Lines = $l;
-        let mut chart = ChartBuilder::on($root)
+        // The legend goes in a column at the right, beside the plot, so it never hides a line.
+        let mut entries: Vec<(String, RGBColor, u32)> = Vec::new();
+        if l.diagonal {
+            entries.push(("ideal".into(), GREY, 1));
+        }
+        for (i, s) in l.series.iter().enumerate() {
+            entries.push((s.name.clone(), PALETTE[i % PALETTE.len()], 2));
+        }
+        let longest = entries.iter().map(|e| e.0.chars().count()).max().unwrap_or(0) as u32;
+        let (w, _) = $root.dim_in_pixel();
+        let (plot, side) = $root.split_horizontally(w - (44 + 8 * longest).clamp(110, w / 3));
+        let mut chart = ChartBuilder::on(&plot)
             .caption(l.title, (FAMILY, 20))
             .margin(16)
             .x_label_area_size(44)
@@ -400,26 +417,18 @@ macro_rules! lines_body {
             .draw()?;
         if l.diagonal {
             let d: Vec<(f64, f64)> = l.xs.iter().map(|&x| (x, x)).collect();
-            chart
-                .draw_series(LineSeries::new(d, RGBColor(170, 170, 170).stroke_width(1)))?
-                .label("ideal")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(170, 170, 170)));
+            chart.draw_series(LineSeries::new(d, GREY.stroke_width(1)))?;
         }
         for (i, s) in l.series.iter().enumerate() {
             let color = PALETTE[i % PALETTE.len()];
-            chart
-                .draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))?
-                .label(s.name.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            chart.draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))?;
             chart.draw_series(s.points.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font((FAMILY, 13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
+        for (row, (name, color, width)) in entries.iter().enumerate() {
+            let y = 60 + 22 * row as i32;
+            side.draw(&PathElement::new(vec![(4, y), (28, y)], color.stroke_width(*width)))?;
+            side.draw(&Text::new(name.clone(), (36, y - 8), (FAMILY, 13).into_font()))?;
+        }
     }};
 }
 
