@@ -1,7 +1,9 @@
-//! Renders a scene on the CPU and the GPU and prints both times, the
-//! agreement, and the GPU's per-frame times.
+//! The GPU benchmark entry point (what `raymarch bench --backend gpu` will
+//! call): shader compile, scene upload, and per-frame times from
+//! [`GpuRenderer::time_frames`]; optionally the CPU backend's frame beside them.
 //!
-//! cargo run --release -p raymarch-gpu --example gpu_bench -- SCENE.json [--size WxH] [--accel naive|bvh] [--runs N] [--gen FAMILY:N:SEED] [--no-cpu] [--markdown]
+//! cargo run --release -p raymarch-gpu --example gpu_bench -- SCENE.json | --gen FAMILY:N:SEED
+//!     [--size WxH] [--accel naive|bvh] [--runs N] [--no-cpu] [--markdown]
 
 use raymarch::accel::AccelKind;
 use raymarch::render::{render, RenderOptions};
@@ -80,7 +82,6 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         None
     };
     let mut gpu = GpuRenderer::new()?;
-    let (_, one) = gpu.render(&scene, &sdf, &s, false)?;
     let times = gpu.time_frames(&scene, &sdf, &s, runs)?;
     let mut frames = times.frames.clone();
     let frame = median(&mut frames);
@@ -109,9 +110,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         println!("upload    {:.2} ms", times.upload_seconds * 1e3);
         println!("warm-up   {:.2} ms (first frame, untimed)", times.warm_up_seconds * 1e3);
         println!(
-            "frame     {:.2} ms median of {runs} (wall, submit to done; {} dispatches)",
-            frame * 1e3,
-            one.dispatches
+            "frame     {:.2} ms median of {runs} (wall, submit to done)",
+            frame * 1e3
         );
         if let Some(g) = gpu_frame {
             println!("gpu       {:.2} ms median (timestamps)", g * 1e3);

@@ -1,10 +1,10 @@
 //! # raymarch-gpu
 //!
-//! The GPU backend of raymarch: the [`CompiledSdf`] is uploaded as it is
+//! The GPU backend of raymarch: the [`CompiledSdf`](raymarch::compile::CompiledSdf) is uploaded as it is
 //! (nodes, links, accelerators, BVH), and one WGSL compute kernel sphere
 //! traces every pixel with the same camera, marching, shading and AOVs as
 //! the CPU renderer ([`raymarch::render::render`]). The result is the same
-//! [`Film`], linear colour included, so PNG and EXR output are shared.
+//! [`Film`](raymarch::render::Film), linear colour included, so PNG and EXR output are shared.
 //!
 //! ```
 //! use raymarch::accel::AccelKind;

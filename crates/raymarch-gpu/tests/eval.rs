@@ -62,7 +62,7 @@ fn check(name: &str, sdf: &CompiledSdf, pts: &[Vec3]) {
         if d.is_finite() {
             worst = worst.max(err / (1.0 + d.abs()));
         }
-        if !(same(o.distance, d) && same(o.surface_distance, ds)) || !mat_ok {
+        if !(same(o.distance, d) && same(o.surface_distance, ds) && mat_ok) {
             bad.push(format!(
                 "at {p:?}: gpu d={} ds={} color={:?}, cpu d={d} ds={ds} color={:?}",
                 o.distance, o.surface_distance, o.color, m.color

@@ -103,13 +103,12 @@ fn kdtree_corrupt_scenes_and_bad_settings_are_errors() {
     bad.links[0] = n + 5;
     let e = g
         .render(&scene, &bad, &s, false)
-        .err()
-        .expect("a corrupt link is refused");
+        .expect_err("a corrupt link is refused");
     assert!(matches!(e, GpuError::InvalidScene(_)), "{e}");
 
     let ok = scene.compile(AccelKind::Naive).unwrap();
     let mut zero = s;
     zero.width = 0;
-    let e = g.render(&scene, &ok, &zero, false).err().expect("width 0 is refused");
+    let e = g.render(&scene, &ok, &zero, false).expect_err("width 0 is refused");
     assert!(e.to_string().contains("render.width"), "{e}");
 }
