@@ -1,5 +1,5 @@
 // The evaluator's memory in private arrays: one set per invocation, shared
-// by eval_d and eval_m (never active together), zero-initialised once per
+// by the two evaluators (never active together), zero-initialised once per
 // invocation. Both evaluators are called from one place each in the render
 // kernel, so a driver that inlines everything inlines each once.
 
