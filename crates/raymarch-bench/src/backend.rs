@@ -1,15 +1,16 @@
-//! Who renders the frames: the CPU renderer now; a GPU backend plugs in as
-//! another [`Backend`].
+//! Who renders the frames: the CPU renderer ([`CpuBackend`]) or the wgpu
+//! compute kernel ([`GpuBackend`]).
 //!
-//! A backend gets each compiled scene once ([`Backend::prepare`], where a
+//! A backend gets each compiled scene once ([`Backend::prepare`], where the
 //! GPU backend uploads its buffers) and then renders frames of it
-//! ([`Backend::frame`]), reporting what it did as a [`RenderStats`]. Counts a
+//! ([`Backend::frame`]), reporting what it did as a [`Frame`]. Counts a
 //! backend cannot measure stay zero.
 
 use crate::BenchError;
 use raymarch::compile::CompiledSdf;
 use raymarch::render::{self, RenderOptions, RenderSettings, RenderStats};
 use raymarch::scene::Scene;
+use raymarch_gpu::{GpuError, GpuRenderer, GpuScene};
 
 /// One frame to render.
 #[derive(Clone, Copy)]
@@ -24,6 +25,15 @@ pub struct Job<'a> {
     pub threads: usize,
 }
 
+/// What one timed frame did.
+#[derive(Clone, Debug, Default)]
+pub struct Frame {
+    /// Rays, steps, evaluations, time by phase; `wall_seconds` is the frame time.
+    pub stats: RenderStats,
+    /// The frame as the device's timestamps measure it (GPU adapters with timestamp queries).
+    pub device_seconds: Option<f64>,
+}
+
 /// A renderer that the harness can time.
 pub trait Backend {
     /// Short name: `cpu`, `gpu`.
@@ -32,11 +42,15 @@ pub trait Backend {
     fn device(&self) -> String;
     /// Whether the thread count changes anything (false for a GPU).
     fn uses_threads(&self) -> bool;
+    /// Seconds spent once when the backend started (the GPU's shader and
+    /// pipeline compilation), reported apart from every frame.
+    fn setup_seconds(&self) -> f64;
     /// Gets ready to render frames of `job`'s scene; returns the seconds
-    /// spent (a GPU backend's upload), reported apart from frame time.
+    /// spent (the GPU upload), reported apart from frame time. A scene the
+    /// backend cannot render is [`BenchError::Unsupported`]: the case is skipped.
     fn prepare(&mut self, job: &Job) -> Result<f64, BenchError>;
-    /// Renders one frame; `wall_seconds` of the result is the frame time.
-    fn frame(&mut self, job: &Job) -> Result<RenderStats, BenchError>;
+    /// Renders one frame of the prepared scene.
+    fn frame(&mut self, job: &Job) -> Result<Frame, BenchError>;
 }
 
 /// The backends the command line accepts.
@@ -45,6 +59,11 @@ pub enum BackendKind {
     /// The CPU renderer of the `raymarch` crate, tiles on a rayon pool.
     #[default]
     Cpu,
+    /// The wgpu compute kernel of `raymarch-gpu`, on the best adapter (a
+    /// software driver such as lavapipe included).
+    Gpu,
+    /// A hardware GPU when there is one, else the CPU ([`raymarch_gpu::open_hardware`]).
+    Auto,
 }
 
 impl BackendKind {
@@ -52,13 +71,30 @@ impl BackendKind {
     pub fn name(self) -> &'static str {
         match self {
             BackendKind::Cpu => "cpu",
+            BackendKind::Gpu => "gpu",
+            BackendKind::Auto => "auto",
         }
     }
 
-    /// Starts the backend.
-    pub fn create(self) -> Result<Box<dyn Backend>, BenchError> {
+    /// Starts the backend, and for [`BackendKind::Auto`] says in one line
+    /// which one it picked and why.
+    pub fn create(self) -> Result<(Box<dyn Backend>, Option<String>), BenchError> {
         match self {
-            BackendKind::Cpu => Ok(Box::new(CpuBackend::new())),
+            BackendKind::Cpu => Ok((Box::new(CpuBackend::new()), None)),
+            BackendKind::Gpu => {
+                let gpu = GpuRenderer::new().map_err(|e| BenchError::Render(e.to_string()))?;
+                Ok((Box::new(GpuBackend::new(gpu)), None))
+            }
+            BackendKind::Auto => Ok(match raymarch_gpu::open_hardware() {
+                Ok(gpu) => {
+                    let notice = format!("backend auto: the GPU, {}", gpu.adapter_info());
+                    (Box::new(GpuBackend::new(gpu)), Some(notice))
+                }
+                Err(why) => (
+                    Box::new(CpuBackend::new()),
+                    Some(format!("backend auto: {why}; using the CPU")),
+                ),
+            }),
         }
     }
 }
@@ -68,8 +104,9 @@ impl std::str::FromStr for BackendKind {
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
             "cpu" => Ok(BackendKind::Cpu),
-            "gpu" => Err("the gpu backend is not wired into `raymarch bench` yet; only cpu is available".into()),
-            _ => Err(format!("unknown backend {s:?} (cpu)")),
+            "gpu" => Ok(BackendKind::Gpu),
+            "auto" => Ok(BackendKind::Auto),
+            _ => Err(format!("unknown backend {s:?} (cpu, gpu, auto)")),
         }
     }
 }
@@ -108,11 +145,15 @@ impl Backend for CpuBackend {
         true
     }
 
+    fn setup_seconds(&self) -> f64 {
+        0.0
+    }
+
     fn prepare(&mut self, _job: &Job) -> Result<f64, BenchError> {
         Ok(0.0)
     }
 
-    fn frame(&mut self, job: &Job) -> Result<RenderStats, BenchError> {
+    fn frame(&mut self, job: &Job) -> Result<Frame, BenchError> {
         let opts = RenderOptions {
             threads: job.threads,
             aovs: false,
@@ -120,7 +161,75 @@ impl Backend for CpuBackend {
             ..Default::default()
         };
         render::render(job.scene, job.sdf, job.settings, &opts)
-            .map(|(_, stats)| stats)
+            .map(|(_, stats)| Frame {
+                stats,
+                device_seconds: None,
+            })
             .map_err(|e| BenchError::Render(e.to_string()))
+    }
+}
+
+/// The GPU renderer: the scene uploaded once per case, frames timed from
+/// submit to completion without readback (and by device timestamps when
+/// the adapter has them). Counts stay zero: the kernel does not count.
+pub struct GpuBackend {
+    gpu: GpuRenderer,
+    scene: Option<GpuScene>,
+}
+
+impl GpuBackend {
+    /// A backend on an opened renderer.
+    pub fn new(gpu: GpuRenderer) -> GpuBackend {
+        GpuBackend { gpu, scene: None }
+    }
+}
+
+impl Backend for GpuBackend {
+    fn name(&self) -> &'static str {
+        "gpu"
+    }
+
+    fn device(&self) -> String {
+        self.gpu.adapter_info()
+    }
+
+    fn uses_threads(&self) -> bool {
+        false
+    }
+
+    fn setup_seconds(&self) -> f64 {
+        self.gpu.compile_seconds()
+    }
+
+    fn prepare(&mut self, job: &Job) -> Result<f64, BenchError> {
+        self.scene = None;
+        let s = self.gpu.upload(job.scene, job.sdf, job.settings).map_err(|e| match e {
+            GpuError::Unsupported(_) | GpuError::TooDeep { .. } | GpuError::BufferLimit { .. } => {
+                BenchError::Unsupported(e.to_string())
+            }
+            e => BenchError::Render(e.to_string()),
+        })?;
+        let seconds = s.upload_seconds();
+        self.scene = Some(s);
+        Ok(seconds)
+    }
+
+    fn frame(&mut self, job: &Job) -> Result<Frame, BenchError> {
+        let s = self
+            .scene
+            .as_ref()
+            .ok_or_else(|| BenchError::Render("frame before prepare".into()))?;
+        let (wall, device) = self.gpu.time_frame(s).map_err(|e| BenchError::Render(e.to_string()))?;
+        Ok(Frame {
+            stats: RenderStats {
+                width: job.settings.width,
+                height: job.settings.height,
+                samples: job.settings.samples,
+                accel: job.sdf.accels.kind.to_string(),
+                wall_seconds: wall,
+                ..Default::default()
+            },
+            device_seconds: device,
+        })
     }
 }

@@ -31,8 +31,9 @@
 //! assert!(written.charts.iter().any(|c| c == "frame-time.png"));
 //! ```
 //!
-//! The backend is a [`Backend`]: the CPU renderer now; a GPU renderer plugs
-//! in as another implementation and another [`BackendKind`].
+//! The backend is a [`Backend`]: the CPU renderer ([`CpuBackend`]) or the
+//! GPU kernel ([`GpuBackend`]), chosen by [`BackendKind`]; `auto` takes a
+//! hardware GPU when there is one ([`raymarch_gpu::open_hardware`]).
 #![warn(missing_docs)]
 
 pub mod backend;
@@ -43,10 +44,10 @@ pub mod results;
 mod run;
 pub mod spec;
 
-pub use backend::{Backend, BackendKind, CpuBackend, Job};
+pub use backend::{Backend, BackendKind, CpuBackend, Frame, GpuBackend, Job};
 pub use machine::Machine;
-pub use results::{Case, Counts, PhasesMs, Results, Summary};
-pub use run::{object_count, run, BenchConfig, Progress, DEFAULT_SIZE};
+pub use results::{Case, Counts, PhasesMs, Results, Skipped, Summary};
+pub use run::{object_count, run, run_on, BenchConfig, Progress, DEFAULT_SIZE};
 pub use spec::{parse_size, FrameSize, SceneSpec};
 
 use std::path::{Path, PathBuf};
@@ -60,6 +61,9 @@ pub enum BenchError {
     /// A scene did not load or compile.
     #[error("scene {0}: {1}")]
     Scene(String, String),
+    /// The backend cannot render this scene (the case is skipped).
+    #[error("unsupported: {0}")]
+    Unsupported(String),
     /// A frame did not render.
     #[error("render failed: {0}")]
     Render(String),

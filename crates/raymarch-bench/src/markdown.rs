@@ -6,7 +6,7 @@ use crate::results::{Case, PhasesMs, Results};
 use std::fmt::Write;
 
 /// Columns of the main table, in order.
-pub const MAIN_COLUMNS: [&str; 15] = [
+pub const MAIN_COLUMNS: [&str; 17] = [
     "scene",
     "objects",
     "accel",
@@ -14,9 +14,11 @@ pub const MAIN_COLUMNS: [&str; 15] = [
     "median ms",
     "min ms",
     "max ms",
+    "device ms",
     "load ms",
     "compile ms",
     "accel build ms",
+    "upload ms",
     "rays",
     "steps",
     "evals",
@@ -68,9 +70,11 @@ pub fn main_row(c: &Case) -> Vec<String> {
         m(c.frame_ms.median),
         m(c.frame_ms.min),
         m(c.frame_ms.max),
+        c.device_ms.map_or("–".into(), |d| m(d.median)),
         m(c.load_ms),
         m(c.compile_ms),
         m(c.accel_build_ms),
+        m(c.prepare_ms),
         c.counts.rays().to_string(),
         c.counts.steps().to_string(),
         c.counts.evals.to_string(),
@@ -103,6 +107,9 @@ pub fn render(r: &Results) -> String {
     let _ = writeln!(out, "- OS: {}", m.os);
     let _ = writeln!(out, "- Load average at the start (1, 5, 15 min): {}", m.load_average);
     let _ = writeln!(out, "- Backend: {} on {}", s.backend, s.device);
+    if s.setup_ms > 0.0 {
+        let _ = writeln!(out, "- Shader and pipeline compile: {:.1} ms (once)", s.setup_ms);
+    }
     let _ = writeln!(
         out,
         "- Frames: {size}, {samples} spp; {} warm-up and {} timed per case ({} build)",
@@ -118,11 +125,18 @@ pub fn render(r: &Results) -> String {
     }
     out.push_str(
         "\nFrame time is wall-clock time per frame (median, fastest and slowest of the timed runs). \
-         Loading, compiling and building the accelerator happen once per scene and accelerator, outside the frame time. \
+         On the GPU it runs from submit to completion, without readback; device ms is the median by the device's timestamps. \
+         Loading, compiling, building the accelerator and the GPU upload happen once per scene and accelerator, outside the frame time. \
          Objects are the primitives of the compiled scene, the ground plane included. \
          Rays and steps count primary and shadow rays; evals are primitive distance evaluations in every phase \
          (marching, normals, shadows, AO); visits are accelerator nodes visited; evals/ray = evals / rays.\n",
     );
+    if !r.skipped.is_empty() {
+        out.push_str("\nSkipped (the backend cannot render them):\n\n");
+        for k in &r.skipped {
+            let _ = writeln!(out, "- {} {}: {}", k.scene, k.accel, k.reason);
+        }
+    }
     out.push_str("\n## Time by phase\n\n");
     let header: Vec<String> = PHASE_COLUMNS.iter().map(|s| s.to_string()).collect();
     row(&mut out, &header);

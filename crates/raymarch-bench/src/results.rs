@@ -18,6 +18,9 @@ pub struct Results {
     pub settings: RunSettings,
     /// One entry per scene × accelerator × thread count, in the order run.
     pub cases: Vec<Case>,
+    /// Scene × accelerator pairs the backend could not render, and why.
+    #[serde(default)]
+    pub skipped: Vec<Skipped>,
     /// Chart files written beside `results.json` (SVG and PNG), relative names.
     #[serde(default)]
     pub charts: Vec<String>,
@@ -26,16 +29,30 @@ pub struct Results {
 /// The settings shared by every case.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunSettings {
-    /// Backend name (`cpu`).
+    /// Backend name (`cpu`, `gpu`).
     pub backend: String,
     /// The device the backend ran on.
     pub device: String,
+    /// The backend's one-time setup (the GPU's shader compile), ms.
+    #[serde(default)]
+    pub setup_ms: f64,
     /// Image size for every scene, or `None` when each scene used its own.
     pub size: Option<[u32; 2]>,
     /// Frames rendered and thrown away before timing, per case.
     pub warmup: usize,
     /// Timed frames per case.
     pub runs: usize,
+}
+
+/// A case the backend could not render (e.g. a mesh on the GPU).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Skipped {
+    /// Short scene name.
+    pub scene: String,
+    /// Accelerator.
+    pub accel: String,
+    /// The backend's reason.
+    pub reason: String,
 }
 
 /// Minimum, median and maximum of the timed frames, in milliseconds.
@@ -160,10 +177,13 @@ pub struct Case {
     pub compile_ms: f64,
     /// Building the accelerator over the compiled nodes, ms.
     pub accel_build_ms: f64,
-    /// The backend's preparation (a GPU upload; 0 on the CPU), ms.
+    /// The backend's preparation per case (the GPU upload; 0 on the CPU), ms.
     pub prepare_ms: f64,
     /// Frame time over the timed runs, ms.
     pub frame_ms: Summary,
+    /// The same frames by the device's timestamps, ms (GPU adapters with timestamp queries).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub device_ms: Option<Summary>,
     /// Every timed frame, ms, in order.
     pub runs_ms: Vec<f64>,
     /// Time by phase (thread-ms, mean over the runs).

@@ -1,8 +1,8 @@
 //! Running every scene × accelerator × thread count.
 
-use crate::backend::{BackendKind, Job};
+use crate::backend::{Backend, BackendKind, Job};
 use crate::machine::Machine;
-use crate::results::{Case, Counts, PhasesMs, Results, RunSettings, Summary, FORMAT};
+use crate::results::{Case, Counts, PhasesMs, Results, RunSettings, Skipped, Summary, FORMAT};
 use crate::spec::SceneSpec;
 use crate::BenchError;
 use raymarch::accel::AccelKind;
@@ -113,13 +113,31 @@ fn ratio(a: u64, b: u64) -> f64 {
     }
 }
 
-/// Runs the benchmark; `progress` hears of each case as it starts.
+/// Runs the benchmark on a new backend of `config.backend`; `progress`
+/// hears of each case as it starts.
 pub fn run(config: &BenchConfig, progress: &mut dyn FnMut(Progress)) -> Result<Results, BenchError> {
+    let (mut backend, _) = config.backend.create()?;
+    run_on(config, backend.as_mut(), progress)
+}
+
+/// [`run`] on a backend the caller started (`config.backend` is ignored).
+/// A backend that ignores threads runs each scene and accelerator once.
+/// Cases the backend cannot render are listed in [`Results::skipped`].
+pub fn run_on(
+    config: &BenchConfig,
+    backend: &mut dyn Backend,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<Results, BenchError> {
     config.check()?;
     let machine = Machine::detect(&config.command_line);
-    let mut backend = config.backend.create()?;
-    let total = config.cases();
+    let thread_counts = if backend.uses_threads() {
+        config.threads.clone()
+    } else {
+        vec![0]
+    };
+    let total = config.scenes.len() * config.accels.len() * thread_counts.len();
     let mut cases = Vec::with_capacity(total);
+    let mut skipped = Vec::new();
     for spec in &config.scenes {
         let loaded = spec.load()?;
         let mut settings = loaded.scene.render;
@@ -145,10 +163,14 @@ pub fn run(config: &BenchConfig, progress: &mut dyn FnMut(Progress)) -> Result<R
             sdf.build_accels(accel);
             let build = t.elapsed().as_secs_f64();
             let objects = object_count(&sdf);
-            for &threads in &config.threads {
-                let label = format!("{} {accel} {threads}t", loaded.name);
+            for &threads in &thread_counts {
+                let label = if backend.uses_threads() {
+                    format!("{} {accel} {threads}t", loaded.name)
+                } else {
+                    format!("{} {accel}", loaded.name)
+                };
                 progress(Progress {
-                    done: cases.len(),
+                    done: cases.len() + skipped.len(),
                     total,
                     case: &label,
                 });
@@ -158,13 +180,27 @@ pub fn run(config: &BenchConfig, progress: &mut dyn FnMut(Progress)) -> Result<R
                     settings: &settings,
                     threads,
                 };
-                let prepare = backend.prepare(&job)?;
+                let prepare = match backend.prepare(&job) {
+                    Ok(s) => s,
+                    Err(BenchError::Unsupported(reason)) => {
+                        skipped.push(Skipped {
+                            scene: loaded.name.clone(),
+                            accel: accel.to_string(),
+                            reason,
+                        });
+                        continue;
+                    }
+                    Err(e) => return Err(e),
+                };
                 for _ in 0..config.warmup {
                     backend.frame(&job)?;
                 }
                 let mut frames: Vec<RenderStats> = Vec::with_capacity(config.runs);
+                let mut device_ms = Vec::new();
                 for _ in 0..config.runs {
-                    frames.push(backend.frame(&job)?);
+                    let f = backend.frame(&job)?;
+                    device_ms.extend(f.device_seconds.map(ms));
+                    frames.push(f.stats);
                 }
                 let runs_ms: Vec<f64> = frames.iter().map(|f| ms(f.wall_seconds)).collect();
                 let mut phases = Phases::default();
@@ -198,6 +234,7 @@ pub fn run(config: &BenchConfig, progress: &mut dyn FnMut(Progress)) -> Result<R
                     accel_build_ms: ms(build),
                     prepare_ms: ms(prepare),
                     frame_ms: Summary::of(&runs_ms),
+                    device_ms: (device_ms.len() == runs_ms.len()).then(|| Summary::of(&device_ms)),
                     runs_ms,
                     phases_ms: PhasesMs {
                         primary: phases.primary * k,
@@ -224,11 +261,13 @@ pub fn run(config: &BenchConfig, progress: &mut dyn FnMut(Progress)) -> Result<R
         settings: RunSettings {
             backend: backend.name().to_string(),
             device: backend.device(),
+            setup_ms: ms(backend.setup_seconds()),
             size: config.size.map(|(w, h)| [w, h]),
             warmup: config.warmup,
             runs: config.runs,
         },
         cases,
+        skipped,
         charts: Vec::new(),
     })
 }

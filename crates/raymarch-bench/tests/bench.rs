@@ -191,14 +191,18 @@ fn markdown_tables_match_the_json() {
 }
 
 #[test]
-fn the_gpu_backend_is_refused_with_a_reason_and_others_are_unknown() {
-    let e = "gpu".parse::<raymarch_bench::BackendKind>().unwrap_err();
-    assert!(e.contains("only cpu"), "{e}");
-    assert!("tpu".parse::<raymarch_bench::BackendKind>().is_err());
-    assert_eq!(
-        "cpu".parse::<raymarch_bench::BackendKind>(),
-        Ok(raymarch_bench::BackendKind::Cpu)
-    );
+fn backend_names_parse_and_unknown_ones_list_the_choices() {
+    use raymarch_bench::BackendKind;
+    for (name, kind) in [
+        ("cpu", BackendKind::Cpu),
+        ("gpu", BackendKind::Gpu),
+        ("auto", BackendKind::Auto),
+    ] {
+        assert_eq!(name.parse::<BackendKind>(), Ok(kind));
+        assert_eq!(kind.name(), name);
+    }
+    let e = "tpu".parse::<BackendKind>().unwrap_err();
+    assert!(e.contains("cpu, gpu, auto"), "{e}");
 }
 
 #[test]

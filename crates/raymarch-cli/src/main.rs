@@ -5,6 +5,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use raymarch::accel::AccelKind;
 use raymarch::render::{self, film, RenderError, RenderOptions};
 use raymarch::scene::{self, Scene};
+use raymarch_gpu::{GpuError, GpuRenderer};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -66,9 +67,11 @@ struct BenchArgs {
     /// Worker thread counts, 0 for every core (default: 1 and every core)
     #[arg(long, num_args = 1..)]
     threads: Vec<usize>,
-    /// Who renders: cpu (a gpu backend is planned)
-    #[arg(long, default_value = "cpu")]
-    backend: raymarch_bench::BackendKind,
+    /// Who renders: cpu, gpu (the best adapter, software drivers such as lavapipe included), or auto
+    /// (a hardware GPU when there is one, else the CPU, said in one line). On the GPU the thread
+    /// counts do not apply and the default accelerators are naive and bvh
+    #[arg(long, value_enum, default_value = "cpu")]
+    backend: BackendArg,
     /// Frame size WxH for every scene, or `scene` for each scene's own
     #[arg(long, value_name = "WxH", default_value = "320x180", value_parser = raymarch_bench::parse_size)]
     size: raymarch_bench::FrameSize,
@@ -102,9 +105,13 @@ struct RenderArgs {
     /// Samples per pixel, on a stratified grid (overrides the scene)
     #[arg(long)]
     samples: Option<u32>,
-    /// Worker threads (default: every core)
+    /// Worker threads of the CPU backend (default: every core)
     #[arg(long, default_value_t = 0)]
     threads: usize,
+    /// Who renders: cpu, gpu (the best adapter, software drivers such as lavapipe included), or auto
+    /// (a hardware GPU when there is one and the scene fits it, else the CPU, said in one line)
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: BackendArg,
     /// Accelerator for large unions (overrides the scene)
     #[arg(long, value_enum)]
     accel: Option<AccelArg>,
@@ -132,6 +139,39 @@ struct RenderArgs {
     /// No progress bar
     #[arg(short, long)]
     quiet: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum BackendArg {
+    Cpu,
+    Gpu,
+    Auto,
+}
+
+impl From<BackendArg> for raymarch_bench::BackendKind {
+    fn from(b: BackendArg) -> Self {
+        match b {
+            BackendArg::Cpu => raymarch_bench::BackendKind::Cpu,
+            BackendArg::Gpu => raymarch_bench::BackendKind::Gpu,
+            BackendArg::Auto => raymarch_bench::BackendKind::Auto,
+        }
+    }
+}
+
+/// Why `--backend auto` did not take the GPU, in a few words.
+fn why_not_gpu(e: &GpuError) -> String {
+    match e {
+        GpuError::NoAdapter(_) => "no GPU adapter found".into(),
+        e => e.to_string(),
+    }
+}
+
+/// The GPU errors that mean "this scene or setting, on this device": `auto` then renders on the CPU.
+fn gpu_cannot_render(e: &GpuError) -> bool {
+    matches!(
+        e,
+        GpuError::Unsupported(_) | GpuError::TooDeep { .. } | GpuError::BufferLimit { .. }
+    )
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -313,6 +353,22 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
         }
         bar.set_position(done);
     };
+    let notice = |msg: String| {
+        if !a.quiet {
+            eprintln!("{msg}");
+        }
+    };
+    let mut gpu = match a.backend {
+        BackendArg::Cpu => None,
+        BackendArg::Gpu => Some(GpuRenderer::new().map_err(failure)?),
+        BackendArg::Auto => match raymarch_gpu::open_hardware() {
+            Ok(g) => Some(g),
+            Err(e) => {
+                notice(format!("backend auto: {}; rendering on the CPU", why_not_gpu(&e)));
+                None
+            }
+        },
+    };
     let opts = RenderOptions {
         threads: a.threads,
         aovs: a.depth.is_some() || a.normals.is_some() || a.steps.is_some(),
@@ -320,14 +376,60 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
         progress: Some(&progress),
         cancel: Some(&cancel),
     };
-    let result = render::render(&scene, &sdf, &settings, &opts);
-    bar.finish_and_clear();
-    let (film, stats) = match result {
-        Ok(r) => r,
-        Err(RenderError::Cancelled) if timed_out.load(Ordering::SeqCst) => return Err(timeout()),
-        Err(e @ (RenderError::Settings(..) | RenderError::Camera(..))) => return Err(bad_input(e)),
-        Err(e) => return Err(failure(e)),
+    let render_error = |e: RenderError| match e {
+        RenderError::Cancelled if timed_out.load(Ordering::SeqCst) => timeout(),
+        e @ (RenderError::Settings(..) | RenderError::Camera(..)) => bad_input(e),
+        e => failure(e),
     };
+    let mut gpu_result = None;
+    if let Some(g) = gpu.as_mut() {
+        match g.render_with(&scene, &sdf, &settings, &opts) {
+            Ok(r) => {
+                if a.backend == BackendArg::Auto {
+                    notice(format!("backend auto: the GPU, {}", g.adapter_info()));
+                }
+                gpu_result = Some(r);
+            }
+            Err(e) if a.backend == BackendArg::Auto && gpu_cannot_render(&e) => {
+                notice(format!("backend auto: {e}; rendering on the CPU"));
+            }
+            Err(GpuError::Settings(e)) => {
+                bar.finish_and_clear();
+                return Err(render_error(e));
+            }
+            Err(e) => {
+                bar.finish_and_clear();
+                return Err(failure(e));
+            }
+        }
+    }
+    // (film, stats as JSON, a one-line summary of who rendered it and how long it took)
+    let backend = if gpu_result.is_some() { "gpu" } else { "cpu" };
+    let (film, stats, summary) = match gpu_result {
+        Some((film, st)) => {
+            let summary = format!(
+                "gpu {}, {}: {:.3} s (frame {:.1} ms, upload {:.1} ms, shader compile {:.0} ms)",
+                st.adapter,
+                st.accel,
+                st.frame_seconds + st.readback_seconds,
+                st.frame_seconds * 1e3,
+                st.upload_seconds * 1e3,
+                st.compile_seconds * 1e3
+            );
+            (film, serde_json::to_value(&st).expect("stats serialize"), summary)
+        }
+        None => {
+            let result = render::render(&scene, &sdf, &settings, &opts);
+            bar.finish_and_clear();
+            let (film, st) = result.map_err(render_error)?;
+            let summary = format!("{} threads, {}: {:.3} s", st.threads, st.accel, st.wall_seconds);
+            (film, serde_json::to_value(&st).expect("stats serialize"), summary)
+        }
+    };
+    bar.finish_and_clear();
+    if timed_out.load(Ordering::SeqCst) {
+        return Err(timeout());
+    }
     film.write_png(&a.output).map_err(failure)?;
     if let Some(p) = &a.depth {
         film.write_depth_exr(p).map_err(failure)?;
@@ -342,6 +444,7 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
         let json = serde_json::json!({
             "scene": a.scene.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "built-in showcase".into()),
             "nodes": sdf.nodes.len(),
+            "backend": backend,
             "stats": stats,
         });
         film::write_bytes_atomic(
@@ -352,14 +455,11 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
     }
     if !a.quiet {
         eprintln!(
-            "{}: {}x{}, {} spp, {} threads, {}: {:.3} s",
+            "{}: {}x{}, {} spp, {summary}",
             a.output.display(),
             settings.width,
             settings.height,
             settings.samples,
-            stats.threads,
-            stats.accel,
-            stats.wall_seconds
         );
     }
     Ok(())
@@ -403,11 +503,20 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Failure> {
             given
         }
     }
+    let (mut backend, notice) = raymarch_bench::BackendKind::from(a.backend).create().map_err(failure)?;
+    if let Some(n) = notice.filter(|_| !a.quiet) {
+        eprintln!("{n}");
+    }
+    let default_accels = if backend.name() == "gpu" {
+        vec![AccelKind::Naive, AccelKind::Bvh]
+    } else {
+        defaults.accels
+    };
     let config = raymarch_bench::BenchConfig {
         scenes: or(a.scenes, defaults.scenes),
-        accels: or(a.accel.into_iter().map(AccelKind::from).collect(), defaults.accels),
+        accels: or(a.accel.into_iter().map(AccelKind::from).collect(), default_accels),
         threads: or(a.threads, defaults.threads),
-        backend: a.backend,
+        backend: a.backend.into(),
         size: a.size,
         warmup: a.warmup,
         runs: a.runs,
@@ -424,7 +533,8 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Failure> {
     bar.set_style(
         ProgressStyle::with_template("[{elapsed_precise}] {wide_bar} {pos}/{len} {msg}").expect("valid template"),
     );
-    let results = raymarch_bench::run(&config, &mut |p: raymarch_bench::Progress| {
+    let results = raymarch_bench::run_on(&config, backend.as_mut(), &mut |p: raymarch_bench::Progress| {
+        bar.set_length(p.total as u64);
         bar.set_position(p.done as u64);
         bar.set_message(p.case.to_string());
     });

@@ -13,6 +13,9 @@ pub enum GpuError {
          the lavapipe software driver) or use the CPU backend"
     )]
     NoAdapter(String),
+    /// Only a software driver was found, and [`crate::GpuOptions::hardware_only`] was asked.
+    #[error("only a software GPU adapter was found ({0})")]
+    SoftwareOnly(String),
     /// The adapter refused to open a device.
     #[error("cannot open a device on {adapter}: {message}")]
     Device {

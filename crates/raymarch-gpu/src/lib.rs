@@ -49,7 +49,7 @@
 //!   or one integrator transition), and a CPU driver's dispatches can be
 //!   split into resumable rounds ([`Stacks::Scratch`]).
 //! - [`GpuRenderer`]: the device and pipeline, uploads, frames, readback,
-//!   benchmarks ([`GpuRenderer::time_frames`]) and point probes
+//!   benchmark frames ([`GpuRenderer::time_frame`]) and point probes
 //!   ([`GpuRenderer::probe`]).
 #![warn(missing_docs)]
 
@@ -87,12 +87,27 @@ pub struct GpuOptions {
     pub max_buffer_bytes: Option<u64>,
     /// Prefer a low-power adapter over a discrete GPU.
     pub low_power: bool,
+    /// Refuse software drivers (lavapipe, llvmpipe, SwiftShader) with
+    /// [`GpuError::SoftwareOnly`], before compiling anything: what
+    /// `--backend auto` asks for, since on the same cores the CPU backend is faster.
+    pub hardware_only: bool,
     /// Where the evaluator keeps its stacks; by default private arrays on a
     /// GPU and a scratch buffer on a CPU driver (lavapipe, llvmpipe).
     pub stacks: Option<Stacks>,
     /// The sizes of those stacks (the default holds every scene up to 32
     /// levels of nesting).
     pub limits: StackLimits,
+}
+
+/// What `--backend auto` opens: a renderer on a hardware GPU, or why not
+/// ([`GpuError::NoAdapter`], or [`GpuError::SoftwareOnly`] when only a
+/// software driver such as lavapipe exists: on the same cores the CPU
+/// backend is faster).
+pub fn open_hardware() -> Result<GpuRenderer, GpuError> {
+    GpuRenderer::with_options(&GpuOptions {
+        hardware_only: true,
+        ..Default::default()
+    })
 }
 
 /// What one GPU render did and how long each part took.
@@ -123,23 +138,6 @@ pub struct GpuStats {
     /// Dispatches, all bands and rounds together (more than `bands` only
     /// with [`Stacks::Scratch`]).
     pub dispatches: u32,
-}
-
-/// Per-frame times of a benchmark ([`GpuRenderer::time_frames`]).
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
-pub struct FrameTimes {
-    /// The adapter.
-    pub adapter: String,
-    /// Shader and pipeline compilation (once per renderer).
-    pub compile_seconds: f64,
-    /// Checking and uploading the scene (once per scene).
-    pub upload_seconds: f64,
-    /// The untimed first frame (some drivers finish compiling the pipeline there).
-    pub warm_up_seconds: f64,
-    /// Wall-clock seconds of each timed frame, submit to completion, no readback.
-    pub frames: Vec<f64>,
-    /// Device timestamps of each timed frame, when available.
-    pub gpu_frames: Option<Vec<f64>>,
 }
 
 /// The distance and material at one point, as the GPU evaluates them ([`GpuRenderer::probe`]).

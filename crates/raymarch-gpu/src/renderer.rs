@@ -3,12 +3,13 @@
 
 use crate::layout::{self, GpuPixel, Params, StackLimits};
 use crate::upload::{bases, Buffers, GpuScene};
-use crate::{shader, FrameTimes, GpuError, GpuOptions, GpuStats, Probe, Stacks, MAX_SCRATCH_SLOTS, STEP_BUDGET};
+use crate::{shader, GpuError, GpuOptions, GpuStats, Probe, Stacks, MAX_SCRATCH_SLOTS, STEP_BUDGET};
 use bytemuck::Zeroable;
 use raymarch::accel::AccelKind;
 use raymarch::compile::CompiledSdf;
-use raymarch::render::{Film, RenderSettings};
+use raymarch::render::{Film, RenderError, RenderOptions, RenderSettings};
 use raymarch::scene::Scene;
+use std::sync::atomic::Ordering;
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::Instant;
 
@@ -103,6 +104,9 @@ impl GpuRenderer {
             Err(e) => request(true).map_err(|_| GpuError::NoAdapter(e.to_string()))?,
         };
         let info = adapter.get_info();
+        if opts.hardware_only && info.device_type == wgpu::DeviceType::Cpu {
+            return Err(GpuError::SoftwareOnly(describe(&info)));
+        }
         let mut limits = adapter.limits();
         if let Some(max) = opts.max_buffer_bytes {
             limits.max_storage_buffer_binding_size = limits.max_storage_buffer_binding_size.min(max);
@@ -234,6 +238,12 @@ impl GpuRenderer {
     /// `llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu)`.
     pub fn adapter_info(&self) -> String {
         describe(&self.info)
+    }
+
+    /// True on a software driver (lavapipe, llvmpipe, SwiftShader): a CPU
+    /// pretending to be a GPU, usually slower than the CPU backend.
+    pub fn is_software(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
     }
 
     /// The device's limits (the adapter's, lowered by [`GpuOptions`]).
@@ -427,11 +437,27 @@ impl GpuRenderer {
 
     /// Renders one frame of an uploaded scene and reads it back.
     pub fn render_uploaded(&mut self, s: &GpuScene, aovs: bool) -> Result<(Film, GpuStats), GpuError> {
+        let opts = RenderOptions {
+            aovs,
+            ..Default::default()
+        };
+        self.render_uploaded_with(s, &opts)
+    }
+
+    /// [`GpuRenderer::render_uploaded`] with the CPU renderer's options:
+    /// `aovs`, `progress` (after each band of rows) and `cancel` (checked
+    /// between bands: [`RenderError::Cancelled`]); `threads` and `timing`
+    /// mean nothing here.
+    pub fn render_uploaded_with(&mut self, s: &GpuScene, opts: &RenderOptions) -> Result<(Film, GpuStats), GpuError> {
         let (w, h) = (s.params.width, s.params.height);
         let mut film = Film::new(w, h);
         let mut readback = 0.0;
         let mut bands = 0;
-        let ran = self.frame(s, aovs, |r, row0, rows| {
+        let cancelled = || opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+        if cancelled() {
+            return Err(RenderError::Cancelled.into());
+        }
+        let ran = self.frame(s, opts.aovs, |r, row0, rows| {
             let start = Instant::now();
             let size = rows as u64 * w as u64 * std::mem::size_of::<GpuPixel>() as u64;
             let mut enc = r.device.create_command_encoder(&Default::default());
@@ -448,6 +474,12 @@ impl GpuRenderer {
             }
             readback += start.elapsed().as_secs_f64();
             bands += 1;
+            if let Some(progress) = opts.progress {
+                progress((row0 + rows) as u64 * w as u64, h as u64 * w as u64);
+            }
+            if cancelled() {
+                return Err(RenderError::Cancelled.into());
+            }
             Ok(())
         })?;
         let stats = GpuStats {
@@ -481,34 +513,25 @@ impl GpuRenderer {
         self.render_uploaded(&s, aovs)
     }
 
-    /// Benchmark: uploads once, renders one untimed warm-up frame, then
-    /// `runs` timed frames (no readback, no AOV ray).
-    pub fn time_frames(
+    /// [`GpuRenderer::render`] with the CPU renderer's options (see
+    /// [`GpuRenderer::render_uploaded_with`]).
+    pub fn render_with(
         &mut self,
         scene: &Scene,
         sdf: &CompiledSdf,
         settings: &RenderSettings,
-        runs: usize,
-    ) -> Result<FrameTimes, GpuError> {
+        opts: &RenderOptions,
+    ) -> Result<(Film, GpuStats), GpuError> {
         let s = self.upload(scene, sdf, settings)?;
-        let warm = Instant::now();
-        self.frame(&s, false, |_, _, _| Ok(()))?;
-        let mut out = FrameTimes {
-            adapter: self.adapter_info(),
-            compile_seconds: self.compile_seconds,
-            upload_seconds: s.upload_seconds,
-            warm_up_seconds: warm.elapsed().as_secs_f64(),
-            frames: Vec::with_capacity(runs),
-            gpu_frames: self.timestamps.is_some().then(Vec::new),
-        };
-        for _ in 0..runs {
-            let r = self.frame(&s, false, |_, _, _| Ok(()))?;
-            out.frames.push(r.wall);
-            if let (Some(v), Some(g)) = (out.gpu_frames.as_mut(), r.gpu) {
-                v.push(g);
-            }
-        }
-        Ok(out)
+        self.render_uploaded_with(&s, opts)
+    }
+
+    /// Renders one frame of an uploaded scene without reading it back:
+    /// (wall seconds from submit to completion, device-timestamp seconds
+    /// when the adapter has them). What benchmarks time.
+    pub fn time_frame(&mut self, s: &GpuScene) -> Result<(f64, Option<f64>), GpuError> {
+        let r = self.frame(s, false, |_, _, _| Ok(()))?;
+        Ok((r.wall, r.gpu))
     }
 
     /// Evaluates `sdf` at `points` on the GPU: the distance and the blended

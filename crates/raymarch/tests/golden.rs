@@ -7,24 +7,11 @@
 //! references after an intended change.
 
 use raymarch::accel::AccelKind;
+use raymarch::render::film::psnr;
 use raymarch::render::{render, RenderOptions};
 use std::path::{Path, PathBuf};
 
 const MIN_PSNR: f64 = 40.0;
-
-fn psnr(a: &[u8], b: &[u8]) -> f64 {
-    let mse = a
-        .iter()
-        .zip(b)
-        .map(|(&x, &y)| (x as f64 - y as f64).powi(2))
-        .sum::<f64>()
-        / a.len() as f64;
-    if mse == 0.0 {
-        f64::INFINITY
-    } else {
-        10.0 * (255.0f64 * 255.0 / mse).log10()
-    }
-}
 
 fn golden(name: &str, scene_text: &str, w: u32, h: u32) {
     let scene = raymarch::scene::parse(scene_text).unwrap_or_else(|e| panic!("{name}: {e}"));

@@ -8,6 +8,7 @@
 #![allow(dead_code)]
 
 use raymarch::accel::AccelKind;
+use raymarch::render::film::psnr;
 use raymarch::render::{render, Film, RenderOptions, RenderSettings};
 use raymarch::scene::Scene;
 use raymarch_gpu::GpuRenderer;
@@ -41,20 +42,6 @@ pub fn gpu() -> Option<MutexGuard<'static, GpuRenderer>> {
         }
     });
     g.as_ref().map(|m| m.lock().unwrap_or_else(|p| p.into_inner()))
-}
-
-pub fn psnr(a: &[u8], b: &[u8]) -> f64 {
-    let mse = a
-        .iter()
-        .zip(b)
-        .map(|(&x, &y)| (x as f64 - y as f64).powi(2))
-        .sum::<f64>()
-        / a.len() as f64;
-    if mse == 0.0 {
-        f64::INFINITY
-    } else {
-        10.0 * (255.0f64 * 255.0 / mse).log10()
-    }
 }
 
 /// How closely two films agree.

@@ -150,6 +150,24 @@ impl Film {
     }
 }
 
+/// Peak signal-to-noise ratio of two 8-bit images of the same size, in dB
+/// (`inf` when they are identical): how the golden-image, GPU and viewer
+/// tests state their tolerance.
+pub fn psnr(a: &[u8], b: &[u8]) -> f64 {
+    assert_eq!(a.len(), b.len(), "images of different sizes");
+    let mse = a
+        .iter()
+        .zip(b)
+        .map(|(&x, &y)| (x as f64 - y as f64).powi(2))
+        .sum::<f64>()
+        / a.len().max(1) as f64;
+    if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (255.0f64 * 255.0 / mse).log10()
+    }
+}
+
 /// Reads a one-channel 32-bit float OpenEXR file (as written by this module):
 /// (width, height, values row by row).
 pub fn read_exr1(
