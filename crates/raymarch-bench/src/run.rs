@@ -31,6 +31,8 @@ pub struct BenchConfig {
     pub runs: usize,
     /// The command line, recorded in the results.
     pub command_line: String,
+    /// How scene files are loaded (whether mesh paths may leave their directory).
+    pub load: raymarch::scene::LoadOptions,
 }
 
 /// Default image size of a benchmark frame.
@@ -52,6 +54,7 @@ impl Default for BenchConfig {
             warmup: 1,
             runs: 5,
             command_line: String::new(),
+            load: Default::default(),
         }
     }
 }
@@ -121,7 +124,7 @@ pub fn run(config: &BenchConfig, progress: &mut dyn FnMut(Progress)) -> Result<R
     let total = config.cases();
     let mut cases = Vec::with_capacity(total);
     for spec in &config.scenes {
-        let loaded = spec.load()?;
+        let loaded = spec.load_with(&config.load)?;
         let mut settings = loaded.scene.render;
         if let Some((w, h)) = config.size {
             settings.width = w;

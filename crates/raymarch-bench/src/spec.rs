@@ -140,11 +140,16 @@ pub struct LoadedScene {
 impl SceneSpec {
     /// Reads or generates, parses and validates the scene.
     pub fn load(&self) -> Result<LoadedScene, BenchError> {
+        self.load_with(&scene::LoadOptions::default())
+    }
+
+    /// [`SceneSpec::load`], a scene file with `options`.
+    pub fn load_with(&self, options: &scene::LoadOptions) -> Result<LoadedScene, BenchError> {
         let start = Instant::now();
         let bad = |e: scene::SceneError| BenchError::Scene(self.to_string(), e.to_string());
         let (name, source, scene) = match self {
             SceneSpec::File(p) => {
-                let scene = scene::load(p).map_err(bad)?;
+                let scene = scene::load_with(p, options).map_err(bad)?;
                 let name = p
                     .file_stem()
                     .map(|s| s.to_string_lossy().into_owned())

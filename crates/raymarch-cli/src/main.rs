@@ -33,6 +33,8 @@ enum Command {
     Info {
         /// Scene file (JSON); the built-in showcase when omitted
         scene: Option<PathBuf>,
+        #[command(flatten)]
+        paths: PathArgs,
     },
     /// Generate a scene file with N objects (seeded, reproducible), for the figures
     Gen {
@@ -52,6 +54,22 @@ enum Command {
     },
     /// Benchmark scenes × accelerators × threads; write results.json, results.md and charts
     Bench(BenchArgs),
+}
+
+/// Where the files a scene refers to may be.
+#[derive(clap::Args, Clone, Copy)]
+struct PathArgs {
+    /// Let mesh paths lead outside the scene file's directory (absolute paths, `..`, symbolic links)
+    #[arg(long)]
+    allow_outside_paths: bool,
+}
+
+impl From<PathArgs> for scene::LoadOptions {
+    fn from(a: PathArgs) -> Self {
+        scene::LoadOptions {
+            allow_outside_paths: a.allow_outside_paths,
+        }
+    }
 }
 
 #[derive(clap::Args)]
@@ -84,6 +102,8 @@ struct BenchArgs {
     /// No progress bar
     #[arg(short, long)]
     quiet: bool,
+    #[command(flatten)]
+    paths: PathArgs,
 }
 
 #[derive(clap::Args)]
@@ -132,6 +152,8 @@ struct RenderArgs {
     /// No progress bar
     #[arg(short, long)]
     quiet: bool,
+    #[command(flatten)]
+    paths: PathArgs,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -187,9 +209,9 @@ fn check_output_dir(p: &Path) -> Result<(), Failure> {
     Ok(())
 }
 
-fn load_scene(path: Option<&Path>) -> Result<Scene, Failure> {
+fn load_scene(path: Option<&Path>, paths: PathArgs) -> Result<Scene, Failure> {
     let scene = match path {
-        Some(p) => scene::load(p).map_err(|e| bad_input(format!("{}: {e}", p.display())))?,
+        Some(p) => scene::load_with(p, &paths.into()).map_err(|e| bad_input(format!("{}: {e}", p.display())))?,
         None => scene::parse(raymarch::scenes::SHOWCASE).map_err(|e| bad_input(format!("built-in showcase: {e}")))?,
     };
     for w in scene.warnings() {
@@ -209,7 +231,7 @@ fn main() -> ExitCode {
             );
             Ok(())
         }
-        Command::Info { scene } => cmd_info(scene.as_deref()),
+        Command::Info { scene, paths } => cmd_info(scene.as_deref(), paths),
         Command::Gen {
             family,
             count,
@@ -251,7 +273,7 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
             format!("timed out after {} s; no output was written", a.timeout.unwrap_or(0.0)),
         )
     };
-    let scene = load_scene(a.scene.as_deref())?;
+    let scene = load_scene(a.scene.as_deref(), a.paths)?;
     let mut settings = scene.render;
     if let Some(w) = a.width {
         settings.width = w;
@@ -365,8 +387,8 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-fn cmd_info(path: Option<&Path>) -> Result<(), Failure> {
-    let scene = load_scene(path)?;
+fn cmd_info(path: Option<&Path>, paths: PathArgs) -> Result<(), Failure> {
+    let scene = load_scene(path, paths)?;
     let sdf = scene
         .compile(scene.render.accel)
         .map_err(|e| bad_input(format!("root.{e}")))?;
@@ -412,6 +434,7 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Failure> {
         warmup: a.warmup,
         runs: a.runs,
         command_line: raymarch_bench::machine::shell_join(std::env::args()),
+        load: a.paths.into(),
     };
     // Refuse before benchmarking if the results cannot be written.
     std::fs::create_dir_all(&a.out).map_err(|e| bad_input(format!("cannot create {}: {e}", a.out.display())))?;

@@ -21,12 +21,14 @@
 mod bvh;
 mod gltf;
 mod obj;
+mod paths;
 mod sign;
 
 #[cfg(test)]
 mod tests;
 
 pub use bvh::{Bvh, BvhNode};
+pub use paths::{resolve, Escape};
 pub use sign::Topology;
 
 use crate::sdf::Aabb;
@@ -35,6 +37,66 @@ use std::path::{Path, PathBuf};
 
 /// Most triangles a mesh may have.
 pub const MAX_TRIANGLES: usize = 10_000_000;
+
+/// Most vertices a mesh may have (OBJ `v` lines; glTF positions, counted
+/// once per instance).
+pub const MAX_VERTICES: usize = 30_000_000;
+
+/// Largest mesh file, and largest glTF buffer file, read (1 GiB).
+pub const MAX_FILE_BYTES: u64 = 1 << 30;
+
+/// Largest magnitude of a vertex coordinate (after a glTF's node
+/// transforms), so that squared distances and box areas stay far from
+/// `f32` overflow.
+pub const MAX_COORDINATE: f32 = 1e9;
+
+/// The limits a mesh is loaded under: [`MAX_TRIANGLES`], [`MAX_VERTICES`]
+/// and [`MAX_FILE_BYTES`] by default. Exceeding one is an error that says
+/// which; the OBJ reader checks the counts line by line before tobj
+/// allocates, the glTF reader before reading each primitive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limits {
+    /// Most triangles.
+    pub triangles: usize,
+    /// Most vertices.
+    pub vertices: usize,
+    /// Most bytes in the mesh file, and in each glTF buffer file.
+    pub file_bytes: u64,
+}
+
+impl Default for Limits {
+    fn default() -> Limits {
+        Limits {
+            triangles: MAX_TRIANGLES,
+            vertices: MAX_VERTICES,
+            file_bytes: MAX_FILE_BYTES,
+        }
+    }
+}
+
+/// Reads a whole file of at most `limit` bytes.
+fn read_limited(path: &Path, limit: u64) -> Result<Vec<u8>, MeshError> {
+    use std::io::Read;
+    let io = |error| MeshError::Io {
+        file: path.to_path_buf(),
+        error,
+    };
+    let f = std::fs::File::open(path).map_err(io)?;
+    let size = f.metadata().map_err(io)?.len();
+    let too_large = |size: u64| MeshError::Format {
+        file: path.to_path_buf(),
+        message: format!("the file is {size} bytes, more than the limit of {limit} bytes"),
+    };
+    if size > limit {
+        return Err(too_large(size));
+    }
+    let mut bytes = Vec::with_capacity(size as usize);
+    f.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > limit {
+        return Err(too_large(bytes.len() as u64));
+    }
+    Ok(bytes)
+}
 
 /// How the sign of a mesh's distance is decided.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -156,7 +218,16 @@ impl TriMesh {
     /// from outside). Welds identical positions, drops degenerate
     /// (zero-area) triangles, builds the BVH and the pseudo-normals.
     pub fn new(positions: Vec<Vec3>, tris: Vec<[u32; 3]>, name: impl Into<String>) -> Result<TriMesh, MeshError> {
-        let name = name.into();
+        TriMesh::new_limited(positions, tris, name.into(), &Limits::default())
+    }
+
+    /// [`TriMesh::new`] under `limits`.
+    fn new_limited(
+        positions: Vec<Vec3>,
+        tris: Vec<[u32; 3]>,
+        name: String,
+        limits: &Limits,
+    ) -> Result<TriMesh, MeshError> {
         let invalid = |message: String| MeshError::Invalid {
             name: name.clone(),
             message,
@@ -164,10 +235,18 @@ impl TriMesh {
         if tris.is_empty() {
             return Err(invalid("the mesh has no triangles".into()));
         }
-        if tris.len() > MAX_TRIANGLES {
+        if tris.len() > limits.triangles {
             return Err(invalid(format!(
-                "the mesh has {} triangles, more than the limit of {MAX_TRIANGLES}",
-                tris.len()
+                "the mesh has {} triangles, more than the limit of {}",
+                tris.len(),
+                limits.triangles
+            )));
+        }
+        if positions.len() > limits.vertices {
+            return Err(invalid(format!(
+                "the mesh has {} vertices, more than the limit of {}",
+                positions.len(),
+                limits.vertices
             )));
         }
         if let Some((i, t)) = tris
@@ -181,8 +260,17 @@ impl TriMesh {
                 positions.len()
             )));
         }
-        if let Some(p) = positions.iter().find(|p| !p.is_finite()) {
-            return Err(invalid(format!("a vertex is not finite: {p}")));
+        if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
+            return Err(invalid(format!("vertex {i} is not finite: {p}")));
+        }
+        if let Some((i, p)) = positions
+            .iter()
+            .enumerate()
+            .find(|(_, p)| p.abs().max_element() > MAX_COORDINATE)
+        {
+            return Err(invalid(format!(
+                "vertex {i} is out of range: {p} (coordinates must be within ±{MAX_COORDINATE:e})"
+            )));
         }
         let (positions, tris) = weld(&positions, &tris);
         let before = tris.len();
@@ -222,16 +310,50 @@ impl TriMesh {
     }
 
     /// Loads an OBJ (`.obj`), glTF (`.gltf`) or GLB (`.glb`) file, all its
-    /// objects' or primitives' triangles.
+    /// objects' or primitives' triangles. A glTF's external buffers are
+    /// read relative to its directory, wherever they are.
     pub fn load(path: &Path) -> Result<TriMesh, MeshError> {
+        let dir = path.parent().unwrap_or(Path::new(""));
+        TriMesh::load_from(path, &gltf::External::Anywhere(dir), &Limits::default())
+    }
+
+    /// Loads `root/rel` as [`TriMesh::load`] does, under `limits`, and
+    /// refuses every file outside `root`: the mesh itself and a glTF's
+    /// external buffers (see [`resolve`]). This is how a scene loads its
+    /// meshes unless outside paths are allowed.
+    pub fn load_inside(root: &Path, rel: &str, limits: &Limits) -> Result<TriMesh, MeshError> {
+        let path = resolve(root, Path::new(""), rel).map_err(|e| MeshError::Format {
+            file: PathBuf::from(rel),
+            message: e.message(rel),
+        })?;
+        let dir = Path::new(rel).parent().unwrap_or(Path::new(""));
+        TriMesh::load_from(&path, &gltf::External::Inside { root, dir }, limits)
+    }
+
+    /// An OBJ file's bytes as a mesh named `name`, under `limits`.
+    pub fn from_obj_bytes(bytes: &[u8], name: &str, limits: &Limits) -> Result<TriMesh, MeshError> {
+        let (positions, tris) = obj::parse(bytes, Path::new(name), limits)?;
+        TriMesh::new_limited(positions, tris, name.to_string(), limits)
+    }
+
+    /// A glTF (JSON) or GLB file's bytes as a mesh named `name`, under
+    /// `limits`. Its buffers must be embedded (base64 or the GLB binary
+    /// chunk): a buffer in another file is an error.
+    pub fn from_gltf_bytes(bytes: &[u8], name: &str, limits: &Limits) -> Result<TriMesh, MeshError> {
+        let (positions, tris) = gltf::parse(bytes, Path::new(name), &gltf::External::None, limits)?;
+        TriMesh::new_limited(positions, tris, name.to_string(), limits)
+    }
+
+    fn load_from(path: &Path, external: &gltf::External, limits: &Limits) -> Result<TriMesh, MeshError> {
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
             .map(|e| e.to_ascii_lowercase())
             .unwrap_or_default();
+        let read = || read_limited(path, limits.file_bytes);
         let (positions, tris) = match ext.as_str() {
-            "obj" => obj::read(path)?,
-            "gltf" | "glb" => gltf::read(path)?,
+            "obj" => obj::parse(&read()?, path, limits)?,
+            "gltf" | "glb" => gltf::parse(&read()?, path, external, limits)?,
             _ => {
                 return Err(MeshError::Format {
                     file: path.to_path_buf(),
@@ -239,7 +361,7 @@ impl TriMesh {
                 })
             }
         };
-        TriMesh::new(positions, tris, path.display().to_string())
+        TriMesh::new_limited(positions, tris, path.display().to_string(), limits)
     }
 
     /// The mesh's name (its file, when loaded).

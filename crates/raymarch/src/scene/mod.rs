@@ -131,22 +131,46 @@ impl Scene {
     }
 }
 
+/// How a scene is loaded. The default is the strict form that [`load`],
+/// [`parse_in`] and [`parse`] use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LoadOptions {
+    /// Let mesh paths (and a glTF's buffer files) lead outside the scene
+    /// file's directory: absolute paths, `..` out of it, symbolic links to
+    /// elsewhere. Off by default, so that a scene from someone else cannot
+    /// read files outside its own directory (the CLI's
+    /// `--allow-outside-paths`).
+    pub allow_outside_paths: bool,
+}
+
 /// Parses and validates a scene from JSON text; mesh paths are relative
-/// to the current directory (see [`parse_in`]).
+/// to the current directory, and must stay inside it (see [`parse_in`]).
 pub fn parse(text: &str) -> Result<Scene, SceneError> {
     parse_in(text, Path::new("."))
 }
 
 /// Parses and validates a scene from JSON text whose mesh paths are
-/// relative to `base_dir` (the scene file's directory).
+/// relative to `base_dir` (the scene file's directory) and must stay
+/// inside it.
 pub fn parse_in(text: &str, base_dir: &Path) -> Result<Scene, SceneError> {
-    let (text, file) = parse_file(text)?;
-    numbers::check(text).map_err(|p| p.into_error(Some(text)))?;
-    validate::scene(&file, base_dir).map_err(|p| p.into_error(Some(text)))
+    parse_in_with(text, base_dir, &LoadOptions::default())
 }
 
-/// Reads, parses and validates a scene file.
+/// [`parse_in`] with options.
+pub fn parse_in_with(text: &str, base_dir: &Path, options: &LoadOptions) -> Result<Scene, SceneError> {
+    let (text, file) = parse_file(text)?;
+    numbers::check(text).map_err(|p| p.into_error(Some(text)))?;
+    validate::scene(&file, base_dir, options).map_err(|p| p.into_error(Some(text)))
+}
+
+/// Reads, parses and validates a scene file; its mesh paths must stay
+/// inside its directory.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
+    load_with(path, &LoadOptions::default())
+}
+
+/// [`load`] with options.
+pub fn load_with(path: &Path, options: &LoadOptions) -> Result<Scene, SceneError> {
     let io = |error| SceneError::Io {
         file: path.to_path_buf(),
         error,
@@ -171,7 +195,7 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
             message: "the file is not valid UTF-8".into(),
         })
     })?;
-    parse_in(&text, path.parent().unwrap_or(Path::new("")))
+    parse_in_with(&text, path.parent().unwrap_or(Path::new("")), options)
 }
 
 /// Parses JSON text into a [`SceneFile`] without validating the values:

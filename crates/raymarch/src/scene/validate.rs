@@ -11,7 +11,7 @@ use super::Scene;
 use crate::accel::AccelKind;
 use crate::compile::{CompiledSdf, Limits};
 use crate::material::Material;
-use crate::mesh::TriMesh;
+use crate::mesh::{self, TriMesh};
 use crate::sdf::{MaterialId, Sdf, Transform};
 use glam::Vec3;
 use std::cell::RefCell;
@@ -23,12 +23,12 @@ impl SceneFile {
     /// Validates the file and builds the scene. Errors carry the path but
     /// no line and column (use [`super::parse`] on the text for those).
     pub fn to_scene(&self) -> Result<Scene, SceneError> {
-        scene(self, Path::new(".")).map_err(|p| p.into_error(None))
+        self.to_scene_in(Path::new("."))
     }
 
     /// As [`SceneFile::to_scene`], with mesh paths relative to `base_dir`.
     pub fn to_scene_in(&self, base_dir: &Path) -> Result<Scene, SceneError> {
-        scene(self, base_dir).map_err(|p| p.into_error(None))
+        scene(self, base_dir, &super::LoadOptions::default()).map_err(|p| p.into_error(None))
     }
 }
 
@@ -49,7 +49,7 @@ fn field(r: Check, path: &[Seg]) -> Result<(), Problem> {
 }
 
 /// Checks everything and lowers the tree; mesh paths are relative to `base`.
-pub(crate) fn scene(file: &SceneFile, base: &Path) -> Result<Scene, Problem> {
+pub(crate) fn scene(file: &SceneFile, base: &Path, options: &super::LoadOptions) -> Result<Scene, Problem> {
     field(file.camera.validate(), &[key("camera")])?;
     for (i, l) in file.lights.iter().enumerate() {
         field(l.validate(), &[key("lights"), Seg::Index(i)])?;
@@ -77,6 +77,7 @@ pub(crate) fn scene(file: &SceneFile, base: &Path) -> Result<Scene, Problem> {
         ids: &ids,
         names: &names,
         base,
+        options,
         meshes: RefCell::new(HashMap::new()),
     };
     let root = lower.node(&file.root, &mut vec![key("root")])?;
@@ -105,6 +106,7 @@ struct Lower<'a> {
     names: &'a [String],
     /// Directory that mesh paths are relative to.
     base: &'a Path,
+    options: &'a super::LoadOptions,
     /// Meshes loaded so far, so that a file used twice is loaded once.
     meshes: RefCell<HashMap<PathBuf, Arc<TriMesh>>>,
 }
@@ -239,13 +241,24 @@ impl Lower<'_> {
             NodeKind::Twist(w) => Sdf::Twist(w.rate, self.child(&w.child, key, path)?),
             NodeKind::Bend(w) => Sdf::Bend(w.rate, self.child(&w.child, key, path)?),
             NodeKind::Mesh(m) => {
-                let file = self.base.join(&m.path);
+                let here = || at(path, &[key, "path"]);
+                let file = if self.options.allow_outside_paths {
+                    self.base.join(&m.path)
+                } else {
+                    mesh::resolve(self.base, Path::new(""), &m.path)
+                        .map_err(|e| Problem::new(here(), e.message(&m.path)))?
+                };
                 if let Some(mesh) = self.meshes.borrow().get(&file) {
                     return Ok(Sdf::Mesh(mesh.clone()));
                 }
-                let mesh = TriMesh::load(&file)
+                let mesh = if self.options.allow_outside_paths {
+                    TriMesh::load(&file)
+                } else {
+                    TriMesh::load_inside(self.base, &m.path, &mesh::Limits::default())
+                };
+                let mesh = mesh
                     .map(Arc::new)
-                    .map_err(|e| Problem::new(at(path, &[key, "path"]), e.to_string()))?;
+                    .map_err(|e| Problem::new(here(), e.to_string()))?;
                 self.meshes.borrow_mut().insert(file, mesh.clone());
                 Sdf::Mesh(mesh)
             }
