@@ -60,7 +60,7 @@ fn check(m: TriMesh) {
 
 fn errors_are_clear(e: &MeshError) {
     let s = e.to_string();
-    assert!(!s.is_empty() && s.len() < 4096, "{s}");
+    assert!(!s.is_empty() && s.len() < 1024, "{s}");
 }
 
 fuzz_target!(|data: &[u8]| {

@@ -28,12 +28,14 @@ put("cube-vt-vn.obj",
     + "vt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\nusemtl red\ns 1\n"
     + "".join(f"f {q[0]+1}/1/1 {q[1]+1}/2/1 {q[2]+1}//1 {q[3]+1}/3\n" for q in cube_q)
     + "v 0.5 0.5 2 1\nf -1 -9 -8\nl 1 2\np 3\n")
-# A truncated copy of spot: its first 300 vertices and the faces among them.
+# A truncated copy of spot: its first 150 faces, with the vertices they use, renumbered.
 spot = open("scenes/models/spot.obj").read().splitlines()
-vs = [l for l in spot if l.startswith("v ")][:300]
-fs = [l for l in spot if l.startswith("f ")
-      and all(int(w.split("/")[0]) <= 300 for w in l.split()[1:])][:400]
-put("spot-truncated.obj", "\n".join(vs + fs) + "\n")
+verts = [l for l in spot if l.startswith("v ")]
+faces = [[int(w.split("/")[0]) for w in l.split()[1:]] for l in spot if l.startswith("f ")][:150]
+used = sorted({i for f in faces for i in f})
+new = {old: k + 1 for k, old in enumerate(used)}
+put("spot-truncated.obj", "".join(verts[i - 1] + "\n" for i in used)
+    + "".join("f " + " ".join(str(new[i]) for i in f) + "\n" for f in faces))
 
 def gltf(vs, fs, mode=4, glb=False, nodes=None, indices=True, idx_type=5125):
     pos = b"".join(struct.pack("<3f", *v) for v in vs)

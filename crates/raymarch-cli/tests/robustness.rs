@@ -410,3 +410,68 @@ fn exit_codes_name_the_kind_of_failure() {
         ["deep.json", "hostile.json", "sky.json", "taken.png"]
     );
 }
+
+/// A closed tetrahedron, as OBJ.
+const TETRA_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+
+fn mesh_scene(path: &str) -> String {
+    format!(
+        r#"{{
+  "camera": {{"position": [0.3, 0.3, -3], "look_at": [0.3, 0.3, 0]}},
+  "root": {{"mesh": {{"path": "{path}"}}}},
+  "render": {{"width": 16, "height": 9, "shadows": false, "ao": false}}
+}}"#
+    )
+}
+
+#[test]
+fn mesh_paths_outside_the_scene_directory_need_the_flag() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (outside, scenes) = (tmp.path().join("outside"), tmp.path().join("scenes"));
+    std::fs::create_dir(&outside).unwrap();
+    std::fs::create_dir(&scenes).unwrap();
+    std::fs::write(outside.join("tetra.obj"), TETRA_OBJ).unwrap();
+    std::fs::write(scenes.join("inside.obj"), TETRA_OBJ).unwrap();
+    let absolute = outside.join("tetra.obj");
+    let mut cases = vec![
+        ("parent", "../outside/tetra.obj".to_string(), "leads out of the scene's directory"),
+        ("absolute", s(&absolute).to_string(), "is an absolute path"),
+    ];
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink(&absolute, scenes.join("link.obj")).unwrap();
+        cases.push(("symlink", "link.obj".to_string(), "(through a symbolic link)"));
+    }
+    // A path inside loads without the flag.
+    std::fs::write(scenes.join("inside.json"), mesh_scene("inside.obj")).unwrap();
+    let o = raymarch(&["info", s(&scenes.join("inside.json"))]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+
+    for (name, path, why) in cases {
+        let scene = scenes.join(format!("{name}.json"));
+        std::fs::write(&scene, mesh_scene(&path.replace('\\', "\\\\"))).unwrap();
+        let png = tmp.path().join(format!("{name}.png"));
+        let bench_out = tmp.path().join(format!("bench-{name}"));
+        let render = ["render", s(&scene), "-o", s(&png), "-q"];
+        let info = ["info", s(&scene)];
+        let bench = [
+            "bench", "--scenes", s(&scene), "--accel", "bvh", "--threads", "1", "--size", "8x8", "--runs", "1",
+            "--warmup", "0", "--out", s(&bench_out), "-q",
+        ];
+        for args in [&render[..], &info[..], &bench[..]] {
+            let o = raymarch(args);
+            let e = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{name} {}: {e}", args[0]);
+            assert!(
+                e.contains("line 3, column 29: root.mesh.path: ") && e.contains(why) && e.contains("--allow-outside-paths"),
+                "{name} {}: {e}",
+                args[0]
+            );
+            let mut allowed = args.to_vec();
+            allowed.push("--allow-outside-paths");
+            let o = raymarch(&allowed);
+            assert_eq!(o.status.code(), Some(0), "{name} {} --allow-outside-paths: {}", args[0], stderr(&o));
+        }
+        assert!(png.is_file(), "{name}: the allowed render wrote no PNG");
+    }
+}

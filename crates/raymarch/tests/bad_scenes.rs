@@ -2,8 +2,10 @@
 //! beside its name in `tests/bad_scenes/expected.txt`.
 //!
 //! The table has one line per file: `name.json => the whole error message`.
-//! Blank lines and lines starting with `#` are ignored. A message ending in
-//! `...` only has to start with the text before the dots. Every message must
+//! Blank lines and lines starting with `#` are ignored. `...` in a message
+//! stands for any text (so a message ending in `...` only has to start with
+//! the text before the dots; one with `...` in the middle may hold a
+//! machine's absolute path there). Every message must
 //! name the line and column; a message with a JSON path must show it
 //! exactly. Set `BAD_SCENES_PRINT=1` to print the actual table instead of
 //! checking it (for writing new entries; review each one by hand).
@@ -46,6 +48,35 @@ fn files() -> Vec<String> {
     names
 }
 
+/// Whether `message` is `expected`, with every `...` in it standing for any text.
+fn matches(message: &str, expected: &str) -> bool {
+    let parts: Vec<&str> = expected.split("...").collect();
+    let (first, last) = (parts[0], parts[parts.len() - 1]);
+    if parts.len() == 1 {
+        return message == expected;
+    }
+    if !message.starts_with(first) || !message[first.len()..].ends_with(last) {
+        return false;
+    }
+    let mut rest = &message[first.len()..message.len() - last.len()];
+    for part in &parts[1..parts.len() - 1] {
+        match rest.find(part) {
+            Some(i) => rest = &rest[i + part.len()..],
+            None => return false,
+        }
+    }
+    true
+}
+
+#[test]
+fn the_wildcard_matches_what_it_should() {
+    assert!(matches("abc", "abc") && !matches("abcd", "abc"));
+    assert!(matches("abcd", "ab...") && !matches("xbcd", "ab..."));
+    assert!(matches("a /x/y b", "a ... b") && !matches("a /x/y c", "a ... b"));
+    assert!(matches("a 1 b 2 c", "a ... b ... c") && !matches("a 1 c 2 b", "a ... b ... c"));
+    assert!(!matches("ab", "ab...b"));
+}
+
 #[test]
 fn every_bad_scene_is_refused_with_its_expected_error() {
     if std::env::var_os("BAD_SCENES_PRINT").is_some() {
@@ -78,10 +109,7 @@ fn every_bad_scene_is_refused_with_its_expected_error() {
         };
         assert!(!matches!(got, SceneError::Io { .. }), "{name}: {got}");
         let message = got.to_string();
-        let matches = match expected.strip_suffix("...") {
-            Some(prefix) => message.starts_with(prefix),
-            None => message == *expected,
-        };
+        let matches = matches(&message, expected);
         if !matches {
             failures.push(format!("{name}:\n  expected `{expected}`\n  got      `{message}`"));
         }
@@ -104,7 +132,8 @@ fn every_bad_scene_is_refused_with_its_expected_error() {
 fn bad_scenes_fail_the_same_way_from_a_string() {
     for name in files() {
         let text = std::fs::read_to_string(dir().join(&name)).unwrap();
-        let from_text = scene::parse(&text).map(|_| ()).map_err(|e| e.to_string());
+        // The same directory for the mesh paths.
+        let from_text = scene::parse_in(&text, &dir()).map(|_| ()).map_err(|e| e.to_string());
         let from_file = scene::load(&dir().join(&name)).map(|_| ()).map_err(|e| e.to_string());
         assert_eq!(from_text, from_file, "{name}");
     }

@@ -11,6 +11,10 @@
 //!   generated from its minimized corpus (those that load) and from every
 //!   crash or slow input (exported with `RAYMARCH_FUZZ_EXPORT`), each parsed,
 //!   compiled with every accelerator and rendered at 8×8, as the target does.
+//! - `fuzz/corpus/mesh_load/` (minimized corpus of the `mesh_load` target,
+//!   with its seeds) and `fuzz/regressions/mesh_load/` (every input that
+//!   once crashed it): each file through the OBJ and the glTF loader, with
+//!   the target's checks on the meshes that load.
 
 use raymarch::accel::AccelKind;
 use raymarch::render::{self, RenderOptions};
@@ -142,4 +146,86 @@ fn the_scenes_of_the_scene_render_corpus_and_its_crashes_render() {
         "only {rendered} of {} exported scenes render",
         scenes.len()
     );
+}
+
+/// The limits the `mesh_load` target loads under.
+const MESH_LIMITS: raymarch::mesh::Limits = raymarch::mesh::Limits {
+    triangles: 100_000,
+    vertices: 300_000,
+    file_bytes: 1 << 20,
+};
+
+/// What the `mesh_load` target checks for one input; the number of
+/// loaders (OBJ, glTF) that accepted it.
+fn replay_mesh(path: &Path) -> usize {
+    use raymarch::glam::Vec3;
+    use raymarch::mesh::TriMesh;
+    let data = std::fs::read(path).unwrap();
+    let name = path.display();
+    let mut loaded = 0;
+    for r in [
+        TriMesh::from_obj_bytes(&data, "fuzz.obj", &MESH_LIMITS),
+        TriMesh::from_gltf_bytes(&data, "fuzz.gltf", &MESH_LIMITS),
+    ] {
+        let m = match r {
+            Ok(m) => m,
+            Err(e) => {
+                let s = e.to_string();
+                assert!(!s.is_empty() && s.len() < 1024, "{name}: {s}");
+                continue;
+            }
+        };
+        loaded += 1;
+        let b = m.bounds();
+        assert!(b.min.is_finite() && b.max.is_finite(), "{name}: {b:?}");
+        let size = (b.max - b.min).max_element();
+        let c = (b.min + b.max) * 0.5;
+        for p in [c, b.min, b.max, c + Vec3::new(-2.0, 1.5, 3.0) * (size + 1.0)] {
+            let fast = m.closest(p).dist2.sqrt();
+            let slow = m.closest_brute(p).dist2.sqrt();
+            let d = m.distance(p);
+            assert!(d.is_finite() && (d.abs() - fast).abs() <= 1e-6 * (1.0 + fast), "{name} at {p}: {d}");
+            let tol = 1e-4 * (slow + size + p.abs().max_element()) + 1e-6;
+            assert!((fast - slow).abs() <= tol, "{name} at {p}: bvh {fast}, brute {slow}");
+        }
+    }
+    loaded
+}
+
+#[test]
+fn the_mesh_load_corpus_and_its_crashes_replay() {
+    let corpus = files("corpus/mesh_load");
+    assert!(corpus.len() >= 50, "only {} corpus files", corpus.len());
+    let loaded: usize = corpus.iter().map(|p| replay_mesh(p)).sum();
+    // The seeds (tetrahedra, cubes, a piece of spot, OBJ, glTF and GLB) load.
+    let seeds = corpus
+        .iter()
+        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with("seed-"))
+        .count();
+    assert!(seeds >= 10, "only {seeds} seeds");
+    assert!(loaded >= seeds, "only {loaded} of {} corpus files load", corpus.len());
+    let crashes = files("regressions/mesh_load");
+    assert!(crashes.len() >= 2, "only {} mesh regressions", crashes.len());
+    for p in &crashes {
+        replay_mesh(p);
+    }
+}
+
+#[test]
+fn every_mesh_seed_loads_with_its_own_loader() {
+    for p in files("corpus/mesh_load") {
+        let file = p.file_name().unwrap().to_string_lossy().into_owned();
+        let Some(stem) = file.strip_prefix("seed-") else {
+            continue;
+        };
+        let data = std::fs::read(&p).unwrap();
+        let limits = raymarch::mesh::Limits::default();
+        let r = if stem.ends_with(".obj") {
+            raymarch::mesh::TriMesh::from_obj_bytes(&data, stem, &limits)
+        } else {
+            raymarch::mesh::TriMesh::from_gltf_bytes(&data, stem, &limits)
+        };
+        let m = r.unwrap_or_else(|e| panic!("{file}: {e}"));
+        assert!(m.triangle_count() >= 2, "{file}");
+    }
 }

@@ -54,13 +54,14 @@ impl Reader<'_> {
         let path: PathBuf = match ext {
             External::None => {
                 return Err(self.err(format!(
-                    "buffer {} refers to the external file `{uri}`, which a glTF read from memory cannot load",
-                    b.index()
+                    "buffer {} refers to the external file `{}`, which a glTF read from memory cannot load",
+                    b.index(),
+                    super::clip(uri, 40)
                 )))
             }
             External::Anywhere(dir) => dir.join(uri),
             External::Inside { root, dir } => super::resolve(root, dir, uri)
-                .map_err(|e| self.err(format!("buffer {}: {}", b.index(), e.message(uri))))?,
+                .map_err(|e| self.err(format!("buffer {}: {}", b.index(), e.message(&super::clip(uri, 40)))))?,
         };
         super::read_limited(&path, self.limits.file_bytes)
     }
@@ -272,7 +273,7 @@ impl Reader<'_> {
 /// (an unchecked subtraction), a `POSITION` attribute naming an accessor
 /// that does not exist (an unchecked index in its validation).
 fn document(bytes: &[u8], r: &Reader) -> Result<gltf::Gltf, MeshError> {
-    let invalid = |e: String| r.err(format!("not a valid glTF file: {e}"));
+    let invalid = |e: String| r.err(format!("not a valid glTF file: {}", super::clip(&e, 120)));
     if bytes.starts_with(b"glTF") {
         let declared = bytes.get(8..12).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
         match declared {

@@ -74,6 +74,19 @@ impl Default for Limits {
     }
 }
 
+/// `s`, or its first and last `keep` characters if it is long: error
+/// messages quote the input (serde's `invalid type: string "..."`, an OBJ
+/// word), which can be megabytes.
+fn clip(s: &str, keep: usize) -> String {
+    let n = s.chars().count();
+    if n <= 3 * keep {
+        return s.to_string();
+    }
+    let head: String = s.chars().take(keep).collect();
+    let tail: String = s.chars().skip(n - keep).collect();
+    format!("{head}[... {} characters ...]{tail}", n - 2 * keep)
+}
+
 /// Reads a whole file of at most `limit` bytes.
 fn read_limited(path: &Path, limit: u64) -> Result<Vec<u8>, MeshError> {
     use std::io::Read;

@@ -4,7 +4,7 @@
 //! face indices (in range), and the vertex and triangle counts (within the
 //! limits, before tobj allocates anything for them).
 
-use super::{Limits, MeshError, MAX_COORDINATE};
+use super::{clip, Limits, MeshError, MAX_COORDINATE};
 use glam::Vec3;
 use std::path::Path;
 
@@ -27,7 +27,7 @@ fn check_vertex(words: &[&str]) -> Result<(), String> {
         1.0
     };
     for (word, x) in words.iter().zip(&nums[..3]) {
-        let x = x / w;
+        let (word, x) = (clip(word, 20), x / w);
         if !x.is_finite() {
             return Err(format!("vertex coordinate `{word}` is not a finite number"));
         }
@@ -74,7 +74,7 @@ fn check(text: &str, limits: &Limits) -> Result<(), String> {
                         let what = format!("{} {what}index", if kind == "f" { "face" } else { "line" });
                         let i: i64 = part
                             .parse()
-                            .map_err(|_| at(format!("{what} `{w}` is not an integer")))?;
+                            .map_err(|_| at(format!("{what} `{}` is not an integer", clip(w, 20))))?;
                         let ok = if i > 0 {
                             i as u64 <= totals[k]
                         } else {
@@ -171,7 +171,7 @@ mod tests {
             "t.obj: line 4: face index -9223372036854775808 is out of range (the file has 3 vertices, 3 before this line)"
         );
         assert_eq!(
-            err(&format!("{v}vt 0 0\nf 1/1 2/2 3/9\n")),
+            err(&format!("{v}vt 0 0\nf 1/1 2/1 3/9\n")),
             "t.obj: line 5: face texture coordinate index 9 is out of range (the file has 1 texture coordinates)"
         );
         assert_eq!(

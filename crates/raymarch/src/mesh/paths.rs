@@ -29,18 +29,18 @@ pub enum Escape {
 }
 
 /// The advice every refusal ends with.
-pub const ALLOW_HINT: &str = "allow it with --allow-outside-paths (LoadOptions::allow_outside_paths)";
+pub const ALLOW_HINT: &str = "--allow-outside-paths (LoadOptions::allow_outside_paths) allows it";
 
 impl Escape {
     /// The message for `path`, naming the option that allows it.
     pub fn message(&self, path: &str) -> String {
         match self {
             Escape::Absolute => {
-                format!("`{path}` is an absolute path; files must be given relative to the scene's directory ({ALLOW_HINT})")
+                format!("`{path}` is an absolute path, but files must be relative to the scene's directory and inside it; {ALLOW_HINT}")
             }
-            Escape::Parent => format!("`{path}` leads out of the scene's directory with `..` ({ALLOW_HINT})"),
+            Escape::Parent => format!("`{path}` leads out of the scene's directory; {ALLOW_HINT}"),
             Escape::Outside { target, root } => format!(
-                "`{path}` resolves to {}, outside the scene's directory {} (a symbolic link; {ALLOW_HINT})",
+                "`{path}` resolves to {}, outside the scene's directory {} (through a symbolic link); {ALLOW_HINT}",
                 target.display(),
                 root.display()
             ),
