@@ -41,7 +41,10 @@ fn check(m: TriMesh) {
         let fast = m.closest(p);
         let d = m.distance(p);
         assert!(fast.dist2.is_finite() && fast.dist2 >= 0.0, "{p}: {fast:?}");
-        assert!(d.is_finite() && (d.abs() - fast.dist2.sqrt()).abs() <= 1e-6 * (1.0 + d.abs()), "{p}: {d}");
+        assert!(
+            d.is_finite() && (d.abs() - fast.dist2.sqrt()).abs() <= 1e-6 * (1.0 + d.abs()),
+            "{p}: {d}"
+        );
         if m.triangle_count() <= 5_000 {
             let slow = m.closest_brute(p);
             let tol = 1e-4 * (slow.dist2.sqrt() + size + p.abs().max_element()) + 1e-6;
@@ -53,7 +56,8 @@ fn check(m: TriMesh) {
     }
     // The compiled scene evaluates the same distance.
     let expected = m.distance(c);
-    let sdf = raymarch::compile::CompiledSdf::new(&raymarch::sdf::Sdf::mesh(Arc::new(m))).expect("a loaded mesh compiles");
+    let sdf =
+        raymarch::compile::CompiledSdf::new(&raymarch::sdf::Sdf::mesh(Arc::new(m))).expect("a loaded mesh compiles");
     let d = sdf.distance(c, &mut Default::default());
     assert_eq!(d, expected, "compiled distance at {c}");
 }

@@ -434,7 +434,11 @@ fn mesh_paths_outside_the_scene_directory_need_the_flag() {
     std::fs::write(scenes.join("inside.obj"), TETRA_OBJ).unwrap();
     let absolute = outside.join("tetra.obj");
     let mut cases = vec![
-        ("parent", "../outside/tetra.obj".to_string(), "leads out of the scene's directory"),
+        (
+            "parent",
+            "../outside/tetra.obj".to_string(),
+            "leads out of the scene's directory",
+        ),
         ("absolute", s(&absolute).to_string(), "is an absolute path"),
     ];
     #[cfg(unix)]
@@ -455,22 +459,44 @@ fn mesh_paths_outside_the_scene_directory_need_the_flag() {
         let render = ["render", s(&scene), "-o", s(&png), "-q"];
         let info = ["info", s(&scene)];
         let bench = [
-            "bench", "--scenes", s(&scene), "--accel", "bvh", "--threads", "1", "--size", "8x8", "--runs", "1",
-            "--warmup", "0", "--out", s(&bench_out), "-q",
+            "bench",
+            "--scenes",
+            s(&scene),
+            "--accel",
+            "bvh",
+            "--threads",
+            "1",
+            "--size",
+            "8x8",
+            "--runs",
+            "1",
+            "--warmup",
+            "0",
+            "--out",
+            s(&bench_out),
+            "-q",
         ];
         for args in [&render[..], &info[..], &bench[..]] {
             let o = raymarch(args);
             let e = stderr(&o);
             assert_eq!(o.status.code(), Some(2), "{name} {}: {e}", args[0]);
             assert!(
-                e.contains("line 3, column 29: root.mesh.path: ") && e.contains(why) && e.contains("--allow-outside-paths"),
+                e.contains("line 3, column 29: root.mesh.path: ")
+                    && e.contains(why)
+                    && e.contains("--allow-outside-paths"),
                 "{name} {}: {e}",
                 args[0]
             );
             let mut allowed = args.to_vec();
             allowed.push("--allow-outside-paths");
             let o = raymarch(&allowed);
-            assert_eq!(o.status.code(), Some(0), "{name} {} --allow-outside-paths: {}", args[0], stderr(&o));
+            assert_eq!(
+                o.status.code(),
+                Some(0),
+                "{name} {} --allow-outside-paths: {}",
+                args[0],
+                stderr(&o)
+            );
         }
         assert!(png.is_file(), "{name}: the allowed render wrote no PNG");
     }

@@ -184,7 +184,10 @@ fn replay_mesh(path: &Path) -> usize {
             let fast = m.closest(p).dist2.sqrt();
             let slow = m.closest_brute(p).dist2.sqrt();
             let d = m.distance(p);
-            assert!(d.is_finite() && (d.abs() - fast).abs() <= 1e-6 * (1.0 + fast), "{name} at {p}: {d}");
+            assert!(
+                d.is_finite() && (d.abs() - fast).abs() <= 1e-6 * (1.0 + fast),
+                "{name} at {p}: {d}"
+            );
             let tol = 1e-4 * (slow + size + p.abs().max_element()) + 1e-6;
             assert!((fast - slow).abs() <= tol, "{name} at {p}: bvh {fast}, brute {slow}");
         }

@@ -75,8 +75,14 @@ fn the_valid_tetrahedron_loads() {
 #[test]
 fn the_default_limits_are_the_documented_constants() {
     let l = Limits::default();
-    assert_eq!((l.triangles, l.vertices, l.file_bytes), (MAX_TRIANGLES, MAX_VERTICES, MAX_FILE_BYTES));
-    assert_eq!((MAX_TRIANGLES, MAX_VERTICES, MAX_FILE_BYTES), (10_000_000, 30_000_000, 1 << 30));
+    assert_eq!(
+        (l.triangles, l.vertices, l.file_bytes),
+        (MAX_TRIANGLES, MAX_VERTICES, MAX_FILE_BYTES)
+    );
+    assert_eq!(
+        (MAX_TRIANGLES, MAX_VERTICES, MAX_FILE_BYTES),
+        (10_000_000, 30_000_000, 1 << 30)
+    );
 }
 
 #[test]
@@ -145,12 +151,18 @@ fn sparse_accessors_and_accessors_without_views_are_refused() {
     doc["accessors"][0]["sparse"] = json!({"count": 1,
         "indices": {"bufferView": 1, "componentType": 5125},
         "values": {"bufferView": 0}});
-    assert_eq!(error(&doc), "t.gltf: accessor 0 (POSITION): sparse accessors are not supported");
+    assert_eq!(
+        error(&doc),
+        "t.gltf: accessor 0 (POSITION): sparse accessors are not supported"
+    );
     let mut doc = tetra();
     doc["accessors"][1].as_object_mut().unwrap().remove("bufferView");
     // The gltf crate's validation refuses this one (an accessor without a
     // view is all zeros to the specification, and needs `sparse`).
-    assert_eq!(error(&doc), "t.gltf: not a valid glTF file: invalid glTF: accessors[1].bufferView: Missing data;");
+    assert_eq!(
+        error(&doc),
+        "t.gltf: not a valid glTF file: invalid glTF: accessors[1].bufferView: Missing data;"
+    );
 }
 
 #[test]
@@ -160,7 +172,10 @@ fn an_index_past_the_vertices_is_an_error() {
     use base64::Engine;
     let uri = format!("data:,;base64,{}", base64::engine::general_purpose::STANDARD.encode(&b));
     let doc = with(tetra(), "/buffers/0/uri", json!(uri));
-    assert_eq!(error(&doc), "t.gltf: mesh 0 primitive 0: index 9 is out of range (4 vertices)");
+    assert_eq!(
+        error(&doc),
+        "t.gltf: mesh 0 primitive 0: index 9 is out of range (4 vertices)"
+    );
 }
 
 #[test]
@@ -177,15 +192,25 @@ fn node_graphs_that_instance_exponentially_are_refused() {
     let doc = with(tetra(), "/scenes/0/nodes", json!([0, 0]));
     assert!(error(&doc).contains("node 0 is reached twice"));
     // A cycle.
-    let doc = with(tetra(), "/nodes", json!([{"children": [1]}, {"children": [0], "mesh": 0}]));
+    let doc = with(
+        tetra(),
+        "/nodes",
+        json!([{"children": [1]}, {"children": [0], "mesh": 0}]),
+    );
     assert!(error(&doc).contains("reached twice") || error(&doc).contains("not a valid glTF"));
 }
 
 #[test]
 fn instancing_is_bounded_by_the_limits() {
     // 1000 nodes each instancing the tetrahedron (legal): 4000 vertices, 4000 triangles.
-    let nodes: Vec<Value> = (0..1000).map(|i| json!({"mesh": 0, "translation": [i * 2, 0, 0]})).collect();
-    let doc = with(with(tetra(), "/nodes", json!(nodes)), "/scenes/0/nodes", json!((0..1000).collect::<Vec<_>>()));
+    let nodes: Vec<Value> = (0..1000)
+        .map(|i| json!({"mesh": 0, "translation": [i * 2, 0, 0]}))
+        .collect();
+    let doc = with(
+        with(tetra(), "/nodes", json!(nodes)),
+        "/scenes/0/nodes",
+        json!((0..1000).collect::<Vec<_>>()),
+    );
     let m = load(&doc, &Limits::default()).unwrap();
     assert_eq!(m.triangle_count(), 4000);
     let small = Limits {
@@ -208,10 +233,52 @@ fn non_finite_and_huge_transformed_vertices_are_refused() {
     let doc = with(tetra(), "/nodes/0", json!({"mesh": 0, "scale": [1e30, 1, 1]}));
     assert_eq!(
         error(&doc),
-        "t.gltf: vertex 1 is out of range: [1000000000000000000000000000000, 0, 0] (coordinates must be within ±1e9)"
+        "t.gltf: vertex 1 is out of range: [1000000000000000000000000000000, 0, 0] (coordinates must be within ±1e6)"
     );
-    let doc = with(tetra(), "/nodes/0", json!({"mesh": 0, "scale": [1e30, 1e30, 1e30], "translation": [3e38, 0, 0]}));
+    let doc = with(
+        tetra(),
+        "/nodes/0",
+        json!({"mesh": 0, "scale": [1e30, 1e30, 1e30], "translation": [3e38, 0, 0]}),
+    );
     assert!(error(&doc).contains("is not finite") || error(&doc).contains("out of range"));
+}
+
+#[test]
+fn denormal_and_sliver_triangles_give_finite_distances() {
+    use glam::Vec3;
+    // Found by the fuzzer: an edge of 1.8e-44 passed the zero-area test,
+    // and every closest-point query returned infinity.
+    let tiny = TriMesh::new(
+        vec![Vec3::ZERO, Vec3::new(1.8e-44, 0.0, 0.0), Vec3::Y, Vec3::Z],
+        vec![[0, 1, 2], [0, 2, 3]],
+        "t",
+    )
+    .unwrap();
+    assert_eq!(tiny.degenerate_count(), 1);
+    assert_eq!(tiny.triangle_count(), 1);
+    // A sliver 1e-7 thick (its area cancels in f32) next to a normal triangle.
+    let sliver = TriMesh::new(
+        vec![Vec3::ZERO, Vec3::X, Vec3::new(0.5, 1e-7, 0.0), Vec3::new(0.0, 0.0, 5.0)],
+        vec![[0, 1, 2]],
+        "s",
+    )
+    .unwrap();
+    for p in [
+        Vec3::new(0.5, 0.0, 0.0),
+        Vec3::new(0.3, 1e-8, 1e-3),
+        Vec3::new(0.5, 0.5, 0.5),
+        Vec3::splat(1e12),
+    ] {
+        for m in [&tiny, &sliver] {
+            let c = m.closest(p);
+            assert!(c.dist2.is_finite() && c.point.is_finite(), "{} at {p}: {c:?}", m.name());
+            assert!(m.distance(p).is_finite());
+            assert_eq!(c.dist2, m.closest_brute(p).dist2, "{} at {p}", m.name());
+        }
+    }
+    // The sliver's distance is that of its long edge, within f32 rounding.
+    let d = sliver.unsigned_distance(Vec3::new(0.3, -1.0, 0.0));
+    assert!((d - 1.0).abs() < 1e-5, "{d}");
 }
 
 #[test]
@@ -229,9 +296,16 @@ fn glb_headers_that_lie_are_errors() {
     let mut glb = b"glTF".to_vec();
     glb.extend(2u32.to_le_bytes());
     glb.extend(4u32.to_le_bytes()); // declared total length 4: less than the header
-    let e = TriMesh::from_gltf_bytes(&glb, "t.glb", &Limits::default()).unwrap_err().to_string();
-    assert_eq!(e, "t.glb: not a valid glTF file: the GLB header declares 4 bytes, less than the header itself");
-    let e = TriMesh::from_gltf_bytes(b"glTF\x02\0", "t.glb", &Limits::default()).unwrap_err().to_string();
+    let e = TriMesh::from_gltf_bytes(&glb, "t.glb", &Limits::default())
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        e,
+        "t.glb: not a valid glTF file: the GLB header declares 4 bytes, less than the header itself"
+    );
+    let e = TriMesh::from_gltf_bytes(b"glTF\x02\0", "t.glb", &Limits::default())
+        .unwrap_err()
+        .to_string();
     assert_eq!(e, "t.glb: not a valid glTF file: the GLB header is cut short");
     // A JSON chunk declaring 4 GiB.
     let mut glb = b"glTF".to_vec();
@@ -240,7 +314,9 @@ fn glb_headers_that_lie_are_errors() {
     glb.extend(u32::MAX.to_le_bytes());
     glb.extend(b"JSON");
     glb.extend(&json);
-    let e = TriMesh::from_gltf_bytes(&glb, "t.glb", &Limits::default()).unwrap_err().to_string();
+    let e = TriMesh::from_gltf_bytes(&glb, "t.glb", &Limits::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.starts_with("t.glb: not a valid glTF file: "), "{e}");
 }
 
@@ -249,7 +325,12 @@ fn serde_messages_that_quote_the_input_are_clipped() {
     let long = "x".repeat(100_000);
     let doc = json!({"asset": {"version": "2.0"}, "nodes": long});
     let e = error(&doc);
-    assert!(e.len() < 600 && e.contains("characters ...]"), "{} bytes: {}", e.len(), &e[..200]);
+    assert!(
+        e.len() < 600 && e.contains("characters ...]"),
+        "{} bytes: {}",
+        e.len(),
+        &e[..200]
+    );
 }
 
 #[test]
@@ -261,20 +342,29 @@ fn obj_limits_are_checked_line_by_line() {
     };
     let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
     assert_eq!(
-        TriMesh::from_obj_bytes(obj.as_bytes(), "t.obj", &small).unwrap_err().to_string(),
+        TriMesh::from_obj_bytes(obj.as_bytes(), "t.obj", &small)
+            .unwrap_err()
+            .to_string(),
         "t.obj: line 7: more than 2 triangles, the limit for a mesh"
     );
     let m = TriMesh::from_obj_bytes(obj.as_bytes(), "t.obj", &Limits::default()).unwrap();
     assert_eq!(m.triangle_count(), 4);
     let many = "v 0 0 0\n".repeat(6);
     assert_eq!(
-        TriMesh::from_obj_bytes(many.as_bytes(), "t.obj", &small).unwrap_err().to_string(),
+        TriMesh::from_obj_bytes(many.as_bytes(), "t.obj", &small)
+            .unwrap_err()
+            .to_string(),
         "t.obj: line 6: more than 5 vertices, the limit for a mesh"
     );
     // A long word is quoted clipped.
     let long = format!("v 0 0 {}\n", "9".repeat(50_000));
-    let e = TriMesh::from_obj_bytes(long.as_bytes(), "t.obj", &small).unwrap_err().to_string();
-    assert!(e.starts_with("t.obj: line 1: vertex coordinate `9999") && e.len() < 200, "{e}");
+    let e = TriMesh::from_obj_bytes(long.as_bytes(), "t.obj", &small)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("t.obj: line 1: vertex coordinate `9999") && e.len() < 200,
+        "{e}"
+    );
 }
 
 #[test]
@@ -286,8 +376,13 @@ fn the_file_size_limit_applies_to_mesh_files_and_gltf_buffers() {
         file_bytes: 50,
         ..Limits::default()
     };
-    let e = TriMesh::load_inside(dir.path(), "t.obj", &small).unwrap_err().to_string();
-    assert!(e.ends_with("t.obj: the file is 64 bytes, more than the limit of 50 bytes"), "{e}");
+    let e = TriMesh::load_inside(dir.path(), "t.obj", &small)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.ends_with("t.obj: the file is 64 bytes, more than the limit of 50 bytes"),
+        "{e}"
+    );
     assert!(TriMesh::load_inside(dir.path(), "t.obj", &Limits::default()).is_ok());
 
     // A .gltf of under 1000 bytes with an external buffer file of 2000
@@ -308,7 +403,10 @@ fn the_file_size_limit_applies_to_mesh_files_and_gltf_buffers() {
         .map(|_| ())
         .unwrap_err()
         .to_string();
-    assert!(e.ends_with("t.bin: the file is 2000 bytes, more than the limit of 1000 bytes"), "{e}");
+    assert!(
+        e.ends_with("t.bin: the file is 2000 bytes, more than the limit of 1000 bytes"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -326,9 +424,16 @@ fn gltf_buffers_must_stay_inside_the_root() {
         .map(|_| ())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("buffer 0: `../../t.bin` leads out of the scene's directory") && e.contains("--allow-outside-paths"), "{e}");
+    assert!(
+        e.contains("buffer 0: `../../t.bin` leads out of the scene's directory") && e.contains("--allow-outside-paths"),
+        "{e}"
+    );
     let absolute = with(tetra(), "/buffers/0/uri", json!(root.path().join("t.bin")));
-    std::fs::write(root.path().join("models/c.gltf"), serde_json::to_vec(&absolute).unwrap()).unwrap();
+    std::fs::write(
+        root.path().join("models/c.gltf"),
+        serde_json::to_vec(&absolute).unwrap(),
+    )
+    .unwrap();
     let e = TriMesh::load_inside(root.path(), "models/c.gltf", &Limits::default())
         .map(|_| ())
         .unwrap_err()

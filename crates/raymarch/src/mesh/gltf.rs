@@ -15,9 +15,9 @@
 
 use super::{Limits, MeshError};
 use base64::Engine;
+use glam::{Mat4, Vec3};
 use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::Mode;
-use glam::{Mat4, Vec3};
 use std::path::{Path, PathBuf};
 
 type Out = (Vec<Vec3>, Vec<[u32; 3]>);
@@ -278,7 +278,11 @@ fn document(bytes: &[u8], r: &Reader) -> Result<gltf::Gltf, MeshError> {
         let declared = bytes.get(8..12).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
         match declared {
             Some(n) if n >= 12 => {}
-            Some(n) => return Err(invalid(format!("the GLB header declares {n} bytes, less than the header itself"))),
+            Some(n) => {
+                return Err(invalid(format!(
+                    "the GLB header declares {n} bytes, less than the header itself"
+                )))
+            }
             None => return Err(invalid("the GLB header is cut short".into())),
         }
     }

@@ -46,9 +46,11 @@ pub const MAX_VERTICES: usize = 30_000_000;
 pub const MAX_FILE_BYTES: u64 = 1 << 30;
 
 /// Largest magnitude of a vertex coordinate (after a glTF's node
-/// transforms), so that squared distances and box areas stay far from
-/// `f32` overflow.
-pub const MAX_COORDINATE: f32 = 1e9;
+/// transforms): the bound on every number in a scene file
+/// ([`crate::scene::MAX_MAGNITUDE`]). The closest-point formulas multiply
+/// four lengths, so this keeps them far from `f32` overflow even for query
+/// points 1e12 away (a scene point at 1e6 under a mesh scale of 1e-6).
+pub const MAX_COORDINATE: f32 = 1e6;
 
 /// The limits a mesh is loaded under: [`MAX_TRIANGLES`], [`MAX_VERTICES`]
 /// and [`MAX_FILE_BYTES`] by default. Exceeding one is an error that says
@@ -291,7 +293,17 @@ impl TriMesh {
             .into_iter()
             .filter(|t| {
                 let [a, b, c] = t.map(|i| positions[i as usize]);
-                t[0] != t[1] && t[1] != t[2] && t[2] != t[0] && (b - a).cross(c - a) != Vec3::ZERO
+                // Degenerate in f32: an edge or the area squares to 0
+                // (e.g. denormal coordinates), so the closest-point
+                // formulas would divide by 0.
+                let (ab, ac, bc) = (b - a, c - a, c - b);
+                t[0] != t[1]
+                    && t[1] != t[2]
+                    && t[2] != t[0]
+                    && ab.length_squared() > 0.0
+                    && ac.length_squared() > 0.0
+                    && bc.length_squared() > 0.0
+                    && ab.cross(ac).length_squared() > 0.0
             })
             .collect();
         let degenerate = before - tris.len();
@@ -519,7 +531,7 @@ pub(crate) fn closest_point_triangle_a(p: Vec3A, a: Vec3A, b: Vec3A, c: Vec3A) -
     }
     let vc = d1 * d4 - d3 * d2;
     if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        return (a + ab * (d1 / (d1 - d3)), 3);
+        return (a + ab * (d1 / (d1 - d3).max(f32::MIN_POSITIVE)), 3);
     }
     let cp = p - c;
     let (d5, d6) = (ab.dot(cp), ac.dot(cp));
@@ -528,12 +540,37 @@ pub(crate) fn closest_point_triangle_a(p: Vec3A, a: Vec3A, b: Vec3A, c: Vec3A) -
     }
     let vb = d5 * d2 - d1 * d6;
     if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        return (a + ac * (d2 / (d2 - d6)), 5);
+        return (a + ac * (d2 / (d2 - d6).max(f32::MIN_POSITIVE)), 5);
     }
     let va = d3 * d6 - d5 * d4;
     if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        return (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))), 4);
+        return (
+            b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)).max(f32::MIN_POSITIVE)),
+            4,
+        );
     }
     let denom = 1.0 / (va + vb + vc);
-    (a + ab * (vb * denom) + ac * (vc * denom), 6)
+    let q = a + ab * (vb * denom) + ac * (vc * denom);
+    if q.is_finite() {
+        (q, 6)
+    } else {
+        closest_point_sliver(p, a, b, c)
+    }
+}
+
+/// The closest point of a sliver triangle whose area cancels to 0 in
+/// `f32` (Ericson's face case would divide by it): the nearest of its
+/// three edges. (The `.max(f32::MIN_POSITIVE)` above keep the edge cases
+/// finite when a projection is 0 / 0.)
+#[cold]
+fn closest_point_sliver(p: Vec3A, a: Vec3A, b: Vec3A, c: Vec3A) -> (Vec3A, u8) {
+    let on = |u: Vec3A, v: Vec3A| {
+        let e = v - u;
+        let t = ((p - u).dot(e) / e.length_squared().max(f32::MIN_POSITIVE)).clamp(0.0, 1.0);
+        u + e * t
+    };
+    [(on(a, b), 3), (on(b, c), 4), (on(c, a), 5)]
+        .into_iter()
+        .min_by(|x, y| (p - x.0).length_squared().total_cmp(&(p - y.0).length_squared()))
+        .unwrap_or((a, 0))
 }

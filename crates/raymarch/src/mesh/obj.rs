@@ -32,8 +32,13 @@ fn check_vertex(words: &[&str]) -> Result<(), String> {
             return Err(format!("vertex coordinate `{word}` is not a finite number"));
         }
         if x.abs() > MAX_COORDINATE {
+            let by_w = if w != 1.0 {
+                format!(" divided by w = {w:e}")
+            } else {
+                String::new()
+            };
             return Err(format!(
-                "vertex coordinate `{word}` is out of range (coordinates must be within ±{MAX_COORDINATE:e})"
+                "vertex coordinate `{word}`{by_w} is out of range (coordinates must be within ±{MAX_COORDINATE:e})"
             ));
         }
     }
@@ -188,7 +193,7 @@ mod tests {
         );
         assert_eq!(
             err("v 1 1 1 1e-30\n"),
-            "t.obj: line 1: vertex coordinate `1` is out of range (coordinates must be within ±1e9)"
+            "t.obj: line 1: vertex coordinate `1` divided by w = 1e-30 is out of range (coordinates must be within ±1e6)"
         );
         let e = parse(b"v 0 0 0\n\xff", Path::new("t.obj"), &Limits::default()).unwrap_err();
         assert_eq!(e.to_string(), "t.obj: line 2: not valid UTF-8");
@@ -197,6 +202,10 @@ mod tests {
     #[test]
     fn counts_are_checked_against_the_limits_before_loading() {
         let v = "v 0 0 0\n".repeat(7);
+        assert_eq!(
+            err("v 0 -2e6 0\n"),
+            "t.obj: line 1: vertex coordinate `-2e6` is out of range (coordinates must be within ±1e6)"
+        );
         assert_eq!(err(&v), "t.obj: line 7: more than 6 vertices, the limit for a mesh");
         // A hexagon is 4 triangles; a second face goes over.
         let v = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 2 0\nv 2 2 0\n";

@@ -67,7 +67,11 @@ pub fn resolve(root: &Path, dir: &Path, rel: &str) -> Result<PathBuf, Escape> {
         }
     }
     let full = root.join(dir).join(r);
-    let here = if root.as_os_str().is_empty() { Path::new(".") } else { root };
+    let here = if root.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        root
+    };
     if let (Ok(target), Ok(root)) = (here.join(dir).join(r).canonicalize(), here.canonicalize()) {
         if !target.starts_with(&root) {
             return Err(Escape::Outside { target, root });

@@ -256,9 +256,7 @@ impl Lower<'_> {
                 } else {
                     TriMesh::load_inside(self.base, &m.path, &mesh::Limits::default())
                 };
-                let mesh = mesh
-                    .map(Arc::new)
-                    .map_err(|e| Problem::new(here(), e.to_string()))?;
+                let mesh = mesh.map(Arc::new).map_err(|e| Problem::new(here(), e.to_string()))?;
                 self.meshes.borrow_mut().insert(file, mesh.clone());
                 Sdf::Mesh(mesh)
             }
