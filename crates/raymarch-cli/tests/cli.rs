@@ -192,7 +192,9 @@ fn every_bad_scene_exits_2_with_its_message_and_keeps_the_output() {
     let mut n = 0;
     for line in table.lines().filter(|l| !l.starts_with('#') && l.contains(" => ")) {
         let (name, msg) = line.split_once(" => ").unwrap();
+        // `...` stands for any text (a prefix match, or a machine's path).
         let expect = msg.strip_suffix("...").unwrap_or(msg);
+        let parts: Vec<&str> = expect.split("...").collect();
         let o = raymarch(&[
             "render",
             dir.join(name).to_str().unwrap(),
@@ -201,11 +203,13 @@ fn every_bad_scene_exits_2_with_its_message_and_keeps_the_output() {
             "--quiet",
         ]);
         assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
-        assert!(
-            stderr(&o).contains(expect),
-            "{name}: expected {expect:?}, got {}",
-            stderr(&o)
-        );
+        let e = stderr(&o);
+        let mut rest = e.as_str();
+        for part in &parts {
+            let at = rest.find(part);
+            assert!(at.is_some(), "{name}: expected {expect:?}, got {e}");
+            rest = &rest[at.unwrap_or(0) + part.len()..];
+        }
         assert_eq!(std::fs::read(&out).unwrap(), b"previous image", "{name}");
         n += 1;
     }

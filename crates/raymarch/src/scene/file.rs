@@ -511,7 +511,8 @@ impl<'de> Deserialize<'de> for Node {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct MeshRef {
-    /// The mesh file, relative to the scene file's directory (or absolute).
+    /// The mesh file, relative to the scene file's directory and inside it (`..` out of it, absolute paths
+    /// and links to elsewhere need `--allow-outside-paths`).
     pub path: String,
 }
 
