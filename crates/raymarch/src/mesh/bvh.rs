@@ -2,8 +2,9 @@
 //! array (32 bytes a node), and a branch-and-bound nearest-triangle query
 //! with a fixed stack (no allocation per query).
 
-use super::{closest_point_triangle_a, Closest};
+use super::Triangle;
 use crate::sdf::Aabb;
+use bytemuck::{Pod, Zeroable};
 use glam::{Vec3, Vec3A};
 
 /// Most triangles in a leaf.
@@ -17,9 +18,8 @@ const MAX_DEPTH: usize = 60;
 /// One BVH node: its box and either two children (`count == 0`: the left
 /// child is the next node, the right one `index`) or a leaf of `count`
 /// triangles from `index`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[repr(C)]
-#[repr(align(16))]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+#[repr(C, align(16))]
 pub struct BvhNode {
     /// Box minimum.
     pub min: [f32; 3],
@@ -81,17 +81,14 @@ impl Bvh {
         )
     }
 
-    /// The closest point of the triangles `tris` (in leaf order) to `p`.
-    pub fn closest(&self, tris: &[[Vec3A; 3]], p: Vec3) -> Closest {
+    /// The triangle of `tris` (in leaf order) closest to `p` and its
+    /// squared distance; `(0, inf)` for an empty tree. Nearer child first,
+    /// boxes pruned against the best squared distance, a fixed stack.
+    pub fn closest(&self, tris: &[Triangle], p: Vec3) -> (u32, f32) {
         let p = Vec3A::from(p);
-        let mut best = Closest {
-            dist2: f32::INFINITY,
-            point: Vec3::ZERO,
-            tri: 0,
-            feature: 0,
-        };
+        let (mut best, mut best2) = (0u32, f32::INFINITY);
         if self.nodes.is_empty() {
-            return best;
+            return (best, best2);
         }
         let mut stack = [(0u32, 0.0f32); MAX_DEPTH + 2];
         let mut sp = 0usize;
@@ -101,23 +98,21 @@ impl Bvh {
             if n.count > 0 {
                 let first = n.index as usize;
                 for (j, t) in tris[first..first + n.count as usize].iter().enumerate() {
-                    let (q, f) = closest_point_triangle_a(p, t[0], t[1], t[2]);
-                    let d2 = (p - q).length_squared();
-                    if d2 < best.dist2 {
-                        best = Closest {
-                            dist2: d2,
-                            point: q.into(),
-                            tri: (first + j) as u32,
-                            feature: f,
-                        };
+                    // The triangle's box first: a cheap lower bound.
+                    if t.box_dist2(p) >= best2 {
+                        continue;
+                    }
+                    let d2 = t.dist2(p);
+                    if d2 < best2 {
+                        (best, best2) = ((first + j) as u32, d2);
                     }
                 }
             } else {
                 let (l, r) = (node + 1, n.index as usize);
                 let (dl, dr) = (self.nodes[l].dist2(p), self.nodes[r].dist2(p));
                 let (near, dn, far, df) = if dl <= dr { (l, dl, r, dr) } else { (r, dr, l, dl) };
-                if dn < best.dist2 {
-                    if df < best.dist2 {
+                if dn < best2 {
+                    if df < best2 {
                         stack[sp] = (far as u32, df);
                         sp += 1;
                     }
@@ -128,11 +123,11 @@ impl Bvh {
             // Pop the next node still closer than the best.
             loop {
                 if sp == 0 {
-                    return best;
+                    return (best, best2);
                 }
                 sp -= 1;
                 let (i, d) = stack[sp];
-                if d < best.dist2 {
+                if d < best2 {
                     node = i as usize;
                     break;
                 }

@@ -22,12 +22,14 @@ mod bvh;
 mod gltf;
 mod obj;
 mod sign;
+mod triangle;
 
 #[cfg(test)]
 mod tests;
 
 pub use bvh::{Bvh, BvhNode};
-pub use sign::Topology;
+pub use sign::{PseudoNormals, Topology};
+pub use triangle::{closest_point_triangle, Triangle};
 
 use crate::sdf::Aabb;
 use glam::{Vec3, Vec3A};
@@ -107,8 +109,8 @@ pub struct TriMesh {
     positions: Vec<Vec3>,
     /// Triangles, in BVH leaf order.
     tris: Vec<[u32; 3]>,
-    /// The triangles' corners in BVH leaf order (for cache-friendly queries).
-    corners: Vec<[Vec3A; 3]>,
+    /// The triangles' distance records, in BVH leaf order.
+    triangles: Vec<Triangle>,
     bvh: Bvh,
     topology: Topology,
     bounds: Aabb,
@@ -154,7 +156,7 @@ fn weld(positions: &[Vec3], tris: &[[u32; 3]]) -> (Vec<Vec3>, Vec<[u32; 3]>) {
 impl TriMesh {
     /// Builds a mesh from positions and triangles (counter-clockwise seen
     /// from outside). Welds identical positions, drops degenerate
-    /// (zero-area) triangles, builds the BVH and the pseudo-normals.
+    /// (zero or tiny area) triangles, builds the BVH and the pseudo-normals.
     pub fn new(positions: Vec<Vec3>, tris: Vec<[u32; 3]>, name: impl Into<String>) -> Result<TriMesh, MeshError> {
         let name = name.into();
         let invalid = |message: String| MeshError::Invalid {
@@ -186,12 +188,13 @@ impl TriMesh {
         }
         let (positions, tris) = weld(&positions, &tris);
         let before = tris.len();
+        let record = |t: &[u32; 3]| {
+            let [a, b, c] = t.map(|i| positions[i as usize]);
+            Triangle::new(a, b, c)
+        };
         let tris: Vec<[u32; 3]> = tris
             .into_iter()
-            .filter(|t| {
-                let [a, b, c] = t.map(|i| positions[i as usize]);
-                t[0] != t[1] && t[1] != t[2] && t[2] != t[0] && (b - a).cross(c - a) != Vec3::ZERO
-            })
+            .filter(|t| t[0] != t[1] && t[1] != t[2] && t[2] != t[0] && record(t).is_some())
             .collect();
         let degenerate = before - tris.len();
         if tris.is_empty() {
@@ -203,17 +206,14 @@ impl TriMesh {
             .collect();
         let (bvh, order) = Bvh::build(&boxes);
         let tris: Vec<[u32; 3]> = order.iter().map(|&i| tris[i as usize]).collect();
-        let corners = tris
-            .iter()
-            .map(|t| t.map(|i| Vec3A::from(positions[i as usize])))
-            .collect();
+        let triangles = tris.iter().filter_map(record).collect();
         let topology = Topology::build(&positions, &tris);
         let bounds = Aabb::from_points(positions.iter().copied());
         Ok(TriMesh {
             name,
             positions,
             tris,
-            corners,
+            triangles,
             bvh,
             topology,
             bounds,
@@ -282,9 +282,9 @@ impl TriMesh {
         &self.bvh
     }
 
-    /// The triangles' corners, in BVH order.
-    pub fn triangles(&self) -> &[[Vec3A; 3]] {
-        &self.corners
+    /// The triangles' distance records, in BVH order.
+    pub fn triangles(&self) -> &[Triangle] {
+        &self.triangles
     }
 
     /// Load-time warnings: degenerate triangles, open or non-manifold edges.
@@ -309,31 +309,34 @@ impl TriMesh {
     /// The closest point on the mesh to `p` (BVH branch and bound).
     #[inline]
     pub fn closest(&self, p: Vec3) -> Closest {
-        self.bvh.closest(&self.corners, p)
+        let (tri, dist2) = self.bvh.closest(&self.triangles, p);
+        self.closest_on(tri, dist2, p)
     }
 
-    /// The closest point by testing every triangle (for tests and benchmarks).
+    /// The closest point by testing every triangle with the same distance
+    /// function, in a straight loop (for tests and benchmarks).
     pub fn closest_brute(&self, p: Vec3) -> Closest {
-        let mut best = Closest {
-            dist2: f32::INFINITY,
-            point: Vec3::ZERO,
-            tri: 0,
-            feature: 0,
-        };
-        for (i, t) in self.corners.iter().enumerate() {
-            let pa = Vec3A::from(p);
-            let (q, f) = closest_point_triangle_a(pa, t[0], t[1], t[2]);
-            let d2 = (pa - q).length_squared();
-            if d2 < best.dist2 {
-                best = Closest {
-                    dist2: d2,
-                    point: q.into(),
-                    tri: i as u32,
-                    feature: f,
-                };
+        let pa = Vec3A::from(p);
+        let (mut tri, mut dist2) = (0, f32::INFINITY);
+        for (i, t) in self.triangles.iter().enumerate() {
+            let d2 = t.dist2(pa);
+            if d2 < dist2 {
+                (tri, dist2) = (i as u32, d2);
             }
         }
-        best
+        self.closest_on(tri, dist2, p)
+    }
+
+    /// The closest point of triangle `tri`, `dist2` away from `p`.
+    #[inline]
+    fn closest_on(&self, tri: u32, dist2: f32, p: Vec3) -> Closest {
+        let (q, feature) = self.triangles[tri as usize].closest_point(p.into());
+        Closest {
+            dist2,
+            point: q.into(),
+            tri,
+            feature,
+        }
     }
 
     /// Unsigned distance to the mesh.
@@ -350,7 +353,9 @@ impl TriMesh {
         match self.topology.sign {
             SignMethod::Unsigned => d,
             SignMethod::PseudoNormal => {
-                let n = self.topology.pseudo_normal(&self.tris, c.tri, c.feature);
+                let n = self
+                    .topology
+                    .pseudo_normal(&self.triangles[c.tri as usize], c.tri, c.feature);
                 if (p - c.point).dot(n) < 0.0 {
                     -d
                 } else {
@@ -359,46 +364,4 @@ impl TriMesh {
             }
         }
     }
-}
-
-/// Closest point on triangle abc to p, and its Voronoi feature (0..3
-/// vertex a, b, c; 3..6 edge ab, bc, ca; 6 face): Ericson, Real-Time
-/// Collision Detection, §5.1.5 `ClosestPtPointTriangle`.
-pub fn closest_point_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> (Vec3, u8) {
-    let (q, f) = closest_point_triangle_a(p.into(), a.into(), b.into(), c.into());
-    (q.into(), f)
-}
-
-/// [`closest_point_triangle`] on SIMD vectors.
-#[inline(always)]
-pub(crate) fn closest_point_triangle_a(p: Vec3A, a: Vec3A, b: Vec3A, c: Vec3A) -> (Vec3A, u8) {
-    let (ab, ac, ap) = (b - a, c - a, p - a);
-    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return (a, 0);
-    }
-    let bp = p - b;
-    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
-    if d3 >= 0.0 && d4 <= d3 {
-        return (b, 1);
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        return (a + ab * (d1 / (d1 - d3)), 3);
-    }
-    let cp = p - c;
-    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
-    if d6 >= 0.0 && d5 <= d6 {
-        return (c, 2);
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        return (a + ac * (d2 / (d2 - d6)), 5);
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        return (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))), 4);
-    }
-    let denom = 1.0 / (va + vb + vc);
-    (a + ab * (vb * denom) + ac * (vc * denom), 6)
 }

@@ -8,9 +8,21 @@
 //! is exact for closed, consistently oriented, manifold meshes; other
 //! meshes are treated as unsigned.
 
-use super::SignMethod;
+use super::{SignMethod, Triangle};
+use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use std::collections::HashMap;
+
+/// The pseudo-normals of one triangle's vertices and edges (its face's is
+/// [`Triangle::n`]): a `#[repr(C)]` record the GPU backend uploads as it is.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct PseudoNormals {
+    /// Vertices a, b, c (w = 0).
+    pub vertex: [[f32; 4]; 3],
+    /// Edges ab, bc, ca (w = 0).
+    pub edge: [[f32; 4]; 3],
+}
 
 /// A mesh's edge topology and pseudo-normals.
 #[derive(Clone, Debug, Default)]
@@ -23,9 +35,8 @@ pub struct Topology {
     pub nonmanifold_edges: usize,
     /// Edges whose two triangles run them the same way (inconsistent orientation).
     pub flipped_edges: usize,
-    face: Vec<Vec3>,
-    edge: Vec<[Vec3; 3]>,
-    vertex: Vec<Vec3>,
+    /// Per triangle (same order as the triangles), empty unless signed.
+    pub normals: Vec<PseudoNormals>,
 }
 
 fn angle(u: Vec3, v: Vec3) -> f32 {
@@ -37,12 +48,10 @@ impl Topology {
     pub fn build(positions: &[Vec3], tris: &[[u32; 3]]) -> Topology {
         // (count, orientation balance, sum of face normals)
         let mut edges: HashMap<(u32, u32), (u32, i32, Vec3)> = HashMap::with_capacity(tris.len() * 3 / 2);
-        let mut face = Vec::with_capacity(tris.len());
         let mut vertex = vec![Vec3::ZERO; positions.len()];
         for t in tris {
             let [a, b, c] = t.map(|i| positions[i as usize]);
             let n = (b - a).cross(c - a).normalize_or_zero();
-            face.push(n);
             let corners = [(a, b, c), (b, c, a), (c, a, b)];
             for (k, (p, q, r)) in corners.iter().enumerate() {
                 vertex[t[k] as usize] += angle(*q - *p, *r - *p) * n;
@@ -66,29 +75,30 @@ impl Topology {
             return topo;
         }
         topo.sign = SignMethod::PseudoNormal;
-        topo.edge = tris
+        let w = |v: Vec3| v.extend(0.0).to_array();
+        topo.normals = tris
             .iter()
-            .map(|t| {
-                [0, 1, 2].map(|k| {
+            .map(|t| PseudoNormals {
+                vertex: t.map(|i| w(vertex[i as usize])),
+                edge: [0, 1, 2].map(|k| {
                     let (i, j) = (t[k], t[(k + 1) % 3]);
-                    edges[&(i.min(j), i.max(j))].2
-                })
+                    w(edges[&(i.min(j), i.max(j))].2)
+                }),
             })
             .collect();
-        topo.face = face;
-        topo.vertex = vertex;
         topo
     }
 
     /// The pseudo-normal of `feature` (see [`super::Closest::feature`]) of
-    /// triangle `tri`. Only for [`SignMethod::PseudoNormal`].
+    /// triangle `t` (index `i`). Only for [`SignMethod::PseudoNormal`].
     #[inline]
-    pub fn pseudo_normal(&self, tris: &[[u32; 3]], tri: u32, feature: u8) -> Vec3 {
-        let t = tri as usize;
-        match feature {
-            0..=2 => self.vertex[tris[t][feature as usize] as usize],
-            3..=5 => self.edge[t][feature as usize - 3],
-            _ => self.face[t],
-        }
+    pub fn pseudo_normal(&self, t: &Triangle, i: u32, feature: u8) -> Vec3 {
+        let n = &self.normals[i as usize];
+        let v = match feature {
+            0..=2 => n.vertex[feature as usize],
+            3..=5 => n.edge[feature as usize - 3],
+            _ => t.n,
+        };
+        Vec3::new(v[0], v[1], v[2])
     }
 }
