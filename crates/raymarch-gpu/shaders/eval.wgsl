@@ -76,7 +76,7 @@ fn eval_step_V() -> bool {
             var leaf_mat = mat;
             if op == OP_TRANSFORM {
                 let c = indices[nodes[c_node].first];
-                if nodes[c].op < PRIM_LAST {
+                if nodes[c].op < PRIM_LAST || nodes[c].op == OP_MESH {
                     let t = nodes[c_node];
                     q = quat_rotate(t.k0, c_p - vec3<f32>(t.k1.x, t.k1.y, t.k1.z)) / vec3<f32>(t.k1.w, t.k2.x, t.k2.y);
                     scale = t.k2.z;
@@ -86,7 +86,7 @@ fn eval_step_V() -> bool {
                 }
             }
             let leaf_op = nodes[leaf].op;
-            if leaf_op < PRIM_LAST {
+            if leaf_op < PRIM_LAST || leaf_op == OP_MESH {
                 let n = nodes[leaf];
                 rd = primitive(leaf_op, n.k0, n.k1, n.k2, q);
                 if leaf != c_node {

@@ -460,6 +460,9 @@ fn primitive(op: u32, k0: vec4<f32>, k1: vec4<f32>, k2: vec4<f32>, p: vec3<f32>)
         case PRIM_ELLIPSOID: {
             return sd_ellipsoid(p, k0.xyz);
         }
+        case OP_MESH: {
+            return sd_mesh(u32(k0.x), p);
+        }
         case PRIM_TRIANGLE: {
             return ud_triangle(p, k0.xyz, vec3<f32>(k0.w, k1.x, k1.y), vec3<f32>(k1.z, k1.w, k2.x));
         }

@@ -27,7 +27,7 @@ pub enum GpuError {
     /// A buffer is larger than the device allows.
     #[error("the {buffer} buffer needs {size} bytes, more than the device's {limit_name} of {limit} bytes")]
     BufferLimit {
-        /// Which buffer: `nodes`, `indices`, `materials`, `lights`, `unions`, `bvh` or `pixels`.
+        /// Which buffer: `nodes`, `indices`, `materials`, `lights`, `unions`, `bvh`, `meshes` or `pixels`.
         buffer: &'static str,
         /// Its size in bytes.
         size: u64,

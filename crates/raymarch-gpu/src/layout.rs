@@ -4,7 +4,8 @@
 //! The node array ([`raymarch::compile::Node`], 112 bytes), the child links,
 //! the union accelerators ([`raymarch::accel::UnionAccel`], 48 bytes), their
 //! "always" lists and the BVH nodes ([`raymarch::accel::BvhNode`], 32 bytes)
-//! and items are uploaded byte for byte. Three small records are packed
+//! and items are uploaded byte for byte, and so are the meshes' BVH nodes,
+//! triangles and pseudo-normals ([`mesh_buffer`]). Three small records are packed
 //! here because their core types are not `#[repr(C)]`: [`GpuMaterial`]
 //! (the fields of [`Material`] in declaration order), [`GpuLight`] (the
 //! [`Light`] enum) and [`Params`] (camera, settings and environment).
@@ -58,6 +59,70 @@ impl StackLimits {
     pub fn scratch_words(&self) -> u32 {
         self.depth * (14 + 8) + (self.traversal + 1) * 2 + self.blend_slots * BLEND_CAP * (2 + 8)
     }
+}
+
+/// The binding of the `meshes` buffer (after the scratch buffers' 8..11).
+pub const MESH_BINDING: u32 = 11;
+
+/// Entries of the mesh BVH traversal stack (`shaders/mesh.wgsl`): a mesh
+/// whose BVH is deeper is refused with [`GpuError::TooDeep`].
+pub const MESH_STACK: u32 = 32;
+
+/// The `meshes` buffer, in 16-byte units: one header per mesh (first BVH
+/// node, first triangle, first pseudo-normal record, 1 when signed), then
+/// each mesh's [`raymarch::mesh::BvhNode`]s, [`raymarch::mesh::Triangle`]s
+/// and [`raymarch::mesh::PseudoNormals`] byte for byte.
+pub fn mesh_buffer(sdf: &CompiledSdf) -> Vec<u8> {
+    let unit = |bytes: usize| (bytes / 16) as u32;
+    let mut headers: Vec<[u32; 4]> = Vec::with_capacity(sdf.meshes.len());
+    let mut body: Vec<u8> = Vec::new();
+    let base = sdf.meshes.len() as u32;
+    for m in &sdf.meshes {
+        let nodes: &[u8] = bytemuck::cast_slice(&m.bvh().nodes);
+        let tris: &[u8] = bytemuck::cast_slice(m.triangles());
+        let pseudo: &[u8] = bytemuck::cast_slice(&m.topology().normals);
+        let first = base + unit(body.len());
+        let signed = m.sign_method() == raymarch::mesh::SignMethod::PseudoNormal;
+        headers.push([
+            first,
+            first + unit(nodes.len()),
+            first + unit(nodes.len() + tris.len()),
+            signed as u32,
+        ]);
+        body.extend_from_slice(nodes);
+        body.extend_from_slice(tris);
+        body.extend_from_slice(pseudo);
+    }
+    let mut out = bytemuck::cast_slice::<[u32; 4], u8>(&headers).to_vec();
+    out.extend_from_slice(&body);
+    out
+}
+
+/// Checks mesh `m`'s BVH (depth-first layout, indices in range, depth
+/// within [`MESH_STACK`]) and its pseudo-normal records.
+fn check_mesh(i: usize, m: &raymarch::mesh::TriMesh) -> Result<(), GpuError> {
+    let (nodes, tris) = (&m.bvh().nodes, m.triangles().len() as u64);
+    let bad = |msg: String| invalid(format!("mesh {i}: {msg}"));
+    for (k, n) in nodes.iter().enumerate() {
+        if n.count > 0 && n.index as u64 + n.count as u64 > tris {
+            return Err(bad(format!("BVH leaf {k} runs past the {tris} triangles")));
+        }
+        if n.count == 0 && (n.index as usize <= k + 1 || n.index as usize >= nodes.len()) {
+            return Err(bad(format!("BVH node {k} is not in depth-first order")));
+        }
+    }
+    let signed = m.sign_method() == raymarch::mesh::SignMethod::PseudoNormal;
+    if nodes.is_empty() || (signed && m.topology().normals.len() as u64 != tris) {
+        return Err(bad("no BVH, or pseudo-normals missing".into()));
+    }
+    if m.bvh().depth as u32 > MESH_STACK {
+        return Err(GpuError::TooDeep {
+            what: "levels of mesh BVH",
+            needed: m.bvh().depth as u32,
+            limit: MESH_STACK,
+        });
+    }
+    Ok(())
 }
 
 /// Lights whose BRDF is added after ambient occlusion, as on the CPU
@@ -326,13 +391,18 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
     let bvh = acc.kind == AccelKind::Bvh;
     // Per union accelerator: traversal entries its tree needs.
     let mut tree_need = vec![0u32; acc.unions.len()];
+    for (i, m) in sdf.meshes.iter().enumerate() {
+        check_mesh(i, m)?;
+    }
     for (i, n) in nodes.iter().enumerate() {
-        if n.op == op::MESH {
-            return Err(GpuError::Unsupported(format!(
-                "triangle meshes (node {i}): the GPU kernel evaluates SDF primitives and operators only"
+        if n.op == op::MESH && n.params[0] as usize >= sdf.meshes.len() {
+            return Err(invalid(format!(
+                "node {i} uses mesh {}, past the {}",
+                n.params[0],
+                sdf.meshes.len()
             )));
         }
-        let prim = n.op > 0 && n.op < code::LAST;
+        let prim = (n.op > 0 && n.op < code::LAST) || n.op == op::MESH;
         if !prim && !known_operator(n.op) {
             return Err(invalid(format!("node {i} has an unknown op code {}", n.op)));
         }
@@ -418,7 +488,7 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
         }
         stack.pop();
         state[i as usize] = 2;
-        let prim = n.op < code::LAST;
+        let prim = n.op < code::LAST || n.op == op::MESH;
         let mut m = sdf.children(n).iter().fold(Needs::default(), |a, &c| {
             let c = need[c as usize];
             Needs {

@@ -132,7 +132,7 @@ impl GpuRenderer {
         } else {
             Stacks::Private
         });
-        let storage_buffers = if stacks == Stacks::Scratch { 10 } else { 7 };
+        let storage_buffers = if stacks == Stacks::Scratch { 11 } else { 8 };
         if device.limits().max_storage_buffers_per_shader_stage < storage_buffers {
             return Err(GpuError::Device {
                 adapter: describe(&info),
@@ -167,6 +167,7 @@ impl GpuRenderer {
         if stacks == Stacks::Scratch {
             entries.extend((8..11).map(|b| entry(b, storage(false))));
         }
+        entries.push(entry(layout::MESH_BINDING, storage(true)));
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("raymarch scene"),
             entries: &entries,

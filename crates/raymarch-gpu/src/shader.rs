@@ -3,12 +3,13 @@
 //! functions, the evaluator template instantiated twice (distance only, and
 //! distance with material), and the render kernel.
 
-use crate::layout::{StackLimits, BLEND_CAP, MAX_LIT, WORKGROUP};
+use crate::layout::{StackLimits, BLEND_CAP, MAX_LIT, MESH_STACK, WORKGROUP};
 use raymarch::compile::{flag, op, INHERIT, NO_ACCEL};
 use raymarch::sdf::shape::code;
 use std::fmt::Write;
 
 const SCENE: &str = include_str!("../shaders/scene.wgsl");
+const MESH: &str = include_str!("../shaders/mesh.wgsl");
 const STACK: &str = include_str!("../shaders/stack.wgsl");
 const STACK_PRIVATE: &str = include_str!("../shaders/stack_private.wgsl");
 const STACK_SCRATCH: &str = include_str!("../shaders/stack_scratch.wgsl");
@@ -67,6 +68,8 @@ fn header(l: &StackLimits) -> String {
         ("OP_REPEAT", op::REPEAT),
         ("OP_TWIST", op::TWIST),
         ("OP_BEND", op::BEND),
+        ("OP_MESH", op::MESH),
+        ("MESH_STACK", MESH_STACK),
         ("PRIM_PLANE", code::PLANE),
         ("PRIM_SPHERE", code::SPHERE),
         ("PRIM_BOX", code::BOX),
@@ -128,6 +131,8 @@ fn instantiate(template: &str, material: bool) -> String {
 pub fn source(stacks: Stacks, limits: &StackLimits) -> String {
     let mut s = header(limits);
     s.push_str(SCENE);
+    s.push('\n');
+    s.push_str(MESH);
     s.push('\n');
     s.push_str(STACK);
     s.push('\n');

@@ -1,7 +1,7 @@
 //! Uploading a compiled scene: the buffers, the device's limits, and the
 //! bind group the kernels read.
 
-use crate::layout::{self, GpuLight, GpuMaterial, GpuPixel, Params};
+use crate::layout::{self, GpuLight, GpuMaterial, GpuPixel, Params, MESH_BINDING};
 use crate::renderer::{block, GpuRenderer};
 use crate::{GpuError, Stacks, MAX_BAND_PIXELS, MAX_SCRATCH_SLOTS};
 use raymarch::accel::AccelKind;
@@ -184,6 +184,7 @@ impl GpuRenderer {
         let lights_buf = self.storage_buffer("lights", &pad_to(lights))?;
         let unions = self.storage_buffer("unions", &pad_to(if bvh { &acc.unions[..] } else { &[] }))?;
         let bvh_buf = self.storage_buffer("bvh", &pad_to(if bvh { &acc.bvh.nodes[..] } else { &[] }))?;
+        let meshes = self.storage_buffer("meshes", &pad_to(&layout::mesh_buffer(sdf)))?;
         let uniform = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::bytes_of(params),
@@ -228,7 +229,7 @@ impl GpuRenderer {
         if let Some(r) = &resumable {
             bound.extend([&r._scratch, &r._states, &r.status]);
         }
-        let entries: Vec<wgpu::BindGroupEntry> = bound
+        let mut entries: Vec<wgpu::BindGroupEntry> = bound
             .iter()
             .enumerate()
             .map(|(i, b)| wgpu::BindGroupEntry {
@@ -236,6 +237,10 @@ impl GpuRenderer {
                 resource: b.as_entire_binding(),
             })
             .collect();
+        entries.push(wgpu::BindGroupEntry {
+            binding: MESH_BINDING,
+            resource: meshes.as_entire_binding(),
+        });
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("raymarch scene"),
             layout: &self.layout,
@@ -247,7 +252,7 @@ impl GpuRenderer {
         // Make sure the data is on the device before the clock stops.
         self.queue.submit([]);
         self.wait()?;
-        let bytes = bound[..7].iter().map(|b| b.size()).sum();
+        let bytes = bound[..7].iter().map(|b| b.size()).sum::<u64>() + meshes.size();
         Ok(Buffers {
             uniform,
             pixels: pixels_buf,

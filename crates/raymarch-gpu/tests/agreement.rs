@@ -26,16 +26,6 @@ fn every_scene_file_matches_the_cpu() {
         let name = f.file_stem().unwrap().to_string_lossy().into_owned();
         let scene = raymarch::scene::load(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
         let s = at_size(&scene, 64, 36);
-        let sdf = scene.compile(AccelKind::Bvh).unwrap();
-        if let Err(e @ raymarch_gpu::GpuError::Unsupported(_)) = g.upload(&scene, &sdf, &s) {
-            // Triangle meshes are not on the GPU yet; everything else must be.
-            assert!(
-                sdf.nodes.iter().any(|n| n.op == raymarch::compile::op::MESH),
-                "{name}: {e}"
-            );
-            eprintln!("{name}: SKIPPED, {e}");
-            continue;
-        }
         let a = cpu_vs_gpu(&mut g, &name, &scene, AccelKind::Bvh, &s);
         if !a.ok() {
             bad.push(format!("{name}: {a}"));

@@ -1,6 +1,6 @@
 //! The GPU evaluator against the CPU one (compile/eval.rs) at points: every
 //! primitive and operator of the showcase, nested and accelerated unions,
-//! smooth unions with materials. Tolerance: |gpu − cpu| ≤ 2e-4 · (1 + |cpu|)
+//! smooth unions with materials, triangle meshes. Tolerance: |gpu − cpu| ≤ 2e-4 · (1 + |cpu|)
 //! for distances (f32, different sqrt/sin/cos), 1e-3 for material channels.
 
 mod common;
@@ -139,5 +139,34 @@ fn generated_scenes_match_the_cpu() {
             let sdf = scene.compile(accel).unwrap();
             check(&format!("{family:?} {n} {accel}"), &sdf, &points(&sdf, 4, 9));
         }
+    }
+}
+
+/// Triangle meshes (op 118): spot (closed: signed) alone and in
+/// `scenes/mesh.json`, and an open mesh (unsigned), at points in and
+/// around their boxes and far away.
+#[test]
+fn mesh_distances_match_the_cpu() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+    let file = raymarch::scene::load(&dir.join("mesh.json")).unwrap();
+    let cam = r#""camera": {"position": [0, 0, -5], "look_at": [0, 0, 0]}"#;
+    let alone = format!(
+        r#"{{{cam}, "root": {{"mesh": {{"path": "models/spot.obj"}}, "rotate": {{"axis": [0, 1, 0], "degrees": 30}}}}}}"#
+    );
+    let alone = raymarch::scene::parse_in(&alone, &dir).unwrap();
+    let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    // Two triangles of a square: an open mesh, unsigned.
+    std::fs::write(tmp.join("open.obj"), "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n").unwrap();
+    let open = format!(r#"{{{cam}, "root": {{"mesh": {{"path": "open.obj"}}}}}}"#);
+    let open = raymarch::scene::parse_in(&open, tmp).unwrap();
+    for (name, scene) in [("spot", alone), ("mesh.json", file), ("open square", open)] {
+        let sdf = scene.compile(AccelKind::Bvh).unwrap();
+        let mut r = Rng(42);
+        let near = sdf.bounds().inflate(0.3).intersect(Aabb::new(Vec3::splat(-8.0), Vec3::splat(8.0)));
+        let far = near.inflate(4.0);
+        let pts: Vec<Vec3> = (0..1500)
+            .map(|i| if i % 5 == 4 { r.in_box(&far) } else { r.in_box(&near) })
+            .collect();
+        check(name, &sdf, &pts);
     }
 }
