@@ -112,3 +112,37 @@ fn kdtree_corrupt_scenes_and_bad_settings_are_errors() {
     let e = g.render(&scene, &ok, &zero, false).expect_err("width 0 is refused");
     assert!(e.to_string().contains("render.width"), "{e}");
 }
+
+#[test]
+fn a_mesh_over_the_buffer_limit_or_out_of_range_is_refused() {
+    if skip() {
+        return;
+    }
+    // spot: 3,611 BVH nodes of 32 bytes, 5,856 triangles of 64 + 96 bytes: about 1 MB.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+    let text = r#"{"camera": {"position": [0, 0, -4], "look_at": [0, 0, 0]}, "root": {"mesh": {"path": "models/spot.obj"}}}"#;
+    let scene = raymarch::scene::parse_in(text, &dir).unwrap();
+    let sdf = scene.compile(AccelKind::Bvh).unwrap();
+    let mut s = scene.render;
+    (s.width, s.height) = (16, 9);
+    let limit = 512 << 10;
+    let mut g = GpuRenderer::with_options(&GpuOptions {
+        max_buffer_bytes: Some(limit),
+        ..Default::default()
+    })
+    .unwrap();
+    match g.render(&scene, &sdf, &s, false) {
+        Err(e @ GpuError::BufferLimit { buffer: "meshes", .. }) => {
+            assert!(e.to_string().contains(&limit.to_string()), "{e}");
+            eprintln!("{e}");
+        }
+        Err(e) => panic!("expected the meshes buffer limit, got {e}"),
+        Ok(_) => panic!("expected the meshes buffer limit, the render succeeded"),
+    }
+    let Some(mut g) = gpu() else { return };
+    let mut bad = sdf.clone();
+    let m = bad.nodes.iter().position(|n| n.op == raymarch::compile::op::MESH).unwrap();
+    bad.nodes[m].params[0] = 3.0;
+    let e = g.render(&scene, &bad, &s, false).expect_err("a mesh index out of range is refused");
+    assert!(matches!(e, GpuError::InvalidScene(_)) && e.to_string().contains("mesh 3"), "{e}");
+}
