@@ -156,13 +156,20 @@ fn mesh_distances_match_the_cpu() {
     let alone = raymarch::scene::parse_in(&alone, &dir).unwrap();
     let tmp = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
     // Two triangles of a square: an open mesh, unsigned.
-    std::fs::write(tmp.join("open.obj"), "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n").unwrap();
+    std::fs::write(
+        tmp.join("open.obj"),
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n",
+    )
+    .unwrap();
     let open = format!(r#"{{{cam}, "root": {{"mesh": {{"path": "open.obj"}}}}}}"#);
     let open = raymarch::scene::parse_in(&open, tmp).unwrap();
     for (name, scene) in [("spot", alone), ("mesh.json", file), ("open square", open)] {
         let sdf = scene.compile(AccelKind::Bvh).unwrap();
         let mut r = Rng(42);
-        let near = sdf.bounds().inflate(0.3).intersect(Aabb::new(Vec3::splat(-8.0), Vec3::splat(8.0)));
+        let near = sdf
+            .bounds()
+            .inflate(0.3)
+            .intersect(Aabb::new(Vec3::splat(-8.0), Vec3::splat(8.0)));
         let far = near.inflate(4.0);
         let pts: Vec<Vec3> = (0..1500)
             .map(|i| if i % 5 == 4 { r.in_box(&far) } else { r.in_box(&near) })

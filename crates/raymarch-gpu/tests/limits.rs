@@ -120,7 +120,8 @@ fn a_mesh_over_the_buffer_limit_or_out_of_range_is_refused() {
     }
     // spot: 3,611 BVH nodes of 32 bytes, 5,856 triangles of 64 + 96 bytes: about 1 MB.
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
-    let text = r#"{"camera": {"position": [0, 0, -4], "look_at": [0, 0, 0]}, "root": {"mesh": {"path": "models/spot.obj"}}}"#;
+    let text =
+        r#"{"camera": {"position": [0, 0, -4], "look_at": [0, 0, 0]}, "root": {"mesh": {"path": "models/spot.obj"}}}"#;
     let scene = raymarch::scene::parse_in(text, &dir).unwrap();
     let sdf = scene.compile(AccelKind::Bvh).unwrap();
     let mut s = scene.render;
@@ -141,8 +142,17 @@ fn a_mesh_over_the_buffer_limit_or_out_of_range_is_refused() {
     }
     let Some(mut g) = gpu() else { return };
     let mut bad = sdf.clone();
-    let m = bad.nodes.iter().position(|n| n.op == raymarch::compile::op::MESH).unwrap();
+    let m = bad
+        .nodes
+        .iter()
+        .position(|n| n.op == raymarch::compile::op::MESH)
+        .unwrap();
     bad.nodes[m].params[0] = 3.0;
-    let e = g.render(&scene, &bad, &s, false).expect_err("a mesh index out of range is refused");
-    assert!(matches!(e, GpuError::InvalidScene(_)) && e.to_string().contains("mesh 3"), "{e}");
+    let e = g
+        .render(&scene, &bad, &s, false)
+        .expect_err("a mesh index out of range is refused");
+    assert!(
+        matches!(e, GpuError::InvalidScene(_)) && e.to_string().contains("mesh 3"),
+        "{e}"
+    );
 }
