@@ -2,13 +2,20 @@
 //! objects, and the cost of a distance query at 1k, 10k and 100k objects for
 //! the naive loop, the BVH and the KD-tree.
 //!
-//! `cargo bench -p raymarch --bench accel` (add `-- query/10000` to filter).
+//! And the nearest-triangle query on spot (5,856 triangles): the mesh BVH
+//! against brute force over every triangle with the same distance function
+//! (`TriMesh::closest_brute`, a straight loop), at 256 points near the mesh
+//! (its box grown by 10 %) and 256 far from it (grown 5 times).
+//!
+//! `cargo bench -p raymarch --bench accel` (add `-- query/10000` or
+//! `-- mesh-nearest` to filter).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::{Quat, Vec3};
 use raymarch::accel::AccelKind;
 use raymarch::compile::{CompiledSdf, Counters, Limits};
 use raymarch::material::Material;
+use raymarch::mesh::TriMesh;
 use raymarch::sdf::Sdf;
 use std::hint::black_box;
 use std::time::Duration;
@@ -117,5 +124,30 @@ fn query(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, build, query);
+/// Nearest triangle on spot: the mesh BVH against brute force.
+fn nearest(c: &mut Criterion) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/meshes/spot.obj");
+    let m = TriMesh::load(&path).unwrap();
+    let b = m.bounds();
+    let size = (b.max - b.min).max_element();
+    let mut r = Rng(11);
+    for (what, grow) in [("near", 0.1), ("far", 5.0)] {
+        let bb = b.inflate(grow * size);
+        let points: Vec<Vec3> = (0..256)
+            .map(|_| Vec3::new(r.unit(), r.unit(), r.unit()) * (bb.max - bb.min) + bb.min)
+            .collect();
+        let mut g = c.benchmark_group(format!("mesh-nearest/{what}"));
+        g.sample_size(10).measurement_time(Duration::from_secs(3));
+        g.throughput(Throughput::Elements(points.len() as u64));
+        g.bench_function("bvh", |bn| {
+            bn.iter(|| points.iter().map(|&p| m.closest(black_box(p)).dist2).sum::<f32>())
+        });
+        g.bench_function("brute", |bn| {
+            bn.iter(|| points.iter().map(|&p| m.closest_brute(black_box(p)).dist2).sum::<f32>())
+        });
+        g.finish();
+    }
+}
+
+criterion_group!(benches, build, query, nearest);
 criterion_main!(benches);
