@@ -15,7 +15,7 @@ use crate::material::Material;
 use crate::mesh::{SignMethod, TriMesh};
 use crate::sdf::domain::warp_lipschitz;
 use crate::sdf::ops::smin;
-use crate::sdf::{Aabb, Exactness, Sdf};
+use crate::sdf::{Aabb, Animation, Exactness, Sdf, Transform};
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use std::sync::Arc;
@@ -163,6 +163,11 @@ pub struct CompiledSdf {
     pub accels: Accels,
     /// The meshes that `MESH` nodes index (each with its own triangle BVH).
     pub meshes: Vec<Arc<TriMesh>>,
+    /// The animated `TRANSFORM` nodes and their motion: [`CompiledSdf::set_time`]
+    /// rewrites their parameters. Their boxes hold the motion at every time.
+    pub animated: Vec<(u32, Arc<Animation>)>,
+    /// The time the animated nodes are set to, in seconds.
+    pub time: f32,
 }
 
 impl CompiledSdf {
@@ -187,6 +192,7 @@ impl CompiledSdf {
             depth: 0,
             cells: 1,
             meshes: Vec::new(),
+            animated: Vec::new(),
         };
         let root = c.compile(sdf, &mut String::new())?;
         let mut out = CompiledSdf {
@@ -196,6 +202,8 @@ impl CompiledSdf {
             materials,
             accels: Accels::default(),
             meshes: c.meshes,
+            animated: c.animated,
+            time: 0.0,
         };
         out.build_accels(accel);
         Ok(out)
@@ -204,6 +212,22 @@ impl CompiledSdf {
     /// (Re)builds the accelerators of every large union with `kind`.
     pub fn build_accels(&mut self, kind: AccelKind) {
         self.accels = Accels::build(kind, &mut self.nodes, &self.links);
+    }
+
+    /// Poses every animated node at time `t` (seconds): only their
+    /// transform parameters change, never a box, a link or an accelerator,
+    /// so a GPU copy needs only the node array again.
+    pub fn set_time(&mut self, t: f32) {
+        let t = if t.is_finite() { t } else { 0.0 };
+        self.time = t;
+        for (id, a) in &self.animated {
+            self.nodes[*id as usize].params = transform_params(&a.at(t));
+        }
+    }
+
+    /// True when some node moves with time.
+    pub fn is_animated(&self) -> bool {
+        !self.animated.is_empty()
     }
 
     /// The root node.
@@ -240,6 +264,8 @@ struct Compiler {
     cells: u64,
     /// The mesh table (each mesh once, however often the tree uses it).
     meshes: Vec<Arc<TriMesh>>,
+    /// The animated transform nodes.
+    animated: Vec<(u32, Arc<Animation>)>,
 }
 
 fn err(path: &str, field: &str, message: impl Into<String>) -> CompileError {
@@ -264,6 +290,44 @@ fn smooth_union_depth(k: f32, blend: crate::sdf::Blend, n: usize) -> f32 {
         d = smin(d, 0.0, k, blend).0;
     }
     -d
+}
+
+/// Checks a transform's channels; `prefix` goes before the field names.
+fn check_transform(t: &Transform, path: &str, prefix: &str) -> Result<(), CompileError> {
+    if !(t.translation.is_finite()) {
+        return Err(err(path, &format!("{prefix}translate"), "must be finite"));
+    }
+    if !(t.rotation.is_finite() && (t.rotation.length() - 1.0).abs() < 1e-3) {
+        return Err(err(path, &format!("{prefix}rotate"), "must be a finite unit rotation"));
+    }
+    if !(t.scale.is_finite() && t.scale.min_element() > 0.0) {
+        return Err(err(
+            path,
+            &format!("{prefix}scale"),
+            format!("every factor must be > 0, got {:?}", t.scale.to_array()),
+        ));
+    }
+    Ok(())
+}
+
+/// The parameters of a `TRANSFORM` node: the inverse rotation, the
+/// translation, the scale and the distance factor.
+fn transform_params(t: &Transform) -> [f32; 12] {
+    let inv = t.rotation.inverse();
+    [
+        inv.x,
+        inv.y,
+        inv.z,
+        inv.w,
+        t.translation.x,
+        t.translation.y,
+        t.translation.z,
+        t.scale.x,
+        t.scale.y,
+        t.scale.z,
+        t.distance_factor(),
+        0.0,
+    ]
 }
 
 fn v4(v: Vec3) -> [f32; 4] {
@@ -433,35 +497,8 @@ impl Compiler {
                 Ok(self.finish(id, &ids, bounds, lip, Exactness::Bound, false))
             }
             Sdf::Transform(t, child) => {
-                if !(t.translation.is_finite()) {
-                    return Err(err(path, "translate", "must be finite"));
-                }
-                if !(t.rotation.is_finite() && (t.rotation.length() - 1.0).abs() < 1e-3) {
-                    return Err(err(path, "rotate", "must be a finite unit rotation"));
-                }
-                if !(t.scale.is_finite() && t.scale.min_element() > 0.0) {
-                    return Err(err(
-                        path,
-                        "scale",
-                        format!("every factor must be > 0, got {:?}", t.scale.to_array()),
-                    ));
-                }
-                let inv = t.rotation.inverse();
-                let params = [
-                    inv.x,
-                    inv.y,
-                    inv.z,
-                    inv.w,
-                    t.translation.x,
-                    t.translation.y,
-                    t.translation.z,
-                    t.scale.x,
-                    t.scale.y,
-                    t.scale.z,
-                    t.distance_factor(),
-                    0.0,
-                ];
-                let id = self.push(op::TRANSFORM, params, path)?;
+                check_transform(t, path, "")?;
+                let id = self.push(op::TRANSFORM, transform_params(t), path)?;
                 let c = self.compile(child, path)?;
                 let cn = *self.node(c);
                 let exact = if t.is_uniform() {
@@ -473,6 +510,38 @@ impl Compiler {
                     id,
                     &[c],
                     t.bounds(cn.bounds()),
+                    cn.lipschitz,
+                    exact,
+                    cn.flags & flag::UNSIGNED != 0,
+                ))
+            }
+            Sdf::Animate(a, child) => {
+                check_transform(&a.base, path, "")?;
+                for (i, k) in a.keys.iter().enumerate() {
+                    let at = format!("animate.keyframes[{i}]");
+                    if !k.time.is_finite() || (i > 0 && k.time <= a.keys[i - 1].time) {
+                        return Err(err(path, &format!("{at}.time"), "times must be finite and increasing"));
+                    }
+                    check_transform(&a.pose(k), path, &format!("{at}."))?;
+                }
+                for (key, p) in [("spin", a.spin.map(|s| s.period)), ("bob", a.bob.map(|b| b.period))] {
+                    if p.is_some_and(|p| !(p.is_finite() && p > 0.0)) {
+                        return Err(err(path, &format!("animate.{key}.period"), "must be > 0"));
+                    }
+                }
+                let id = self.push(op::TRANSFORM, transform_params(&a.at(0.0)), path)?;
+                let c = self.compile(child, path)?;
+                let cn = *self.node(c);
+                let exact = if a.is_uniform() {
+                    cn.exactness()
+                } else {
+                    Exactness::Bound
+                };
+                self.animated.push((id, a.clone()));
+                Ok(self.finish(
+                    id,
+                    &[c],
+                    a.sweep(cn.bounds()),
                     cn.lipschitz,
                     exact,
                     cn.flags & flag::UNSIGNED != 0,

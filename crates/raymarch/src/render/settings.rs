@@ -72,6 +72,9 @@ pub struct RenderSettings {
     /// Accelerator over large unions.
     #[serde(default = "default_accel")]
     pub accel: AccelKind,
+    /// The instant rendered, in seconds: where animated nodes are (see `animate`).
+    #[serde(default)]
+    pub time: f32,
 }
 
 fn default_accel() -> AccelKind {
@@ -92,6 +95,7 @@ impl Default for RenderSettings {
             hit_scale: 1.0,
             exposure: 1.0,
             accel: default_accel(),
+            time: 0.0,
         }
     }
 }
@@ -134,6 +138,9 @@ impl RenderSettings {
         }
         if !(self.hit_scale.is_finite() && self.hit_scale > 0.0) {
             return Err(("hit_scale", format!("must be > 0, got {}", self.hit_scale)));
+        }
+        if !self.time.is_finite() {
+            return Err(("time", format!("must be finite, got {}", self.time)));
         }
         if !(self.exposure.is_finite() && self.exposure > 0.0) {
             return Err(("exposure", format!("must be > 0, got {}", self.exposure)));

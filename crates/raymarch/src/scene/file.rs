@@ -136,6 +136,8 @@ macro_rules! node_keys {
             round: Option<f32>,
             /// Keeps only a shell of this half thickness around the surface, >= 0.
             onion: Option<f32>,
+            /// Moves the node over time: keyframes, a spin and a bob.
+            animate: Option<Animate>,
         }
 
         /// The shape keys, as [`Shape::key`] names them.
@@ -148,7 +150,7 @@ macro_rules! node_keys {
             "smooth_union", "smooth_intersect", "smooth_subtract",
             "elongate", "mirror", "repeat", "twist", "bend",
             "mesh",
-            "translate", "rotate", "scale", "material", "round", "onion",
+            "translate", "rotate", "scale", "material", "round", "onion", "animate",
         ];
 
         fn shape_value<'de, A: MapAccess<'de>>(key: &str, map: &mut A) -> Result<Shape, A::Error> {
@@ -230,7 +232,7 @@ pub const OPERATOR_KEYS: &[&str] = &[
 ];
 
 /// The modifier keys, which any node may have.
-pub const MODIFIER_KEYS: &[&str] = &["translate", "rotate", "scale", "material", "round", "onion"];
+pub const MODIFIER_KEYS: &[&str] = &["translate", "rotate", "scale", "material", "round", "onion", "animate"];
 
 /// A node of the SDF tree: exactly one shape or operator ([`NodeKind`]),
 /// plus optional modifiers. In the file it is one object:
@@ -251,6 +253,8 @@ pub struct Node {
     pub round: Option<f32>,
     /// Shell of this half thickness.
     pub onion: Option<f32>,
+    /// Motion over time (boxed: few nodes move).
+    pub animate: Option<Box<Animate>>,
 }
 
 /// The shape or operator of a [`Node`]; the variant is the node's key.
@@ -319,6 +323,7 @@ impl Node {
             material: None,
             round: None,
             onion: None,
+            animate: None,
         }
     }
 }
@@ -372,6 +377,9 @@ impl Serialize for Node {
         }
         if let Some(v) = &self.onion {
             m.serialize_entry("onion", v)?;
+        }
+        if let Some(v) = &self.animate {
+            m.serialize_entry("animate", v)?;
         }
         m.end()
     }
@@ -431,6 +439,7 @@ impl<'de> Deserialize<'de> for Node {
                 let mut kind: Option<NodeKind> = None;
                 let (mut translate, mut rotate, mut scale) = (None, None, None);
                 let (mut material, mut round, mut onion) = (None, None, None);
+                let mut animate = None;
                 while let Some(NodeKey(key)) = map.next_key()? {
                     match key {
                         "translate" => {
@@ -456,6 +465,10 @@ impl<'de> Deserialize<'de> for Node {
                         "onion" => {
                             once(&onion, key)?;
                             onion = Some(map.next_value()?);
+                        }
+                        "animate" => {
+                            once(&animate, key)?;
+                            animate = Some(map.next_value()?);
                         }
                         _ => {
                             if let Some(k) = &kind {
@@ -499,6 +512,7 @@ impl<'de> Deserialize<'de> for Node {
                     material,
                     round,
                     onion,
+                    animate,
                 })
             }
         }
@@ -740,4 +754,71 @@ impl<'de> Deserialize<'de> for Scale {
         }
         d.deserialize_any(V)
     }
+}
+
+/// `{"keyframes": [...], "loop": true, "spin": {...}, "bob": {...}}`: a
+/// node's motion over time. At least one of the three is given.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Animate {
+    /// Keyframes by strictly increasing time (at least one). A channel
+    /// (`translate`, `rotate`, `scale`) keyframed once must be in every
+    /// keyframe, and then not on the node itself.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub keyframes: Option<Vec<Keyframe>>,
+    /// Repeat the keyframes' time range (default: hold the first and last pose).
+    #[serde(default, rename = "loop", skip_serializing_if = "std::ops::Not::not")]
+    pub looped: bool,
+    /// A turn about an axis through the node's origin, once per `period`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spin: Option<Spin>,
+    /// A back-and-forth motion along an axis.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bob: Option<Bob>,
+}
+
+/// `{"time": 1.5, "translate": [0, 1, 0], "rotate": {...}, "scale": 2}`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Keyframe {
+    /// Seconds; greater than the previous keyframe's.
+    pub time: f32,
+    /// Translation at this time (linear in between).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub translate: Option<[f32; 3]>,
+    /// Rotation at this time (slerp in between).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotate: Option<Rotate>,
+    /// Scale at this time (linear in between).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<Scale>,
+}
+
+/// `{"axis": [0, 1, 0], "period": 4}`: one turn every `period` seconds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Spin {
+    /// Axis (normalized on load; not zero); counter-clockwise looking down it.
+    pub axis: [f32; 3],
+    /// Seconds per turn, > 0.
+    pub period: f32,
+    /// Fraction of a turn at time 0 (default 0).
+    #[serde(default)]
+    pub phase: f32,
+}
+
+/// `{"axis": [0, 1, 0], "amplitude": 0.2, "period": 2}`: an offset of
+/// `amplitude · sin(2π(t / period + phase))` along `axis`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Bob {
+    /// Direction (normalized on load; not zero).
+    pub axis: [f32; 3],
+    /// Largest offset, >= 0.
+    pub amplitude: f32,
+    /// Seconds per cycle, > 0.
+    pub period: f32,
+    /// Fraction of a cycle at time 0 (default 0).
+    #[serde(default)]
+    pub phase: f32,
 }

@@ -45,7 +45,7 @@ mod tests;
 
 pub use error::{Diagnostic, Location, SceneError};
 pub use file::{
-    Elongate, Materials, MeshRef, Mirror, MirrorAxes, Node, NodeKind, Repeat, Rotate, Scale, SceneFile, Smooth, Warp,
+    Animate, Bob, Elongate, Keyframe, Spin, Materials, MeshRef, Mirror, MirrorAxes, Node, NodeKind, Repeat, Rotate, Scale, SceneFile, Smooth, Warp,
     MODIFIER_KEYS, NODE_KEYS, OPERATOR_KEYS, SHAPE_KEYS,
 };
 pub use numbers::{MAX_MAGNITUDE, MIN_SIZE, SIZE_KEYS};
@@ -87,9 +87,12 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// Compiles the SDF tree with accelerator `accel`.
+    /// Compiles the SDF tree with accelerator `accel`, posed at the file's
+    /// `render.time` (move it with [`CompiledSdf::set_time`]).
     pub fn compile(&self, accel: AccelKind) -> Result<CompiledSdf, CompileError> {
-        CompiledSdf::with(&self.root, self.materials.clone(), accel, Limits::default())
+        let mut sdf = CompiledSdf::with(&self.root, self.materials.clone(), accel, Limits::default())?;
+        sdf.set_time(self.render.time);
+        Ok(sdf)
     }
 
     /// The meshes in the tree, each once, in the order first met.
@@ -109,6 +112,7 @@ impl Scene {
                 | Sdf::SmoothIntersect { children, .. }
                 | Sdf::SmoothSubtract { children, .. } => children.iter().for_each(|c| walk(c, out)),
                 Sdf::Transform(_, c)
+                | Sdf::Animate(_, c)
                 | Sdf::Round(_, c)
                 | Sdf::Onion(_, c)
                 | Sdf::Elongate(_, c)

@@ -44,6 +44,7 @@ pub const SIZE_KEYS: &[&str] = &[
     "onion",
     "k",
     "spacing",
+    "period",
 ];
 
 /// One open container: the byte range of the current member's key (objects)

@@ -5,15 +5,16 @@
 //! is refused here, with its path.
 
 use super::error::{Problem, SceneError};
-use super::file::{Node, NodeKind, SceneFile, Smooth};
+use super::file::{Animate, Node, NodeKind, SceneFile, Smooth};
 use super::locate::{parse_path, Seg};
 use super::Scene;
 use crate::accel::AccelKind;
 use crate::compile::{CompiledSdf, Limits};
 use crate::material::Material;
 use crate::mesh::TriMesh;
-use crate::sdf::{MaterialId, Sdf, Transform};
-use glam::Vec3;
+use crate::sdf::animate::{Bob, Keyframe, Spin};
+use crate::sdf::{Animation, MaterialId, Sdf, Transform};
+use glam::{Quat, Vec3};
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -100,6 +101,155 @@ pub(crate) fn scene(file: &SceneFile, base: &Path) -> Result<Scene, Problem> {
     })
 }
 
+/// A rotation's quaternion; `path` is the `rotate` field's.
+fn rotation(r: &super::Rotate, path: &[Seg]) -> Result<Quat, Problem> {
+    r.quat().ok_or_else(|| match r {
+        super::Rotate::Quaternion { .. } => Problem::new(at(path, &["quaternion"]), "must not be the zero quaternion"),
+        _ => Problem::new(at(path, &["axis"]), "must not be the zero vector"),
+    })
+}
+
+/// A scale's factors; `path` is the `scale` field's.
+fn scale(s: &super::Scale, path: &[Seg]) -> Result<Vec3, Problem> {
+    let v = s.vec();
+    if !(v.is_finite() && v.min_element() > 0.0) {
+        let message = match s {
+            super::Scale::Uniform(s) => format!("must be > 0, got {s}"),
+            super::Scale::PerAxis([x, y, z]) => format!("every component must be > 0, got [{x}, {y}, {z}]"),
+        };
+        return Err(Problem::new(path.to_vec(), message));
+    }
+    Ok(v)
+}
+
+/// A unit axis; `path` is the `axis` field's.
+fn unit_axis(v: [f32; 3], path: &[Seg]) -> Result<Vec3, Problem> {
+    let a = Vec3::from_array(v);
+    if !(a.is_finite() && a.length() > 1e-6) {
+        return Err(Problem::new(path.to_vec(), "must not be the zero vector"));
+    }
+    Ok(a.normalize())
+}
+
+/// A period in seconds (> 0) and a phase (finite); `path` is the block's.
+fn period_phase(period: f32, phase: f32, path: &[Seg]) -> Result<(), Problem> {
+    if !(period.is_finite() && period > 0.0) {
+        return Err(Problem::new(at(path, &["period"]), format!("must be > 0 seconds, got {period}")));
+    }
+    if !phase.is_finite() {
+        return Err(Problem::new(at(path, &["phase"]), format!("must be finite, got {phase}")));
+    }
+    Ok(())
+}
+
+/// Checks a node's `animate` block and builds its [`Animation`] over the
+/// node's static transform `base`.
+fn animation(a: &Animate, base: Transform, n: &Node, path: &[Seg]) -> Result<Animation, Problem> {
+    let here = at(path, &["animate"]);
+    if a.keyframes.is_none() && a.spin.is_none() && a.bob.is_none() {
+        return Err(Problem::new(here, "give at least one of `keyframes`, `spin` and `bob`"));
+    }
+    let mut keys = Vec::new();
+    if let Some(list) = &a.keyframes {
+        let kpath = at(&here, &["keyframes"]);
+        if list.is_empty() {
+            return Err(Problem::new(kpath, "must have at least one keyframe"));
+        }
+        // A channel keyframed once is keyframed everywhere, and only there.
+        let first = &list[0];
+        let channels = [
+            ("translate", first.translate.is_some(), n.translate.is_some()),
+            ("rotate", first.rotate.is_some(), n.rotate.is_some()),
+            ("scale", first.scale.is_some(), n.scale.is_some()),
+        ];
+        if channels.iter().all(|c| !c.1) {
+            let mut p = kpath.clone();
+            p.push(Seg::Index(0));
+            return Err(Problem::new(p, "a keyframe must set `translate`, `rotate` or `scale`"));
+        }
+        for (name, keyed, on_node) in channels {
+            if keyed && on_node {
+                return Err(Problem::new(
+                    at(path, &[name]),
+                    format!("`{name}` is also keyframed in `animate.keyframes`: give it in one place"),
+                ));
+            }
+        }
+        for (i, k) in list.iter().enumerate() {
+            let mut p = kpath.clone();
+            p.push(Seg::Index(i));
+            if !k.time.is_finite() {
+                return Err(Problem::new(at(&p, &["time"]), format!("must be finite, got {}", k.time)));
+            }
+            if i > 0 && k.time <= list[i - 1].time {
+                return Err(Problem::new(
+                    at(&p, &["time"]),
+                    format!(
+                        "keyframe times must increase: {} is not after the previous keyframe's {}",
+                        k.time,
+                        list[i - 1].time
+                    ),
+                ));
+            }
+            let given = [k.translate.is_some(), k.rotate.is_some(), k.scale.is_some()];
+            for (c, (name, keyed, _)) in channels.iter().enumerate() {
+                if given[c] != *keyed {
+                    let message = if *keyed {
+                        format!("keyframe 0 sets `{name}`, so every keyframe must (this one does not)")
+                    } else {
+                        format!("sets `{name}`, which keyframe 0 does not: a channel is keyframed in every keyframe or in none")
+                    };
+                    return Err(Problem::new(if *keyed { p.clone() } else { at(&p, &[name]) }, message));
+                }
+            }
+            keys.push(Keyframe {
+                time: k.time,
+                translation: k.translate.map(Vec3::from_array),
+                rotation: k.rotate.as_ref().map(|r| rotation(r, &at(&p, &["rotate"]))).transpose()?,
+                scale: k.scale.as_ref().map(|s| scale(s, &at(&p, &["scale"]))).transpose()?,
+            });
+        }
+    }
+    let spin = match &a.spin {
+        Some(s) => {
+            let p = at(&here, &["spin"]);
+            period_phase(s.period, s.phase, &p)?;
+            Some(Spin {
+                axis: unit_axis(s.axis, &at(&p, &["axis"]))?,
+                period: s.period,
+                phase: s.phase,
+            })
+        }
+        None => None,
+    };
+    let bob = match &a.bob {
+        Some(b) => {
+            let p = at(&here, &["bob"]);
+            if !(b.amplitude.is_finite() && b.amplitude >= 0.0) {
+                return Err(Problem::new(
+                    at(&p, &["amplitude"]),
+                    format!("must be >= 0, got {}", b.amplitude),
+                ));
+            }
+            period_phase(b.period, b.phase, &p)?;
+            Some(Bob {
+                axis: unit_axis(b.axis, &at(&p, &["axis"]))?,
+                amplitude: b.amplitude,
+                period: b.period,
+                phase: b.phase,
+            })
+        }
+        None => None,
+    };
+    Ok(Animation {
+        base,
+        keys,
+        looped: a.looped,
+        spin,
+        bob,
+    })
+}
+
 struct Lower<'a> {
     ids: &'a HashMap<&'a str, MaterialId>,
     names: &'a [String],
@@ -128,7 +278,10 @@ impl Lower<'_> {
             };
             sdf = Sdf::Material(id, Box::new(sdf));
         }
-        if n.translate.is_some() || n.rotate.is_some() || n.scale.is_some() {
+        if let Some(a) = &n.animate {
+            let base = self.transform(n, path)?;
+            sdf = Sdf::Animate(Arc::new(animation(a, base, n, path)?), Box::new(sdf));
+        } else if n.translate.is_some() || n.rotate.is_some() || n.scale.is_some() {
             sdf = Sdf::Transform(self.transform(n, path)?, Box::new(sdf));
         }
         Ok(sdf)
@@ -140,25 +293,10 @@ impl Lower<'_> {
             t.translation = Vec3::from_array(v);
         }
         if let Some(r) = &n.rotate {
-            t.rotation = r.quat().ok_or_else(|| match r {
-                super::Rotate::Quaternion { .. } => {
-                    Problem::new(at(path, &["rotate", "quaternion"]), "must not be the zero quaternion")
-                }
-                _ => Problem::new(at(path, &["rotate", "axis"]), "must not be the zero vector"),
-            })?;
+            t.rotation = rotation(r, &at(path, &["rotate"]))?;
         }
         if let Some(s) = &n.scale {
-            let v = s.vec();
-            if !(v.is_finite() && v.min_element() > 0.0) {
-                let message = match s {
-                    super::Scale::Uniform(s) => format!("must be > 0, got {s}"),
-                    super::Scale::PerAxis([x, y, z]) => {
-                        format!("every component must be > 0, got [{x}, {y}, {z}]")
-                    }
-                };
-                return Err(Problem::new(at(path, &["scale"]), message));
-            }
-            t.scale = v;
+            t.scale = scale(s, &at(path, &["scale"]))?;
         }
         Ok(t)
     }

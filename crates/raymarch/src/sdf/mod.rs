@@ -13,6 +13,7 @@
 //! # let _ = s;
 //! ```
 
+pub mod animate;
 pub mod bounds;
 pub mod domain;
 pub mod ops;
@@ -20,6 +21,7 @@ pub mod primitives;
 pub mod shape;
 pub mod transform;
 
+pub use animate::Animation;
 pub use bounds::Aabb;
 pub use ops::Blend;
 pub use shape::Shape;
@@ -92,6 +94,9 @@ pub enum Sdf {
     },
     /// Scale, rotate, translate.
     Transform(Transform, Box<Sdf>),
+    /// A transform that changes with time (keyframes, spin, bob); its
+    /// compiled node is updated by [`crate::compile::CompiledSdf::set_time`].
+    Animate(std::sync::Arc<Animation>, Box<Sdf>),
     /// Inflate by `r` (rounds edges).
     Round(f32, Box<Sdf>),
     /// Shell of half thickness `t` around the surface.
@@ -180,6 +185,11 @@ impl Sdf {
         Sdf::Transform(Transform::scale(s), Box::new(self))
     }
 
+    /// Moved over time by `a`.
+    pub fn animate(self, a: Animation) -> Sdf {
+        Sdf::Animate(std::sync::Arc::new(a), Box::new(self))
+    }
+
     /// Inflated by `r`.
     pub fn round(self, r: f32) -> Sdf {
         Sdf::Round(r, Box::new(self))
@@ -212,6 +222,7 @@ impl Sdf {
             Sdf::SmoothIntersect { .. } => "smooth_intersect",
             Sdf::SmoothSubtract { .. } => "smooth_subtract",
             Sdf::Transform(..) => "transform",
+            Sdf::Animate(..) => "animate",
             Sdf::Round(..) => "round",
             Sdf::Onion(..) => "onion",
             Sdf::Elongate(..) => "elongate",

@@ -10,6 +10,7 @@
 //! [`tol`]`(d) = 1e-4 · max(1, |d|)`.
 
 mod booleans;
+mod animate;
 mod bounds;
 mod exactness;
 mod lipschitz;
