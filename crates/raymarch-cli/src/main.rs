@@ -52,6 +52,60 @@ enum Command {
     },
     /// Benchmark scenes × accelerators × threads; write results.json, results.md and charts
     Bench(BenchArgs),
+    /// Open a window that renders the scene continuously, reloads it when the file changes and plays
+    /// its animation (controls: see the README)
+    View(ViewArgs),
+}
+
+#[derive(clap::Args)]
+struct ViewArgs {
+    /// Scene file (JSON), watched for changes; the built-in showcase scene when omitted
+    scene: Option<PathBuf>,
+    /// Who renders: auto (a hardware GPU if one can present to the window, else the CPU), cpu, or gpu
+    /// (any adapter, software drivers such as lavapipe included)
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: ViewBackendArg,
+    /// Window width in pixels (default: the scene's render.width)
+    #[arg(long)]
+    width: Option<u32>,
+    /// Window height in pixels (default: the scene's render.height)
+    #[arg(long)]
+    height: Option<u32>,
+    /// Accelerator for large unions (default: the scene's; kdtree is CPU only)
+    #[arg(long, value_enum)]
+    accel: Option<AccelArg>,
+    /// Hide the overlay (frame times, settings, errors); F1 toggles it
+    #[arg(long)]
+    no_overlay: bool,
+    /// Run this many frames, then exit 0 (automation); the animation is then paused at --time
+    #[arg(long, value_name = "N")]
+    frames: Option<u64>,
+    /// With --frames: write the last frame (full resolution) to this PNG, atomically
+    #[arg(long, value_name = "FILE.png", requires = "frames")]
+    screenshot: Option<PathBuf>,
+    /// After each load of the scene (0: the first; then one per change of the file, failed ones
+    /// included) write a screenshot to this pattern, %d or %04d being the load's number
+    #[arg(long, value_name = "PATTERN")]
+    reload_screenshots: Option<String>,
+    /// With --reload-screenshots: exit 0 after the screenshot of load N
+    #[arg(long, value_name = "N", requires = "reload_screenshots")]
+    exit_after_load: Option<u32>,
+    /// Animation time in seconds to start at (default: the scene's render.time)
+    #[arg(long, value_name = "SECONDS")]
+    time: Option<f32>,
+    /// Start with the animation paused (Space toggles)
+    #[arg(long)]
+    paused: bool,
+    /// CPU backend: while the view moves, render at 1/N of the window's resolution (refined while still)
+    #[arg(long, value_name = "N", default_value_t = 4)]
+    cpu_scale: u32,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ViewBackendArg {
+    Auto,
+    Cpu,
+    Gpu,
 }
 
 #[derive(clap::Args)]
@@ -90,9 +144,19 @@ struct BenchArgs {
 struct RenderArgs {
     /// Scene file (JSON); the built-in showcase scene when omitted
     scene: Option<PathBuf>,
-    /// Output PNG (8-bit sRGB)
+    /// Output PNG (8-bit sRGB); with --frames, a pattern such as out_%04d.png (%04d: the frame number)
     #[arg(short, long, default_value = "render.png")]
     output: PathBuf,
+    /// The instant to render, in seconds: poses the animated nodes (overrides the scene's render.time)
+    #[arg(long, value_name = "SECONDS", conflicts_with = "frames")]
+    time: Option<f32>,
+    /// Render frames A..B (both included) of the animation, frame i at time i / FPS; the outputs
+    /// must then hold a frame number pattern (%04d) unless the range is one frame
+    #[arg(long, value_name = "A..B")]
+    frames: Option<render::frames::FrameRange>,
+    /// Frames per second of --frames
+    #[arg(long, default_value_t = 24.0, requires = "frames")]
+    fps: f32,
     /// Image width in pixels (overrides the scene)
     #[arg(long)]
     width: Option<u32>,
@@ -217,6 +281,7 @@ fn main() -> ExitCode {
             output,
         } => cmd_gen(family, count, seed, output.as_deref()),
         Command::Bench(args) => cmd_bench(args),
+        Command::View(args) => cmd_view(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -267,28 +332,93 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
     }
     settings.shadows &= !a.no_shadows;
     settings.ao &= !a.no_ao;
+    if let Some(t) = a.time {
+        settings.time = t;
+    }
     settings
         .validate()
         .map_err(|(f, m)| bad_input(format!("render.{f}: {m}")))?;
-    // Refuse before rendering if an output cannot be written.
-    for p in [
+    if !(a.fps.is_finite() && a.fps > 0.0 && a.fps <= 1e6) {
+        return Err(bad_input(format!("--fps must be in (0, 1e6], got {}", a.fps)));
+    }
+    // One frame at `settings.time`, or each frame of the range at its time.
+    let frames: Vec<(Option<u32>, f32)> = match a.frames {
+        None => vec![(None, settings.time)],
+        Some(r) => r.iter().map(|i| (Some(i), r.time(i, a.fps))).collect(),
+    };
+    let outputs = [
         Some(&a.output),
         a.depth.as_ref(),
         a.normals.as_ref(),
         a.steps.as_ref(),
         a.stats.as_ref(),
-    ]
-    .into_iter()
-    .flatten()
-    {
+    ];
+    // Refuse before rendering if an output cannot be written.
+    for p in outputs.into_iter().flatten() {
+        let text = p.to_string_lossy();
+        if frames.len() > 1 && !render::frames::has_pattern(&text) {
+            return Err(bad_input(format!(
+                "{}: --frames {} renders {} frames, so the output needs a frame number pattern such as %04d",
+                p.display(),
+                a.frames.map(|r| r.to_string()).unwrap_or_default(),
+                frames.len()
+            )));
+        }
         check_output_dir(p)?;
     }
-    let sdf = scene
+    let mut sdf = scene
         .compile(settings.accel)
         .map_err(|e| bad_input(format!("root.{e}")))?;
     if timed_out.load(Ordering::SeqCst) {
         return Err(timeout());
     }
+    for (frame, time) in frames {
+        settings.time = time;
+        sdf.set_time(time);
+        let at = |p: &PathBuf| -> Result<PathBuf, Failure> {
+            match frame {
+                Some(i) if render::frames::has_pattern(&p.to_string_lossy()) => {
+                    render::frames::frame_path(&p.to_string_lossy(), i).map(PathBuf::from).map_err(bad_input)
+                }
+                _ => Ok(p.clone()),
+            }
+        };
+        let paths = FramePaths {
+            output: at(&a.output)?,
+            depth: a.depth.as_ref().map(at).transpose()?,
+            normals: a.normals.as_ref().map(at).transpose()?,
+            steps: a.steps.as_ref().map(at).transpose()?,
+            stats: a.stats.as_ref().map(at).transpose()?,
+        };
+        render_frame(&a, &scene, &sdf, &settings, &paths, &cancel, &timed_out)?;
+    }
+    Ok(())
+}
+
+/// The outputs of one frame.
+struct FramePaths {
+    output: PathBuf,
+    depth: Option<PathBuf>,
+    normals: Option<PathBuf>,
+    steps: Option<PathBuf>,
+    stats: Option<PathBuf>,
+}
+
+fn render_frame(
+    a: &RenderArgs,
+    scene: &Scene,
+    sdf: &raymarch::compile::CompiledSdf,
+    settings: &raymarch::render::RenderSettings,
+    out: &FramePaths,
+    cancel: &AtomicBool,
+    timed_out: &AtomicBool,
+) -> Result<(), Failure> {
+    let timeout = || {
+        Failure(
+            EXIT_TIMEOUT,
+            format!("timed out after {} s; no output was written", a.timeout.unwrap_or(0.0)),
+        )
+    };
 
     let bar = ProgressBar::with_draw_target(
         Some(settings.width as u64 * settings.height as u64),
@@ -318,9 +448,9 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
         aovs: a.depth.is_some() || a.normals.is_some() || a.steps.is_some(),
         timing: a.stats.is_some(),
         progress: Some(&progress),
-        cancel: Some(&cancel),
+        cancel: Some(cancel),
     };
-    let result = render::render(&scene, &sdf, &settings, &opts);
+    let result = render::render(scene, sdf, settings, &opts);
     bar.finish_and_clear();
     let (film, stats) = match result {
         Ok(r) => r,
@@ -328,20 +458,21 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
         Err(e @ (RenderError::Settings(..) | RenderError::Camera(..))) => return Err(bad_input(e)),
         Err(e) => return Err(failure(e)),
     };
-    film.write_png(&a.output).map_err(failure)?;
-    if let Some(p) = &a.depth {
+    film.write_png(&out.output).map_err(failure)?;
+    if let Some(p) = &out.depth {
         film.write_depth_exr(p).map_err(failure)?;
     }
-    if let Some(p) = &a.normals {
+    if let Some(p) = &out.normals {
         film.write_normals_exr(p).map_err(failure)?;
     }
-    if let Some(p) = &a.steps {
+    if let Some(p) = &out.steps {
         film.write_steps_exr(p).map_err(failure)?;
     }
-    if let Some(p) = &a.stats {
+    if let Some(p) = &out.stats {
         let json = serde_json::json!({
             "scene": a.scene.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "built-in showcase".into()),
             "nodes": sdf.nodes.len(),
+            "time": settings.time,
             "stats": stats,
         });
         film::write_bytes_atomic(
@@ -353,7 +484,7 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
     if !a.quiet {
         eprintln!(
             "{}: {}x{}, {} spp, {} threads, {}: {:.3} s",
-            a.output.display(),
+            out.output.display(),
             settings.width,
             settings.height,
             settings.samples,
@@ -442,4 +573,30 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Failure> {
         );
     }
     Ok(())
+}
+
+fn cmd_view(a: ViewArgs) -> Result<(), Failure> {
+    let opts = raymarch_view::ViewOptions {
+        scene: a.scene,
+        backend: match a.backend {
+            ViewBackendArg::Auto => raymarch_view::Backend::Auto,
+            ViewBackendArg::Cpu => raymarch_view::Backend::Cpu,
+            ViewBackendArg::Gpu => raymarch_view::Backend::Gpu,
+        },
+        width: a.width,
+        height: a.height,
+        accel: a.accel.map(AccelKind::from),
+        overlay: !a.no_overlay,
+        frames: a.frames,
+        screenshot: a.screenshot,
+        reload_screenshots: a.reload_screenshots,
+        exit_after_load: a.exit_after_load,
+        time: a.time,
+        paused: a.paused,
+        cpu_scale: a.cpu_scale,
+    };
+    raymarch_view::run(opts).map_err(|e| match e {
+        raymarch_view::ViewError::Scene(_) | raymarch_view::ViewError::Options(_) => bad_input(e),
+        e => failure(e),
+    })
 }

@@ -51,15 +51,22 @@
 //! - [`GpuRenderer`]: the device and pipeline, uploads, frames, readback,
 //!   benchmarks ([`GpuRenderer::time_frames`]) and point probes
 //!   ([`GpuRenderer::probe`]).
+//! - [`Presenter`]: a window's surface ([`GpuRenderer::with_surface`]);
+//!   frames are rendered into a device buffer ([`GpuRenderer::render_to`])
+//!   and shown by a small pass (`shaders/present.wgsl`), for the viewer.
+//!   [`GpuRenderer::refresh`] moves the camera or the animation of an
+//!   uploaded scene without uploading it again.
 #![warn(missing_docs)]
 
 mod error;
 pub mod layout;
+mod present;
 mod renderer;
 pub mod shader;
 mod upload;
 
 pub use error::GpuError;
+pub use present::{PresentMode, Presenter};
 pub use layout::StackLimits;
 pub use renderer::GpuRenderer;
 pub use shader::Stacks;

@@ -29,6 +29,7 @@ const MAX_ROUNDS: u32 = 1 << 20;
 /// The GPU renderer: adapter, device and compiled pipeline, created once
 /// and used for any number of scenes and frames.
 pub struct GpuRenderer {
+    pub(crate) adapter: wgpu::Adapter,
     pub(crate) device: wgpu::Device,
     pub(crate) queue: wgpu::Queue,
     module: wgpu::ShaderModule,
@@ -50,7 +51,7 @@ pub struct GpuRenderer {
 
 /// What the dispatches of one frame took.
 #[derive(Default)]
-struct Ran {
+pub(crate) struct Ran {
     wall: f64,
     gpu: Option<f64>,
     dispatches: u32,
@@ -85,6 +86,16 @@ impl GpuRenderer {
     /// [`GpuRenderer::new`] with options.
     pub fn with_options(opts: &GpuOptions) -> Result<GpuRenderer, GpuError> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        GpuRenderer::with_instance(&instance, opts, None)
+    }
+
+    /// Opens an adapter of `instance` that can present to `surface` (when
+    /// given) and compiles the pipeline.
+    pub(crate) fn with_instance(
+        instance: &wgpu::Instance,
+        opts: &GpuOptions,
+        surface: Option<&wgpu::Surface<'_>>,
+    ) -> Result<GpuRenderer, GpuError> {
         let power = if opts.low_power {
             wgpu::PowerPreference::LowPower
         } else {
@@ -94,7 +105,7 @@ impl GpuRenderer {
             block(instance.request_adapter(&wgpu::RequestAdapterOptions {
                 power_preference: power,
                 force_fallback_adapter: fallback,
-                compatible_surface: None,
+                compatible_surface: surface,
                 ..Default::default()
             }))
         };
@@ -210,6 +221,7 @@ impl GpuRenderer {
             period_ns: queue.get_timestamp_period() as f64,
         });
         let r = GpuRenderer {
+            adapter,
             device,
             queue,
             module,
@@ -234,6 +246,12 @@ impl GpuRenderer {
     /// `llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu)`.
     pub fn adapter_info(&self) -> String {
         describe(&self.info)
+    }
+
+    /// True on a software driver (lavapipe, llvmpipe, SwiftShader): an
+    /// adapter, but no GPU.
+    pub fn is_software(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
     }
 
     /// The device's limits (the adapter's, lowered by [`GpuOptions`]).
@@ -282,7 +300,7 @@ impl GpuRenderer {
         self.take_error()
     }
 
-    fn read_buffer(&self, b: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
+    pub(crate) fn read_buffer(&self, b: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
         let (tx, rx) = mpsc::channel();
         b.slice(..size).map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
@@ -391,7 +409,7 @@ impl GpuRenderer {
 
     /// Renders the frame of an uploaded scene into its pixel buffer, band by
     /// band, calling `band` after each (row, rows).
-    fn frame(
+    pub(crate) fn frame(
         &mut self,
         s: &GpuScene,
         aovs: bool,

@@ -42,6 +42,8 @@ impl GpuScene {
 /// The buffers of one upload.
 pub(crate) struct Buffers {
     pub uniform: wgpu::Buffer,
+    /// The node array (rewritten when animated nodes move).
+    pub nodes: wgpu::Buffer,
     pub pixels: wgpu::Buffer,
     pub staging: wgpu::Buffer,
     pub bind_group: wgpu::BindGroup,
@@ -96,12 +98,53 @@ impl GpuRenderer {
     }
 
     fn storage_buffer(&self, name: &'static str, bytes: &[u8]) -> Result<wgpu::Buffer, GpuError> {
+        self.storage_buffer_with(name, bytes, wgpu::BufferUsages::empty())
+    }
+
+    fn storage_buffer_with(
+        &self,
+        name: &'static str,
+        bytes: &[u8],
+        usage: wgpu::BufferUsages,
+    ) -> Result<wgpu::Buffer, GpuError> {
         self.check_size(name, bytes.len() as u64)?;
         Ok(self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some(name),
             contents: bytes,
-            usage: wgpu::BufferUsages::STORAGE,
+            usage: wgpu::BufferUsages::STORAGE | usage,
         }))
+    }
+
+    /// Updates an uploaded scene for a new camera, settings or time without
+    /// uploading it again: the uniform block is recomputed and the node
+    /// array rewritten (animated nodes move; boxes, links and accelerators
+    /// do not). Returns `false`, changing nothing, when `sdf` or the image
+    /// size is not the one uploaded: upload it again then.
+    pub fn refresh(
+        &mut self,
+        s: &mut GpuScene,
+        scene: &Scene,
+        sdf: &CompiledSdf,
+        settings: &RenderSettings,
+    ) -> Result<bool, GpuError> {
+        settings.validate().map_err(|(f, m)| RenderError::Settings(f, m))?;
+        scene.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
+        let bytes = pad_to(&sdf.nodes);
+        if settings.width != s.params.width
+            || settings.height != s.params.height
+            || bytes.len() as u64 != s.buffers.nodes.size()
+            || (sdf.accels.kind == AccelKind::Bvh) != (s.accel == "bvh")
+        {
+            return Ok(false);
+        }
+        let (always_base, items_base) = bases(sdf);
+        let mut params = layout::params(scene, sdf, settings, always_base, items_base);
+        params.slots = s.params.slots;
+        s.params = params;
+        if sdf.is_animated() {
+            self.queue.write_buffer(&s.buffers.nodes, 0, &bytes);
+        }
+        Ok(true)
     }
 
     /// Checks `sdf` against the shader's limits and uploads it with the
@@ -178,7 +221,7 @@ impl GpuRenderer {
         let pixel_bytes = pixels.max(1) * std::mem::size_of::<GpuPixel>() as u64;
         self.check_size("pixels", pixel_bytes)?;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let nodes = self.storage_buffer("nodes", &pad_to(&sdf.nodes))?;
+        let nodes = self.storage_buffer_with("nodes", &pad_to(&sdf.nodes), wgpu::BufferUsages::COPY_DST)?;
         let indices_buf = self.storage_buffer("indices (links, union always-lists, BVH items)", &pad_to(&indices))?;
         let materials_buf = self.storage_buffer("materials", &pad_to(&materials))?;
         let lights_buf = self.storage_buffer("lights", &pad_to(lights))?;
@@ -250,6 +293,7 @@ impl GpuRenderer {
         let bytes = bound[..7].iter().map(|b| b.size()).sum();
         Ok(Buffers {
             uniform,
+            nodes,
             pixels: pixels_buf,
             staging,
             bind_group,

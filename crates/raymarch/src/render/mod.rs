@@ -6,6 +6,7 @@
 
 pub mod camera;
 pub mod film;
+pub mod frames;
 pub mod light;
 pub mod march;
 pub mod settings;

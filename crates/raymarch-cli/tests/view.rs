@@ -1,0 +1,395 @@
+//! End-to-end tests of `raymarch view` (a real window under Xvfb) and of
+//! the animation options of `raymarch render`.
+//!
+//! The viewer tests start their own X server (`Xvfb`, Debian package
+//! `xvfb`, installed by `scripts/test`). Without it they fail, saying so;
+//! `RAYMARCH_SKIP_VIEWER=1` skips them explicitly.
+//!
+//! Tolerances: a viewer screenshot matches `raymarch render` of the same
+//! scene, camera, time and size at PSNR ≥ 40 dB on the 8-bit image for the
+//! CPU fallback (the same renderer: in practice identical) and ≥ 35 dB for
+//! the GPU path (lavapipe; the GPU agreement tests hold 40 dB on the
+//! film, the present pass adds nothing but the same encoding).
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const CPU_PSNR: f64 = 40.0;
+const GPU_PSNR: f64 = 35.0;
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_raymarch")
+}
+
+fn raymarch(args: &[&str]) -> Output {
+    Command::new(bin()).args(args).output().expect("run raymarch")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn scene_file(name: &str) -> String {
+    format!("{}/../../scenes/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn rgb(p: &Path) -> image::RgbImage {
+    image::open(p)
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+        .to_rgb8()
+}
+
+/// PSNR of two 8-bit images of the same size, in dB (infinite when equal).
+fn psnr(a: &image::RgbImage, b: &image::RgbImage) -> f64 {
+    assert_eq!(a.dimensions(), b.dimensions());
+    let mse = a
+        .as_raw()
+        .iter()
+        .zip(b.as_raw())
+        .map(|(&x, &y)| (x as f64 - y as f64).powi(2))
+        .sum::<f64>()
+        / a.as_raw().len() as f64;
+    10.0 * (255.0f64 * 255.0 / mse).log10()
+}
+
+/// An X server of our own, stopped on drop.
+struct Xvfb {
+    child: Child,
+    display: String,
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Starts Xvfb on a free display, or `None` when the tests are skipped.
+fn xvfb() -> Option<Xvfb> {
+    if std::env::var_os("RAYMARCH_SKIP_VIEWER").is_some_and(|v| v == "1") {
+        eprintln!("RAYMARCH_SKIP_VIEWER=1: skipping the viewer test");
+        return None;
+    }
+    let base = 100 + std::process::id() % 400;
+    for n in base..base + 50 {
+        let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
+        if socket.exists() || Path::new(&format!("/tmp/.X{n}-lock")).exists() {
+            continue;
+        }
+        let child = match Command::new("Xvfb")
+            .args([format!(":{n}").as_str(), "-screen", "0", "1024x768x24", "-nolisten", "tcp"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+        {
+            Ok(c) => c,
+            Err(e) => panic!(
+                "cannot start Xvfb ({e}): install it (Debian: apt-get install xvfb; scripts/test does) \
+                 or set RAYMARCH_SKIP_VIEWER=1 to skip the viewer tests"
+            ),
+        };
+        let mut x = Xvfb {
+            child,
+            display: format!(":{n}"),
+        };
+        // Ready when its socket appears (or it exited: the display was taken).
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while Instant::now() < deadline {
+            if socket.exists() {
+                return Some(x);
+            }
+            if let Ok(Some(_)) = x.child.try_wait() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    panic!("Xvfb did not start on any display");
+}
+
+fn view(x: &Xvfb, args: &[&str]) -> Command {
+    let mut c = Command::new(bin());
+    c.arg("view")
+        .args(args)
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .env("NODEVICE_SELECT", "1");
+    c
+}
+
+/// `raymarch render` of `scene` at `size` and `time`.
+fn render_png(scene: &str, out: &Path, w: u32, h: u32, time: &str) {
+    let o = raymarch(&[
+        "render",
+        scene,
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        &w.to_string(),
+        "--height",
+        &h.to_string(),
+        "--time",
+        time,
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "render failed: {}", stderr(&o));
+}
+
+fn viewer_matches_render(backend: &str, w: u32, h: u32, frames: &str, min_psnr: f64) {
+    let Some(x) = xvfb() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let shot = dir.path().join("view.png");
+    let reference = dir.path().join("render.png");
+    let scene = scene_file("animated.json");
+    let o = view(
+        &x,
+        &[
+            &scene,
+            "--backend",
+            backend,
+            "--width",
+            &w.to_string(),
+            "--height",
+            &h.to_string(),
+            "--frames",
+            frames,
+            "--time",
+            "0.75",
+            "--screenshot",
+            shot.to_str().unwrap(),
+            "--no-overlay",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "view --backend {backend} failed: {}", stderr(&o));
+    assert!(stderr(&o).contains(&format!("{frames} frames")), "{}", stderr(&o));
+    render_png(&scene, &reference, w, h, "0.75");
+    let (a, b) = (rgb(&shot), rgb(&reference));
+    let p = psnr(&a, &b);
+    assert!(p >= min_psnr, "{backend}: PSNR {p:.1} dB < {min_psnr} dB");
+    // Not a blank frame: the objects are there.
+    let mut colours: Vec<[u8; 3]> = a.pixels().map(|p| p.0).collect();
+    colours.sort();
+    colours.dedup();
+    assert!(colours.len() > 100, "only {} colours", colours.len());
+}
+
+#[test]
+fn cpu_viewer_screenshot_matches_render() {
+    viewer_matches_render("cpu", 128, 72, "4", CPU_PSNR);
+}
+
+#[test]
+fn gpu_viewer_screenshot_matches_render() {
+    // Lavapipe renders on the CPU: a small frame, two frames.
+    viewer_matches_render("gpu", 64, 36, "2", GPU_PSNR);
+}
+
+#[test]
+fn the_overlay_is_drawn_and_can_be_turned_off() {
+    let Some(x) = xvfb() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let scene = scene_file("animated.json");
+    let shot = |name: &str, extra: &[&str]| {
+        let p = dir.path().join(name);
+        let mut args = vec![
+            scene.as_str(),
+            "--backend",
+            "cpu",
+            "--width",
+            "320",
+            "--height",
+            "180",
+            "--frames",
+            "2",
+            "--screenshot",
+            p.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = view(&x, &args).output().unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        rgb(&p)
+    };
+    let with = shot("with.png", &[]);
+    let without = shot("without.png", &["--no-overlay"]);
+    // The overlay covers the top rows only, and changes them.
+    let changed = |y0: u32, y1: u32| -> usize {
+        (y0..y1)
+            .flat_map(|y| (0..with.width()).map(move |x| (x, y)))
+            .filter(|&(x, y)| with.get_pixel(x, y) != without.get_pixel(x, y))
+            .count()
+    };
+    assert!(changed(0, 20) > 500, "no overlay in the top rows");
+    assert_eq!(changed(120, 180), 0, "the overlay spills over the frame");
+}
+
+/// Writes `text` to `path` atomically (a rename), as editors do.
+fn write_scene(path: &Path, text: &str) {
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text).unwrap();
+    std::fs::rename(&tmp, path).unwrap();
+}
+
+fn wait_for(path: &Path, child: &mut Child) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !path.exists() {
+        if let Ok(Some(status)) = child.try_wait() {
+            panic!("the viewer exited ({status}) before writing {}", path.display());
+        }
+        assert!(Instant::now() < deadline, "no {} after 120 s", path.display());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn ball_scene(x: f32, colour: [f32; 3]) -> String {
+    format!(
+        r#"{{
+  "camera": {{"position": [0, 1, -4], "look_at": [0, 0.5, 0]}},
+  "lights": [{{"type": "directional", "direction": [0.3, -1, 0.5]}}],
+  "materials": {{"ball": {{"color": [{}, {}, {}]}}}},
+  "root": {{"union": [
+    {{"sphere": {{"radius": 0.6}}, "translate": [{x}, 0.6, 0], "material": "ball"}},
+    {{"plane": {{"normal": [0, 1, 0]}}}}
+  ]}}
+}}"#,
+        colour[0], colour[1], colour[2]
+    )
+}
+
+#[test]
+fn hot_reload_follows_good_edits_and_keeps_the_scene_on_broken_ones() {
+    let Some(x) = xvfb() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("scene.json");
+    let shots = dir.path().join("load_%d.png");
+    let shot = |k: u32| dir.path().join(format!("load_{k}.png"));
+    let steps = [
+        ball_scene(-0.8, [0.9, 0.1, 0.1]),
+        ball_scene(0.8, [0.1, 0.3, 0.9]),
+        // Broken: a negative radius, on line 6.
+        ball_scene(0.8, [0.1, 0.3, 0.9]).replace(r#""radius": 0.6"#, r#""radius": -1"#),
+        ball_scene(0.0, [0.1, 0.8, 0.2]),
+    ];
+    write_scene(&scene, &steps[0]);
+    let mut child = view(
+        &x,
+        &[
+            scene.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--width",
+            "96",
+            "--height",
+            "54",
+            "--no-overlay",
+            "--reload-screenshots",
+            shots.to_str().unwrap(),
+            "--exit-after-load",
+            "3",
+        ],
+    )
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    wait_for(&shot(0), &mut child);
+    for (k, text) in steps.iter().enumerate().skip(1) {
+        write_scene(&scene, text);
+        wait_for(&shot(k as u32), &mut child);
+    }
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    // The broken step is reported with its place: line, column and path.
+    assert!(
+        err.contains("reload failed (load 2)") && err.contains("line 6, column") && err.contains("root.union[0].sphere.radius"),
+        "{err}"
+    );
+    // Each screenshot shows the scene of its step; the broken one the previous.
+    let expect = [0, 1, 1, 3];
+    for (k, &s) in expect.iter().enumerate() {
+        let file = dir.path().join(format!("expected_{s}.json"));
+        std::fs::write(&file, &steps[s]).unwrap();
+        let reference = dir.path().join(format!("expected_{s}.png"));
+        render_png(file.to_str().unwrap(), &reference, 96, 54, "0");
+        let p = psnr(&rgb(&shot(k as u32)), &rgb(&reference));
+        assert!(p >= CPU_PSNR, "load {k}: PSNR {p:.1} dB against step {s}");
+    }
+    // And the steps do differ.
+    let p = psnr(&rgb(&shot(0)), &rgb(&shot(1)));
+    assert!(p < 30.0, "loads 0 and 1 look the same ({p:.1} dB)");
+}
+
+#[test]
+fn render_time_poses_the_animation() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = scene_file("animated.json");
+    let (a, b) = (dir.path().join("t0.png"), dir.path().join("t1.png"));
+    render_png(&scene, &a, 64, 36, "0");
+    render_png(&scene, &b, 64, 36, "1");
+    let p = psnr(&rgb(&a), &rgb(&b));
+    assert!(p < 35.0, "time 0 and time 1 give the same image ({p:.1} dB)");
+}
+
+#[test]
+fn render_frames_writes_a_numbered_sequence_at_i_over_fps() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = scene_file("animated.json");
+    let pattern = dir.path().join("out_%04d.png");
+    let o = raymarch(&[
+        "render",
+        &scene,
+        "--frames",
+        "2..4",
+        "--fps",
+        "4",
+        "-o",
+        pattern.to_str().unwrap(),
+        "--width",
+        "48",
+        "--height",
+        "27",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let names: Vec<String> = {
+        let mut v: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(names, ["out_0002.png", "out_0003.png", "out_0004.png"]);
+    // Frame 3 at 4 fps is time 0.75.
+    let single = dir.path().join("single.png");
+    render_png(&scene, &single, 48, 27, "0.75");
+    assert_eq!(rgb(&dir.path().join("out_0003.png")), rgb(&single));
+
+    // A range of several frames needs the pattern.
+    let o = raymarch(&[
+        "render",
+        &scene,
+        "--frames",
+        "0..1",
+        "-o",
+        dir.path().join("flat.png").to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("frame number pattern"), "{}", stderr(&o));
+    assert!(!dir.path().join("flat.png").exists());
+}
+
+#[test]
+fn view_refuses_bad_options_before_opening_a_window() {
+    let o = raymarch(&["view", "--frames", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = raymarch(&["view", "--reload-screenshots", "shot.png"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("%d"), "{}", stderr(&o));
+    let o = raymarch(&["view", "/no/such/scene.json", "--frames", "1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
