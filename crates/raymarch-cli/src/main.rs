@@ -378,7 +378,9 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
         let at = |p: &PathBuf| -> Result<PathBuf, Failure> {
             match frame {
                 Some(i) if render::frames::has_pattern(&p.to_string_lossy()) => {
-                    render::frames::frame_path(&p.to_string_lossy(), i).map(PathBuf::from).map_err(bad_input)
+                    render::frames::frame_path(&p.to_string_lossy(), i)
+                        .map(PathBuf::from)
+                        .map_err(bad_input)
                 }
                 _ => Ok(p.clone()),
             }

@@ -79,7 +79,14 @@ fn xvfb() -> Option<Xvfb> {
             continue;
         }
         let child = match Command::new("Xvfb")
-            .args([format!(":{n}").as_str(), "-screen", "0", "1024x768x24", "-nolisten", "tcp"])
+            .args([
+                format!(":{n}").as_str(),
+                "-screen",
+                "0",
+                "1024x768x24",
+                "-nolisten",
+                "tcp",
+            ])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
@@ -186,6 +193,40 @@ fn cpu_viewer_screenshot_matches_render() {
 fn gpu_viewer_screenshot_matches_render() {
     // Lavapipe renders on the CPU: a small frame, two frames.
     viewer_matches_render("gpu", 64, 36, "2", GPU_PSNR);
+}
+
+#[test]
+fn kdtree_on_the_gpu_is_reported_and_falls_back_to_bvh() {
+    let Some(x) = xvfb() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let shot = dir.path().join("kd.png");
+    let o = view(
+        &x,
+        &[
+            &scene_file("animated.json"),
+            "--backend",
+            "gpu",
+            "--accel",
+            "kdtree",
+            "--width",
+            "32",
+            "--height",
+            "18",
+            "--frames",
+            "1",
+            "--screenshot",
+            shot.to_str().unwrap(),
+        ],
+    )
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("kdtree is not supported by the GPU backend: rendering with bvh"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(rgb(&shot).dimensions(), (32, 18));
 }
 
 #[test]
@@ -304,7 +345,9 @@ fn hot_reload_follows_good_edits_and_keeps_the_scene_on_broken_ones() {
     assert!(o.status.success(), "{err}");
     // The broken step is reported with its place: line, column and path.
     assert!(
-        err.contains("reload failed (load 2)") && err.contains("line 6, column") && err.contains("root.union[0].sphere.radius"),
+        err.contains("reload failed (load 2)")
+            && err.contains("line 6, column")
+            && err.contains("root.union[0].sphere.radius"),
         "{err}"
     );
     // Each screenshot shows the scene of its step; the broken one the previous.

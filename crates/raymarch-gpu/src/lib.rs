@@ -66,8 +66,8 @@ pub mod shader;
 mod upload;
 
 pub use error::GpuError;
-pub use present::{PresentMode, Presenter};
 pub use layout::StackLimits;
+pub use present::{PresentMode, Presenter};
 pub use renderer::GpuRenderer;
 pub use shader::Stacks;
 pub use upload::GpuScene;

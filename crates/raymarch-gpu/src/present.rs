@@ -170,18 +170,14 @@ impl GpuRenderer {
     }
 
     fn targets(&self, p: &mut Presenter, width: u32, height: u32) {
-        if p.targets.as_ref().is_some_and(|t| t.width == width && t.height == height) {
+        if p.targets
+            .as_ref()
+            .is_some_and(|t| t.width == width && t.height == height)
+        {
             return;
         }
         let px = (width as u64 * height as u64).max(1);
-        let buffer = |label, size, usage| {
-            self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size,
-                usage,
-                mapped_at_creation: false,
-            })
-        };
+        let buffer = |label, size, usage| self.buffer(label, size, usage);
         use wgpu::BufferUsages as U;
         let frame_bytes = px * std::mem::size_of::<GpuPixel>() as u64;
         let frame = buffer("frame", frame_bytes, U::STORAGE | U::COPY_DST | U::COPY_SRC);
@@ -258,7 +254,9 @@ impl GpuRenderer {
             return Ok(());
         };
         let w = t.width as usize;
-        let rows = overlay.map(|o| (o.len() / w.max(1)).min(t.height as usize)).unwrap_or(0);
+        let rows = overlay
+            .map(|o| (o.len() / w.max(1)).min(t.height as usize))
+            .unwrap_or(0);
         if let Some(o) = overlay {
             self.queue
                 .write_buffer(&t.overlay, 0, bytemuck::cast_slice(&o[..rows * w]));

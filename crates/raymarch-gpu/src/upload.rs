@@ -232,14 +232,7 @@ impl GpuRenderer {
             contents: bytemuck::bytes_of(params),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
-        let buffer = |label, size, usage| {
-            self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size,
-                usage,
-                mapped_at_creation: false,
-            })
-        };
+        let buffer = |label, size, usage| self.buffer(label, size, usage);
         use wgpu::BufferUsages as U;
         let pixels_buf = buffer("pixels", pixel_bytes, U::STORAGE | U::COPY_SRC | U::COPY_DST);
         let staging = buffer("pixels read", pixel_bytes, U::MAP_READ | U::COPY_DST);

@@ -112,7 +112,10 @@ fn on(b: bool) -> &'static str {
 
 /// The number of shapes in a compiled scene (primitives and meshes).
 fn objects(sdf: &CompiledSdf) -> usize {
-    sdf.nodes.iter().filter(|n| n.op < op::UNION || n.op == op::MESH).count()
+    sdf.nodes
+        .iter()
+        .filter(|n| n.op < op::UNION || n.op == op::MESH)
+        .count()
 }
 
 fn load(path: Option<&Path>) -> Result<(Scene, Option<String>), String> {
@@ -122,7 +125,8 @@ fn load(path: Option<&Path>) -> Result<(Scene, Option<String>), String> {
             .map_err(|e| format!("built-in showcase: {e}")),
         Some(p) => {
             let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-            let s = scene::parse_in(&text, p.parent().unwrap_or(Path::new(""))).map_err(|e| format!("{}: {e}", p.display()))?;
+            let s = scene::parse_in(&text, p.parent().unwrap_or(Path::new("")))
+                .map_err(|e| format!("{}: {e}", p.display()))?;
             Ok((s, Some(text)))
         }
     }
@@ -133,7 +137,9 @@ pub(crate) fn run(opts: ViewOptions) -> Result<(), ViewError> {
         return Err(ViewError::Options("--frames must be at least 1".into()));
     }
     if opts.screenshot.is_some() && opts.frames.is_none() {
-        return Err(ViewError::Options("--screenshot needs --frames (the frame to write)".into()));
+        return Err(ViewError::Options(
+            "--screenshot needs --frames (the frame to write)".into(),
+        ));
     }
     if let Some(p) = &opts.reload_screenshots {
         if !has_pattern(p) {
@@ -143,16 +149,29 @@ pub(crate) fn run(opts: ViewOptions) -> Result<(), ViewError> {
         }
     }
     if opts.exit_after_load.is_some() && opts.reload_screenshots.is_none() {
-        return Err(ViewError::Options("--exit-after-load needs --reload-screenshots".into()));
+        return Err(ViewError::Options(
+            "--exit-after-load needs --reload-screenshots".into(),
+        ));
     }
     if !(1..=16).contains(&opts.cpu_scale) {
-        return Err(ViewError::Options(format!("--cpu-scale must be in 1..=16, got {}", opts.cpu_scale)));
+        return Err(ViewError::Options(format!(
+            "--cpu-scale must be in 1..=16, got {}",
+            opts.cpu_scale
+        )));
     }
     if opts.time.is_some_and(|t| !t.is_finite()) {
         return Err(ViewError::Options("--time must be finite".into()));
     }
-    for p in opts.screenshot.iter().map(PathBuf::as_path).chain(opts.reload_screenshots.iter().map(Path::new)) {
-        let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    for p in opts
+        .screenshot
+        .iter()
+        .map(PathBuf::as_path)
+        .chain(opts.reload_screenshots.iter().map(Path::new))
+    {
+        let dir = p
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
         if !dir.is_dir() {
             return Err(ViewError::Options(format!(
                 "cannot write {}: directory {} does not exist",
@@ -166,7 +185,9 @@ pub(crate) fn run(opts: ViewOptions) -> Result<(), ViewError> {
         eprintln!("warning: {w}");
     }
     let accel = opts.accel.unwrap_or(scene.render.accel);
-    let sdf = scene.compile(accel).map_err(|e| ViewError::Scene(format!("root.{e}")))?;
+    let sdf = scene
+        .compile(accel)
+        .map_err(|e| ViewError::Scene(format!("root.{e}")))?;
     let event_loop = EventLoop::<UserEvent>::with_user_event()
         .build()
         .map_err(|e| ViewError::Window(e.to_string()))?;
@@ -221,7 +242,9 @@ pub(crate) fn run(opts: ViewOptions) -> Result<(), ViewError> {
         opts,
     };
     app.sdf.set_time(app.time);
-    event_loop.run_app(&mut app).map_err(|e| ViewError::Window(e.to_string()))?;
+    event_loop
+        .run_app(&mut app)
+        .map_err(|e| ViewError::Window(e.to_string()))?;
     if app.result.is_ok() && app.frames > 0 {
         if let Some(s) = app.started {
             let secs = s.elapsed().as_secs_f64();
@@ -277,8 +300,14 @@ impl App {
     fn recompile(&mut self) -> Result<(), String> {
         let accel = self.effective_accel();
         self.note = (accel != self.accel).then(|| {
-            format!("{} is not supported by the GPU backend: rendering with {accel}", self.accel)
+            format!(
+                "{} is not supported by the GPU backend: rendering with {accel}",
+                self.accel
+            )
         });
+        if let Some(n) = &self.note {
+            eprintln!("note: {n}");
+        }
         let mut sdf = self.scene.compile(accel).map_err(|e| format!("root.{e}"))?;
         sdf.set_time(self.time);
         self.sdf = sdf;
@@ -314,11 +343,9 @@ impl App {
             self.last_text = Some(t.clone());
         }
         self.load += 1;
-        let result = text
-            .map_err(|e| format!("{}: {e}", path.display()))
-            .and_then(|t| {
-                scene::parse_in(&t, path.parent().unwrap_or(Path::new(""))).map_err(|e| format!("{}: {e}", path.display()))
-            });
+        let result = text.map_err(|e| format!("{}: {e}", path.display())).and_then(|t| {
+            scene::parse_in(&t, path.parent().unwrap_or(Path::new(""))).map_err(|e| format!("{}: {e}", path.display()))
+        });
         match result {
             Ok(new) => {
                 let old = std::mem::replace(&mut self.scene, new);
@@ -413,7 +440,10 @@ impl App {
             lines.push((n.clone(), overlay::NOTE));
         }
         if let Some(e) = &self.error {
-            lines.push((format!("reload failed, showing the last good scene: {e}"), overlay::ERROR));
+            lines.push((
+                format!("reload failed, showing the last good scene: {e}"),
+                overlay::ERROR,
+            ));
         }
         lines
     }
@@ -470,7 +500,10 @@ impl App {
         let Some(Renderer::Cpu(cpu)) = &self.renderer else {
             return Ok(());
         };
-        let shown = cpu.film.as_ref().map(|(f, d)| (*d, f.width == w.div_ceil(*d) && f.height == h.div_ceil(*d)));
+        let shown = cpu
+            .film
+            .as_ref()
+            .map(|(f, d)| (*d, f.width == w.div_ceil(*d) && f.height == h.div_ceil(*d)));
         let div = match shown {
             _ if self.dirty => self.opts.cpu_scale,
             Some((d, true)) if d > 1 => (d / 2).max(1),
@@ -503,7 +536,9 @@ impl App {
         let (Some(nw), Some(nh)) = (NonZeroU32::new(w), NonZeroU32::new(h)) else {
             return Ok(());
         };
-        cpu.surface.resize(nw, nh).map_err(|e| ViewError::Frame(e.to_string()))?;
+        cpu.surface
+            .resize(nw, nh)
+            .map_err(|e| ViewError::Frame(e.to_string()))?;
         let mut buf = cpu.surface.buffer_mut().map_err(|e| ViewError::Frame(e.to_string()))?;
         for (d, s) in buf.iter_mut().zip(rgb.chunks_exact(3)) {
             *d = (s[0] as u32) << 16 | (s[1] as u32) << 8 | s[2] as u32;
@@ -601,7 +636,11 @@ impl App {
             self.dirty = true;
         }
         self.fly(dt.min(0.25) as f32);
-        let r = if self.is_gpu() { self.gpu_frame() } else { self.cpu_frame() };
+        let r = if self.is_gpu() {
+            self.gpu_frame()
+        } else {
+            self.cpu_frame()
+        };
         if let Err(e) = r {
             return self.fail(el, e);
         }
@@ -692,9 +731,10 @@ impl App {
     fn start_renderer(&mut self, window: Arc<Window>) -> Result<Renderer, ViewError> {
         let (w, h) = self.size();
         let cpu = |window: Arc<Window>| -> Result<Renderer, ViewError> {
-            let context = softbuffer::Context::new(window.clone()).map_err(|e| ViewError::Backend(format!("CPU backend: {e}")))?;
-            let surface =
-                softbuffer::Surface::new(&context, window).map_err(|e| ViewError::Backend(format!("CPU backend: {e}")))?;
+            let context = softbuffer::Context::new(window.clone())
+                .map_err(|e| ViewError::Backend(format!("CPU backend: {e}")))?;
+            let surface = softbuffer::Surface::new(&context, window)
+                .map_err(|e| ViewError::Backend(format!("CPU backend: {e}")))?;
             Ok(Renderer::Cpu(Box::new(Cpu {
                 _context: context,
                 surface,
@@ -811,7 +851,9 @@ impl ApplicationHandler<UserEvent> for App {
                 self.dirty = true;
             }
             WindowEvent::KeyboardInput { event, .. } => {
-                let PhysicalKey::Code(code) = event.physical_key else { return };
+                let PhysicalKey::Code(code) = event.physical_key else {
+                    return;
+                };
                 if event.state == ElementState::Pressed {
                     self.input.held.insert(code);
                     if !event.repeat {
@@ -837,10 +879,8 @@ impl ApplicationHandler<UserEvent> for App {
             Some(Renderer::Cpu(c)) => self.dirty || c.film.as_ref().is_none_or(|(_, d)| *d > 1),
             _ => true,
         };
-        let busy = self.automated
-            || refining
-            || (self.playing && self.sdf.is_animated())
-            || !self.input.held.is_empty();
+        let busy =
+            self.automated || refining || (self.playing && self.sdf.is_animated()) || !self.input.held.is_empty();
         if busy {
             if let Some(w) = &self.window {
                 w.request_redraw();

@@ -102,7 +102,7 @@ mod tests {
         let before = c;
         pan(&mut c, 10.0, 0.0, 100);
         assert_eq!(c.position - before.position, c.look_at - before.look_at);
-        assert!(c.position.x > before.position.x || c.position.x < before.position.x);
+        assert_ne!(c.position.x, before.position.x);
         let before = c;
         fly(&mut c, Vec3::Z, 2.0);
         assert!(((c.position - before.position) - before.frame().forward * 2.0).length() < 1e-5);

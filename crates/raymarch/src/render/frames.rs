@@ -59,7 +59,9 @@ impl FromStr for FrameRange {
             }
         };
         if end < start {
-            return Err(format!("the range {s} is empty: its end {end} is before its start {start}"));
+            return Err(format!(
+                "the range {s} is empty: its end {end} is before its start {start}"
+            ));
         }
         Ok(FrameRange { start, end })
     }

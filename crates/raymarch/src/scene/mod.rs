@@ -45,8 +45,8 @@ mod tests;
 
 pub use error::{Diagnostic, Location, SceneError};
 pub use file::{
-    Animate, Bob, Elongate, Keyframe, Spin, Materials, MeshRef, Mirror, MirrorAxes, Node, NodeKind, Repeat, Rotate, Scale, SceneFile, Smooth, Warp,
-    MODIFIER_KEYS, NODE_KEYS, OPERATOR_KEYS, SHAPE_KEYS,
+    Animate, Bob, Elongate, Keyframe, Materials, MeshRef, Mirror, MirrorAxes, Node, NodeKind, Repeat, Rotate, Scale,
+    SceneFile, Smooth, Spin, Warp, MODIFIER_KEYS, NODE_KEYS, OPERATOR_KEYS, SHAPE_KEYS,
 };
 pub use numbers::{MAX_MAGNITUDE, MIN_SIZE, SIZE_KEYS};
 pub use schema::schema;

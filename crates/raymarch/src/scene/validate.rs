@@ -134,10 +134,16 @@ fn unit_axis(v: [f32; 3], path: &[Seg]) -> Result<Vec3, Problem> {
 /// A period in seconds (> 0) and a phase (finite); `path` is the block's.
 fn period_phase(period: f32, phase: f32, path: &[Seg]) -> Result<(), Problem> {
     if !(period.is_finite() && period > 0.0) {
-        return Err(Problem::new(at(path, &["period"]), format!("must be > 0 seconds, got {period}")));
+        return Err(Problem::new(
+            at(path, &["period"]),
+            format!("must be > 0 seconds, got {period}"),
+        ));
     }
     if !phase.is_finite() {
-        return Err(Problem::new(at(path, &["phase"]), format!("must be finite, got {phase}")));
+        return Err(Problem::new(
+            at(path, &["phase"]),
+            format!("must be finite, got {phase}"),
+        ));
     }
     Ok(())
 }
@@ -179,7 +185,10 @@ fn animation(a: &Animate, base: Transform, n: &Node, path: &[Seg]) -> Result<Ani
             let mut p = kpath.clone();
             p.push(Seg::Index(i));
             if !k.time.is_finite() {
-                return Err(Problem::new(at(&p, &["time"]), format!("must be finite, got {}", k.time)));
+                return Err(Problem::new(
+                    at(&p, &["time"]),
+                    format!("must be finite, got {}", k.time),
+                ));
             }
             if i > 0 && k.time <= list[i - 1].time {
                 return Err(Problem::new(
@@ -205,7 +214,11 @@ fn animation(a: &Animate, base: Transform, n: &Node, path: &[Seg]) -> Result<Ani
             keys.push(Keyframe {
                 time: k.time,
                 translation: k.translate.map(Vec3::from_array),
-                rotation: k.rotate.as_ref().map(|r| rotation(r, &at(&p, &["rotate"]))).transpose()?,
+                rotation: k
+                    .rotate
+                    .as_ref()
+                    .map(|r| rotation(r, &at(&p, &["rotate"])))
+                    .transpose()?,
                 scale: k.scale.as_ref().map(|s| scale(s, &at(&p, &["scale"]))).transpose()?,
             });
         }

@@ -113,7 +113,11 @@ impl Animation {
         if self.keys.is_empty() {
             return out;
         }
-        let t = if t.is_finite() { self.key_time(t) } else { self.keys[0].time };
+        let t = if t.is_finite() {
+            self.key_time(t)
+        } else {
+            self.keys[0].time
+        };
         // The segment [i, i + 1] holding t (or the last key alone).
         let i = self.keys.partition_point(|k| k.time <= t).saturating_sub(1);
         let k0 = &self.keys[i];
@@ -155,10 +159,13 @@ impl Animation {
     /// True when the scale is uniform at every time (linear blends of
     /// uniform scales are uniform), so distances stay exact.
     pub fn is_uniform(&self) -> bool {
-        self.keys
-            .iter()
-            .all(|k| Transform { scale: k.scale.unwrap_or(self.base.scale), ..self.base }.is_uniform())
-            && self.base.is_uniform()
+        self.keys.iter().all(|k| {
+            Transform {
+                scale: k.scale.unwrap_or(self.base.scale),
+                ..self.base
+            }
+            .is_uniform()
+        }) && self.base.is_uniform()
     }
 
     /// A world box holding the local box `b` at every time.

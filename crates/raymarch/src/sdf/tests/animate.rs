@@ -30,7 +30,11 @@ const KEYED: &str = r#"{"sphere": {"radius": 0.5}, "animate": {"keyframes": [
 fn keyframed_position_is_the_linear_interpolation() {
     let s = parse(&scene(KEYED)).unwrap();
     let mut sdf = s.compile(AccelKind::Bvh).unwrap();
-    let keys = [(0.0, Vec3::ZERO), (2.0, Vec3::new(4.0, 2.0, 0.0)), (3.0, Vec3::new(4.0, 2.0, -3.0))];
+    let keys = [
+        (0.0, Vec3::ZERO),
+        (2.0, Vec3::new(4.0, 2.0, 0.0)),
+        (3.0, Vec3::new(4.0, 2.0, -3.0)),
+    ];
     let expected = |t: f32| -> Vec3 {
         let t = t.clamp(0.0, 3.0);
         let i = if t < 2.0 { 0 } else { 1 };
@@ -45,7 +49,10 @@ fn keyframed_position_is_the_linear_interpolation() {
         assert!((dist(&sdf, c + Vec3::Y) - 0.5).abs() < 1e-4, "t = {t}");
         let n = &sdf.nodes[sdf.animated[0].0 as usize];
         let got = Vec3::new(n.params[4], n.params[5], n.params[6]);
-        assert!(got.abs_diff_eq(c, 1e-5), "t = {t}: node translation {got}, expected {c}");
+        assert!(
+            got.abs_diff_eq(c, 1e-5),
+            "t = {t}: node translation {got}, expected {c}"
+        );
     }
 }
 
@@ -67,12 +74,17 @@ fn keyframed_rotation_is_the_slerp() {
         {"time": 1, "rotate": {"axis": [0, 0, 1], "degrees": 90}}
     ]}}"#;
     let s = parse(&scene(root)).unwrap();
-    let Sdf::Animate(a, _) = &s.root else { panic!("not animated: {:?}", s.root) };
+    let Sdf::Animate(a, _) = &s.root else {
+        panic!("not animated: {:?}", s.root)
+    };
     let q1 = Quat::from_rotation_z(std::f32::consts::FRAC_PI_2);
     for &t in &[0.0f32, 0.3, 0.5, 1.0] {
         let q = a.at(t).rotation;
         let want = Quat::IDENTITY.slerp(q1, t);
-        assert!(q.abs_diff_eq(want, 1e-5) || q.abs_diff_eq(-want, 1e-5), "t = {t}: {q} vs {want}");
+        assert!(
+            q.abs_diff_eq(want, 1e-5) || q.abs_diff_eq(-want, 1e-5),
+            "t = {t}: {q} vs {want}"
+        );
         // The box's long end is at angle 90°·t.
         let mut sdf = s.compile(AccelKind::Naive).unwrap();
         sdf.set_time(t);
@@ -121,26 +133,53 @@ fn swept_bounds_hold_the_surface_at_every_sampled_time() {
     let key = |time, p: [f32; 3], deg: f32, s: f32| Keyframe {
         time,
         translation: Some(Vec3::from_array(p)),
-        rotation: Some(Quat::from_axis_angle(Vec3::new(1.0, 2.0, 0.5).normalize(), deg.to_radians())),
+        rotation: Some(Quat::from_axis_angle(
+            Vec3::new(1.0, 2.0, 0.5).normalize(),
+            deg.to_radians(),
+        )),
         scale: Some(Vec3::new(s, 1.0, 1.0 + s)),
     };
     let cases = [
         Animation {
-            keys: vec![key(0.0, [0.0, 0.0, 0.0], 0.0, 1.0), key(1.0, [3.0, 1.0, 0.0], 120.0, 2.0), key(2.5, [-1.0, 0.0, 2.0], 300.0, 0.5)],
+            keys: vec![
+                key(0.0, [0.0, 0.0, 0.0], 0.0, 1.0),
+                key(1.0, [3.0, 1.0, 0.0], 120.0, 2.0),
+                key(2.5, [-1.0, 0.0, 2.0], 300.0, 0.5),
+            ],
             ..Animation::still(Transform::default())
         },
         Animation {
-            spin: Some(Spin { axis: Vec3::new(0.0, 1.0, 1.0).normalize(), period: 1.3, phase: 0.2 }),
-            bob: Some(Bob { axis: Vec3::X, amplitude: 0.7, period: 0.9, phase: 0.0 }),
+            spin: Some(Spin {
+                axis: Vec3::new(0.0, 1.0, 1.0).normalize(),
+                period: 1.3,
+                phase: 0.2,
+            }),
+            bob: Some(Bob {
+                axis: Vec3::X,
+                amplitude: 0.7,
+                period: 0.9,
+                phase: 0.0,
+            }),
             ..Animation::still(Transform::translate(Vec3::new(1.0, 2.0, 3.0)))
         },
         Animation {
             keys: vec![
-                Keyframe { rotation: None, ..key(0.0, [0.0, 0.0, 0.0], 0.0, 1.0) },
-                Keyframe { rotation: None, ..key(2.0, [0.0, 3.0, 0.0], 0.0, 3.0) },
+                Keyframe {
+                    rotation: None,
+                    ..key(0.0, [0.0, 0.0, 0.0], 0.0, 1.0)
+                },
+                Keyframe {
+                    rotation: None,
+                    ..key(2.0, [0.0, 3.0, 0.0], 0.0, 3.0)
+                },
             ],
             looped: true,
-            bob: Some(Bob { axis: Vec3::Z, amplitude: 0.3, period: 0.7, phase: 0.5 }),
+            bob: Some(Bob {
+                axis: Vec3::Z,
+                amplitude: 0.3,
+                period: 0.7,
+                phase: 0.5,
+            }),
             ..Animation::still(Transform::rotate(Quat::from_rotation_y(0.7)))
         },
     ];
@@ -164,12 +203,18 @@ fn swept_bounds_hold_the_surface_at_every_sampled_time() {
 
 #[test]
 fn set_time_changes_only_transform_parameters() {
-    let s = parse(&scene(&format!(r#"{{"union": [{KEYED}, {{"plane": {{"normal": [0, 1, 0]}}}}]}}"#))).unwrap();
+    let s = parse(&scene(&format!(
+        r#"{{"union": [{KEYED}, {{"plane": {{"normal": [0, 1, 0]}}}}]}}"#
+    )))
+    .unwrap();
     let mut sdf = s.compile(AccelKind::Bvh).unwrap();
     let before = sdf.clone();
     sdf.set_time(1.5);
     for (i, (a, b)) in before.nodes.iter().zip(&sdf.nodes).enumerate() {
-        assert_eq!((a.bounds_min, a.bounds_max, a.op, a.first, a.count), (b.bounds_min, b.bounds_max, b.op, b.first, b.count));
+        assert_eq!(
+            (a.bounds_min, a.bounds_max, a.op, a.first, a.count),
+            (b.bounds_min, b.bounds_max, b.op, b.first, b.count)
+        );
         if sdf.animated.iter().all(|(id, _)| *id as usize != i) {
             assert_eq!(a, b, "node {i} changed");
         }
@@ -198,8 +243,14 @@ fn bad_animations_are_refused_with_path_and_position() {
             r#"{"sphere": {"radius": 1}, "animate": {"keyframes": [{"time": 1, "translate": [0, 0, 0]}, {"time": 1, "translate": [1, 0, 0]}]}}"#,
             "root.animate.keyframes[1].time: keyframe times must increase",
         ),
-        (r#"{"sphere": {"radius": 1}, "animate": {"keyframes": []}}"#, "root.animate.keyframes: must have at least one keyframe"),
-        (r#"{"sphere": {"radius": 1}, "animate": {}}"#, "root.animate: give at least one of"),
+        (
+            r#"{"sphere": {"radius": 1}, "animate": {"keyframes": []}}"#,
+            "root.animate.keyframes: must have at least one keyframe",
+        ),
+        (
+            r#"{"sphere": {"radius": 1}, "animate": {}}"#,
+            "root.animate: give at least one of",
+        ),
         (
             r#"{"sphere": {"radius": 1}, "animate": {"keyframes": [{"time": 0, "translate": [0, 0, 0]}, {"time": 1}]}}"#,
             "root.animate.keyframes[1]: keyframe 0 sets `translate`",
@@ -212,7 +263,10 @@ fn bad_animations_are_refused_with_path_and_position() {
             r#"{"sphere": {"radius": 1}, "animate": {"spin": {"axis": [0, 0, 0], "period": 1}}}"#,
             "root.animate.spin.axis: must not be the zero vector",
         ),
-        (r#"{"sphere": {"radius": 1}, "animate": {"spin": {"axis": [0, 1, 0], "period": 0}}}"#, "root.animate.spin.period: must be > 0"),
+        (
+            r#"{"sphere": {"radius": 1}, "animate": {"spin": {"axis": [0, 1, 0], "period": 0}}}"#,
+            "root.animate.spin.period: must be > 0",
+        ),
         (
             r#"{"sphere": {"radius": 1}, "animate": {"bob": {"axis": [0, 1, 0], "amplitude": -1, "period": 1}}}"#,
             "root.animate.bob.amplitude: must be >= 0",
@@ -221,7 +275,10 @@ fn bad_animations_are_refused_with_path_and_position() {
             r#"{"sphere": {"radius": 1}, "animate": {"keyframes": [{"time": 0, "scale": 0}]}}"#,
             "root.animate.keyframes[0].scale: must be > 0",
         ),
-        (r#"{"sphere": {"radius": 1}, "animate": {"wobble": 1}}"#, "unknown field `wobble`"),
+        (
+            r#"{"sphere": {"radius": 1}, "animate": {"wobble": 1}}"#,
+            "unknown field `wobble`",
+        ),
     ];
     for (root, want) in cases {
         let e = error_of(root);
@@ -233,7 +290,12 @@ fn bad_animations_are_refused_with_path_and_position() {
 #[test]
 fn programmatic_nan_times_are_refused_by_the_compiler() {
     let a = Animation {
-        keys: vec![Keyframe { time: f32::NAN, translation: Some(Vec3::ZERO), rotation: None, scale: None }],
+        keys: vec![Keyframe {
+            time: f32::NAN,
+            translation: Some(Vec3::ZERO),
+            rotation: None,
+            scale: None,
+        }],
         ..Animation::still(Transform::default())
     };
     let e = crate::compile::CompiledSdf::new(&Sdf::sphere(1.0).animate(a)).unwrap_err();

@@ -9,8 +9,8 @@
 //! Tolerances are stated where they are used; the common one is
 //! [`tol`]`(d) = 1e-4 · max(1, |d|)`.
 
-mod booleans;
 mod animate;
+mod booleans;
 mod bounds;
 mod exactness;
 mod lipschitz;
