@@ -300,49 +300,59 @@ fn ball_scene(x: f32, colour: [f32; 3]) -> String {
     )
 }
 
-#[test]
-fn hot_reload_follows_good_edits_and_keeps_the_scene_on_broken_ones() {
-    let Some(x) = xvfb() else { return };
+/// Runs the viewer on a scene file that goes through `steps` (one write
+/// after each screenshot), with `extra` flags; returns the folder of the
+/// screenshots `load_K.png` and the viewer's stderr.
+fn run_reloads(x: &Xvfb, steps: &[String], size: (u32, u32), extra: &[&str]) -> (tempfile::TempDir, String) {
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("scene.json");
     let shots = dir.path().join("load_%d.png");
-    let shot = |k: u32| dir.path().join(format!("load_{k}.png"));
-    let steps = [
-        ball_scene(-0.8, [0.9, 0.1, 0.1]),
-        ball_scene(0.8, [0.1, 0.3, 0.9]),
-        // Broken: a negative radius, on line 6.
-        ball_scene(0.8, [0.1, 0.3, 0.9]).replace(r#""radius": 0.6"#, r#""radius": -1"#),
-        ball_scene(0.0, [0.1, 0.8, 0.2]),
-    ];
+    let last = (steps.len() - 1).to_string();
+    let (w, h) = (size.0.to_string(), size.1.to_string());
     write_scene(&scene, &steps[0]);
-    let mut child = view(
-        &x,
-        &[
-            scene.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--width",
-            "96",
-            "--height",
-            "54",
-            "--no-overlay",
-            "--reload-screenshots",
-            shots.to_str().unwrap(),
-            "--exit-after-load",
-            "3",
-        ],
-    )
-    .stderr(Stdio::piped())
-    .spawn()
-    .unwrap();
+    let mut args = vec![
+        scene.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--width",
+        &w,
+        "--height",
+        &h,
+        "--reload-screenshots",
+        shots.to_str().unwrap(),
+        "--exit-after-load",
+        &last,
+    ];
+    args.extend_from_slice(extra);
+    let mut child = view(x, &args).stderr(Stdio::piped()).spawn().unwrap();
+    let shot = |k: usize| dir.path().join(format!("load_{k}.png"));
     wait_for(&shot(0), &mut child);
     for (k, text) in steps.iter().enumerate().skip(1) {
         write_scene(&scene, text);
-        wait_for(&shot(k as u32), &mut child);
+        wait_for(&shot(k), &mut child);
     }
     let o = child.wait_with_output().unwrap();
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
+    (dir, err)
+}
+
+/// The second ball scene with a negative radius, on line 6.
+fn broken_scene() -> String {
+    ball_scene(0.8, [0.1, 0.3, 0.9]).replace(r#""radius": 0.6"#, r#""radius": -1"#)
+}
+
+#[test]
+fn hot_reload_follows_good_edits_and_keeps_the_scene_on_broken_ones() {
+    let Some(x) = xvfb() else { return };
+    let steps = [
+        ball_scene(-0.8, [0.9, 0.1, 0.1]),
+        ball_scene(0.8, [0.1, 0.3, 0.9]),
+        broken_scene(),
+        ball_scene(0.0, [0.1, 0.8, 0.2]),
+    ];
+    let (dir, err) = run_reloads(&x, &steps, (96, 54), &["--no-overlay"]);
+    let shot = |k: usize| dir.path().join(format!("load_{k}.png"));
     // The broken step is reported with its place: line, column and path.
     assert!(
         err.contains("reload failed (load 2)")
@@ -357,12 +367,28 @@ fn hot_reload_follows_good_edits_and_keeps_the_scene_on_broken_ones() {
         std::fs::write(&file, &steps[s]).unwrap();
         let reference = dir.path().join(format!("expected_{s}.png"));
         render_png(file.to_str().unwrap(), &reference, 96, 54, "0");
-        let p = psnr(&rgb(&shot(k as u32)), &rgb(&reference));
+        let p = psnr(&rgb(&shot(k)), &rgb(&reference));
         assert!(p >= CPU_PSNR, "load {k}: PSNR {p:.1} dB against step {s}");
     }
     // And the steps do differ.
     let p = psnr(&rgb(&shot(0)), &rgb(&shot(1)));
     assert!(p < 30.0, "loads 0 and 1 look the same ({p:.1} dB)");
+}
+
+#[test]
+fn a_broken_reload_is_shown_in_the_overlay() {
+    let Some(x) = xvfb() else { return };
+    let steps = [ball_scene(0.8, [0.1, 0.3, 0.9]), broken_scene()];
+    let (dir, _) = run_reloads(&x, &steps, (480, 270), &[]);
+    // The overlay's error colour (255, 110, 90), drawn opaque, only once the edit broke.
+    let red = |k: usize| {
+        rgb(&dir.path().join(format!("load_{k}.png")))
+            .pixels()
+            .filter(|p| p.0 == [255, 110, 90])
+            .count()
+    };
+    assert_eq!(red(0), 0);
+    assert!(red(1) > 50, "no error text in the overlay ({} pixels)", red(1));
 }
 
 #[test]

@@ -153,6 +153,15 @@ pub(crate) fn run(opts: ViewOptions) -> Result<(), ViewError> {
             "--exit-after-load needs --reload-screenshots".into(),
         ));
     }
+    for (name, v) in [("--width", opts.width), ("--height", opts.height)] {
+        if v.is_some_and(|v| v == 0 || v > render::settings::MAX_SIDE) {
+            return Err(ViewError::Options(format!(
+                "{name} must be in 1..={}, got {}",
+                render::settings::MAX_SIDE,
+                v.unwrap_or(0)
+            )));
+        }
+    }
     if !(1..=16).contains(&opts.cpu_scale) {
         return Err(ViewError::Options(format!(
             "--cpu-scale must be in 1..=16, got {}",
