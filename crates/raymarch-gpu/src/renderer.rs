@@ -30,6 +30,7 @@ const MAX_ROUNDS: u32 = 1 << 20;
 /// The GPU renderer: adapter, device and compiled pipeline, created once
 /// and used for any number of scenes and frames.
 pub struct GpuRenderer {
+    pub(crate) adapter: wgpu::Adapter,
     pub(crate) device: wgpu::Device,
     pub(crate) queue: wgpu::Queue,
     module: wgpu::ShaderModule,
@@ -51,7 +52,7 @@ pub struct GpuRenderer {
 
 /// What the dispatches of one frame took.
 #[derive(Default)]
-struct Ran {
+pub(crate) struct Ran {
     wall: f64,
     gpu: Option<f64>,
     dispatches: u32,
@@ -86,6 +87,16 @@ impl GpuRenderer {
     /// [`GpuRenderer::new`] with options.
     pub fn with_options(opts: &GpuOptions) -> Result<GpuRenderer, GpuError> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        GpuRenderer::with_instance(&instance, opts, None)
+    }
+
+    /// Opens an adapter of `instance` that can present to `surface` (when
+    /// given) and compiles the pipeline.
+    pub(crate) fn with_instance(
+        instance: &wgpu::Instance,
+        opts: &GpuOptions,
+        surface: Option<&wgpu::Surface<'_>>,
+    ) -> Result<GpuRenderer, GpuError> {
         let power = if opts.low_power {
             wgpu::PowerPreference::LowPower
         } else {
@@ -95,7 +106,7 @@ impl GpuRenderer {
             block(instance.request_adapter(&wgpu::RequestAdapterOptions {
                 power_preference: power,
                 force_fallback_adapter: fallback,
-                compatible_surface: None,
+                compatible_surface: surface,
                 ..Default::default()
             }))
         };
@@ -215,6 +226,7 @@ impl GpuRenderer {
             period_ns: queue.get_timestamp_period() as f64,
         });
         let r = GpuRenderer {
+            adapter,
             device,
             queue,
             module,
@@ -286,6 +298,16 @@ impl GpuRenderer {
         }
     }
 
+    /// An uninitialized buffer.
+    pub(crate) fn buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage,
+            mapped_at_creation: false,
+        })
+    }
+
     pub(crate) fn wait(&self) -> Result<(), GpuError> {
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
@@ -293,7 +315,7 @@ impl GpuRenderer {
         self.take_error()
     }
 
-    fn read_buffer(&self, b: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
+    pub(crate) fn read_buffer(&self, b: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
         let (tx, rx) = mpsc::channel();
         b.slice(..size).map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
@@ -402,7 +424,7 @@ impl GpuRenderer {
 
     /// Renders the frame of an uploaded scene into its pixel buffer, band by
     /// band, calling `band` after each (row, rows).
-    fn frame(
+    pub(crate) fn frame(
         &mut self,
         s: &GpuScene,
         aovs: bool,
