@@ -11,7 +11,7 @@
 //! the GPU path (lavapipe; the GPU agreement tests hold 40 dB on the
 //! film, the present pass adds nothing but the same encoding).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
@@ -72,48 +72,31 @@ fn xvfb() -> Option<Xvfb> {
         eprintln!("RAYMARCH_SKIP_VIEWER=1: skipping the viewer test");
         return None;
     }
-    let base = 100 + std::process::id() % 400;
-    for n in base..base + 50 {
-        let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
-        if socket.exists() || Path::new(&format!("/tmp/.X{n}-lock")).exists() {
-            continue;
-        }
-        let child = match Command::new("Xvfb")
-            .args([
-                format!(":{n}").as_str(),
-                "-screen",
-                "0",
-                "1024x768x24",
-                "-nolisten",
-                "tcp",
-            ])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-        {
-            Ok(c) => c,
-            Err(e) => panic!(
-                "cannot start Xvfb ({e}): install it (Debian: apt-get install xvfb; scripts/test does) \
-                 or set RAYMARCH_SKIP_VIEWER=1 to skip the viewer tests"
-            ),
-        };
-        let mut x = Xvfb {
-            child,
-            display: format!(":{n}"),
-        };
-        // Ready when its socket appears (or it exited: the display was taken).
-        let deadline = Instant::now() + Duration::from_secs(20);
-        while Instant::now() < deadline {
-            if socket.exists() {
-                return Some(x);
-            }
-            if let Ok(Some(_)) = x.child.try_wait() {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-    panic!("Xvfb did not start on any display");
+    // Xvfb picks a free display itself (with its lock files, so tests
+    // running in parallel never share one) and writes its number to stdout.
+    let mut child = match Command::new("Xvfb")
+        .args(["-displayfd", "1", "-screen", "0", "1024x768x24", "-nolisten", "tcp"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+    {
+        Ok(c) => c,
+        Err(e) => panic!(
+            "cannot start Xvfb ({e}): install it (Debian: apt-get install xvfb; scripts/test does) \
+             or set RAYMARCH_SKIP_VIEWER=1 to skip the viewer tests"
+        ),
+    };
+    let mut line = String::new();
+    let out = child.stdout.take().expect("piped stdout");
+    let _ = std::io::BufRead::read_line(&mut std::io::BufReader::new(out), &mut line);
+    let n: u32 = line
+        .trim()
+        .parse()
+        .unwrap_or_else(|_| panic!("Xvfb did not report its display (got {line:?})"));
+    Some(Xvfb {
+        child,
+        display: format!(":{n}"),
+    })
 }
 
 fn view(x: &Xvfb, args: &[&str]) -> Command {
@@ -278,7 +261,11 @@ fn wait_for(path: &Path, child: &mut Child) {
     let deadline = Instant::now() + Duration::from_secs(120);
     while !path.exists() {
         if let Ok(Some(status)) = child.try_wait() {
-            panic!("the viewer exited ({status}) before writing {}", path.display());
+            let mut err = String::new();
+            if let Some(mut e) = child.stderr.take() {
+                let _ = std::io::Read::read_to_string(&mut e, &mut err);
+            }
+            panic!("the viewer exited ({status}) before writing {}:\n{err}", path.display());
         }
         assert!(Instant::now() < deadline, "no {} after 120 s", path.display());
         std::thread::sleep(Duration::from_millis(20));
