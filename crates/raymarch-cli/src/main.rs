@@ -468,7 +468,12 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
             steps: a.steps.as_ref().map(at).transpose()?,
             stats: a.stats.as_ref().map(at).transpose()?,
         };
-        render_frame(&a, &scene, &sdf, &settings, &paths, &mut gpu, &cancel, &timed_out)?;
+        let frame = Frame {
+            scene: &scene,
+            sdf: &sdf,
+            settings: &settings,
+        };
+        render_frame(&a, &frame, &paths, &mut gpu, &cancel, &timed_out)?;
     }
     Ok(())
 }
@@ -482,16 +487,22 @@ struct FramePaths {
     stats: Option<PathBuf>,
 }
 
+/// What one frame renders: the scene, compiled and posed at its time, and the settings.
+struct Frame<'a> {
+    scene: &'a Scene,
+    sdf: &'a raymarch::compile::CompiledSdf,
+    settings: &'a raymarch::render::RenderSettings,
+}
+
 fn render_frame(
     a: &RenderArgs,
-    scene: &Scene,
-    sdf: &raymarch::compile::CompiledSdf,
-    settings: &raymarch::render::RenderSettings,
+    frame: &Frame,
     out: &FramePaths,
     gpu: &mut Option<GpuRenderer>,
     cancel: &AtomicBool,
     timed_out: &AtomicBool,
 ) -> Result<(), Failure> {
+    let Frame { scene, sdf, settings } = *frame;
     let timeout = || {
         Failure(
             EXIT_TIMEOUT,
