@@ -345,18 +345,6 @@ fn advance(i: u32, j: u32) {
         } else {
             st.nrm = vec3<f32>(0.0, 1.0, 0.0);
         }
-        // A grazing hit's normal faces along the ray: turn it to the silhouette
-        // (shade::face_viewer).
-        let kf = dot(st.nrm, st.ray_d);
-        if kf > 0.0 {
-            let q = st.nrm - st.ray_d * kf;
-            let rq = 1.0 / length(q);
-            if rq > 0.0 && rq < inf() {
-                st.nrm = q * rq;
-            } else {
-                st.nrm = -st.ray_d;
-            }
-        }
         let k = st.k;
         if k == n_samples || (k == 0u && n_samples == 1u) {
             st.px.normal = st.nrm;

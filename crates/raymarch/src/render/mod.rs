@@ -242,8 +242,7 @@ impl<'a> Integrator<'a> {
 
     fn normal_at(&self, ray: &Ray, hit: &Hit, c: &mut Counters) -> Vec3 {
         let p = ray.at(hit.t);
-        let n = shade::normal(self.sdf, p, (0.5 * self.footprint.at(hit.t)).max(1e-4), c);
-        shade::face_viewer(n, ray.dir)
+        shade::normal(self.sdf, p, (0.5 * self.footprint.at(hit.t)).max(1e-4), c)
     }
 
     /// Radiance along one primary ray; also the hit and its normal.

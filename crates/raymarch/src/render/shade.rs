@@ -22,26 +22,6 @@ pub fn normal(sdf: &CompiledSdf, p: Vec3, h: f32, c: &mut Counters) -> Vec3 {
     n.try_normalize().unwrap_or(Vec3::Y)
 }
 
-/// A normal that faces along the ray belongs to a grazing hit: the ray
-/// passed the surface within the pixel's footprint without crossing it, and
-/// the normal was taken beyond the closest approach. It is turned to the
-/// silhouette (its component along the ray removed), so the pixel is lit as
-/// the surface's edge rather than from behind. Mirrored in `render.wgsl`.
-#[inline]
-pub fn face_viewer(n: Vec3, dir: Vec3) -> Vec3 {
-    let k = n.dot(dir);
-    if k <= 0.0 {
-        return n;
-    }
-    let q = n - dir * k;
-    let rcp = 1.0 / q.length();
-    if rcp > 0.0 && rcp.is_finite() {
-        q * rcp
-    } else {
-        -dir
-    }
-}
-
 /// Soft shadow towards a light along `dir`, from `ro`, up to `max_t`:
 /// 1 is lit, 0 is in full shadow. Uses the improved penumbra estimate of
 /// Aaltonen (GDC 2018), as in iq's "soft shadows" article; `k` sets the

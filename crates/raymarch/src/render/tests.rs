@@ -375,19 +375,3 @@ fn a_lipschitz_bound_above_one_scales_the_step() {
     assert!(h1.hit && h2.hit && (h1.t - 4.0).abs() < 1e-3 && (h2.t - 4.0).abs() < 1e-3);
     assert!(h2.steps > h1.steps, "{} vs {}", h2.steps, h1.steps);
 }
-
-#[test]
-fn face_viewer_keeps_front_normals_and_turns_grazing_ones_to_the_silhouette() {
-    use crate::render::shade::face_viewer;
-    let dir = Vec3::new(0.0, 0.0, 1.0);
-    // Facing the camera: unchanged.
-    let front = Vec3::new(0.3, 0.0, -1.0).normalize();
-    assert_eq!(face_viewer(front, dir), front);
-    // Facing along the ray: perpendicular to it, in the same half-plane, unit length.
-    let back = Vec3::new(0.6, 0.0, 0.8);
-    let n = face_viewer(back, dir);
-    assert!(n.dot(dir).abs() < 1e-6, "{n}");
-    assert!((n - Vec3::X).length() < 1e-6, "{n}");
-    // Exactly along the ray: the only choice is to face the camera.
-    assert_eq!(face_viewer(dir, dir), -dir);
-}
