@@ -10,7 +10,7 @@ use crate::BenchError;
 use raymarch::compile::CompiledSdf;
 use raymarch::render::{self, RenderOptions, RenderSettings, RenderStats};
 use raymarch::scene::Scene;
-use raymarch_gpu::{GpuError, GpuRenderer, GpuScene};
+use raymarch_gpu::{GpuRenderer, GpuScene};
 
 /// One frame to render.
 #[derive(Clone, Copy)]
@@ -90,9 +90,9 @@ impl BackendKind {
                     let notice = format!("backend auto: the GPU, {}", gpu.adapter_info());
                     (Box::new(GpuBackend::new(gpu)), Some(notice))
                 }
-                Err(why) => (
+                Err(e) => (
                     Box::new(CpuBackend::new()),
-                    Some(format!("backend auto: {why}; using the CPU")),
+                    Some(format!("backend auto: {}; using the CPU", e.why_not())),
                 ),
             }),
         }
@@ -203,11 +203,12 @@ impl Backend for GpuBackend {
 
     fn prepare(&mut self, job: &Job) -> Result<f64, BenchError> {
         self.scene = None;
-        let s = self.gpu.upload(job.scene, job.sdf, job.settings).map_err(|e| match e {
-            GpuError::Unsupported(_) | GpuError::TooDeep { .. } | GpuError::BufferLimit { .. } => {
+        let s = self.gpu.upload(job.scene, job.sdf, job.settings).map_err(|e| {
+            if e.is_unsupported_scene() {
                 BenchError::Unsupported(e.to_string())
+            } else {
+                BenchError::Render(e.to_string())
             }
-            e => BenchError::Render(e.to_string()),
         })?;
         let seconds = s.upload_seconds();
         self.scene = Some(s);

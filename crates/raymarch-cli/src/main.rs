@@ -244,22 +244,6 @@ impl From<BackendArg> for raymarch_bench::BackendKind {
     }
 }
 
-/// Why `--backend auto` did not take the GPU, in a few words.
-fn why_not_gpu(e: &GpuError) -> String {
-    match e {
-        GpuError::NoAdapter(_) => "no GPU adapter found".into(),
-        e => e.to_string(),
-    }
-}
-
-/// The GPU errors that mean "this scene or setting, on this device": `auto` then renders on the CPU.
-fn gpu_cannot_render(e: &GpuError) -> bool {
-    matches!(
-        e,
-        GpuError::Unsupported(_) | GpuError::TooDeep { .. } | GpuError::BufferLimit { .. }
-    )
-}
-
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum AccelArg {
     Naive,
@@ -275,6 +259,14 @@ impl From<AccelArg> for AccelKind {
             AccelArg::Kdtree => AccelKind::Kdtree,
         }
     }
+}
+
+/// The failure of a render stopped by `--timeout`.
+fn timed_out_failure(a: &RenderArgs) -> Failure {
+    Failure(
+        EXIT_TIMEOUT,
+        format!("timed out after {} s; no output was written", a.timeout.unwrap_or(0.0)),
+    )
 }
 
 /// An error and the exit code it maps to.
@@ -372,12 +364,6 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
             c.store(true, Ordering::SeqCst);
         });
     }
-    let timeout = || {
-        Failure(
-            EXIT_TIMEOUT,
-            format!("timed out after {} s; no output was written", a.timeout.unwrap_or(0.0)),
-        )
-    };
     let scene = load_scene(a.scene.as_deref(), a.paths)?;
     let mut settings = scene.render;
     if let Some(w) = a.width {
@@ -432,7 +418,7 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
         .compile(settings.accel)
         .map_err(|e| bad_input(format!("root.{e}")))?;
     if timed_out.load(Ordering::SeqCst) {
-        return Err(timeout());
+        return Err(timed_out_failure(&a));
     }
     // One renderer for every frame: the shader compiles once.
     let mut gpu = match a.backend {
@@ -442,7 +428,7 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
             Ok(g) => Some(g),
             Err(e) => {
                 if !a.quiet {
-                    eprintln!("backend auto: {}; rendering on the CPU", why_not_gpu(&e));
+                    eprintln!("backend auto: {}; rendering on the CPU", e.why_not());
                 }
                 None
             }
@@ -503,12 +489,6 @@ fn render_frame(
     timed_out: &AtomicBool,
 ) -> Result<(), Failure> {
     let Frame { scene, sdf, settings } = *frame;
-    let timeout = || {
-        Failure(
-            EXIT_TIMEOUT,
-            format!("timed out after {} s; no output was written", a.timeout.unwrap_or(0.0)),
-        )
-    };
 
     let bar = ProgressBar::with_draw_target(
         Some(settings.width as u64 * settings.height as u64),
@@ -546,7 +526,7 @@ fn render_frame(
         cancel: Some(cancel),
     };
     let render_error = |e: RenderError| match e {
-        RenderError::Cancelled if timed_out.load(Ordering::SeqCst) => timeout(),
+        RenderError::Cancelled if timed_out.load(Ordering::SeqCst) => timed_out_failure(a),
         e @ (RenderError::Settings(..) | RenderError::Camera(..)) => bad_input(e),
         e => failure(e),
     };
@@ -557,26 +537,24 @@ fn render_frame(
                 if a.backend == BackendArg::Auto {
                     notice(format!("backend auto: the GPU, {}", g.adapter_info()));
                 }
-                gpu_result = Some(r);
+                gpu_result = Some(Ok(r));
             }
-            Err(e) if a.backend == BackendArg::Auto && gpu_cannot_render(&e) => {
+            Err(e) if a.backend == BackendArg::Auto && e.is_unsupported_scene() => {
                 notice(format!("backend auto: {e}; rendering on the CPU"));
                 *gpu = None;
             }
-            Err(GpuError::Settings(e)) => {
-                bar.finish_and_clear();
-                return Err(render_error(e));
-            }
-            Err(e) => {
-                bar.finish_and_clear();
-                return Err(failure(e));
-            }
+            Err(GpuError::Settings(e)) => gpu_result = Some(Err(render_error(e))),
+            Err(e) => gpu_result = Some(Err(failure(e))),
         }
     }
+    let backend = if gpu_result.as_ref().is_some_and(|r| r.is_ok()) {
+        "gpu"
+    } else {
+        "cpu"
+    };
     // (film, stats as JSON, a one-line summary of who rendered it and how long it took)
-    let backend = if gpu_result.is_some() { "gpu" } else { "cpu" };
-    let (film, stats, summary) = match gpu_result {
-        Some((film, st)) => {
+    let rendered = match gpu_result {
+        Some(r) => r.map(|(film, st)| {
             let summary = format!(
                 "gpu {}, {}: {:.3} s (frame {:.1} ms, upload {:.1} ms, shader compile {:.0} ms)",
                 st.adapter,
@@ -587,18 +565,18 @@ fn render_frame(
                 st.compile_seconds * 1e3
             );
             (film, serde_json::to_value(&st).expect("stats serialize"), summary)
-        }
-        None => {
-            let result = render::render(scene, sdf, settings, &opts);
-            bar.finish_and_clear();
-            let (film, st) = result.map_err(render_error)?;
-            let summary = format!("{} threads, {}: {:.3} s", st.threads, st.accel, st.wall_seconds);
-            (film, serde_json::to_value(&st).expect("stats serialize"), summary)
-        }
+        }),
+        None => render::render(scene, sdf, settings, &opts)
+            .map_err(render_error)
+            .map(|(film, st)| {
+                let summary = format!("{} threads, {}: {:.3} s", st.threads, st.accel, st.wall_seconds);
+                (film, serde_json::to_value(&st).expect("stats serialize"), summary)
+            }),
     };
     bar.finish_and_clear();
+    let (film, stats, summary) = rendered?;
     if timed_out.load(Ordering::SeqCst) {
-        return Err(timeout());
+        return Err(timed_out_failure(a));
     }
     film.write_png(&out.output).map_err(failure)?;
     if let Some(p) = &out.depth {

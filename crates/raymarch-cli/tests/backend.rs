@@ -4,21 +4,9 @@
 //! `RAYMARCH_SKIP_GPU=1` skips them on a machine without a Vulkan driver.
 //! "No adapter" is simulated by pointing the Vulkan loader at no driver.
 
+mod common;
+use common::{raymarch_env as raymarch, stderr};
 use raymarch::render::film::psnr;
-use std::process::{Command, Output};
-
-fn raymarch(args: &[&str], env: &[(&str, &str)]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_raymarch"))
-        .args(args)
-        .envs(env.iter().copied())
-        .env("NODEVICE_SELECT", "1")
-        .output()
-        .expect("run raymarch")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 fn skip_gpu() -> bool {
     let skip = std::env::var("RAYMARCH_SKIP_GPU").is_ok_and(|v| v == "1");

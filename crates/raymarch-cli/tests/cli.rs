@@ -1,18 +1,9 @@
 //! End-to-end tests of the real `raymarch` binary.
 
+mod common;
+use common::{raymarch, stderr};
+
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn raymarch(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_raymarch"))
-        .args(args)
-        .output()
-        .expect("run raymarch")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 #[test]
 fn renders_the_built_in_showcase() {

@@ -3,20 +3,11 @@
 //! mid-write, atomic replacement by every writer, and output directories
 //! that are never created.
 
+mod common;
+use common::{bin, raymarch, stderr};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn raymarch(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_raymarch"))
-        .args(args)
-        .output()
-        .expect("run raymarch")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 /// A scene that costs almost nothing per pixel: the camera looks up at the
 /// sky, away from the only object, so every ray misses its bounding box.
@@ -97,11 +88,7 @@ fn sigkill_mid_render_leaves_every_old_output_intact() {
     let before = names(dir.path());
     let mut args = vec!["render", "--width", "1920", "--height", "1080", "--quiet"];
     args.extend(out.args());
-    let mut child = Command::new(env!("CARGO_BIN_EXE_raymarch"))
-        .args(&args)
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = Command::new(bin()).args(&args).stderr(Stdio::null()).spawn().unwrap();
     std::thread::sleep(Duration::from_millis(400));
     assert!(
         child.try_wait().unwrap().is_none(),
@@ -127,7 +114,7 @@ fn sigkill_mid_write_leaves_the_old_output_intact() {
         for p in [&out, &depth] {
             std::fs::write(p, old_bytes(p)).unwrap();
         }
-        let mut child = Command::new(env!("CARGO_BIN_EXE_raymarch"))
+        let mut child = Command::new(bin())
             .args(["render", s(&scene), "-o", s(&out), "--depth", s(&depth)])
             .args(["--width", side, "--height", side, "--quiet"])
             .stderr(Stdio::null())

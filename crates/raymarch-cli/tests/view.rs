@@ -11,24 +11,15 @@
 //! the GPU path (lavapipe; the GPU agreement tests hold 40 dB on the
 //! film, the present pass adds nothing but the same encoding).
 
+mod common;
+use common::{bin, raymarch, stderr};
+use raymarch::render::film::psnr;
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 const CPU_PSNR: f64 = 40.0;
 const GPU_PSNR: f64 = 35.0;
-
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_raymarch")
-}
-
-fn raymarch(args: &[&str]) -> Output {
-    Command::new(bin()).args(args).output().expect("run raymarch")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 fn scene_file(name: &str) -> String {
     format!("{}/../../scenes/{name}", env!("CARGO_MANIFEST_DIR"))
@@ -38,19 +29,6 @@ fn rgb(p: &Path) -> image::RgbImage {
     image::open(p)
         .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
         .to_rgb8()
-}
-
-/// PSNR of two 8-bit images of the same size, in dB (infinite when equal).
-fn psnr(a: &image::RgbImage, b: &image::RgbImage) -> f64 {
-    assert_eq!(a.dimensions(), b.dimensions());
-    let mse = a
-        .as_raw()
-        .iter()
-        .zip(b.as_raw())
-        .map(|(&x, &y)| (x as f64 - y as f64).powi(2))
-        .sum::<f64>()
-        / a.as_raw().len() as f64;
-    10.0 * (255.0f64 * 255.0 / mse).log10()
 }
 
 /// An X server of our own, stopped on drop.
@@ -158,7 +136,7 @@ fn viewer_matches_render(backend: &str, w: u32, h: u32, frames: &str, min_psnr: 
     assert!(stderr(&o).contains(&format!("{frames} frames")), "{}", stderr(&o));
     render_png(&scene, &reference, w, h, "0.75");
     let (a, b) = (rgb(&shot), rgb(&reference));
-    let p = psnr(&a, &b);
+    let p = psnr(a.as_raw(), b.as_raw());
     assert!(p >= min_psnr, "{backend}: PSNR {p:.1} dB < {min_psnr} dB");
     // Not a blank frame: the objects are there.
     let mut colours: Vec<[u8; 3]> = a.pixels().map(|p| p.0).collect();
@@ -354,11 +332,11 @@ fn hot_reload_follows_good_edits_and_keeps_the_scene_on_broken_ones() {
         std::fs::write(&file, &steps[s]).unwrap();
         let reference = dir.path().join(format!("expected_{s}.png"));
         render_png(file.to_str().unwrap(), &reference, 96, 54, "0");
-        let p = psnr(&rgb(&shot(k)), &rgb(&reference));
+        let p = psnr(rgb(&shot(k)).as_raw(), rgb(&reference).as_raw());
         assert!(p >= CPU_PSNR, "load {k}: PSNR {p:.1} dB against step {s}");
     }
     // And the steps do differ.
-    let p = psnr(&rgb(&shot(0)), &rgb(&shot(1)));
+    let p = psnr(rgb(&shot(0)).as_raw(), rgb(&shot(1)).as_raw());
     assert!(p < 30.0, "loads 0 and 1 look the same ({p:.1} dB)");
 }
 
@@ -385,7 +363,7 @@ fn render_time_poses_the_animation() {
     let (a, b) = (dir.path().join("t0.png"), dir.path().join("t1.png"));
     render_png(&scene, &a, 64, 36, "0");
     render_png(&scene, &b, 64, 36, "1");
-    let p = psnr(&rgb(&a), &rgb(&b));
+    let p = psnr(rgb(&a).as_raw(), rgb(&b).as_raw());
     assert!(p < 35.0, "time 0 and time 1 give the same image ({p:.1} dB)");
 }
 

@@ -62,3 +62,24 @@ pub enum GpuError {
     #[error("GPU error: {0}")]
     Gpu(String),
 }
+
+impl GpuError {
+    /// True when this scene (or accelerator) cannot run on this device
+    /// although the device works: unsupported, too deep for the stacks, or
+    /// over a buffer limit. `--backend auto` then renders on the CPU, and
+    /// `raymarch bench` skips the case.
+    pub fn is_unsupported_scene(&self) -> bool {
+        matches!(
+            self,
+            GpuError::Unsupported(_) | GpuError::TooDeep { .. } | GpuError::BufferLimit { .. }
+        )
+    }
+
+    /// Why `--backend auto` did not take the GPU, in a few words.
+    pub fn why_not(&self) -> String {
+        match self {
+            GpuError::NoAdapter(_) => "no GPU adapter found".into(),
+            e => e.to_string(),
+        }
+    }
+}

@@ -5,7 +5,7 @@
 //! except screenshots ([`GpuRenderer::read_presented`]).
 
 use crate::layout::GpuPixel;
-use crate::renderer::block;
+use crate::renderer::{block, buffer_entry};
 use crate::{GpuError, GpuOptions, GpuRenderer, GpuScene};
 use bytemuck::{Pod, Zeroable};
 use raymarch::render::Film;
@@ -97,16 +97,7 @@ impl GpuRenderer {
             label: Some("raymarch present"),
             source: wgpu::ShaderSource::Wgsl(include_str!("../shaders/present.wgsl").into()),
         });
-        let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Buffer {
-                ty,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
+        let entry = |binding, ty| buffer_entry(binding, wgpu::ShaderStages::FRAGMENT, ty);
         let read = wgpu::BufferBindingType::Storage { read_only: true };
         let layout = gpu.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("raymarch present"),

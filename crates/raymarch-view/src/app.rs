@@ -750,35 +750,27 @@ impl App {
                 film: None,
             })))
         };
+        let gpu = |window: Arc<Window>, hardware_only: bool| {
+            let opts = GpuOptions {
+                hardware_only,
+                ..Default::default()
+            };
+            GpuRenderer::with_surface(&opts, window, w, h).map(|(gpu, presenter)| {
+                Renderer::Gpu(Box::new(Gpu {
+                    gpu,
+                    presenter,
+                    uploaded: None,
+                }))
+            })
+        };
         match self.opts.backend {
             Backend::Cpu => cpu(window),
-            Backend::Gpu => {
-                let (gpu, presenter) = GpuRenderer::with_surface(&GpuOptions::default(), window, w, h)
-                    .map_err(|e| ViewError::Backend(format!("GPU backend: {e}")))?;
-                Ok(Renderer::Gpu(Box::new(Gpu {
-                    gpu,
-                    presenter,
-                    uploaded: None,
-                })))
-            }
-            Backend::Auto => match GpuRenderer::with_surface(&GpuOptions::default(), window.clone(), w, h) {
-                Ok((gpu, presenter)) if !gpu.is_software() => Ok(Renderer::Gpu(Box::new(Gpu {
-                    gpu,
-                    presenter,
-                    uploaded: None,
-                }))),
-                Ok((gpu, _)) => {
-                    eprintln!(
-                        "only a software adapter ({}): using the CPU backend (--backend gpu uses it anyway)",
-                        gpu.adapter_info()
-                    );
-                    cpu(window)
-                }
-                Err(e) => {
-                    eprintln!("no GPU ({e}): using the CPU backend");
-                    cpu(window)
-                }
-            },
+            Backend::Gpu => gpu(window, false).map_err(|e| ViewError::Backend(format!("GPU backend: {e}"))),
+            // A software adapter is slower than the CPU backend (`--backend gpu` uses it anyway).
+            Backend::Auto => gpu(window.clone(), true).or_else(|e| {
+                eprintln!("backend auto: {}; using the CPU", e.why_not());
+                cpu(window)
+            }),
         }
     }
 }
