@@ -24,21 +24,6 @@ use raymarch::render::{self, RenderOptions};
 /// slow inputs as hangs. They are still parsed and compiled.
 const MAX_QUERY_COST: u64 = 2_000;
 
-/// Node evaluations of one distance query, at most: every node once, times
-/// the cells of the repetitions above it.
-fn query_cost(sdf: &raymarch::compile::CompiledSdf, i: u32, cells: u64) -> u64 {
-    let n = &sdf.nodes[i as usize];
-    let cells = if n.op == raymarch::compile::op::REPEAT {
-        let repeated = (0..3).filter(|&a| n.params[a] > 0.0 && n.params[3 + a] != 1.0).count();
-        cells.saturating_mul(1 << repeated)
-    } else {
-        cells
-    };
-    sdf.children(n)
-        .iter()
-        .fold(cells, |sum, &c| sum.saturating_add(query_cost(sdf, c, cells)))
-}
-
 fn fnv1a(data: &[u8]) -> u64 {
     data.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
         (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
@@ -64,7 +49,7 @@ fuzz_target!(|data: &[u8]| {
     };
     for accel in [AccelKind::Naive, AccelKind::Bvh, AccelKind::Kdtree] {
         let sdf = scene.compile(accel).expect("a loaded scene compiles");
-        if query_cost(&sdf, sdf.root, 1) > MAX_QUERY_COST {
+        if sdf.query_cost() > MAX_QUERY_COST {
             return;
         }
         let (film, _) = render::render(&scene, &sdf, &scene.render, &opts).expect("renders");

@@ -95,21 +95,6 @@ fn the_scene_render_corpus_parses_without_panicking() {
 /// and only slow, in proportion).
 const MAX_QUERY_COST: u64 = 2_000;
 
-/// Node evaluations of one distance query, at most: every node once, times
-/// the cells of the repetitions above it.
-fn query_cost(sdf: &raymarch::compile::CompiledSdf, i: u32, cells: u64) -> u64 {
-    let n = &sdf.nodes[i as usize];
-    let cells = if n.op == raymarch::compile::op::REPEAT {
-        let repeated = (0..3).filter(|&a| n.params[a] > 0.0 && n.params[3 + a] != 1.0).count();
-        cells.saturating_mul(1 << repeated)
-    } else {
-        cells
-    };
-    sdf.children(n)
-        .iter()
-        .fold(cells, |sum, &c| sum.saturating_add(query_cost(sdf, c, cells)))
-}
-
 #[test]
 fn the_scenes_of_the_scene_render_corpus_and_its_crashes_render() {
     let scenes = files("regressions/scene_render");
@@ -130,7 +115,7 @@ fn the_scenes_of_the_scene_render_corpus_and_its_crashes_render() {
             let sdf = s
                 .compile(accel)
                 .unwrap_or_else(|e| panic!("{name}: loads but does not compile: {e}"));
-            if query_cost(&sdf, sdf.root, 1) > MAX_QUERY_COST {
+            if sdf.query_cost() > MAX_QUERY_COST {
                 continue;
             }
             let (film, _) = render::render(&s, &sdf, &s.render, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));

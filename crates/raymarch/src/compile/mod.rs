@@ -250,6 +250,26 @@ impl CompiledSdf {
     pub fn children(&self, n: &Node) -> &[u32] {
         &self.links[n.first as usize..(n.first + n.count) as usize]
     }
+
+    /// Node evaluations of one distance query without accelerators, at
+    /// most: every node once, times the cells of the repetitions above it
+    /// (each repeated axis evaluates its child in two cells). What the fuzz
+    /// target and its corpus replay use to skip rendering merely slow scenes.
+    pub fn query_cost(&self) -> u64 {
+        fn cost(sdf: &CompiledSdf, i: u32, cells: u64) -> u64 {
+            let n = &sdf.nodes[i as usize];
+            let cells = if n.op == op::REPEAT {
+                let repeated = (0..3).filter(|&a| n.params[a] > 0.0 && n.params[3 + a] != 1.0).count();
+                cells.saturating_mul(1 << repeated)
+            } else {
+                cells
+            };
+            sdf.children(n)
+                .iter()
+                .fold(cells, |sum, &c| sum.saturating_add(cost(sdf, c, cells)))
+        }
+        cost(self, self.root, 1)
+    }
 }
 
 struct Compiler {
