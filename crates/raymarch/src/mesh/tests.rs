@@ -245,26 +245,14 @@ const W: u32 = 64;
 
 /// Renders the depth AOV of `root` at 64×64.
 fn depth(root: crate::sdf::Sdf) -> Vec<f32> {
-    use crate::render::{render, Camera, Environment, Light, RenderOptions, RenderSettings};
-    let scene = crate::scene::Scene {
-        camera: Camera {
-            position: CAM_POS,
-            look_at: Vec3::ZERO,
-            fov_y: 45.0,
-            ..Default::default()
-        },
-        lights: vec![Light::Directional {
-            direction: Vec3::new(0.3, -1.0, 0.5),
-            color: Vec3::ONE,
-            intensity: 1.0,
-            softness: 16.0,
-        }],
-        environment: Environment::default(),
-        render: RenderSettings::default(),
-        materials: vec![crate::material::Material::default()],
-        material_names: vec!["default".into()],
-        root,
+    use crate::render::{render, Camera, RenderOptions, RenderSettings};
+    let camera = Camera {
+        position: CAM_POS,
+        look_at: Vec3::ZERO,
+        fov_y: 45.0,
+        ..Default::default()
     };
+    let scene = crate::render::tests::scene_of(root, camera);
     let settings = RenderSettings {
         width: W,
         height: W,

@@ -340,4 +340,4 @@ pub fn render(
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -6,7 +6,9 @@ use crate::accel::AccelKind;
 use crate::sdf::{Sdf, Transform};
 use glam::{Quat, Vec3};
 
-fn scene_of(root: Sdf, camera: Camera) -> Scene {
+/// A scene of `root` seen by `camera`, lit by one directional light (also
+/// used by the mesh tests).
+pub(crate) fn scene_of(root: Sdf, camera: Camera) -> Scene {
     Scene {
         camera,
         lights: vec![Light::Directional {
