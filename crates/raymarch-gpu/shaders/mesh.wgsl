@@ -1,5 +1,7 @@
 // Triangle meshes: the signed distance of op OP_MESH, mirroring
-// raymarch::mesh (triangle.rs, bvh.rs, sign.rs) formula for formula in f32.
+// raymarch::mesh (triangle.rs, sign.rs) formula for formula in f32. The
+// traversal walks the binary BVH (bvh.rs) where the CPU walks its four-wide
+// collapse (wide.rs); both prune exactly, so they find the same triangle.
 //
 // `mesh_data` is raymarch_gpu::layout::mesh_buffer: one header vec4 per mesh
 // (bitcast u32: first BVH node, first triangle, first pseudo-normal record,
@@ -35,7 +37,7 @@ fn mesh_tri_dist2(t: u32, p: vec3<f32>) -> f32 {
     return select(edge, face, inside);
 }
 
-// Triangle::box_dist2: squared distance to the triangle's box.
+// Squared distance to the triangle's box: a cheap test before its distance.
 fn mesh_tri_box_dist2(t: u32, p: vec3<f32>) -> f32 {
     let a = mesh_data[t].xyz;
     let b = mesh_data[t + 1u].xyz;
@@ -44,7 +46,7 @@ fn mesh_tri_box_dist2(t: u32, p: vec3<f32>) -> f32 {
     return dot(d, d);
 }
 
-// BvhNode::dist2: squared distance to node i's box (node = 2 vec4 from base).
+// Squared distance to node i's box (node = 2 vec4 from base).
 fn mesh_box_dist2(i: u32, p: vec3<f32>) -> f32 {
     let d = max(max(mesh_data[i].xyz - p, p - mesh_data[i + 1u].xyz), vec3<f32>(0.0));
     return dot(d, d);
@@ -97,8 +99,8 @@ fn mesh_closest_point(p: vec3<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) ->
     return MeshClosest(a + ab * (vb * denom) + ac * (vc * denom), 6u);
 }
 
-// TriMesh::distance: Bvh::closest (nearer child first, boxes pruned against
-// the best squared distance, a fixed stack), then the sign of the closest
+// TriMesh::distance: the nearest triangle (nearer child first, boxes pruned
+// against the best squared distance, a fixed stack), then the sign of the closest
 // feature's angle-weighted pseudo-normal (Bærentzen and Aanæs 2005).
 fn sd_mesh(mesh: u32, p: vec3<f32>) -> f32 {
     let h = bitcast<vec4<u32>>(mesh_data[mesh]);

@@ -2,10 +2,12 @@
 //! objects, and the cost of a distance query at 1k, 10k and 100k objects for
 //! the naive loop, the BVH and the KD-tree.
 //!
-//! And the nearest-triangle query on spot (5,856 triangles): the mesh BVH
-//! against brute force over every triangle with the same distance function
-//! (`TriMesh::closest_brute`, a straight loop), at 256 points near the mesh
-//! (its box grown by 10 %) and 256 far from it (grown 5 times).
+//! And the nearest-triangle query on spot (5,856 triangles): the mesh's
+//! four-wide BVH against brute force over every triangle, with the same
+//! distance function (`TriMesh::closest_brute`) and with Ericson's closest
+//! point (`TriMesh::closest_brute_ericson`, the faster loop), at 4,096
+//! points near the mesh (its box grown by 10 %) and 4,096 far from it
+//! (grown 5 times); so many that no branch history is trained on them.
 //!
 //! `cargo bench -p raymarch --bench accel` (add `-- query/10000` or
 //! `-- mesh-nearest` to filter).
@@ -94,7 +96,7 @@ fn query(c: &mut Criterion) {
     for n in [1_000, 10_000, 100_000] {
         let sdf = scene(n);
         let mut r = Rng(7);
-        let points: Vec<Vec3> = (0..256).map(|_| r.point(half_side(n) * 1.1)).collect();
+        let points: Vec<Vec3> = (0..4096).map(|_| r.point(half_side(n) * 1.1)).collect();
         let mut g = c.benchmark_group(format!("query/{n}"));
         g.sample_size(10).measurement_time(Duration::from_secs(3));
         g.throughput(Throughput::Elements(points.len() as u64));
@@ -133,7 +135,7 @@ fn nearest(c: &mut Criterion) {
     let mut r = Rng(11);
     for (what, grow) in [("near", 0.1), ("far", 5.0)] {
         let bb = b.inflate(grow * size);
-        let points: Vec<Vec3> = (0..256)
+        let points: Vec<Vec3> = (0..4096)
             .map(|_| Vec3::new(r.unit(), r.unit(), r.unit()) * (bb.max - bb.min) + bb.min)
             .collect();
         let mut g = c.benchmark_group(format!("mesh-nearest/{what}"));
@@ -144,6 +146,14 @@ fn nearest(c: &mut Criterion) {
         });
         g.bench_function("brute", |bn| {
             bn.iter(|| points.iter().map(|&p| m.closest_brute(black_box(p)).dist2).sum::<f32>())
+        });
+        g.bench_function("brute-ericson", |bn| {
+            bn.iter(|| {
+                points
+                    .iter()
+                    .map(|&p| m.closest_brute_ericson(black_box(p)))
+                    .sum::<f32>()
+            })
         });
         g.finish();
     }

@@ -1,11 +1,10 @@
-//! A triangle BVH: binned SAH build over the triangles' boxes, flat node
-//! array (32 bytes a node), and a branch-and-bound nearest-triangle query
-//! with a fixed stack (no allocation per query).
+//! A triangle BVH: binned SAH build over the triangles' boxes into a flat
+//! node array (32 bytes a node), the layout the GPU backend uploads and
+//! traverses; the CPU queries its four-wide collapse ([`super::wide`]).
 
-use super::Triangle;
 use crate::sdf::Aabb;
 use bytemuck::{Pod, Zeroable};
-use glam::{Vec3, Vec3A};
+use glam::Vec3;
 
 /// Most triangles in a leaf.
 const LEAF_SIZE: usize = 4;
@@ -13,7 +12,7 @@ const LEAF_SIZE: usize = 4;
 const BINS: usize = 12;
 /// Deepest tree built; deeper ranges become (large) leaves. The query's
 /// stack holds at most one entry per level.
-const MAX_DEPTH: usize = 60;
+pub(super) const MAX_DEPTH: usize = 60;
 
 /// One BVH node: its box and either two children (`count == 0`: the left
 /// child is the next node, the right one `index`) or a leaf of `count`
@@ -29,16 +28,6 @@ pub struct BvhNode {
     pub max: [f32; 3],
     /// Triangles in a leaf; 0 for an inner node.
     pub count: u32,
-}
-
-impl BvhNode {
-    #[inline(always)]
-    fn dist2(&self, p: Vec3A) -> f32 {
-        let lo = Vec3A::from_array(self.min);
-        let hi = Vec3A::from_array(self.max);
-        let d = (lo - p).max(p - hi).max(Vec3A::ZERO);
-        d.length_squared()
-    }
 }
 
 /// The flat BVH over a mesh's triangles.
@@ -79,60 +68,6 @@ impl Bvh {
             },
             b.order,
         )
-    }
-
-    /// The triangle of `tris` (in leaf order) closest to `p` and its
-    /// squared distance; `(0, inf)` for an empty tree. Nearer child first,
-    /// boxes pruned against the best squared distance, a fixed stack.
-    pub fn closest(&self, tris: &[Triangle], p: Vec3) -> (u32, f32) {
-        let p = Vec3A::from(p);
-        let (mut best, mut best2) = (0u32, f32::INFINITY);
-        if self.nodes.is_empty() {
-            return (best, best2);
-        }
-        let mut stack = [(0u32, 0.0f32); MAX_DEPTH + 2];
-        let mut sp = 0usize;
-        let mut node = 0usize;
-        loop {
-            let n = &self.nodes[node];
-            if n.count > 0 {
-                let first = n.index as usize;
-                for (j, t) in tris[first..first + n.count as usize].iter().enumerate() {
-                    // The triangle's box first: a cheap lower bound.
-                    if t.box_dist2(p) >= best2 {
-                        continue;
-                    }
-                    let d2 = t.dist2(p);
-                    if d2 < best2 {
-                        (best, best2) = ((first + j) as u32, d2);
-                    }
-                }
-            } else {
-                let (l, r) = (node + 1, n.index as usize);
-                let (dl, dr) = (self.nodes[l].dist2(p), self.nodes[r].dist2(p));
-                let (near, dn, far, df) = if dl <= dr { (l, dl, r, dr) } else { (r, dr, l, dl) };
-                if dn < best2 {
-                    if df < best2 {
-                        stack[sp] = (far as u32, df);
-                        sp += 1;
-                    }
-                    node = near;
-                    continue;
-                }
-            }
-            // Pop the next node still closer than the best.
-            loop {
-                if sp == 0 {
-                    return (best, best2);
-                }
-                sp -= 1;
-                let (i, d) = stack[sp];
-                if d < best2 {
-                    node = i as usize;
-                    break;
-                }
-            }
-        }
     }
 }
 

@@ -24,6 +24,7 @@ mod obj;
 mod paths;
 mod sign;
 mod triangle;
+mod wide;
 
 #[cfg(test)]
 mod tests;
@@ -32,6 +33,7 @@ pub use bvh::{Bvh, BvhNode};
 pub use paths::{resolve, Escape};
 pub use sign::{PseudoNormals, Topology};
 pub use triangle::{closest_point_triangle, Triangle};
+pub use wide::WideBvh;
 
 use crate::sdf::Aabb;
 use glam::{Vec3, Vec3A};
@@ -188,7 +190,10 @@ pub struct TriMesh {
     tris: Vec<[u32; 3]>,
     /// The triangles' distance records, in BVH leaf order.
     triangles: Vec<Triangle>,
+    /// The binary BVH (the GPU's layout).
     bvh: Bvh,
+    /// Its four-wide collapse, which the CPU queries.
+    wide: WideBvh,
     topology: Topology,
     bounds: Aabb,
     degenerate: usize,
@@ -319,7 +324,8 @@ impl TriMesh {
             .collect();
         let (bvh, order) = Bvh::build(&boxes);
         let tris: Vec<[u32; 3]> = order.iter().map(|&i| tris[i as usize]).collect();
-        let triangles = tris.iter().filter_map(record).collect();
+        let triangles: Vec<Triangle> = tris.iter().filter_map(record).collect();
+        let wide = WideBvh::new(&bvh, &triangles);
         let topology = Topology::build(&positions, &tris);
         let bounds = Aabb::from_points(positions.iter().copied());
         Ok(TriMesh {
@@ -328,6 +334,7 @@ impl TriMesh {
             tris,
             triangles,
             bvh,
+            wide,
             topology,
             bounds,
             degenerate,
@@ -453,15 +460,17 @@ impl TriMesh {
         w
     }
 
-    /// The closest point on the mesh to `p` (BVH branch and bound).
+    /// The closest point on the mesh to `p` (branch and bound in the
+    /// four-wide BVH).
     #[inline]
     pub fn closest(&self, p: Vec3) -> Closest {
-        let (tri, dist2) = self.bvh.closest(&self.triangles, p);
+        let (tri, dist2) = self.wide.closest(p.into());
         self.closest_on(tri, dist2, p)
     }
 
     /// The closest point by testing every triangle with the same distance
-    /// function, in a straight loop (for tests and benchmarks).
+    /// function as the BVH ([`Triangle::dist2`]), in a straight loop: the
+    /// tests' reference, which the BVH must match exactly.
     pub fn closest_brute(&self, p: Vec3) -> Closest {
         let pa = Vec3A::from(p);
         let (mut tri, mut dist2) = (0, f32::INFINITY);
@@ -472,6 +481,17 @@ impl TriMesh {
             }
         }
         self.closest_on(tri, dist2, p)
+    }
+
+    /// Brute force with Ericson's closest point on every triangle: the
+    /// benchmarks' baseline, faster than [`TriMesh::closest_brute`] (its
+    /// early exits skip most of the work for far triangles) but less
+    /// accurate on slivers, whose long edges cancel in its barycentric
+    /// products.
+    pub fn closest_brute_ericson(&self, p: Vec3) -> f32 {
+        let pa = Vec3A::from(p);
+        let d2 = |t: &Triangle| (pa - t.closest_point(pa).0).length_squared();
+        self.triangles.iter().map(d2).fold(f32::INFINITY, f32::min)
     }
 
     /// The closest point of triangle `tri`, `dist2` away from `p`.

@@ -89,13 +89,30 @@ fn data_meshes_are_closed_and_signed() {
 
 #[test]
 fn bvh_distance_equals_brute_force() {
-    // Tolerance 1e-5 absolute (both are f32 over the same triangles).
     for name in ["spot.obj", "bunny.obj"] {
         let m = load(name);
         for p in sample_points(&m, 3000, 7) {
-            let fast = m.closest(p).dist2.sqrt();
-            let slow = m.closest_brute(p).dist2.sqrt();
-            assert!((fast - slow).abs() <= 1e-5, "{name} at {p}: bvh {fast}, brute {slow}");
+            // The same formula in SIMD lanes and in a scalar loop: equal.
+            let (fast, slow) = (m.closest(p), m.closest_brute(p));
+            assert_eq!(fast.dist2, slow.dist2, "{name} at {p}: bvh {fast:?}, brute {slow:?}");
+        }
+    }
+}
+
+#[test]
+fn wide_bvh_equals_brute_force_on_triangle_soups() {
+    // Soups of 1 to 70 random triangles: a root that is a leaf, leaves of
+    // one to four packets, nodes with fewer than four children.
+    let mut r = Rng(21);
+    let unit = Aabb::new(Vec3::splat(-1.0), Vec3::splat(1.0));
+    for n in (1..=70).step_by(3) {
+        let positions: Vec<Vec3> = (0..3 * n).map(|_| r.in_box(unit)).collect();
+        let tris = (0..n as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+        let m = TriMesh::new(positions, tris, "soup").unwrap();
+        for _ in 0..200 {
+            let p = r.in_box(unit.inflate(2.0));
+            let (fast, slow) = (m.closest(p), m.closest_brute(p));
+            assert_eq!(fast.dist2, slow.dist2, "{n} triangles at {p}: {fast:?} {slow:?}");
         }
     }
 }
@@ -529,7 +546,7 @@ fn scene_mesh_node_loads_relative_to_the_file() {
 #[ignore]
 fn nearest_query_speed() {
     let m = load("spot.obj");
-    let all = sample_points(&m, 20_000, 11);
+    let all = sample_points(&m, 100_000, 11);
     let near: Vec<Vec3> = all
         .iter()
         .copied()
@@ -540,18 +557,11 @@ fn nearest_query_speed() {
         .copied()
         .filter(|p| !m.bounds().inflate(0.2).contains(*p))
         .collect();
-    // Interleaved rounds (brute force, then the BVH, on the same points)
-    // so that load from other processes hits both alike; medians.
+    // Interleaved rounds (brute force, then the BVH, on points of the same
+    // chunk) so that load from other processes hits both alike; medians.
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
-    };
-    // Brute force with Ericson's branching closest point instead of the
-    // branchless distance, to check the ratio is not bought by a slow loop.
-    let ericson = |p: Vec3| {
-        let pa = Vec3A::from(p);
-        let d2 = |t: &Triangle| (pa - t.closest_point(pa).0).length_squared();
-        m.triangles().iter().map(d2).fold(f32::INFINITY, f32::min)
     };
     let time = |pts: &[Vec3], how: u8| {
         let t = std::time::Instant::now();
@@ -559,24 +569,46 @@ fn nearest_query_speed() {
         for p in pts {
             s += match how {
                 0 => m.closest(*p).dist2,
-                1 => m.closest_brute(*p).dist2,
-                _ => ericson(*p),
+                1 => m.closest_brute_ericson(*p),
+                _ => m.closest_brute(*p).dist2,
             };
         }
         std::hint::black_box(s);
         t.elapsed().as_secs_f64() / pts.len() as f64
     };
-    for (what, pts) in [("near", &near), ("far", &far), ("all", &all)] {
+    // The points a sphere tracer asks for: rays from a sphere around the
+    // mesh towards points of its box, each evaluation recorded.
+    let mut r = Rng(5);
+    let (c, radius) = (m.bounds().center(), 2.0 * (m.bounds().max - m.bounds().min).length());
+    let mut traced = vec![];
+    while traced.len() < 60_000 {
+        let o = c + r.dir() * radius;
+        let dir = (r.in_box(m.bounds()) - o).normalize();
+        let mut t = 0.0;
+        for _ in 0..128 {
+            let p = o + dir * t;
+            traced.push(p);
+            let d = m.distance(p);
+            if d.abs() < 1e-4 || t > 2.0 * radius {
+                break;
+            }
+            t += d.abs();
+        }
+    }
+    for (what, pts) in [("near", &near), ("far", &far), ("all", &all), ("traced", &traced)] {
         let (mut slow, mut fast, mut ratio, mut eric) = (vec![], vec![], vec![], vec![]);
-        for chunk in pts.chunks(100).take(40) {
-            let (s, f, e) = (time(chunk, 1), time(chunk, 0), time(chunk, 2));
+        // Rounds of 2,000 distinct points for the BVH and 20 of them for
+        // each brute force (each a few milliseconds), none repeated, so that
+        // no branch history or cache is trained on a point.
+        for chunk in pts.chunks(2000).filter(|c| c.len() == 2000) {
+            let (s, f, e) = (time(&chunk[..20], 1), time(chunk, 0), time(&chunk[20..40], 2));
             slow.push(s);
             fast.push(f);
             ratio.push(s / f);
             eric.push(e / f);
         }
         println!(
-            "spot ({} triangles, {} BVH nodes, depth {}), {what}: bvh {:.3} us/query, brute {:.1} us/query, median ratio {:.0}x (brute force with Ericson's closest point: {:.0}x)",
+            "spot ({} triangles, {} BVH nodes, depth {}), {what}: bvh {:.3} us/query, brute force (Ericson) {:.1} us/query, median ratio {:.0}x (brute force with the BVH's distance, iq's: {:.0}x)",
             m.triangle_count(),
             m.bvh().nodes.len(),
             m.bvh().depth,

@@ -3,7 +3,7 @@
 //! 64-byte `#[repr(C)]` record that the GPU backend uploads as it is.
 
 use bytemuck::{Pod, Zeroable};
-use glam::{Vec3, Vec3A};
+use glam::{Vec3, Vec3A, Vec4};
 
 /// A triangle with the data its distance needs precomputed.
 #[repr(C)]
@@ -21,7 +21,8 @@ pub struct Triangle {
 
 #[inline(always)]
 fn xyz(v: [f32; 4]) -> Vec3A {
-    Vec3A::new(v[0], v[1], v[2])
+    // One 16-byte load; Vec3A ignores the fourth lane.
+    Vec3A::from_vec4(Vec4::from_array(v))
 }
 
 /// Squared distance from `q` to the segment from the origin to `e`, with
@@ -58,15 +59,6 @@ impl Triangle {
     #[inline(always)]
     pub fn normal(&self) -> Vec3A {
         xyz(self.n)
-    }
-
-    /// Squared distance from `p` to the triangle's bounding box, a lower
-    /// bound on [`Triangle::dist2`] (0 inside the box).
-    #[inline(always)]
-    pub fn box_dist2(&self, p: Vec3A) -> f32 {
-        let [a, b, c] = self.corners();
-        let d = (a.min(b).min(c) - p).max(p - a.max(b).max(c)).max(Vec3A::ZERO);
-        d.length_squared()
     }
 
     /// Exact squared distance from `p`, without branches: the plane's when
