@@ -194,15 +194,16 @@ fn sd_torus(p: vec3<f32>, major: f32, minor: f32) -> f32 {
 }
 
 // iq sdCappedTorus: k = (sc.y*p.x > sc.x*p.y) ? dot(p.xy,sc) : length(p.xy); sqrt(dot(p,p) + ra^2 - 2 ra k) - rb
+// (as primitives.rs: the distance to the arc's end point or to the centre circle, without the cancellation)
 fn sd_capped_torus(p0: vec3<f32>, sc: vec2<f32>, ra: f32, rb: f32) -> f32 {
     let p = vec3<f32>(abs(p0.x), p0.y, p0.z);
-    var k: f32;
+    var rho: f32;
     if sc.y * p.x > sc.x * p.y {
-        k = dot(p.xy, sc);
+        rho = length(p - vec3<f32>(sc * ra, 0.0));
     } else {
-        k = length(p.xy);
+        rho = length(vec2<f32>(length(p.xy) - ra, p.z));
     }
-    return sqrt(max(dot(p, p) + ra * ra - 2.0 * ra * k, 0.0)) - rb;
+    return rho - rb;
 }
 
 // iq sdLink: q = (p.x, max(|p.y|-le,0), p.z); length(vec2(length(q.xy)-r1, q.z)) - r2

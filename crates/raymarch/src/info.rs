@@ -121,12 +121,15 @@ pub fn describe(scene: &Scene, sdf: &CompiledSdf) -> String {
         let t = m.topology();
         let _ = writeln!(
             s,
-            "mesh {i}: {}: {} triangles, {} vertices, BVH {} nodes (depth {}); sign: {}{}",
+            "mesh {i}: {}: {} triangles, {} vertices, BVH {} nodes (depth {}), four-wide {} nodes and {} packets, {:.1} MiB; sign: {}{}",
             m.name(),
             m.triangle_count(),
             m.vertex_count(),
             m.bvh().nodes.len(),
             m.bvh().depth,
+            m.wide_bvh().node_count(),
+            m.wide_bvh().packet_count(),
+            m.bytes() as f64 / (1024.0 * 1024.0),
             m.sign_method(),
             if m.sign_method() == crate::mesh::SignMethod::Unsigned {
                 format!(

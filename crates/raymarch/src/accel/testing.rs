@@ -224,18 +224,13 @@ pub(crate) fn random_scene(seed: u64, n: usize) -> RandomScene {
     }
 }
 
-/// Property-test settings: `cases` cases (or `PROPTEST_CASES`, to stress
-/// them), no regression files.
+/// Property-test settings: the SDF tests' ([`crate::sdf::tests::config`]:
+/// `PROPTEST_CASES`, a fixed seed unless `PROPTEST_RNG_SEED`), with shorter
+/// shrinking.
 pub(crate) fn config(cases: u32) -> Config {
-    let cases = std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(cases);
     Config {
-        cases,
-        failure_persistence: None,
         max_shrink_iters: 64,
-        ..Config::default()
+        ..crate::sdf::tests::config(cases)
     }
 }
 

@@ -71,6 +71,11 @@ impl Bvh {
     }
 }
 
+/// SAH cost of `n` triangles in a leaf: its packets of four.
+fn packets(n: usize) -> f32 {
+    n.div_ceil(4) as f32
+}
+
 impl Builder<'_> {
     fn bounds(&self, lo: usize, hi: usize) -> (Aabb, Aabb) {
         let mut b = Aabb::EMPTY;
@@ -141,13 +146,15 @@ impl Builder<'_> {
                 if cnt == 0 || right_count[k + 1] == 0 {
                     continue;
                 }
-                let cost = cnt as f32 * acc.area() + right_count[k + 1] as f32 * right_area[k + 1];
+                // A side costs its packets of four (the CPU measures four
+                // triangles at once), not its triangles.
+                let cost = packets(cnt) * acc.area() + packets(right_count[k + 1]) * right_area[k + 1];
                 if cost < best.0 {
                     best = (cost, axis, k);
                 }
             }
         }
-        let leaf_cost = n as f32 * b.area();
+        let leaf_cost = packets(n) * b.area();
         if !best.0.is_finite() {
             // All centroids coincide: split in the middle so ranges shrink.
             return (n > LEAF_SIZE).then_some(lo + n / 2);

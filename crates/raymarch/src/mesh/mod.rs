@@ -460,6 +460,23 @@ impl TriMesh {
         w
     }
 
+    /// The four-wide BVH the CPU queries.
+    pub fn wide_bvh(&self) -> &WideBvh {
+        &self.wide
+    }
+
+    /// Bytes the mesh holds: positions, indices, the triangle and
+    /// pseudo-normal records, and both BVH layouts.
+    pub fn bytes(&self) -> usize {
+        use std::mem::size_of_val;
+        size_of_val(&self.positions[..])
+            + size_of_val(&self.tris[..])
+            + size_of_val(&self.triangles[..])
+            + size_of_val(&self.topology.normals[..])
+            + size_of_val(&self.bvh.nodes[..])
+            + self.wide.bytes()
+    }
+
     /// The closest point on the mesh to `p` (branch and bound in the
     /// four-wide BVH).
     #[inline]

@@ -115,6 +115,21 @@ impl WideBvh {
         w
     }
 
+    /// Nodes (four children each).
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Packets of four triangles (short leaves repeat their last one).
+    pub fn packet_count(&self) -> usize {
+        self.packets.len()
+    }
+
+    /// Bytes held by the nodes and the packets.
+    pub fn bytes(&self) -> usize {
+        std::mem::size_of_val(&self.nodes[..]) + std::mem::size_of_val(&self.packets[..])
+    }
+
     fn node(&mut self, bvh: &Bvh, tris: &[Triangle], root: usize) -> u32 {
         let n = &bvh.nodes;
         let kids = |i: usize| [i + 1, n[i].index as usize];

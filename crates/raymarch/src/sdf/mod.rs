@@ -237,4 +237,4 @@ impl Sdf {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

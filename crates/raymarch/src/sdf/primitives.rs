@@ -70,17 +70,20 @@ pub fn torus(p: Vec3, major: f32, minor: f32) -> f32 {
 }
 
 /// Arc of a torus in the XY plane, symmetric about +Y, with half aperture
-/// given by `sc = (sin, cos)`; exact.
+/// given by `sc = (sin, cos)`; exact. iq's `sqrt(dot(p,p) + ra² - 2 ra k)`
+/// is written as the distance to the arc's end point (cap side) or to the
+/// centre circle (ring side), the same value without the cancellation that
+/// costs it half its digits near the circle (errors of 1e-4 inside the tube).
 // iq sdCappedTorus: k = (sc.y*p.x > sc.x*p.y) ? dot(p.xy,sc) : length(p.xy); sqrt(dot(p,p) + ra^2 - 2 ra k) - rb
 #[inline]
 pub fn capped_torus(p: Vec3, sc: Vec2, ra: f32, rb: f32) -> f32 {
     let p = Vec3::new(p.x.abs(), p.y, p.z);
-    let k = if sc.y * p.x > sc.x * p.y {
-        p.xy().dot(sc)
+    let rho = if sc.y * p.x > sc.x * p.y {
+        (p - (sc * ra).extend(0.0)).length()
     } else {
-        p.xy().length()
+        Vec2::new(p.xy().length() - ra, p.z).length()
     };
-    (p.dot(p) + ra * ra - 2.0 * ra * k).max(0.0).sqrt() - rb
+    rho - rb
 }
 
 /// A chain link: a torus of radii `r1`, `r2` in the XY plane stretched by `le` along Y; exact.

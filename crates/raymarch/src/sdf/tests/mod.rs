@@ -23,16 +23,17 @@ use crate::sdf::shape::*;
 use crate::sdf::{Aabb, Blend, Sdf, Shape, Transform};
 use glam::{Quat, Vec3};
 use proptest::prelude::*;
-use proptest::test_runner::Config;
+use proptest::test_runner::{Config, RngSeed};
 
 /// Proptest configuration: `cases` cases (or `PROPTEST_CASES` when set, for
-/// longer runs), no regression files written into the source tree.
+/// longer runs), a fixed seed so that a run is reproducible (or
+/// `PROPTEST_RNG_SEED` when set, to explore others), no regression files
+/// written into the source tree.
 pub fn config(cases: u32) -> Config {
+    let env = |name: &str| std::env::var(name).ok().and_then(|v| v.parse::<u64>().ok());
     Config {
-        cases: std::env::var("PROPTEST_CASES")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(cases),
+        cases: env("PROPTEST_CASES").map_or(cases, |n| n as u32),
+        rng_seed: RngSeed::Fixed(env("PROPTEST_RNG_SEED").unwrap_or(0x7261_796d_6172_6368)),
         failure_persistence: None,
         ..Config::default()
     }
