@@ -68,11 +68,12 @@ impl Aabb {
         self.inflate_by(Vec3::splat(r))
     }
 
-    /// Grown by `r` per axis.
+    /// Grown by `r` per axis. An inverted box (the intersection of
+    /// disjoint boxes) grows too, and may become a real one: the points
+    /// within `r` of every box of an intersection lie in the grown
+    /// intersection, which is what `round` and `onion` of a disjoint
+    /// intersection need. [`Aabb::EMPTY`] stays empty (∞ ± r = ∞).
     pub fn inflate_by(self, r: Vec3) -> Aabb {
-        if self.is_empty() {
-            return self;
-        }
         Aabb {
             min: self.min - r,
             max: self.max + r,

@@ -5,7 +5,7 @@
 //! points uniform in and around its box and at points pulled onto its surface.
 
 use super::*;
-use crate::compile::flag;
+use crate::compile::{flag, op};
 
 /// Uniform points per node.
 const UNIFORM: usize = 96;
@@ -41,6 +41,14 @@ fn check_node(c: &CompiledSdf, i: u32, rng: &mut Rng) -> Result<(), TestCaseErro
     let b = n.bounds();
     let unsigned = n.flags & flag::UNSIGNED != 0;
     let level = if unsigned { 1e-4 } else { 0.0 };
+    // A twist or bend divides its child by its Lipschitz compensation L and
+    // distorts distances by up to L: the level's points lie up to level·L²
+    // from the surface.
+    let warp = if n.op == op::TWIST || n.op == op::BEND {
+        n.params[2]
+    } else {
+        1.0
+    };
     let region = finite(b, 4.0);
     let mut pts = sample_points(rng, b, UNIFORM);
     for _ in 0..SURFACE {
@@ -57,7 +65,7 @@ fn check_node(c: &CompiledSdf, i: u32, rng: &mut Rng) -> Result<(), TestCaseErro
         let f = node_dist(c, i, p);
         prop_assert!(!f.is_nan(), "node {} (op {}) is NaN at {}", i, n.op, p);
         if f <= level {
-            let slack = 1e-4 * p.abs().max_element().max(1.0);
+            let slack = 1e-4 * p.abs().max_element().max(1.0) + level * warp * warp;
             prop_assert!(
                 b.inflate(slack).contains(p),
                 "node {} (op {}): f({}) = {} but the box is {:?}",

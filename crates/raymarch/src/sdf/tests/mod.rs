@@ -31,8 +31,12 @@ use proptest::test_runner::{Config, RngSeed};
 /// written into the source tree.
 pub fn config(cases: u32) -> Config {
     let env = |name: &str| std::env::var(name).ok().and_then(|v| v.parse::<u64>().ok());
+    let cases = env("PROPTEST_CASES").map_or(cases, |n| n as u32);
     Config {
-        cases: env("PROPTEST_CASES").map_or(cases, |n| n as u32),
+        cases,
+        // Filtered strategies reject about five cases in six: allow for it
+        // in long runs.
+        max_local_rejects: (16 * cases).max(65_536),
         rng_seed: RngSeed::Fixed(env("PROPTEST_RNG_SEED").unwrap_or(0x7261_796d_6172_6368)),
         failure_persistence: None,
         ..Config::default()
