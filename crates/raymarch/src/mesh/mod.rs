@@ -487,7 +487,8 @@ impl TriMesh {
 
     /// The closest point by testing every triangle with the same distance
     /// function as the BVH ([`Triangle::dist2`]), in a straight loop: the
-    /// tests' reference, which the BVH must match exactly.
+    /// tests' reference, which the BVH must match to rounding (ties between
+    /// triangles sharing the nearest vertex or edge may differ by an ulp).
     pub fn closest_brute(&self, p: Vec3) -> Closest {
         let pa = Vec3A::from(p);
         let (mut tri, mut dist2) = (0, f32::INFINITY);

@@ -87,14 +87,24 @@ fn data_meshes_are_closed_and_signed() {
     }
 }
 
+/// The BVH and brute force run the same formula, so their squared
+/// distances agree to rounding: exactly, except at ties between triangles
+/// that share the nearest vertex or edge, which each compute it from their
+/// own edges (one ulp apart, found by the mesh fuzzer). Tolerance: 4 ulps.
+fn same(a: f32, b: f32) -> bool {
+    (a - b).abs() <= 4.0 * f32::EPSILON * a.max(b)
+}
+
 #[test]
 fn bvh_distance_equals_brute_force() {
     for name in ["spot.obj", "bunny.obj"] {
         let m = load(name);
         for p in sample_points(&m, 3000, 7) {
-            // The same formula in SIMD lanes and in a scalar loop: equal.
             let (fast, slow) = (m.closest(p), m.closest_brute(p));
-            assert_eq!(fast.dist2, slow.dist2, "{name} at {p}: bvh {fast:?}, brute {slow:?}");
+            assert!(
+                same(fast.dist2, slow.dist2),
+                "{name} at {p}: bvh {fast:?}, brute {slow:?}"
+            );
         }
     }
 }
@@ -112,7 +122,7 @@ fn wide_bvh_equals_brute_force_on_triangle_soups() {
         for _ in 0..200 {
             let p = r.in_box(unit.inflate(2.0));
             let (fast, slow) = (m.closest(p), m.closest_brute(p));
-            assert_eq!(fast.dist2, slow.dist2, "{n} triangles at {p}: {fast:?} {slow:?}");
+            assert!(same(fast.dist2, slow.dist2), "{n} triangles at {p}: {fast:?} {slow:?}");
         }
     }
 }
