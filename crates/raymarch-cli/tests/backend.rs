@@ -19,6 +19,14 @@ fn skip_gpu() -> bool {
 /// The Vulkan loader finds no driver: wgpu sees no adapter.
 const NO_DRIVER: [(&str, &str); 1] = [("VK_ICD_FILENAMES", "/nonexistent/icd.json")];
 
+/// `raymarch render` of the default scene at 8×8 into `out`, with `extra`
+/// arguments and environment `env`.
+fn render_8x8(out: &std::path::Path, extra: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+    let mut args = vec!["render", "--width", "8", "--height", "8", "-o", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    raymarch(&args, env)
+}
+
 #[test]
 fn gpu_and_cpu_render_the_same_picture_and_depth() {
     if skip_gpu() {
@@ -71,20 +79,7 @@ fn gpu_and_cpu_render_the_same_picture_and_depth() {
 fn gpu_without_an_adapter_fails_clearly_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("x.png");
-    let o = raymarch(
-        &[
-            "render",
-            "--backend",
-            "gpu",
-            "--width",
-            "8",
-            "--height",
-            "8",
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        &NO_DRIVER,
-    );
+    let o = render_8x8(&out, &["--backend", "gpu"], &NO_DRIVER);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("no GPU adapter found"), "{}", stderr(&o));
     assert!(!out.exists());
@@ -95,20 +90,9 @@ fn auto_without_an_adapter_falls_back_to_the_cpu_in_one_line() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("x.png");
     let stats = dir.path().join("s.json");
-    let o = raymarch(
-        &[
-            "render",
-            "--backend",
-            "auto",
-            "--width",
-            "8",
-            "--height",
-            "8",
-            "-o",
-            out.to_str().unwrap(),
-            "--stats",
-            stats.to_str().unwrap(),
-        ],
+    let o = render_8x8(
+        &out,
+        &["--backend", "auto", "--stats", stats.to_str().unwrap()],
         &NO_DRIVER,
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -130,10 +114,7 @@ fn auto_on_a_software_adapter_says_so_and_uses_the_cpu() {
     }
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("x.png");
-    let o = raymarch(
-        &["render", "--width", "8", "--height", "8", "-o", out.to_str().unwrap()],
-        &[],
-    );
+    let o = render_8x8(&out, &[], &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let err = stderr(&o);
     // CI has lavapipe only; a machine with a real GPU takes it and names it.

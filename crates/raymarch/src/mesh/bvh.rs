@@ -73,7 +73,7 @@ impl Bvh {
 
 /// SAH cost of `n` triangles in a leaf: its packets of four.
 fn packets(n: usize) -> f32 {
-    n.div_ceil(4) as f32
+    n.div_ceil(super::wide::W) as f32
 }
 
 impl Builder<'_> {

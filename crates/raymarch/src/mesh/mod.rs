@@ -490,14 +490,7 @@ impl TriMesh {
     /// tests' reference, which the BVH must match to rounding (ties between
     /// triangles sharing the nearest vertex or edge may differ by an ulp).
     pub fn closest_brute(&self, p: Vec3) -> Closest {
-        let pa = Vec3A::from(p);
-        let (mut tri, mut dist2) = (0, f32::INFINITY);
-        for (i, t) in self.triangles.iter().enumerate() {
-            let d2 = t.dist2(pa);
-            if d2 < dist2 {
-                (tri, dist2) = (i as u32, d2);
-            }
-        }
+        let (tri, dist2) = self.nearest_by(p, Triangle::dist2);
         self.closest_on(tri, dist2, p)
     }
 
@@ -505,11 +498,24 @@ impl TriMesh {
     /// benchmarks' baseline, faster than [`TriMesh::closest_brute`] (its
     /// early exits skip most of the work for far triangles) but less
     /// accurate on slivers, whose long edges cancel in its barycentric
-    /// products.
+    /// products. Returns the squared distance.
     pub fn closest_brute_ericson(&self, p: Vec3) -> f32 {
+        self.nearest_by(p, |t, p| (p - t.closest_point(p).0).length_squared()).1
+    }
+
+    /// The triangle whose `dist2` to `p` is least, and that value, over
+    /// every triangle in turn.
+    #[inline(always)]
+    fn nearest_by(&self, p: Vec3, dist2: impl Fn(&Triangle, Vec3A) -> f32) -> (u32, f32) {
         let pa = Vec3A::from(p);
-        let d2 = |t: &Triangle| (pa - t.closest_point(pa).0).length_squared();
-        self.triangles.iter().map(d2).fold(f32::INFINITY, f32::min)
+        let (mut tri, mut best) = (0, f32::INFINITY);
+        for (i, t) in self.triangles.iter().enumerate() {
+            let d2 = dist2(t, pa);
+            if d2 < best {
+                (tri, best) = (i as u32, d2);
+            }
+        }
+        (tri, best)
     }
 
     /// The closest point of triangle `tri`, `dist2` away from `p`.

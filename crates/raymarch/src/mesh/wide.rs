@@ -10,7 +10,7 @@ use super::{Bvh, Triangle};
 use glam::{Vec3A, Vec4};
 
 /// Lanes of a node or a packet.
-const W: usize = 4;
+pub(super) const W: usize = 4;
 /// A child that is a leaf: its packets start at `child & !LEAF`.
 const LEAF: u32 = 1 << 31;
 
