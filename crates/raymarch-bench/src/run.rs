@@ -8,7 +8,6 @@ use crate::BenchError;
 use raymarch::accel::AccelKind;
 use raymarch::compile::{CompiledSdf, Limits};
 use raymarch::render::{Phases, RenderStats};
-use raymarch::sdf::shape::code;
 use std::path::Path;
 use std::time::Instant;
 
@@ -101,7 +100,7 @@ pub struct Progress<'a> {
 
 /// The primitives of a compiled scene: nodes with a shape code.
 pub fn object_count(sdf: &CompiledSdf) -> usize {
-    sdf.nodes.iter().filter(|n| n.op < code::LAST).count()
+    sdf.nodes.iter().filter(|n| raymarch::op::is_leaf(n.op)).count()
 }
 
 fn ms(s: f64) -> f64 {

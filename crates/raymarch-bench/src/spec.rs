@@ -1,7 +1,7 @@
 //! What to benchmark: scene files, and generated scenes named `family:count`.
 
 use crate::BenchError;
-use raymarch::gen::{self, Family};
+use raymarch::generate::{self, Family};
 use raymarch::scene::{self, Scene};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -19,7 +19,7 @@ pub enum SceneSpec {
     File(PathBuf),
     /// The library's built-in showcase (used when `scenes/` is missing).
     Showcase,
-    /// A scene made by [`raymarch::gen::generate`].
+    /// A scene made by [`raymarch::generate::generate`].
     Generated {
         /// The generator family.
         family: Family,
@@ -161,7 +161,7 @@ impl SceneSpec {
                 ("showcase".into(), "built-in showcase".into(), scene)
             }
             SceneSpec::Generated { family, count, seed } => {
-                let text = gen::generate(*family, *count, *seed);
+                let text = generate::generate(*family, *count, *seed);
                 let scene = scene::parse(&text).map_err(bad)?;
                 let fam = family_name(*family);
                 let name = if *seed == DEFAULT_SEED {

@@ -42,7 +42,7 @@ enum Command {
         /// Family: random (spheres and boxes in a fixed volume), city (boxes and cylinders on a grid),
         /// blob (smooth-unioned spheres)
         #[arg(long, default_value = "random")]
-        family: raymarch::gen::Family,
+        family: raymarch::generate::Family,
         /// Number of objects
         #[arg(short = 'n', long, default_value_t = 1000)]
         count: usize,
@@ -626,14 +626,14 @@ fn cmd_info(path: Option<&Path>, paths: PathArgs) -> Result<(), Failure> {
 /// Most objects `gen` writes.
 const MAX_GEN: usize = 10_000_000;
 
-fn cmd_gen(family: raymarch::gen::Family, count: usize, seed: u64, output: Option<&Path>) -> Result<(), Failure> {
+fn cmd_gen(family: raymarch::generate::Family, count: usize, seed: u64, output: Option<&Path>) -> Result<(), Failure> {
     if count == 0 || count > MAX_GEN {
         return Err(bad_input(format!("--count must be in 1..={MAX_GEN}, got {count}")));
     }
     if let Some(p) = output {
         check_output_dir(p)?;
     }
-    let text = raymarch::gen::generate(family, count, seed);
+    let text = raymarch::generate::generate(family, count, seed);
     match output {
         Some(p) => film::write_bytes_atomic(p, text.as_bytes()).map_err(failure),
         None => {

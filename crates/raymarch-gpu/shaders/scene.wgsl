@@ -404,6 +404,21 @@ fn sd_cut_sphere(p: vec3<f32>, r: f32, h0: f32) -> f32 {
     return length(q - vec2<f32>(w, h));
 }
 
+// iq sdVesicaSegment: q = (radial, |axial|) about the centre; d = (r²-w²)/(2w); the tip (0, r) where r·q.x < d·(q.y-r), else |q-(-d,0)| - (d+w)
+fn sd_vesica(p: vec3<f32>, a: vec3<f32>, b: vec3<f32>, w: f32) -> f32 {
+    let c = (a + b) * 0.5;
+    let l = length(b - a);
+    let v = (b - a) / l;
+    let y = dot(p - c, v);
+    let q = vec2<f32>(length(p - c - y * v), abs(y));
+    let r = 0.5 * l;
+    let d = 0.5 * (r * r - w * w) / w;
+    if r * q.x < d * (q.y - r) {
+        return length(q - vec2<f32>(0.0, r));
+    }
+    return length(q - vec2<f32>(-d, 0.0)) - (d + w);
+}
+
 // The primitive with code `op` (sdf::shape::eval) at p.
 fn primitive(op: u32, k0: vec4<f32>, k1: vec4<f32>, k2: vec4<f32>, p: vec3<f32>) -> f32 {
     switch op {
@@ -478,6 +493,9 @@ fn primitive(op: u32, k0: vec4<f32>, k1: vec4<f32>, k2: vec4<f32>, p: vec3<f32>)
         }
         case PRIM_CUT_SPHERE: {
             return sd_cut_sphere(p, k0.x, k0.y);
+        }
+        case PRIM_VESICA: {
+            return sd_vesica(p, k0.xyz, vec3<f32>(k0.w, k1.x, k1.y), k1.z);
         }
         default: {
             return inf();

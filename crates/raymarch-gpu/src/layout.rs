@@ -13,11 +13,11 @@
 use crate::GpuError;
 use bytemuck::{Pod, Zeroable};
 use raymarch::accel::{AccelKind, STACK};
-use raymarch::compile::{op, CompiledSdf, INHERIT, NO_ACCEL};
+use raymarch::compile::{CompiledSdf, INHERIT, NO_ACCEL};
 use raymarch::material::Material;
+use raymarch::op;
 use raymarch::render::{Light, Projection, RenderSettings};
 use raymarch::scene::Scene;
-use raymarch::sdf::shape::code;
 
 /// Entries of one blend buffer: `BLEND_CAPACITY` of the core's smooth-union
 /// gather (`compile/gather.rs`).
@@ -342,27 +342,6 @@ pub struct Needs {
     pub traversal: u32,
 }
 
-fn known_operator(o: u32) -> bool {
-    matches!(
-        o,
-        op::UNION
-            | op::INTERSECT
-            | op::SUBTRACT
-            | op::XOR
-            | op::SMOOTH_UNION
-            | op::SMOOTH_INTERSECT
-            | op::SMOOTH_SUBTRACT
-            | op::TRANSFORM
-            | op::ROUND
-            | op::ONION
-            | op::ELONGATE
-            | op::MIRROR
-            | op::REPEAT
-            | op::TWIST
-            | op::BEND
-    )
-}
-
 fn invalid(msg: String) -> GpuError {
     GpuError::InvalidScene(msg)
 }
@@ -402,10 +381,10 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
                 sdf.meshes.len()
             )));
         }
-        let prim = (n.op > 0 && n.op < code::LAST) || n.op == op::MESH;
-        if !prim && !known_operator(n.op) {
+        if op::info(n.op).is_none() {
             return Err(invalid(format!("node {i} has an unknown op code {}", n.op)));
         }
+        let prim = op::is_leaf(n.op);
         if prim && n.count != 0 {
             return Err(invalid(format!("primitive node {i} has children")));
         }
@@ -488,7 +467,7 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
         }
         stack.pop();
         state[i as usize] = 2;
-        let prim = n.op < code::LAST || n.op == op::MESH;
+        let prim = op::is_leaf(n.op);
         let mut m = sdf.children(n).iter().fold(Needs::default(), |a, &c| {
             let c = need[c as usize];
             Needs {

@@ -4,8 +4,8 @@
 //! distance with material), and the render kernel.
 
 use crate::layout::{StackLimits, BLEND_CAP, MAX_LIT, MESH_STACK, WORKGROUP};
-use raymarch::compile::{flag, op, INHERIT, NO_ACCEL};
-use raymarch::sdf::shape::code;
+use raymarch::compile::{flag, INHERIT, NO_ACCEL};
+use raymarch::op;
 use std::fmt::Write;
 
 const SCENE: &str = include_str!("../shaders/scene.wgsl");
@@ -53,48 +53,15 @@ fn header(l: &StackLimits) -> String {
         ("INHERIT", INHERIT),
         ("NO_ACCEL", NO_ACCEL),
         ("FLAG_EXACT", flag::EXACT),
-        ("OP_UNION", op::UNION),
-        ("OP_INTERSECT", op::INTERSECT),
-        ("OP_SUBTRACT", op::SUBTRACT),
-        ("OP_XOR", op::XOR),
-        ("OP_SMOOTH_UNION", op::SMOOTH_UNION),
-        ("OP_SMOOTH_INTERSECT", op::SMOOTH_INTERSECT),
-        ("OP_SMOOTH_SUBTRACT", op::SMOOTH_SUBTRACT),
-        ("OP_TRANSFORM", op::TRANSFORM),
-        ("OP_ROUND", op::ROUND),
-        ("OP_ONION", op::ONION),
-        ("OP_ELONGATE", op::ELONGATE),
-        ("OP_MIRROR", op::MIRROR),
-        ("OP_REPEAT", op::REPEAT),
-        ("OP_TWIST", op::TWIST),
-        ("OP_BEND", op::BEND),
-        ("OP_MESH", op::MESH),
         ("MESH_STACK", MESH_STACK),
-        ("PRIM_PLANE", code::PLANE),
-        ("PRIM_SPHERE", code::SPHERE),
-        ("PRIM_BOX", code::BOX),
-        ("PRIM_ROUND_BOX", code::ROUND_BOX),
-        ("PRIM_BOX_FRAME", code::BOX_FRAME),
-        ("PRIM_TORUS", code::TORUS),
-        ("PRIM_CAPPED_TORUS", code::CAPPED_TORUS),
-        ("PRIM_LINK", code::LINK),
-        ("PRIM_CYLINDER", code::CYLINDER),
-        ("PRIM_INFINITE_CYLINDER", code::INFINITE_CYLINDER),
-        ("PRIM_CAPSULE", code::CAPSULE),
-        ("PRIM_CAPPED_CONE", code::CAPPED_CONE),
-        ("PRIM_ROUND_CONE", code::ROUND_CONE),
-        ("PRIM_PYRAMID", code::PYRAMID),
-        ("PRIM_OCTAHEDRON", code::OCTAHEDRON),
-        ("PRIM_HEX_PRISM", code::HEX_PRISM),
-        ("PRIM_TRI_PRISM", code::TRI_PRISM),
-        ("PRIM_ELLIPSOID", code::ELLIPSOID),
-        ("PRIM_TRIANGLE", code::TRIANGLE),
-        ("PRIM_QUAD", code::QUAD),
-        ("PRIM_CUT_SPHERE", code::CUT_SPHERE),
-        ("PRIM_LAST", code::LAST),
+        ("PRIM_LAST", op::primitives().len() as u32 + 1),
     ];
     for (name, v) in consts {
         let _ = writeln!(h, "const {name}: u32 = {v}u;");
+    }
+    // Every op's code, from the op table.
+    for o in op::table() {
+        let _ = writeln!(h, "const {}: u32 = {}u;", o.wgsl_name(), o.code);
     }
     h.push_str("const PI: f32 = 3.14159265358979;\n\n");
     h
@@ -191,6 +158,25 @@ mod tests {
             assert_eq!(RENDER.matches(f).count(), 1, "{f}");
         }
         assert!(!EVAL.contains("eval_step_d(") && !EVAL.contains("eval_step_m(") && !SCENE.contains("eval_"));
+    }
+
+    #[test]
+    fn shader_has_all_ops() {
+        // Every op of the table has a WGSL implementation: primitives a case
+        // of `primitive` (scene.wgsl), operators a use beyond the header.
+        let body = [SCENE, MESH, EVAL].concat();
+        for o in raymarch::op::table() {
+            let name = o.wgsl_name();
+            let uses = body.match_indices(name.as_str()).filter(|(i, _)| {
+                // Whole identifiers only (PRIM_BOX is not PRIM_BOX_FRAME).
+                !body[i + name.len()..].starts_with(|c: char| c.is_alphanumeric() || c == '_')
+            });
+            if o.kind == raymarch::op::Kind::Primitive {
+                assert!(body.contains(&format!("case {name}:")), "no WGSL case for {}", o.key);
+            } else {
+                assert!(uses.count() > 0, "the WGSL never uses {name} ({})", o.key);
+            }
+        }
     }
 
     #[test]

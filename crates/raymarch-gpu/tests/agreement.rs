@@ -7,7 +7,7 @@ mod common;
 
 use common::{at_size, cpu_vs_gpu, gpu};
 use raymarch::accel::AccelKind;
-use raymarch::gen::Family;
+use raymarch::generate::Family;
 use serde_json::json;
 
 #[test]
@@ -105,8 +105,8 @@ fn built_scenes_match_the_cpu() {
     let mut cases: Vec<(String, String)> = vec![
         ("features-perspective".into(), features("perspective")),
         ("features-orthographic".into(), features("orthographic")),
-        ("blob-60".into(), raymarch::gen::generate(Family::Blob, 60, 3)),
-        ("city-150".into(), raymarch::gen::generate(Family::City, 150, 4)),
+        ("blob-60".into(), raymarch::generate::generate(Family::Blob, 60, 3)),
+        ("city-150".into(), raymarch::generate::generate(Family::City, 150, 4)),
     ];
     // No shadows and no AO, one sample: the AOVs come from the only ray.
     let mut plain: serde_json::Value = serde_json::from_str(&cases[0].1).unwrap();

@@ -7,7 +7,7 @@ mod common;
 
 use common::{at_size, cpu_vs_gpu, gpu};
 use raymarch::accel::AccelKind;
-use raymarch::gen::{generate, Family};
+use raymarch::generate::{generate, Family};
 use raymarch::render::Film;
 
 fn same(a: &Film, b: &Film) -> usize {

@@ -9,7 +9,7 @@ use common::gpu;
 use glam::Vec3;
 use raymarch::accel::AccelKind;
 use raymarch::compile::{CompiledSdf, Counters};
-use raymarch::sdf::Aabb;
+use raymarch::geom::Aabb;
 
 /// SplitMix64, for reproducible points.
 struct Rng(u64);
@@ -130,11 +130,11 @@ fn every_showcase_object_alone_matches_the_cpu() {
 #[test]
 fn generated_scenes_match_the_cpu() {
     for (family, n) in [
-        (raymarch::gen::Family::City, 150),
-        (raymarch::gen::Family::Blob, 60),
-        (raymarch::gen::Family::Random, 300),
+        (raymarch::generate::Family::City, 150),
+        (raymarch::generate::Family::Blob, 60),
+        (raymarch::generate::Family::Random, 300),
     ] {
-        let scene = raymarch::scene::parse(&raymarch::gen::generate(family, n, 4)).unwrap();
+        let scene = raymarch::scene::parse(&raymarch::generate::generate(family, n, 4)).unwrap();
         for accel in [AccelKind::Naive, AccelKind::Bvh] {
             let sdf = scene.compile(accel).unwrap();
             check(&format!("{family:?} {n} {accel}"), &sdf, &points(&sdf, 4, 9));

@@ -6,7 +6,7 @@ mod common;
 
 use common::gpu;
 use raymarch::accel::AccelKind;
-use raymarch::gen::{generate, Family};
+use raymarch::generate::{generate, Family};
 use raymarch_gpu::{GpuError, GpuOptions, GpuRenderer};
 use serde_json::json;
 
@@ -142,11 +142,7 @@ fn a_mesh_over_the_buffer_limit_or_out_of_range_is_refused() {
     }
     let Some(mut g) = gpu() else { return };
     let mut bad = sdf.clone();
-    let m = bad
-        .nodes
-        .iter()
-        .position(|n| n.op == raymarch::compile::op::MESH)
-        .unwrap();
+    let m = bad.nodes.iter().position(|n| n.op == raymarch::op::MESH).unwrap();
     bad.nodes[m].params[0] = 3.0;
     let e = g
         .render(&scene, &bad, &s, false)

@@ -7,7 +7,8 @@ use crate::overlay::{self, FrameTimes, Rgba};
 use crate::{watch, Backend, ViewError, ViewOptions};
 use glam::Vec3;
 use raymarch::accel::AccelKind;
-use raymarch::compile::{op, CompiledSdf};
+use raymarch::compile::CompiledSdf;
+use raymarch::op;
 use raymarch::render::film::write_atomic;
 use raymarch::render::frames::{frame_path, has_pattern};
 use raymarch::render::shade::to_srgb8;
@@ -112,10 +113,7 @@ fn on(b: bool) -> &'static str {
 
 /// The number of shapes in a compiled scene (primitives and meshes).
 fn objects(sdf: &CompiledSdf) -> usize {
-    sdf.nodes
-        .iter()
-        .filter(|n| n.op < op::UNION || n.op == op::MESH)
-        .count()
+    sdf.nodes.iter().filter(|n| op::is_leaf(n.op)).count()
 }
 
 fn load(path: Option<&Path>) -> Result<(Scene, Option<String>), String> {

@@ -6,34 +6,9 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::Vec3;
-use raymarch::sdf::shape::{self, code};
+use raymarch::sdf::shape;
 use std::hint::black_box;
 use std::time::Duration;
-
-/// Every primitive code and its scene-file key.
-const PRIMITIVES: [(u32, &str); 21] = [
-    (code::PLANE, "plane"),
-    (code::SPHERE, "sphere"),
-    (code::BOX, "box"),
-    (code::ROUND_BOX, "round_box"),
-    (code::BOX_FRAME, "box_frame"),
-    (code::TORUS, "torus"),
-    (code::CAPPED_TORUS, "capped_torus"),
-    (code::LINK, "link"),
-    (code::CYLINDER, "cylinder"),
-    (code::INFINITE_CYLINDER, "infinite_cylinder"),
-    (code::CAPSULE, "capsule"),
-    (code::CAPPED_CONE, "capped_cone"),
-    (code::ROUND_CONE, "round_cone"),
-    (code::PYRAMID, "pyramid"),
-    (code::OCTAHEDRON, "octahedron"),
-    (code::HEX_PRISM, "hex_prism"),
-    (code::TRI_PRISM, "tri_prism"),
-    (code::ELLIPSOID, "ellipsoid"),
-    (code::TRIANGLE, "triangle"),
-    (code::QUAD, "quad"),
-    (code::CUT_SPHERE, "cut_sphere"),
-];
 
 /// Points in the cube [-1.5, 1.5]³ around a primitive (splitmix64, fixed seed).
 fn points(n: usize) -> Vec<Vec3> {
@@ -59,7 +34,7 @@ fn primitives(c: &mut Criterion) {
         .warm_up_time(Duration::from_millis(300))
         .measurement_time(Duration::from_secs(1));
     g.throughput(Throughput::Elements(pts.len() as u64));
-    for (op, name) in PRIMITIVES {
+    for (op, name) in raymarch::op::primitives().iter().map(|o| (o.code, o.key)) {
         let node = sdf
             .nodes
             .iter()

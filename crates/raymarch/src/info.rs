@@ -1,53 +1,10 @@
 //! A human-readable description of a compiled scene, for `raymarch info`.
 
-use crate::compile::{flag, op, CompiledSdf, NO_ACCEL};
+use crate::compile::{flag, CompiledSdf, NO_ACCEL};
+use crate::op;
 use crate::scene::Scene;
-use crate::sdf::shape::code;
 use std::collections::BTreeMap;
 use std::fmt::Write;
-
-fn op_name(o: u32) -> &'static str {
-    match o {
-        code::PLANE => "plane",
-        code::SPHERE => "sphere",
-        code::BOX => "box",
-        code::ROUND_BOX => "round_box",
-        code::BOX_FRAME => "box_frame",
-        code::TORUS => "torus",
-        code::CAPPED_TORUS => "capped_torus",
-        code::LINK => "link",
-        code::CYLINDER => "cylinder",
-        code::INFINITE_CYLINDER => "infinite_cylinder",
-        code::CAPSULE => "capsule",
-        code::CAPPED_CONE => "capped_cone",
-        code::ROUND_CONE => "round_cone",
-        code::PYRAMID => "pyramid",
-        code::OCTAHEDRON => "octahedron",
-        code::HEX_PRISM => "hex_prism",
-        code::TRI_PRISM => "tri_prism",
-        code::ELLIPSOID => "ellipsoid",
-        code::TRIANGLE => "triangle",
-        code::QUAD => "quad",
-        code::CUT_SPHERE => "cut_sphere",
-        op::UNION => "union",
-        op::INTERSECT => "intersect",
-        op::SUBTRACT => "subtract",
-        op::XOR => "xor",
-        op::SMOOTH_UNION => "smooth_union",
-        op::SMOOTH_INTERSECT => "smooth_intersect",
-        op::SMOOTH_SUBTRACT => "smooth_subtract",
-        op::TRANSFORM => "transform",
-        op::ROUND => "round",
-        op::ONION => "onion",
-        op::ELONGATE => "elongate",
-        op::MIRROR => "mirror",
-        op::REPEAT => "repeat",
-        op::TWIST => "twist",
-        op::BEND => "bend",
-        op::MESH => "mesh",
-        _ => "unknown",
-    }
-}
 
 /// Describes the scene: node counts by kind, bounds, exactness, Lipschitz,
 /// accelerators, materials and lights.
@@ -55,13 +12,13 @@ pub fn describe(scene: &Scene, sdf: &CompiledSdf) -> String {
     let mut s = String::new();
     let mut kinds: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
     for n in &sdf.nodes {
-        let e = kinds.entry(op_name(n.op)).or_default();
+        let e = kinds.entry(op::name(n.op)).or_default();
         e.0 += 1;
         if n.flags & flag::EXACT == 0 {
             e.1 += 1;
         }
     }
-    let prims = sdf.nodes.iter().filter(|n| n.op < code::LAST).count();
+    let prims = sdf.nodes.iter().filter(|n| op::is_leaf(n.op)).count();
     let b = sdf.bounds();
     let _ = writeln!(s, "nodes: {} ({} primitives)", sdf.nodes.len(), prims);
     for (k, (count, bound)) in &kinds {
@@ -109,7 +66,7 @@ pub fn describe(scene: &Scene, sdf: &CompiledSdf) -> String {
     let unsigned = sdf
         .nodes
         .iter()
-        .filter(|n| n.op < code::LAST && n.flags & flag::UNSIGNED != 0)
+        .filter(|n| op::is_leaf(n.op) && n.flags & flag::UNSIGNED != 0)
         .count();
     if unsigned > 0 {
         let _ = writeln!(

@@ -33,10 +33,12 @@
 
 pub mod accel;
 pub mod compile;
-pub mod gen;
+pub mod generate;
+pub mod geom;
 pub mod info;
 pub mod material;
 pub mod mesh;
+pub mod op;
 pub mod render;
 pub mod scene;
 pub mod sdf;

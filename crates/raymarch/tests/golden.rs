@@ -98,10 +98,16 @@ fn accelerators_give_the_naive_image() {
         ("showcase", raymarch::scenes::SHOWCASE.to_string()),
         (
             "random-300",
-            raymarch::gen::generate(raymarch::gen::Family::Random, 300, 5),
+            raymarch::generate::generate(raymarch::generate::Family::Random, 300, 5),
         ),
-        ("city-200", raymarch::gen::generate(raymarch::gen::Family::City, 200, 5)),
-        ("blob-60", raymarch::gen::generate(raymarch::gen::Family::Blob, 60, 5)),
+        (
+            "city-200",
+            raymarch::generate::generate(raymarch::generate::Family::City, 200, 5),
+        ),
+        (
+            "blob-60",
+            raymarch::generate::generate(raymarch::generate::Family::Blob, 60, 5),
+        ),
     ];
     for (name, text) in scenes {
         let scene = raymarch::scene::parse(&text).unwrap();

@@ -206,7 +206,7 @@ fn main() {
     // the caller).
     let bb = graph.bounding_box(root);
     let rv = |v: macaw::Vec3| raymarch::glam::Vec3::new(v.x, v.y, v.z);
-    let saft_box = raymarch::sdf::Aabb::new(rv(bb.min), rv(bb.max)).inflate(1e-3);
+    let saft_box = raymarch::geom::Aabb::new(rv(bb.min), rv(bb.max)).inflate(1e-3);
     let mut clipped_depth = vec![f32::INFINITY; rays.len()];
     let mut clipped_times = Vec::new();
     let mut saft_points = 0u64;

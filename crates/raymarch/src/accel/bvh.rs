@@ -8,7 +8,7 @@
 
 use super::{beyond, bounded_step, Query, UnionAccel, STACK};
 use crate::compile::{Counters, Gather, Sample};
-use crate::sdf::Aabb;
+use crate::geom::Aabb;
 use bytemuck::{Pod, Zeroable};
 use glam::{Vec3, Vec3A};
 

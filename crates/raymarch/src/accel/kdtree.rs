@@ -17,7 +17,7 @@
 
 use super::{bounded_step, Query, UnionAccel, STACK};
 use crate::compile::{Counters, Gather, Sample};
-use crate::sdf::Aabb;
+use crate::geom::Aabb;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 

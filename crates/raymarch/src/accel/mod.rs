@@ -44,8 +44,10 @@ mod naive;
 pub use bvh::{Bvh, BvhNode};
 pub use kdtree::{KdNode, KdTree};
 
-use crate::compile::{op, CompiledSdf, Counters, Gather, Node, Sample, NO_ACCEL};
-use crate::sdf::{Aabb, Blend};
+use crate::compile::{CompiledSdf, Counters, Gather, Node, Sample, NO_ACCEL};
+use crate::geom::Aabb;
+use crate::op;
+use crate::sdf::Blend;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 

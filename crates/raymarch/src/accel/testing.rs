@@ -2,8 +2,9 @@
 //! the [`Sdf`] builders, and the checks against the naive reference.
 
 use super::AccelKind;
-use crate::compile::{op, Blender, CompiledSdf, Counters, Gather, Limits, Nearest, INHERIT};
+use crate::compile::{Blender, CompiledSdf, Counters, Gather, Limits, Nearest, INHERIT};
 use crate::material::Material;
+use crate::op;
 use crate::sdf::shape::{Ellipsoid, Shape};
 use crate::sdf::{Blend, Sdf};
 use glam::{Quat, Vec3};

@@ -2,8 +2,9 @@
 //! material, at a point.
 
 use super::gather::{Blender, Gather, Nearest};
-use super::{flag, op, CompiledSdf, Node, INHERIT, NO_ACCEL};
+use super::{flag, CompiledSdf, Node, INHERIT, NO_ACCEL};
 use crate::material::Material;
+use crate::op;
 use crate::sdf::domain;
 use crate::sdf::ops::{self, Blend};
 use crate::sdf::shape;

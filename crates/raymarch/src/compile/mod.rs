@@ -11,11 +11,13 @@ pub use eval::{Counters, Sample};
 pub use gather::{Blender, Gather, Nearest};
 
 use crate::accel::{AccelKind, Accels};
+use crate::geom::Aabb;
 use crate::material::Material;
 use crate::mesh::{SignMethod, TriMesh};
+use crate::op::{self, Exactness};
 use crate::sdf::domain::warp_lipschitz;
 use crate::sdf::ops::smin;
-use crate::sdf::{Aabb, Animation, Exactness, Sdf, Transform};
+use crate::sdf::{Animation, Sdf, Transform};
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use std::sync::Arc;
@@ -24,28 +26,6 @@ use std::sync::Arc;
 pub const INHERIT: u32 = u32::MAX;
 /// Accelerator index meaning "none".
 pub const NO_ACCEL: u32 = u32::MAX;
-
-/// Operation codes of the operator nodes (primitives use [`crate::sdf::shape::code`]).
-#[allow(missing_docs)]
-pub mod op {
-    pub const UNION: u32 = 100;
-    pub const INTERSECT: u32 = 101;
-    pub const SUBTRACT: u32 = 102;
-    pub const XOR: u32 = 103;
-    pub const SMOOTH_UNION: u32 = 104;
-    pub const SMOOTH_INTERSECT: u32 = 105;
-    pub const SMOOTH_SUBTRACT: u32 = 106;
-    pub const TRANSFORM: u32 = 110;
-    pub const ROUND: u32 = 111;
-    pub const ONION: u32 = 112;
-    pub const ELONGATE: u32 = 113;
-    pub const MIRROR: u32 = 114;
-    pub const REPEAT: u32 = 115;
-    pub const TWIST: u32 = 116;
-    pub const BEND: u32 = 117;
-    /// A triangle mesh: `params[0]` indexes [`super::CompiledSdf::meshes`].
-    pub const MESH: u32 = 118;
-}
 
 /// Node flags.
 pub mod flag {

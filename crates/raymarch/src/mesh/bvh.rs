@@ -2,7 +2,7 @@
 //! node array (32 bytes a node), the layout the GPU backend uploads and
 //! traverses; the CPU queries its four-wide collapse ([`super::wide`]).
 
-use crate::sdf::Aabb;
+use crate::geom::Aabb;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 

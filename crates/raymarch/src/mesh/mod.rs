@@ -35,7 +35,7 @@ pub use sign::{PseudoNormals, Topology};
 pub use triangle::{closest_point_triangle, Triangle};
 pub use wide::WideBvh;
 
-use crate::sdf::Aabb;
+use crate::geom::Aabb;
 use glam::{Vec3, Vec3A};
 use std::path::{Path, PathBuf};
 

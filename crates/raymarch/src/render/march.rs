@@ -3,7 +3,7 @@
 
 use super::camera::Ray;
 use crate::compile::{CompiledSdf, Counters};
-use crate::sdf::Aabb;
+use crate::geom::Aabb;
 
 /// Where a ray stopped.
 #[derive(Clone, Copy, Debug, PartialEq)]

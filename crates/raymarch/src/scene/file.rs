@@ -11,6 +11,7 @@
 //! key, plus a `oneOf` of one-key `required` lists (see `schema.rs`).
 
 use crate::material::Material;
+use crate::op;
 use crate::render::{Camera, Environment, Light, RenderSettings};
 use crate::sdf::shape::{self, Shape};
 use crate::sdf::Blend;
@@ -21,6 +22,7 @@ use serde::ser::SerializeMap;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
+use std::sync::LazyLock;
 
 /// A whole scene file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -85,7 +87,7 @@ impl<'de> Deserialize<'de> for Materials {
 }
 
 macro_rules! node_keys {
-    ($( $(#[$m:meta])* $key:literal $field:ident : $ty:ident => $variant:ident ),* $(,)?) => {
+    ($(($code:literal, $c:ident, $field:ident, $key:literal, $variant:ident($ty:ident), $e:ident, $params:literal, $doc:literal)),* $(,)?) => {
         /// The schema of [`Node`]: one optional property per key. Only the
         /// schema is derived from it; [`Node`] itself stores the one shape or
         /// operator as a [`NodeKind`], which keeps large scenes small.
@@ -94,7 +96,7 @@ macro_rules! node_keys {
         #[allow(dead_code)]
         struct NodeSchema {
             $(
-                $(#[$m])*
+                #[doc = $doc]
                 #[serde(rename = $key)]
                 $field: Option<shape::$ty>,
             )*
@@ -140,18 +142,8 @@ macro_rules! node_keys {
             animate: Option<Animate>,
         }
 
-        /// The shape keys, as [`Shape::key`] names them.
+        /// The shape keys, as [`Shape::key`] names them (the op table's primitives).
         pub const SHAPE_KEYS: &[&str] = &[$($key),*];
-
-        /// Every key a node may have: shapes, operators, then modifiers.
-        pub const NODE_KEYS: &[&str] = &[
-            $($key,)*
-            "union", "intersect", "subtract", "xor",
-            "smooth_union", "smooth_intersect", "smooth_subtract",
-            "elongate", "mirror", "repeat", "twist", "bend",
-            "mesh",
-            "translate", "rotate", "scale", "material", "round", "onion", "animate",
-        ];
 
         fn shape_value<'de, A: MapAccess<'de>>(key: &str, map: &mut A) -> Result<Shape, A::Error> {
             Ok(match key {
@@ -168,71 +160,25 @@ macro_rules! node_keys {
     };
 }
 
-node_keys! {
-    /// Half-space below a plane.
-    "plane" plane: Plane => Plane,
-    /// Sphere.
-    "sphere" sphere: Sphere => Sphere,
-    /// Axis-aligned box.
-    "box" cuboid: Cuboid => Box,
-    /// Box with rounded edges.
-    "round_box" round_box: RoundBox => RoundBox,
-    /// The twelve edges of a box.
-    "box_frame" box_frame: BoxFrame => BoxFrame,
-    /// Torus in the XZ plane.
-    "torus" torus: Torus => Torus,
-    /// Arc of a torus in the XY plane.
-    "capped_torus" capped_torus: CappedTorus => CappedTorus,
-    /// Chain link.
-    "link" link: Link => Link,
-    /// Capped cylinder around Y.
-    "cylinder" cylinder: Cylinder => Cylinder,
-    /// Infinite cylinder around Y.
-    "infinite_cylinder" infinite_cylinder: InfiniteCylinder => InfiniteCylinder,
-    /// Segment with a radius.
-    "capsule" capsule: Capsule => Capsule,
-    /// Cone frustum around Y.
-    "capped_cone" capped_cone: CappedCone => CappedCone,
-    /// Two spheres and their hull.
-    "round_cone" round_cone: RoundCone => RoundCone,
-    /// Square pyramid.
-    "pyramid" pyramid: Pyramid => Pyramid,
-    /// Regular octahedron.
-    "octahedron" octahedron: Octahedron => Octahedron,
-    /// Hexagonal prism along Z.
-    "hex_prism" hex_prism: HexPrism => HexPrism,
-    /// Triangular prism along Z.
-    "tri_prism" tri_prism: TriPrism => TriPrism,
-    /// Ellipsoid (a bound).
-    "ellipsoid" ellipsoid: Ellipsoid => Ellipsoid,
-    /// One triangle (unsigned).
-    "triangle" triangle: Triangle => Triangle,
-    /// Planar convex quad (unsigned).
-    "quad" quad: Quad => Quad,
-    /// Sphere with its top cut off.
-    "cut_sphere" cut_sphere: CutSphere => CutSphere,
-}
+crate::for_each_primitive!(node_keys);
 
-/// The keys that are not primitives ([`SHAPE_KEYS`]): the operators, and
-/// `mesh` (a shape read from a file, which [`Shape`] cannot hold).
-pub const OPERATOR_KEYS: &[&str] = &[
-    "union",
-    "intersect",
-    "subtract",
-    "xor",
-    "smooth_union",
-    "smooth_intersect",
-    "smooth_subtract",
-    "elongate",
-    "mirror",
-    "repeat",
-    "twist",
-    "bend",
-    "mesh",
-];
+/// The keys that are not primitives ([`SHAPE_KEYS`]): the op table's
+/// operators written as a node's own key, and `mesh` (a shape read from a
+/// file, which [`Shape`] cannot hold).
+pub static OPERATOR_KEYS: LazyLock<Vec<&'static str>> = LazyLock::new(|| {
+    op::operators()
+        .iter()
+        .filter(|o| o.is_node_key())
+        .map(|o| o.key)
+        .collect()
+});
 
 /// The modifier keys, which any node may have.
 pub const MODIFIER_KEYS: &[&str] = &["translate", "rotate", "scale", "material", "round", "onion", "animate"];
+
+/// Every key a node may have: shapes, operators, then modifiers.
+pub static NODE_KEYS: LazyLock<Vec<&'static str>> =
+    LazyLock::new(|| [SHAPE_KEYS, &OPERATOR_KEYS, MODIFIER_KEYS].concat());
 
 /// A node of the SDF tree: exactly one shape or operator ([`NodeKind`]),
 /// plus optional modifiers. In the file it is one object:
@@ -401,7 +347,7 @@ impl<'de> Deserialize<'de> for NodeKey {
                     .iter()
                     .find(|k| **k == v)
                     .map(|k| NodeKey(k))
-                    .ok_or_else(|| E::unknown_field(v, NODE_KEYS))
+                    .ok_or_else(|| E::unknown_field(v, &NODE_KEYS))
             }
         }
         d.deserialize_identifier(V)
@@ -516,7 +462,7 @@ impl<'de> Deserialize<'de> for Node {
                 })
             }
         }
-        d.deserialize_struct("Node", NODE_KEYS, V)
+        d.deserialize_struct("Node", &NODE_KEYS, V)
     }
 }
 

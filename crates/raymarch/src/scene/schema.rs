@@ -19,7 +19,7 @@ pub fn schema() -> Value {
         }
         let one_of: Vec<Value> = SHAPE_KEYS
             .iter()
-            .chain(OPERATOR_KEYS)
+            .chain(OPERATOR_KEYS.iter())
             .map(|k| json!({ "required": [k] }))
             .collect();
         node.insert("oneOf".into(), Value::Array(one_of));

@@ -16,8 +16,8 @@
 //! time, and [`crate::compile::CompiledSdf::set_time`] only rewrites the
 //! parameters of the animated transform nodes.
 
-use super::bounds::Aabb;
 use super::transform::Transform;
+use crate::geom::Aabb;
 use glam::{Quat, Vec3};
 use std::f32::consts::TAU;
 

@@ -14,40 +14,19 @@
 //! ```
 
 pub mod animate;
-pub mod bounds;
 pub mod domain;
 pub mod ops;
 pub mod primitives;
 pub mod shape;
 pub mod transform;
 
+pub use crate::op::Exactness;
 pub use animate::Animation;
-pub use bounds::Aabb;
 pub use ops::Blend;
 pub use shape::Shape;
 pub use transform::Transform;
 
 use glam::{Quat, Vec3};
-
-/// How a node's value relates to the true Euclidean distance.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Exactness {
-    /// The value is the Euclidean distance to the surface (signed where the shape has an inside).
-    Exact,
-    /// The value has the right sign and never exceeds the true distance in magnitude.
-    Bound,
-}
-
-impl Exactness {
-    /// Exact only when both are exact.
-    pub fn and(self, o: Exactness) -> Exactness {
-        if self == Exactness::Exact && o == Exactness::Exact {
-            Exactness::Exact
-        } else {
-            Exactness::Bound
-        }
-    }
-}
 
 /// Index of a material in the scene's material table.
 pub type MaterialId = u32;

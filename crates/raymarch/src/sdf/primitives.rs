@@ -319,3 +319,22 @@ fn sign(x: f32) -> f32 {
         0.0
     }
 }
+
+/// Vesica: the lens between `a` and `b` (two sphere caps swept round the segment), `w` its half
+/// width at the middle, 0 < w <= |b - a| / 2; exact.
+// iq sdVesicaSegment: q = (radial, |axial|) about the centre; d = (r²-w²)/(2w); the tip (0, r) where r·q.x < d·(q.y-r), else |q-(-d,0)| - (d+w)
+#[inline]
+pub fn vesica(p: Vec3, a: Vec3, b: Vec3, w: f32) -> f32 {
+    let c = (a + b) * 0.5;
+    let l = (b - a).length();
+    let v = (b - a) / l;
+    let y = (p - c).dot(v);
+    let q = Vec2::new((p - c - y * v).length(), y.abs());
+    let r = 0.5 * l;
+    let d = 0.5 * (r * r - w * w) / w;
+    if r * q.x < d * (q.y - r) {
+        (q - Vec2::new(0.0, r)).length()
+    } else {
+        (q - Vec2::new(-d, 0.0)).length() - (d + w)
+    }
+}

@@ -1,9 +1,9 @@
 //! The primitive shapes: parameters, validation, bounds, exactness, and
 //! their encoding into the compiled node array.
 
-use super::bounds::Aabb;
 use super::primitives as sd;
-use super::Exactness;
+use crate::geom::Aabb;
+use crate::op::{self, Exactness};
 use glam::{Vec2, Vec3};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -300,64 +300,43 @@ params!(
     }
 );
 
+params!(
+    /// The lens between `a` and `b`: two sphere caps swept round the segment.
+    Vesica {
+        /// First tip.
+        #[schemars(with = "[f32; 3]")]
+        a: Vec3,
+        /// Second tip.
+        #[schemars(with = "[f32; 3]")]
+        b: Vec3,
+        /// Half width at the middle, 0 < width ≤ |b − a| / 2 (at the limit, a sphere).
+        width: f32,
+    }
+);
+
 fn one() -> f32 {
     1.0
 }
 
-/// A primitive shape.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[allow(missing_docs)]
-pub enum Shape {
-    Plane(Plane),
-    Sphere(Sphere),
-    Box(Cuboid),
-    RoundBox(RoundBox),
-    BoxFrame(BoxFrame),
-    Torus(Torus),
-    CappedTorus(CappedTorus),
-    Link(Link),
-    Cylinder(Cylinder),
-    InfiniteCylinder(InfiniteCylinder),
-    Capsule(Capsule),
-    CappedCone(CappedCone),
-    RoundCone(RoundCone),
-    Pyramid(Pyramid),
-    Octahedron(Octahedron),
-    HexPrism(HexPrism),
-    TriPrism(TriPrism),
-    Ellipsoid(Ellipsoid),
-    Triangle(Triangle),
-    Quad(Quad),
-    CutSphere(CutSphere),
-}
+macro_rules! shape_enum {
+    ($(($code:literal, $c:ident, $field:ident, $key:literal, $v:ident($p:ident), $e:ident, $params:literal, $doc:literal)),* $(,)?) => {
+        /// A primitive shape: one variant per row of [`crate::op`]'s primitive table.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub enum Shape {
+            $(#[doc = $doc] $v($p),)*
+        }
 
-/// Operation codes of primitive nodes in the compiled scene.
-#[allow(missing_docs)]
-pub mod code {
-    pub const PLANE: u32 = 1;
-    pub const SPHERE: u32 = 2;
-    pub const BOX: u32 = 3;
-    pub const ROUND_BOX: u32 = 4;
-    pub const BOX_FRAME: u32 = 5;
-    pub const TORUS: u32 = 6;
-    pub const CAPPED_TORUS: u32 = 7;
-    pub const LINK: u32 = 8;
-    pub const CYLINDER: u32 = 9;
-    pub const INFINITE_CYLINDER: u32 = 10;
-    pub const CAPSULE: u32 = 11;
-    pub const CAPPED_CONE: u32 = 12;
-    pub const ROUND_CONE: u32 = 13;
-    pub const PYRAMID: u32 = 14;
-    pub const OCTAHEDRON: u32 = 15;
-    pub const HEX_PRISM: u32 = 16;
-    pub const TRI_PRISM: u32 = 17;
-    pub const ELLIPSOID: u32 = 18;
-    pub const TRIANGLE: u32 = 19;
-    pub const QUAD: u32 = 20;
-    pub const CUT_SPHERE: u32 = 21;
-    /// One past the last primitive code.
-    pub const LAST: u32 = 22;
+        impl Shape {
+            /// The shape's op code ([`crate::op`]).
+            pub fn code(&self) -> u32 {
+                match self {
+                    $(Shape::$v(_) => op::$c,)*
+                }
+            }
+        }
+    };
 }
+crate::for_each_primitive!(shape_enum);
 
 /// Parameters of a compiled node.
 pub type Params = [f32; 12];
@@ -371,39 +350,12 @@ fn pack(vals: &[f32]) -> Params {
 impl Shape {
     /// The key naming this shape in a scene file.
     pub fn key(&self) -> &'static str {
-        match self {
-            Shape::Plane(_) => "plane",
-            Shape::Sphere(_) => "sphere",
-            Shape::Box(_) => "box",
-            Shape::RoundBox(_) => "round_box",
-            Shape::BoxFrame(_) => "box_frame",
-            Shape::Torus(_) => "torus",
-            Shape::CappedTorus(_) => "capped_torus",
-            Shape::Link(_) => "link",
-            Shape::Cylinder(_) => "cylinder",
-            Shape::InfiniteCylinder(_) => "infinite_cylinder",
-            Shape::Capsule(_) => "capsule",
-            Shape::CappedCone(_) => "capped_cone",
-            Shape::RoundCone(_) => "round_cone",
-            Shape::Pyramid(_) => "pyramid",
-            Shape::Octahedron(_) => "octahedron",
-            Shape::HexPrism(_) => "hex_prism",
-            Shape::TriPrism(_) => "tri_prism",
-            Shape::Ellipsoid(_) => "ellipsoid",
-            Shape::Triangle(_) => "triangle",
-            Shape::Quad(_) => "quad",
-            Shape::CutSphere(_) => "cut_sphere",
-        }
+        op::name(self.code())
     }
 
-    /// Whether the distance is exact or only a bound.
+    /// Whether the distance is exact or only a bound (the op table's column).
     pub fn exactness(&self) -> Exactness {
-        match self {
-            // Ellipsoids have no closed form; a box frame is exact outside but
-            // only a bound inside, where its bars overlap at the corners.
-            Shape::Ellipsoid(_) | Shape::BoxFrame(_) => Exactness::Bound,
-            _ => Exactness::Exact,
-        }
+        op::info(self.code()).and_then(|o| o.exact).unwrap_or(Exactness::Bound)
     }
 
     /// True for shapes with no inside (the distance is unsigned).
@@ -532,6 +484,18 @@ impl Shape {
                     format!("the quad is not planar (c is {off} off the plane of a, b, d)")
                 })
             }
+            Shape::Vesica(s) => {
+                finite3("a", s.a)?;
+                finite3("b", s.b)?;
+                check(s.a.distance(s.b) > 1e-6, "b", || {
+                    "must differ from a (use a sphere)".into()
+                })?;
+                positive("width", s.width)?;
+                let half = 0.5 * s.a.distance(s.b);
+                check(s.width <= half, "width", || {
+                    format!("must be <= half the distance from a to b ({half}), got {}", s.width)
+                })
+            }
             Shape::CutSphere(s) => {
                 positive("radius", s.radius)?;
                 check(s.cut.is_finite() && s.cut.abs() < s.radius, "cut", || {
@@ -633,12 +597,14 @@ impl Shape {
             Shape::Triangle(s) => Aabb::from_points([s.a, s.b, s.c]),
             Shape::Quad(s) => Aabb::from_points([s.a, s.b, s.c, s.d]),
             Shape::CutSphere(s) => Aabb::new(Vec3::splat(-s.radius), Vec3::new(s.radius, s.cut, s.radius)),
+            // Every point of the lens is within `width` of the segment.
+            Shape::Vesica(s) => Aabb::from_points([s.a, s.b]).inflate(s.width),
         }
     }
 
     /// Operation code and packed parameters for the compiled scene.
     pub fn encode(&self) -> (u32, Params) {
-        use code::*;
+        use op::*;
         let v = |a: Vec3| [a.x, a.y, a.z];
         match *self {
             Shape::Plane(s) => {
@@ -688,6 +654,7 @@ impl Shape {
                 (QUAD, p)
             }
             Shape::CutSphere(s) => (CUT_SPHERE, pack(&[s.radius, s.cut])),
+            Shape::Vesica(s) => (VESICA, pack(&[s.a.x, s.a.y, s.a.z, s.b.x, s.b.y, s.b.z, s.width])),
         }
     }
 
@@ -701,7 +668,7 @@ impl Shape {
 /// Evaluates the primitive with code `op` and packed parameters `k` at `p`.
 #[inline]
 pub fn eval(op: u32, k: &Params, p: Vec3) -> f32 {
-    use code::*;
+    use crate::op::*;
     let v = |i: usize| Vec3::new(k[i], k[i + 1], k[i + 2]);
     match op {
         PLANE => sd::plane(p, v(0), k[3]),
@@ -725,6 +692,7 @@ pub fn eval(op: u32, k: &Params, p: Vec3) -> f32 {
         TRIANGLE => sd::ud_triangle(p, v(0), v(3), v(6)),
         QUAD => sd::ud_quad(p, v(0), v(3), v(6), v(9)),
         CUT_SPHERE => sd::cut_sphere(p, k[0], k[1]),
+        VESICA => sd::vesica(p, v(0), v(3), k[6]),
         _ => f32::INFINITY,
     }
 }

@@ -1,6 +1,6 @@
 //! Rigid transforms with scale: world = T·R·S·local, as in glTF.
 
-use super::bounds::Aabb;
+use crate::geom::Aabb;
 use glam::{Quat, Vec3};
 
 /// A node's placement: scale, then rotate, then translate.

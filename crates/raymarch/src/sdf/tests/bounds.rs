@@ -5,7 +5,8 @@
 //! points uniform in and around its box and at points pulled onto its surface.
 
 use super::*;
-use crate::compile::{flag, op};
+use crate::compile::flag;
+use crate::op;
 
 /// Uniform points per node.
 const UNIFORM: usize = 96;

@@ -217,6 +217,18 @@ proptest! {
     }
 
     #[test]
+    fn vesica(s in params::vesica(), seed in any::<u64>()) {
+        // In the frame of the segment the lens is a solid of revolution about its axis.
+        let (a, b) = (dv(s.a), dv(s.b));
+        let (c, v) = (0.5 * (a + b), (b - a).normalize());
+        let sec = truth::lens_section(0.5 * a.distance(b), d(s.width));
+        check(Shape::Vesica(s), seed, Kind::Exact, sec.error, |p| {
+            let y = (p - c).dot(v);
+            sec.signed_distance(DVec2::new((p - c - y * v).length(), y))
+        })?;
+    }
+
+    #[test]
     fn ellipsoid_is_a_bound(s in params::ellipsoid(), seed in any::<u64>()) {
         // A bound: the right sign, never more than the true distance, never NaN.
         let shape = Shape::Ellipsoid(s);

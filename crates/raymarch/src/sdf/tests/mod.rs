@@ -19,8 +19,9 @@ mod truth;
 mod validation;
 
 use crate::compile::{CompiledSdf, Counters};
+use crate::geom::Aabb;
 use crate::sdf::shape::*;
-use crate::sdf::{Aabb, Blend, Sdf, Shape, Transform};
+use crate::sdf::{Blend, Sdf, Shape, Transform};
 use glam::{Quat, Vec3};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
@@ -347,6 +348,16 @@ pub mod params {
     pub fn ellipsoid() -> impl Strategy<Value = Ellipsoid> {
         vec3(0.1, 2.0).prop_map(|radii| Ellipsoid { radii })
     }
+    /// A vesica in general position, from thin (a tenth of its half length) to a sphere.
+    pub fn vesica() -> impl Strategy<Value = Vesica> {
+        (vec3(-1.5, 1.5), vec3(-1.5, 1.5), 0.1f32..=1.0)
+            .prop_filter("a != b", |(a, b, _)| a.distance(*b) > 0.05)
+            .prop_map(|(a, b, f)| Vesica {
+                a,
+                b,
+                width: f * 0.5 * a.distance(b),
+            })
+    }
     /// A cut sphere.
     pub fn cut_sphere() -> impl Strategy<Value = CutSphere> {
         (0.1f32..2.0, -0.95f32..0.95).prop_map(|(radius, f)| CutSphere {
@@ -380,12 +391,13 @@ pub fn shape(bounded: bool) -> BoxedStrategy<Shape> {
         triangle().prop_map(Shape::Triangle),
         convex_quad().prop_map(Shape::Quad),
         cut_sphere().prop_map(Shape::CutSphere),
+        vesica().prop_map(Shape::Vesica),
     ];
     if bounded {
         finite.boxed()
     } else {
         prop_oneof![
-            19 => finite,
+            20 => finite,
             1 => plane().prop_map(Shape::Plane),
             1 => infinite_cylinder().prop_map(Shape::InfiniteCylinder),
         ]
@@ -421,12 +433,13 @@ pub fn every_shape() -> impl Strategy<Value = Vec<Shape>> {
             triangle().prop_map(Shape::Triangle),
             convex_quad().prop_map(Shape::Quad),
             cut_sphere().prop_map(Shape::CutSphere),
+            vesica().prop_map(Shape::Vesica),
         ),
     )
         .prop_map(|(a, b)| {
             vec![
                 a.0, a.1, a.2, a.3, a.4, a.5, a.6, a.7, a.8, a.9, a.10, b.0, b.1, b.2, b.3, b.4, b.5, b.6, b.7, b.8,
-                b.9,
+                b.9, b.10,
             ]
         })
 }

@@ -206,6 +206,26 @@ pub fn cut_disc_section(r: f64, h: f64) -> Region {
     }
 }
 
+/// A vesica's meridian section: the lens between (0, −r) and (0, r) of half
+/// width `w`, the intersection of two discs of radius `d + w` centred at
+/// (∓d, 0), d = (r² − w²) / 2w (built here as two arcs, not from iq's formula).
+pub fn lens_section(r: f64, w: f64) -> Region {
+    let d = (r * r - w * w) / (2.0 * w);
+    let big = d + w;
+    let half = (r / big).asin();
+    let n = chords_for(2.0 * half);
+    // Right arc (centre (−d, 0)) bottom to top, then left arc (centre (d, 0)) top to bottom.
+    let mut pts = arc(DVec2::new(-d, 0.0), big, -half, half, n);
+    pts.pop();
+    let mut left = arc(DVec2::new(d, 0.0), big, PI - half, PI + half, n);
+    left.pop();
+    pts.extend(left);
+    Region {
+        loops: vec![pts],
+        error: sagitta(big, CHORDS),
+    }
+}
+
 // ---------------------------------------------------------------------------
 // Tubes: a centre curve inflated by a radius.
 

@@ -189,6 +189,15 @@ fn non_finite_parameters_name_their_field() {
         [a, b, c, d]
     );
     every_field_bad!(CutSphere, CutSphere { radius: 1.0, cut: 0.5 }, [radius, cut]);
+    every_field_bad!(
+        Vesica,
+        Vesica {
+            a: Vec3::ZERO,
+            b: Vec3::Y,
+            width: 0.2
+        },
+        [a, b, width]
+    );
 }
 
 #[test]
@@ -342,6 +351,25 @@ fn out_of_range_parameters_name_their_field() {
             "cut_sphere.cut",
         );
     }
+    // Wider than half its length, the lens would bulge past its tips.
+    for width in [0.5001, 1.0, 0.0] {
+        fails_at(
+            shape(Shape::Vesica(Vesica {
+                a: Vec3::ZERO,
+                b: Vec3::Y,
+                width,
+            })),
+            "vesica.width",
+        );
+    }
+    fails_at(
+        shape(Shape::Vesica(Vesica {
+            a: Vec3::Y,
+            b: Vec3::Y,
+            width: 0.1,
+        })),
+        "vesica.b",
+    );
 }
 
 #[test]
@@ -519,6 +547,17 @@ fn parameters_at_their_limits_never_give_nan() {
             cut: -0.9999,
         }),
         Shape::CutSphere(CutSphere { radius: 1.0, cut: 0.0 }),
+        // A vesica at its widest is a sphere; at its thinnest, a needle.
+        Shape::Vesica(Vesica {
+            a: Vec3::ZERO,
+            b: v(0.0, 1.0, 0.0),
+            width: 0.5,
+        }),
+        Shape::Vesica(Vesica {
+            a: Vec3::ZERO,
+            b: v(1.0, 1.0, 1.0),
+            width: 1e-3,
+        }),
         Shape::Ellipsoid(Ellipsoid {
             radii: v(1e-3, 1.0, 1e3),
         }),

@@ -1,4 +1,5 @@
-//! Axis-aligned bounding boxes, possibly infinite.
+//! Plain geometry at the bottom of the crate: axis-aligned bounding boxes,
+//! possibly infinite. Everything may use it; it uses nothing of the crate.
 
 use glam::Vec3;
 

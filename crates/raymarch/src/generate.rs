@@ -182,11 +182,7 @@ mod tests {
             for n in [1, 10, 1000] {
                 let scene = crate::scene::parse(&generate(f, n, 1)).unwrap_or_else(|e| panic!("{f:?} {n}: {e}"));
                 let sdf = scene.compile(crate::accel::AccelKind::Naive).unwrap();
-                let prims = sdf
-                    .nodes
-                    .iter()
-                    .filter(|x| x.op < crate::sdf::shape::code::LAST)
-                    .count();
+                let prims = sdf.nodes.iter().filter(|x| crate::op::is_leaf(x.op)).count();
                 assert_eq!(prims, n + 1, "{f:?} {n}: objects plus the ground");
             }
         }
@@ -202,8 +198,8 @@ mod tests {
                 .nodes
                 .iter()
                 .map(|x| match x.op {
-                    crate::sdf::shape::code::SPHERE => 4.0 / 3.0 * PI * (x.params[0] as f64).powi(3),
-                    crate::sdf::shape::code::BOX => 8.0 * (x.params[0] * x.params[1] * x.params[2]) as f64,
+                    crate::op::SPHERE => 4.0 / 3.0 * PI * (x.params[0] as f64).powi(3),
+                    crate::op::BOX => 8.0 * (x.params[0] * x.params[1] * x.params[2]) as f64,
                     _ => 0.0,
                 })
                 .sum();
