@@ -7,7 +7,7 @@
 //! backend cannot measure stay zero.
 
 use crate::BenchError;
-use raymarch::compile::CompiledSdf;
+use raymarch::field::CompiledSdf;
 use raymarch::render::{self, RenderOptions, RenderSettings, RenderStats};
 use raymarch::scene::Scene;
 use raymarch_gpu::{GpuRenderer, GpuScene};

@@ -6,7 +6,8 @@ use crate::results::{Case, Counts, PhasesMs, Results, RunSettings, Skipped, Summ
 use crate::spec::SceneSpec;
 use crate::BenchError;
 use raymarch::accel::AccelKind;
-use raymarch::compile::{CompiledSdf, Limits};
+use raymarch::compile::Limits;
+use raymarch::field::CompiledSdf;
 use raymarch::render::{Phases, RenderStats};
 use std::path::Path;
 use std::time::Instant;

@@ -476,7 +476,7 @@ struct FramePaths {
 /// What one frame renders: the scene, compiled and posed at its time, and the settings.
 struct Frame<'a> {
     scene: &'a Scene,
-    sdf: &'a raymarch::compile::CompiledSdf,
+    sdf: &'a raymarch::field::CompiledSdf,
     settings: &'a raymarch::render::RenderSettings,
 }
 

@@ -89,7 +89,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let probes = gpu.probe(&sdf, &pts)?;
     for (p, o) in pts.iter().zip(&probes) {
-        let mut c = raymarch::compile::Counters::default();
+        let mut c = raymarch::accel::Counters::default();
         let (d, m) = sdf.surface(*p, &mut c);
         println!("at {p:?}: gpu {o:?}\n          cpu d={d} {m:?}");
     }

@@ -13,7 +13,8 @@
 use crate::GpuError;
 use bytemuck::{Pod, Zeroable};
 use raymarch::accel::{AccelKind, STACK};
-use raymarch::compile::{CompiledSdf, INHERIT, NO_ACCEL};
+use raymarch::compile::{INHERIT, NO_ACCEL};
+use raymarch::field::CompiledSdf;
 use raymarch::material::Material;
 use raymarch::op;
 use raymarch::render::{Light, Projection, RenderSettings};

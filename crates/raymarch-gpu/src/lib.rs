@@ -1,6 +1,6 @@
 //! # raymarch-gpu
 //!
-//! The GPU backend of raymarch: the [`CompiledSdf`](raymarch::compile::CompiledSdf) is uploaded as it is
+//! The GPU backend of raymarch: the [`CompiledSdf`](raymarch::field::CompiledSdf) is uploaded as it is
 //! (nodes, links, accelerators, BVH), and one WGSL compute kernel sphere
 //! traces every pixel with the same camera, marching, shading and AOVs as
 //! the CPU renderer ([`raymarch::render::render`]). The result is the same

@@ -6,7 +6,7 @@ use crate::upload::{bases, Buffers, GpuScene};
 use crate::{shader, GpuError, GpuOptions, GpuStats, Probe, Stacks, MAX_SCRATCH_SLOTS, STEP_BUDGET};
 use bytemuck::Zeroable;
 use raymarch::accel::AccelKind;
-use raymarch::compile::CompiledSdf;
+use raymarch::field::CompiledSdf;
 use raymarch::render::{Film, RenderError, RenderOptions, RenderSettings};
 use raymarch::scene::Scene;
 use std::sync::atomic::Ordering;

@@ -5,7 +5,7 @@ use crate::layout::{self, GpuLight, GpuMaterial, GpuPixel, Params, MESH_BINDING}
 use crate::renderer::{block, GpuRenderer};
 use crate::{GpuError, Stacks, MAX_BAND_PIXELS, MAX_SCRATCH_SLOTS};
 use raymarch::accel::AccelKind;
-use raymarch::compile::CompiledSdf;
+use raymarch::field::CompiledSdf;
 use raymarch::render::{RenderError, RenderSettings};
 use raymarch::scene::Scene;
 use std::time::Instant;

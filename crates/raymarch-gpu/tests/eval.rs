@@ -8,7 +8,8 @@ mod common;
 use common::gpu;
 use glam::Vec3;
 use raymarch::accel::AccelKind;
-use raymarch::compile::{CompiledSdf, Counters};
+use raymarch::accel::Counters;
+use raymarch::field::CompiledSdf;
 use raymarch::geom::Aabb;
 
 /// SplitMix64, for reproducible points.

@@ -7,7 +7,7 @@ use crate::overlay::{self, FrameTimes, Rgba};
 use crate::{watch, Backend, ViewError, ViewOptions};
 use glam::Vec3;
 use raymarch::accel::AccelKind;
-use raymarch::compile::CompiledSdf;
+use raymarch::field::CompiledSdf;
 use raymarch::op;
 use raymarch::render::film::write_atomic;
 use raymarch::render::frames::{frame_path, has_pattern};

@@ -15,7 +15,9 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::{Quat, Vec3};
 use raymarch::accel::AccelKind;
-use raymarch::compile::{CompiledSdf, Counters, Limits};
+use raymarch::accel::Counters;
+use raymarch::compile::Limits;
+use raymarch::field::CompiledSdf;
 use raymarch::material::Material;
 use raymarch::mesh::TriMesh;
 use raymarch::sdf::Sdf;

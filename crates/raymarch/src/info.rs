@@ -1,6 +1,7 @@
 //! A human-readable description of a compiled scene, for `raymarch info`.
 
-use crate::compile::{flag, CompiledSdf, NO_ACCEL};
+use crate::compile::{flag, NO_ACCEL};
+use crate::field::CompiledSdf;
 use crate::op;
 use crate::scene::Scene;
 use std::collections::BTreeMap;

@@ -5,7 +5,8 @@
 //! evaluate it: the distance, and the material, at any point.
 //!
 //! ```
-//! use raymarch::compile::{CompiledSdf, Counters};
+//! use raymarch::accel::Counters;
+//! use raymarch::field::CompiledSdf;
 //! use raymarch::sdf::Sdf;
 //! use glam::Vec3;
 //!
@@ -33,6 +34,7 @@
 
 pub mod accel;
 pub mod compile;
+pub mod field;
 pub mod generate;
 pub mod geom;
 pub mod info;

@@ -5,7 +5,7 @@
 
 use glam::Vec3;
 use raymarch::accel::AccelKind;
-use raymarch::compile::Counters;
+use raymarch::accel::Counters;
 use raymarch::op::{self, Kind};
 use std::collections::BTreeSet;
 use std::path::Path;

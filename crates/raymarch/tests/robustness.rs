@@ -4,7 +4,8 @@
 //! Every test runs in well under a few seconds.
 
 use raymarch::accel::AccelKind;
-use raymarch::compile::{CompiledSdf, Limits, MAX_DEPTH};
+use raymarch::compile::{Limits, MAX_DEPTH};
+use raymarch::field::CompiledSdf;
 use raymarch::material::Material;
 use raymarch::render::film::{write_atomic, write_bytes_atomic};
 use raymarch::render::settings::{MAX_PIXELS, MAX_SAMPLES, MAX_SIDE};

@@ -7,7 +7,7 @@
 //! naive one.
 
 use super::{beyond, bounded_step, Query, UnionAccel, STACK};
-use crate::compile::{Counters, Gather, Sample};
+use super::{Children, Counters, Gather, Sample};
 use crate::geom::Aabb;
 use bytemuck::{Pod, Zeroable};
 use glam::{Vec3, Vec3A};
@@ -202,7 +202,13 @@ impl Bvh {
     }
 
     /// Offers the children that can change the result at `q.p`, nearest box first.
-    pub(super) fn query<S: Sample, G: Gather<S>>(&self, u: &UnionAccel, q: &Query, c: &mut Counters, g: &mut G) {
+    pub(super) fn query<S: Sample, G: Gather<S>, K: Children<S>>(
+        &self,
+        u: &UnionAccel,
+        q: &Query<K>,
+        c: &mut Counters,
+        g: &mut G,
+    ) {
         let p = q.p;
         let root_d = self.nodes[u.root as usize].bounds().distance(p);
         if bounded_step(root_d, q.far, u.reach, g.cutoff()) {

@@ -16,7 +16,7 @@
 //! inflated box nearest to `p` (cells are half-open, so there is one).
 
 use super::{bounded_step, Query, UnionAccel, STACK};
-use crate::compile::{Counters, Gather, Sample};
+use super::{Children, Counters, Gather, Sample};
 use crate::geom::Aabb;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
@@ -165,7 +165,13 @@ impl KdTree {
     }
 
     /// Offers the children that can change the result at `q.p`.
-    pub(super) fn query<S: Sample, G: Gather<S>>(&self, u: &UnionAccel, q: &Query, c: &mut Counters, g: &mut G) {
+    pub(super) fn query<S: Sample, G: Gather<S>, K: Children<S>>(
+        &self,
+        u: &UnionAccel,
+        q: &Query<K>,
+        c: &mut Counters,
+        g: &mut G,
+    ) {
         let p = q.p;
         let reach = u.reach;
         let root = u.bounds();

@@ -4,15 +4,16 @@
 //!
 //! # The interface
 //!
-//! [`Accels::build`] builds the chosen structure for every union and smooth
-//! union with more than [`MIN_CHILDREN`] children (nested ones included, each
-//! with its own structure) and stores its index in the node's `accel` field.
-//! [`Accels::query`] offers to a [`Gather`] the children that can change the
-//! result at `p`. Children whose box is infinite or empty (planes, infinite
+//! An accelerator knows a union only by its children's boxes and a way to
+//! evaluate a child ([`Children`]); never by op codes or nodes. The layer
+//! above (`crate::field`) adds one structure per union with more than
+//! [`MIN_CHILDREN`] children ([`Accels::add_union`]) and asks it which
+//! children to evaluate: [`Accels::query`] offers to a [`Gather`] the
+//! children that can change the result at `p`. Children whose box is infinite or empty (planes, infinite
 //! repetition) are not in the structures: they sit in a per-union "always"
 //! list and are offered first.
 //!
-//! Every structure relies on one promise of [`CompiledSdf::union_child`]: a
+//! Every structure relies on one promise of [`Children::value`]: a
 //! child's value is at least the distance from `p` to its box when `p` is
 //! outside it. So a child, a BVH node or a KD cell whose box does not hold
 //! `p` and is at or beyond [`Gather::cutoff`] can be skipped without
@@ -38,22 +39,24 @@
 //! allocates nothing: it walks with a fixed stack of [`STACK`] entries.
 
 mod bvh;
+mod gather;
 mod kdtree;
 mod naive;
 
 pub use bvh::{Bvh, BvhNode};
+pub use gather::{Blender, Counters, Gather, Nearest, Sample, BLEND_CAPACITY};
 pub use kdtree::{KdNode, KdTree};
 
-use crate::compile::{CompiledSdf, Counters, Gather, Node, Sample, NO_ACCEL};
 use crate::geom::Aabb;
-use crate::op;
-use crate::sdf::Blend;
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 
 /// Unions with more children than this get a structure; smaller ones are
 /// looped over.
 pub const MIN_CHILDREN: u32 = 8;
+
+/// "No structure": a union looped over, or a tree with no finite child.
+pub const NONE: u32 = u32::MAX;
 
 /// Depth of the traversal stacks; the builders keep every tree shallower.
 pub const STACK: usize = 64;
@@ -87,7 +90,7 @@ impl std::fmt::Display for AccelKind {
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct UnionAccel {
     /// Root of the union's tree in the pool of [`Accels::kind`], or
-    /// [`NO_ACCEL`] when no child has a finite box.
+    /// [`NONE`] when no child has a finite box.
     pub root: u32,
     /// First entry of the union's "always" list in [`Accels::always`].
     pub always_first: u32,
@@ -131,96 +134,88 @@ pub struct Accels {
 }
 
 impl Accels {
-    /// Builds `kind` over every union with enough children and records the
-    /// index in each such node's `accel` field ([`NO_ACCEL`] elsewhere).
-    pub fn build(kind: AccelKind, nodes: &mut [Node], links: &[u32]) -> Accels {
-        let mut a = Accels {
+    /// No structure yet: [`Accels::add_union`] adds one per union.
+    pub fn new(kind: AccelKind) -> Accels {
+        Accels {
             kind,
             ..Accels::default()
-        };
-        for n in nodes.iter_mut() {
-            n.accel = NO_ACCEL;
         }
-        if kind == AccelKind::Naive {
-            return a;
-        }
-        for i in 0..nodes.len() {
-            let n = nodes[i];
-            if !(n.op == op::UNION || n.op == op::SMOOTH_UNION) || n.count <= MIN_CHILDREN {
-                continue;
-            }
-            let reach = if n.op == op::SMOOTH_UNION {
-                Blend::from_code(n.params[1]).support() * n.params[0]
-            } else {
-                0.0
-            };
-            let kids = &links[n.first as usize..(n.first + n.count) as usize];
-            let boxes: Vec<Aabb> = kids.iter().map(|&c| nodes[c as usize].bounds()).collect();
-            let (finite, always): (Vec<u32>, Vec<u32>) =
-                (0..n.count).partition(|&j| boxes[j as usize].is_finite() && !boxes[j as usize].is_empty());
-            let always_first = a.always.len() as u32;
-            a.always.extend_from_slice(&always);
-            let (root, bounds) = if finite.is_empty() {
-                (NO_ACCEL, Aabb::EMPTY)
-            } else if kind == AccelKind::Bvh {
-                a.bvh.build(&boxes, &finite)
-            } else {
-                a.kdtree.build(&boxes, &finite, reach)
-            };
-            nodes[i].accel = a.unions.len() as u32;
-            a.unions.push(UnionAccel {
-                root,
-                always_first,
-                always_count: always.len() as u32,
-                reach,
-                bounds_min: [bounds.min.x, bounds.min.y, bounds.min.z, 0.0],
-                bounds_max: [bounds.max.x, bounds.max.y, bounds.max.z, 0.0],
-            });
-        }
-        a
     }
 
-    /// Offers to `g` every child of union `n` that can affect the result at
-    /// `p` (`mat` is the union's material). With `far = f32::INFINITY` the
-    /// result of `g` is exact; with a finite `far` the query may instead
-    /// report, through [`Gather::offer_bound`], a lower bound of at least
-    /// `far` on everything it skipped (see the module documentation).
+    /// Builds the structure of one union from its children's boxes, and
+    /// returns its index for [`Accels::query`]. `reach` is how far a child
+    /// still blends (`support · k` for a smooth union, 0 for a hard one).
+    /// Children whose box is infinite or empty go in the union's "always" list.
+    pub fn add_union(&mut self, boxes: &[Aabb], reach: f32) -> u32 {
+        let count = boxes.len() as u32;
+        let (finite, always): (Vec<u32>, Vec<u32>) =
+            (0..count).partition(|&j| boxes[j as usize].is_finite() && !boxes[j as usize].is_empty());
+        let always_first = self.always.len() as u32;
+        self.always.extend_from_slice(&always);
+        let (root, bounds) = if finite.is_empty() {
+            (NONE, Aabb::EMPTY)
+        } else if self.kind == AccelKind::Bvh {
+            self.bvh.build(boxes, &finite)
+        } else {
+            self.kdtree.build(boxes, &finite, reach)
+        };
+        self.unions.push(UnionAccel {
+            root,
+            always_first,
+            always_count: always.len() as u32,
+            reach,
+            bounds_min: [bounds.min.x, bounds.min.y, bounds.min.z, 0.0],
+            bounds_max: [bounds.max.x, bounds.max.y, bounds.max.z, 0.0],
+        });
+        self.unions.len() as u32 - 1
+    }
+
+    /// Offers to `g` every child of the union with structure `accel` (or
+    /// [`NONE`]: the naive loop over its `count` children) that can affect
+    /// the result at `p`. With `far = f32::INFINITY` the result of `g` is
+    /// exact; with a finite `far` the query may instead report, through
+    /// [`Gather::offer_bound`], a lower bound of at least `far` on everything
+    /// it skipped (see the module documentation).
     #[allow(clippy::too_many_arguments)]
-    pub fn query<S: Sample, G: Gather<S>>(
+    pub fn query<S: Sample, G: Gather<S>, K: Children<S>>(
         &self,
-        n: &Node,
-        scene: &CompiledSdf,
+        accel: u32,
+        kids: &K,
+        count: u32,
         p: Vec3,
-        mat: u32,
         far: f32,
         c: &mut Counters,
         g: &mut G,
     ) {
-        if n.accel == NO_ACCEL || self.kind == AccelKind::Naive {
-            return naive::query(n, scene, p, mat, c, g);
+        if accel == NONE || self.kind == AccelKind::Naive {
+            return naive::query(kids, count, c, g);
         }
-        let u = &self.unions[n.accel as usize];
-        let kids = scene.children(n);
+        let u = &self.unions[accel as usize];
         let always = u.always_first as usize..(u.always_first + u.always_count) as usize;
         for &j in &self.always[always] {
-            let (d, s) = scene.union_child::<S>(kids[j as usize], p, mat, c);
+            let (d, s) = kids.value(j, c);
             g.offer(d, j, s);
         }
-        if u.root == NO_ACCEL {
+        if u.root == NONE {
             return;
         }
-        let q = Query {
-            scene,
-            kids,
-            p,
-            mat,
-            far,
-        };
+        let q = Query { kids, p, far };
         match self.kind {
             AccelKind::Bvh => self.bvh.query(u, &q, c, g),
             _ => self.kdtree.query(u, &q, c, g),
         }
     }
+}
+
+/// The children of one union as an accelerator sees them: boxes, and values
+/// at the query point. An accelerator knows nothing else of the scene.
+pub trait Children<S> {
+    /// The box of child `j`.
+    fn child_box(&self, j: u32) -> Aabb;
+    /// Child `j`'s value and sample at the query point. The promise every
+    /// structure relies on: outside its box, the value is at least the
+    /// distance to the box.
+    fn value(&self, j: u32, c: &mut Counters) -> (f32, S);
 }
 
 /// Whether a lower bound `lo` on every child not yet offered lets a query
@@ -242,29 +237,33 @@ fn beyond(box_d: f32, cutoff: f32) -> bool {
 }
 
 /// What a tree walk needs to evaluate the children of one union at `p`.
-struct Query<'a> {
-    scene: &'a CompiledSdf,
-    kids: &'a [u32],
+struct Query<'a, K> {
+    kids: &'a K,
     p: Vec3,
-    mat: u32,
     far: f32,
 }
 
-impl Query<'_> {
+impl<K> Query<'_, K> {
     /// The box of child `j`.
     #[inline]
-    fn child_box(&self, j: u32) -> Aabb {
-        self.scene.nodes[self.kids[j as usize] as usize].bounds()
+    fn child_box<S>(&self, j: u32) -> Aabb
+    where
+        K: Children<S>,
+    {
+        self.kids.child_box(j)
     }
 
     /// Offers child `j`, whose box is `box_d` away, unless the box alone
     /// shows that it cannot change the result.
     #[inline]
-    fn offer<S: Sample, G: Gather<S>>(&self, j: u32, box_d: f32, c: &mut Counters, g: &mut G) {
+    fn offer<S: Sample, G: Gather<S>>(&self, j: u32, box_d: f32, c: &mut Counters, g: &mut G)
+    where
+        K: Children<S>,
+    {
         if beyond(box_d, g.cutoff()) {
             return;
         }
-        let (d, s) = self.scene.union_child::<S>(self.kids[j as usize], self.p, self.mat, c);
+        let (d, s) = self.kids.value(j, c);
         g.offer(d, j, s);
     }
 }

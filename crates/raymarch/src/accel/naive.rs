@@ -1,28 +1,22 @@
 //! The reference: every child of the union, offered in order. The BVH and
 //! the KD-tree are tested against it.
 
-use crate::compile::{CompiledSdf, Counters, Gather, Node, Sample};
-use glam::Vec3;
+use super::{Children, Counters, Gather, Sample};
 
-/// Offers every child of union `n` at `p`.
-pub(super) fn query<S: Sample, G: Gather<S>>(
-    n: &Node,
-    scene: &CompiledSdf,
-    p: Vec3,
-    mat: u32,
-    c: &mut Counters,
-    g: &mut G,
-) {
-    for (j, &ch) in scene.children(n).iter().enumerate() {
-        let (d, s) = scene.union_child::<S>(ch, p, mat, c);
-        g.offer(d, j as u32, s);
+/// Offers every one of the `count` children, in order.
+pub(super) fn query<S: Sample, G: Gather<S>, K: Children<S>>(kids: &K, count: u32, c: &mut Counters, g: &mut G) {
+    for j in 0..count {
+        let (d, s) = kids.value(j, c);
+        g.offer(d, j, s);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use crate::accel::AccelKind;
-    use crate::compile::{CompiledSdf, Counters, Limits};
+    use crate::accel::Counters;
+    use crate::compile::Limits;
+    use crate::field::CompiledSdf;
     use crate::material::Material;
     use crate::sdf::Sdf;
     use glam::Vec3;

@@ -2,7 +2,9 @@
 //! the [`Sdf`] builders, and the checks against the naive reference.
 
 use super::AccelKind;
-use crate::compile::{Blender, CompiledSdf, Counters, Gather, Limits, Nearest, INHERIT};
+use crate::accel::{Blender, Counters, Gather, Nearest};
+use crate::compile::{Limits, INHERIT};
+use crate::field::CompiledSdf;
 use crate::material::Material;
 use crate::op;
 use crate::sdf::shape::{Ellipsoid, Shape};
@@ -283,12 +285,12 @@ pub(crate) fn distance_far(s: &CompiledSdf, p: Vec3, far: f32, c: &mut Counters)
     match n.op {
         op::UNION => {
             let mut g = Nearest::new(());
-            s.accels.query(n, s, p, mat, far, c, &mut g);
+            s.union_query(n, p, mat, far, c, &mut g);
             g.finish().0
         }
         op::SMOOTH_UNION => {
             let mut g = Blender::new(n.params[0], Blend::from_code(n.params[1]), ());
-            s.accels.query(n, s, p, mat, far, c, &mut g);
+            s.union_query(n, p, mat, far, c, &mut g);
             g.finish().0
         }
         _ => s.distance(p, c),

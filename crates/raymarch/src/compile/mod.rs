@@ -1,22 +1,17 @@
-//! The compiled scene: the SDF tree flattened into a node array that every
-//! consumer reads (the evaluators, the accelerators, the renderers).
+//! Compilation: the SDF tree validated and flattened into a node array
+//! ([`CompiledTree`]) that every consumer reads (the evaluator, the
+//! accelerators' builder, the GPU upload). It knows nothing of the
+//! accelerators: `crate::field` builds them over the compiled tree.
 //!
 //! Nodes are plain `#[repr(C)]` records ([`Node`]), so the array can be
-//! uploaded to a GPU as it is. Children are listed in [`CompiledSdf::links`].
+//! uploaded to a GPU as it is. Children are listed in [`CompiledTree::links`].
 
-mod eval;
-mod gather;
-
-pub use eval::{Counters, Sample};
-pub use gather::{Blender, Gather, Nearest};
-
-use crate::accel::{AccelKind, Accels};
 use crate::geom::Aabb;
 use crate::material::Material;
 use crate::mesh::{SignMethod, TriMesh};
 use crate::op::{self, Exactness};
 use crate::sdf::domain::warp_lipschitz;
-use crate::sdf::ops::smin;
+use crate::sdf::ops::{smin, BLEND_CAPACITY};
 use crate::sdf::{Animation, Sdf, Transform};
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
@@ -43,7 +38,7 @@ pub struct Node {
     pub op: u32,
     /// Material set here, or [`INHERIT`].
     pub material: u32,
-    /// First child in [`CompiledSdf::links`].
+    /// First child in [`CompiledTree::links`].
     pub first: u32,
     /// Number of children.
     pub count: u32,
@@ -93,7 +88,7 @@ pub struct CompileError {
     pub message: String,
 }
 
-/// Deepest tree [`CompiledSdf::with`] accepts by default, counted in
+/// Deepest tree [`CompiledTree::new`] accepts by default, counted in
 /// [`Sdf`] nodes from the root to a leaf (every wrapper counts: transform,
 /// material, round...). Compilation and evaluation recurse once per level,
 /// so the depth is bounded to keep them far from the end of the stack; a
@@ -128,10 +123,10 @@ impl Default for Limits {
     }
 }
 
-/// The flattened SDF tree with its materials and accelerators.
+/// The flattened SDF tree with its materials, meshes and motion.
 #[derive(Clone, Debug)]
-pub struct CompiledSdf {
-    /// All nodes; [`CompiledSdf::root`] is the entry.
+pub struct CompiledTree {
+    /// All nodes; [`CompiledTree::root`] is the entry.
     pub nodes: Vec<Node>,
     /// Child lists: node `n`'s children are `links[n.first .. n.first + n.count]`.
     pub links: Vec<u32>,
@@ -139,31 +134,18 @@ pub struct CompiledSdf {
     pub root: u32,
     /// The material table; index 0 is the default material.
     pub materials: Vec<Material>,
-    /// Accelerators over the large unions.
-    pub accels: Accels,
     /// The meshes that `MESH` nodes index (each with its own triangle BVH).
     pub meshes: Vec<Arc<TriMesh>>,
-    /// The animated `TRANSFORM` nodes and their motion: [`CompiledSdf::set_time`]
+    /// The animated `TRANSFORM` nodes and their motion: [`CompiledTree::set_time`]
     /// rewrites their parameters. Their boxes hold the motion at every time.
     pub animated: Vec<(u32, Arc<Animation>)>,
     /// The time the animated nodes are set to, in seconds.
     pub time: f32,
 }
 
-impl CompiledSdf {
-    /// Compiles `sdf` with the default material only and no acceleration.
-    pub fn new(sdf: &Sdf) -> Result<CompiledSdf, CompileError> {
-        CompiledSdf::with(sdf, vec![Material::default()], AccelKind::Naive, Limits::default())
-    }
-
-    /// Compiles `sdf` with a material table (index 0 is the default) and builds
-    /// the chosen accelerator over every large union.
-    pub fn with(
-        sdf: &Sdf,
-        materials: Vec<Material>,
-        accel: AccelKind,
-        limits: Limits,
-    ) -> Result<CompiledSdf, CompileError> {
+impl CompiledTree {
+    /// Compiles `sdf` with a material table (index 0 is the default).
+    pub fn new(sdf: &Sdf, materials: Vec<Material>, limits: Limits) -> Result<CompiledTree, CompileError> {
         let mut c = Compiler {
             nodes: Vec::new(),
             links: Vec::new(),
@@ -175,23 +157,15 @@ impl CompiledSdf {
             animated: Vec::new(),
         };
         let root = c.compile(sdf, &mut String::new())?;
-        let mut out = CompiledSdf {
+        Ok(CompiledTree {
             nodes: c.nodes,
             links: c.links,
             root,
             materials,
-            accels: Accels::default(),
             meshes: c.meshes,
             animated: c.animated,
             time: 0.0,
-        };
-        out.build_accels(accel);
-        Ok(out)
-    }
-
-    /// (Re)builds the accelerators of every large union with `kind`.
-    pub fn build_accels(&mut self, kind: AccelKind) {
-        self.accels = Accels::build(kind, &mut self.nodes, &self.links);
+        })
     }
 
     /// Poses every animated node at time `t` (seconds): only their
@@ -236,7 +210,7 @@ impl CompiledSdf {
     /// (each repeated axis evaluates its child in two cells). What the fuzz
     /// target and its corpus replay use to skip rendering merely slow scenes.
     pub fn query_cost(&self) -> u64 {
-        fn cost(sdf: &CompiledSdf, i: u32, cells: u64) -> u64 {
+        fn cost(sdf: &CompiledTree, i: u32, cells: u64) -> u64 {
             let n = &sdf.nodes[i as usize];
             let cells = if n.op == op::REPEAT {
                 let repeated = (0..3).filter(|&a| n.params[a] > 0.0 && n.params[3 + a] != 1.0).count();
@@ -281,12 +255,12 @@ fn err(path: &str, field: &str, message: impl Into<String>) -> CompileError {
 }
 
 /// The most the smooth union of `n` children (the sorted fold of [`smin`]
-/// over at most [`gather::BLEND_CAPACITY`] of them) lies below its nearest
+/// over at most [`BLEND_CAPACITY`] of them) lies below its nearest
 /// child. Each blend lowers less the lower the running value already is, so
 /// the worst case is every child at the same value: fold that case.
 fn smooth_union_depth(k: f32, blend: crate::sdf::Blend, n: usize) -> f32 {
     let mut d = 0.0f32;
-    for _ in 1..n.min(gather::BLEND_CAPACITY) {
+    for _ in 1..n.min(BLEND_CAPACITY) {
         d = smin(d, 0.0, k, blend).0;
     }
     -d

@@ -128,7 +128,7 @@ impl Film {
                 let n = self.normal[p.y() * w + p.x()];
                 (n.x, n.y, n.z)
             });
-            Image::from_channels((w, self.height as usize), px)
+            Image::from_encoded_channels((w, self.height as usize), exr_encoding(), px)
                 .write()
                 .to_file(tmp)?;
             Ok(())
@@ -142,11 +142,21 @@ impl Film {
             let px = SpecificChannels::build()
                 .with_channel(channel)
                 .with_pixel_fn(|p: Vec2<usize>| (f(p.y() * w + p.x()),));
-            Image::from_channels((w, self.height as usize), px)
+            Image::from_encoded_channels((w, self.height as usize), exr_encoding(), px)
                 .write()
                 .to_file(tmp)?;
             Ok(())
         })
+    }
+}
+
+/// The EXR encoding: exr's fast lossless compression, with the blocks in
+/// increasing order so that the same film always gives the same bytes (with
+/// `Unspecified`, parallel compression writes them as they finish).
+fn exr_encoding() -> exr::prelude::Encoding {
+    exr::prelude::Encoding {
+        line_order: exr::prelude::LineOrder::Increasing,
+        ..exr::prelude::Encoding::FAST_LOSSLESS
     }
 }
 

@@ -2,7 +2,8 @@
 //! optional over-relaxation (Keinert et al. 2014, "Enhanced Sphere Tracing").
 
 use super::camera::Ray;
-use crate::compile::{CompiledSdf, Counters};
+use crate::accel::Counters;
+use crate::field::CompiledSdf;
 use crate::geom::Aabb;
 
 /// Where a ray stopped.

@@ -19,9 +19,9 @@ pub use light::{Environment, Light};
 pub use march::{Footprint, Hit, Marcher};
 pub use settings::RenderSettings;
 
-use crate::compile::{CompiledSdf, Counters};
+use crate::accel::Counters;
+use crate::field::CompiledSdf;
 pub use crate::material::Material;
-use crate::scene::Scene;
 use glam::Vec3;
 use serde::Serialize;
 use std::sync::atomic::AtomicBool;
@@ -158,6 +158,19 @@ impl Clock {
     }
 }
 
+/// What the renderer reads of a scene besides its compiled SDF: the camera,
+/// the lights and the environment. A loaded [`crate::scene::Scene`] gives
+/// one (`&scene` converts), so `render` never needs the scene description.
+#[derive(Clone, Copy, Debug)]
+pub struct Stage<'a> {
+    /// The camera.
+    pub camera: &'a Camera,
+    /// The lights.
+    pub lights: &'a [Light],
+    /// Sky, ambient light and fog.
+    pub environment: &'a Environment,
+}
+
 /// Per-render constants shared by every pixel.
 pub(crate) struct Integrator<'a> {
     sdf: &'a CompiledSdf,
@@ -180,14 +193,14 @@ pub(crate) struct PixelOut {
 }
 
 impl<'a> Integrator<'a> {
-    fn new(scene: &'a Scene, sdf: &'a CompiledSdf, settings: &RenderSettings, timing: bool) -> Integrator<'a> {
-        let (angle, size) = scene.camera.pixel_footprint(settings.height);
+    fn new(stage: Stage<'a>, sdf: &'a CompiledSdf, settings: &RenderSettings, timing: bool) -> Integrator<'a> {
+        let (angle, size) = stage.camera.pixel_footprint(settings.height);
         Integrator {
             sdf,
-            camera: scene.camera,
-            frame: scene.camera.frame(),
-            lights: &scene.lights,
-            env: scene.environment,
+            camera: *stage.camera,
+            frame: stage.camera.frame(),
+            lights: stage.lights,
+            env: *stage.environment,
             settings: *settings,
             footprint: Footprint {
                 angle: angle * settings.hit_scale,
@@ -318,17 +331,19 @@ impl<'a> Integrator<'a> {
     }
 }
 
-/// Renders `scene` (compiled as `sdf`) with `settings`.
-pub fn render(
-    scene: &Scene,
-    sdf: &CompiledSdf,
+/// Renders the scene compiled as `sdf`, seen and lit as `stage` says (a
+/// `&Scene` will do), with `settings`.
+pub fn render<'a>(
+    stage: impl Into<Stage<'a>>,
+    sdf: &'a CompiledSdf,
     settings: &RenderSettings,
     opts: &RenderOptions,
 ) -> Result<(Film, RenderStats), RenderError> {
     settings.validate().map_err(|(f, m)| RenderError::Settings(f, m))?;
-    scene.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
+    let stage = stage.into();
+    stage.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
     let start = Instant::now();
-    let integrator = Integrator::new(scene, sdf, settings, opts.timing);
+    let integrator = Integrator::new(stage, sdf, settings, opts.timing);
     let (film, mut stats, threads) = tiles::render_tiles(&integrator, settings.width, settings.height, opts)?;
     stats.width = settings.width;
     stats.height = settings.height;

@@ -1,7 +1,8 @@
 //! Shading: normals, soft shadows, ambient occlusion, a GGX BRDF, fog and
 //! tone mapping.
 
-use crate::compile::{CompiledSdf, Counters};
+use crate::accel::Counters;
+use crate::field::CompiledSdf;
 use crate::material::Material;
 use glam::Vec3;
 use std::f32::consts::PI;

@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::accel::AccelKind;
+use crate::scene::Scene;
 use crate::sdf::{Sdf, Transform};
 use glam::{Quat, Vec3};
 
@@ -362,7 +363,7 @@ fn over_relaxation_keeps_the_depth() {
 
 #[test]
 fn a_lipschitz_bound_above_one_scales_the_step() {
-    let sdf = crate::compile::CompiledSdf::new(&Sdf::sphere(1.0)).unwrap();
+    let sdf = crate::field::CompiledSdf::new(&Sdf::sphere(1.0)).unwrap();
     let mut m = Marcher::new(&sdf, 64, 10.0, 1.0);
     assert_eq!(m.step_scale, 1.0);
     // A field claiming L = 2 must step half as far: twice the steps to reach the sphere head-on.

@@ -52,7 +52,8 @@ pub use numbers::{MAX_MAGNITUDE, MIN_SIZE, SIZE_KEYS};
 pub use schema::schema;
 
 use crate::accel::AccelKind;
-use crate::compile::{CompileError, CompiledSdf, Limits};
+use crate::compile::{CompileError, Limits};
+use crate::field::CompiledSdf;
 use crate::material::Material;
 use crate::render::{Camera, Environment, Light, RenderSettings};
 use crate::sdf::Sdf;
@@ -132,6 +133,16 @@ impl Scene {
     /// or non-manifold meshes (rendered unsigned).
     pub fn warnings(&self) -> Vec<String> {
         self.meshes().iter().flat_map(|m| m.warnings()).collect()
+    }
+}
+
+impl<'a> From<&'a Scene> for crate::render::Stage<'a> {
+    fn from(s: &'a Scene) -> Self {
+        crate::render::Stage {
+            camera: &s.camera,
+            lights: &s.lights,
+            environment: &s.environment,
+        }
     }
 }
 

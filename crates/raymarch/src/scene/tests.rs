@@ -2,7 +2,7 @@
 //! the schema and the limits. Tolerances: 1e-5 on unit-sized values.
 
 use super::*;
-use crate::compile::Counters;
+use crate::accel::Counters;
 use crate::sdf::{Shape, Transform};
 use glam::{Quat, Vec3};
 

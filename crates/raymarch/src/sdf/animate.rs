@@ -13,7 +13,7 @@
 //!
 //! A scene is compiled once: the node's box is swept over the whole motion
 //! ([`Animation::sweep`]), so accelerators built on it stay valid at every
-//! time, and [`crate::compile::CompiledSdf::set_time`] only rewrites the
+//! time, and [`crate::field::CompiledSdf::set_time`] only rewrites the
 //! parameters of the animated transform nodes.
 
 use super::transform::Transform;

@@ -74,7 +74,7 @@ pub enum Sdf {
     /// Scale, rotate, translate.
     Transform(Transform, Box<Sdf>),
     /// A transform that changes with time (keyframes, spin, bob); its
-    /// compiled node is updated by [`crate::compile::CompiledSdf::set_time`].
+    /// compiled node is updated by [`crate::field::CompiledSdf::set_time`].
     Animate(std::sync::Arc<Animation>, Box<Sdf>),
     /// Inflate by `r` (rounds edges).
     Round(f32, Box<Sdf>),

@@ -46,6 +46,10 @@ impl Blend {
     }
 }
 
+/// Most children an n-ary smooth union blends at one point: the nearest
+/// this many within the blend's support are folded, the rest dropped.
+pub const BLEND_CAPACITY: usize = 24;
+
 /// Smooth minimum of `a` and `b` with radius `k`: (distance, weight of `b`).
 // iq smin, normalized polynomial with blend factor: h = 1 - min(|a-b|/(4k),1); w = h^2; (min - w k, w/2 or 1 - w/2)
 #[inline]

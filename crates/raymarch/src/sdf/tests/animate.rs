@@ -3,7 +3,7 @@
 //! Tolerances: 1e-4 on unit-sized positions and distances.
 
 use crate::accel::AccelKind;
-use crate::compile::Counters;
+use crate::accel::Counters;
 use crate::scene::parse;
 use crate::sdf::animate::{Bob, Keyframe, Spin};
 use crate::sdf::{Animation, Sdf, Transform};
@@ -15,7 +15,7 @@ fn scene(root: &str) -> String {
     format!("{{{CAMERA}, \"root\": {root}}}")
 }
 
-fn dist(sdf: &crate::compile::CompiledSdf, p: Vec3) -> f32 {
+fn dist(sdf: &crate::field::CompiledSdf, p: Vec3) -> f32 {
     sdf.distance(p, &mut Counters::default())
 }
 
@@ -184,7 +184,7 @@ fn swept_bounds_hold_the_surface_at_every_sampled_time() {
         },
     ];
     for (n, a) in cases.into_iter().enumerate() {
-        let sdf = crate::compile::CompiledSdf::new(&Sdf::cuboid(h).animate(a.clone())).unwrap();
+        let sdf = crate::field::CompiledSdf::new(&Sdf::cuboid(h).animate(a.clone())).unwrap();
         let b = sdf.bounds();
         for k in 0..=400 {
             let t = -1.0 + k as f32 * 0.0125;
@@ -298,6 +298,6 @@ fn programmatic_nan_times_are_refused_by_the_compiler() {
         }],
         ..Animation::still(Transform::default())
     };
-    let e = crate::compile::CompiledSdf::new(&Sdf::sphere(1.0).animate(a)).unwrap_err();
+    let e = crate::field::CompiledSdf::new(&Sdf::sphere(1.0).animate(a)).unwrap_err();
     assert!(e.to_string().contains("animate.keyframes[0].time"), "{e}");
 }

@@ -18,7 +18,8 @@ mod transforms;
 mod truth;
 mod validation;
 
-use crate::compile::{CompiledSdf, Counters};
+use crate::accel::Counters;
+use crate::field::CompiledSdf;
 use crate::geom::Aabb;
 use crate::sdf::shape::*;
 use crate::sdf::{Blend, Sdf, Shape, Transform};

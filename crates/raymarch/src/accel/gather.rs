@@ -8,8 +8,58 @@
 //! than the exact value. A bound at or above [`Gather::cutoff`] changes
 //! nothing, so exact pruning is the special case of a bound that is too far.
 
-use super::Sample;
+use crate::material::Material;
+pub use crate::sdf::ops::BLEND_CAPACITY;
 use crate::sdf::ops::{smin, Blend};
+
+/// What an evaluation carries besides the distance. `()` for the marching
+/// loop (distance only, no cost), [`Material`] at the hit point.
+pub trait Sample: Copy {
+    /// The sample of a primitive with material `id` of the table `materials`.
+    fn leaf(materials: &[Material], id: u32) -> Self;
+    /// Blend: `t = 0` keeps `self`, `t = 1` gives `o`.
+    fn mix(self, o: Self, t: f32) -> Self;
+}
+
+impl Sample for () {
+    #[inline(always)]
+    fn leaf(_: &[Material], _: u32) -> Self {}
+    #[inline(always)]
+    fn mix(self, _: Self, _: f32) -> Self {}
+}
+
+impl Sample for Material {
+    #[inline]
+    fn leaf(materials: &[Material], id: u32) -> Self {
+        materials[id as usize]
+    }
+    #[inline]
+    fn mix(self, o: Self, t: f32) -> Self {
+        if t <= 0.0 {
+            self
+        } else if t >= 1.0 {
+            o
+        } else {
+            Material::mix(&self, &o, t)
+        }
+    }
+}
+
+/// Work counters, summed over queries.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Primitive distance evaluations.
+    pub evals: u64,
+    /// Accelerator nodes (BVH nodes, KD cells) visited.
+    pub visits: u64,
+}
+
+impl std::ops::AddAssign for Counters {
+    fn add_assign(&mut self, o: Counters) {
+        self.evals += o.evals;
+        self.visits += o.visits;
+    }
+}
 
 /// Collects children's (distance, index, sample) and combines them.
 pub trait Gather<S: Sample> {
@@ -67,9 +117,6 @@ impl<S: Sample> Gather<S> for Nearest<S> {
         (self.d.min(self.bound), self.s)
     }
 }
-
-/// Most children blended at one point; beyond it the nearest are kept.
-pub const BLEND_CAPACITY: usize = 24;
 
 /// Smooth union of many children: the children within the blend's support
 /// of the nearest, sorted by (distance, index), folded with [`smin`].

@@ -1,63 +1,16 @@
 //! Evaluation of the compiled tree: the distance, and optionally the
 //! material, at a point.
 
-use super::gather::{Blender, Gather, Nearest};
-use super::{flag, CompiledSdf, Node, INHERIT, NO_ACCEL};
+use super::CompiledSdf;
+use crate::accel::{Blender, Children, Counters, Gather, Nearest, Sample};
+use crate::compile::{flag, Node, INHERIT};
+use crate::geom::Aabb;
 use crate::material::Material;
 use crate::op;
 use crate::sdf::domain;
 use crate::sdf::ops::{self, Blend};
 use crate::sdf::shape;
 use glam::{Quat, Vec3};
-
-/// What an evaluation carries besides the distance. `()` for the marching
-/// loop (distance only, no cost), [`Material`] at the hit point.
-pub trait Sample: Copy {
-    /// The sample of a primitive with material `id`.
-    fn leaf(scene: &CompiledSdf, id: u32) -> Self;
-    /// Blend: `t = 0` keeps `self`, `t = 1` gives `o`.
-    fn mix(self, o: Self, t: f32) -> Self;
-}
-
-impl Sample for () {
-    #[inline(always)]
-    fn leaf(_: &CompiledSdf, _: u32) -> Self {}
-    #[inline(always)]
-    fn mix(self, _: Self, _: f32) -> Self {}
-}
-
-impl Sample for Material {
-    #[inline]
-    fn leaf(scene: &CompiledSdf, id: u32) -> Self {
-        scene.materials[id as usize]
-    }
-    #[inline]
-    fn mix(self, o: Self, t: f32) -> Self {
-        if t <= 0.0 {
-            self
-        } else if t >= 1.0 {
-            o
-        } else {
-            Material::mix(&self, &o, t)
-        }
-    }
-}
-
-/// Work counters, summed over queries.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Counters {
-    /// Primitive distance evaluations.
-    pub evals: u64,
-    /// Accelerator nodes (BVH nodes, KD cells) visited.
-    pub visits: u64,
-}
-
-impl std::ops::AddAssign for Counters {
-    fn add_assign(&mut self, o: Counters) {
-        self.evals += o.evals;
-        self.visits += o.visits;
-    }
-}
 
 impl CompiledSdf {
     /// Distance at `p`.
@@ -77,9 +30,9 @@ impl CompiledSdf {
         let mat = if n.material != INHERIT { n.material } else { mat };
         let k = &n.params;
         match n.op {
-            op::UNION => self.union::<S, _>(n, p, mat, c, Nearest::new(S::leaf(self, mat))),
+            op::UNION => self.union::<S, _>(n, p, mat, c, Nearest::new(S::leaf(&self.materials, mat))),
             op::SMOOTH_UNION => {
-                let g = Blender::new(k[0], Blend::from_code(k[1]), S::leaf(self, mat));
+                let g = Blender::new(k[0], Blend::from_code(k[1]), S::leaf(&self.materials, mat));
                 self.union::<S, _>(n, p, mat, c, g)
             }
             op::INTERSECT | op::SUBTRACT | op::XOR | op::SMOOTH_INTERSECT | op::SMOOTH_SUBTRACT => {
@@ -137,7 +90,7 @@ impl CompiledSdf {
                 let child = self.links[n.first as usize];
                 let center = self.nodes[child as usize].bounds().center();
                 let (cells, m) = domain::repeat_cells(p, spacing, count, center);
-                let mut g = Nearest::new(S::leaf(self, mat));
+                let mut g = Nearest::new(S::leaf(&self.materials, mat));
                 for (j, q) in cells[..m].iter().enumerate() {
                     let (d, s) = self.eval::<S>(child, *q, mat, c);
                     g.offer(d, j as u32, s);
@@ -160,11 +113,11 @@ impl CompiledSdf {
             }
             op::MESH => {
                 c.evals += 1;
-                (self.meshes[k[0] as usize].distance(p), S::leaf(self, mat))
+                (self.meshes[k[0] as usize].distance(p), S::leaf(&self.materials, mat))
             }
             code => {
                 c.evals += 1;
-                (shape::eval(code, k, p), S::leaf(self, mat))
+                (shape::eval(code, k, p), S::leaf(&self.materials, mat))
             }
         }
     }
@@ -186,14 +139,46 @@ impl CompiledSdf {
     }
 
     fn union<S: Sample, G: Gather<S>>(&self, n: &Node, p: Vec3, mat: u32, c: &mut Counters, mut g: G) -> (f32, S) {
-        if n.accel != NO_ACCEL {
-            self.accels.query(n, self, p, mat, f32::INFINITY, c, &mut g);
-        } else {
-            for (j, &ch) in self.children(n).iter().enumerate() {
-                let (d, s) = self.union_child::<S>(ch, p, mat, c);
-                g.offer(d, j as u32, s);
-            }
-        }
+        self.union_query(n, p, mat, f32::INFINITY, c, &mut g);
         g.finish()
+    }
+
+    /// Offers to `g` the children of union `n` that can change its value at
+    /// `p`, through its accelerator (see [`Accels::query`](crate::accel::Accels::query) for `far`).
+    pub fn union_query<S: Sample, G: Gather<S>>(
+        &self,
+        n: &Node,
+        p: Vec3,
+        mat: u32,
+        far: f32,
+        c: &mut Counters,
+        g: &mut G,
+    ) {
+        let kids = UnionChildren {
+            sdf: self,
+            kids: self.children(n),
+            p,
+            mat,
+        };
+        self.accels.query(n.accel, &kids, n.count, p, far, c, g);
+    }
+}
+
+/// The children of one union at one point, as the accelerators see them.
+struct UnionChildren<'a> {
+    sdf: &'a CompiledSdf,
+    kids: &'a [u32],
+    p: Vec3,
+    mat: u32,
+}
+
+impl<S: Sample> Children<S> for UnionChildren<'_> {
+    #[inline]
+    fn child_box(&self, j: u32) -> Aabb {
+        self.sdf.nodes[self.kids[j as usize] as usize].bounds()
+    }
+    #[inline]
+    fn value(&self, j: u32, c: &mut Counters) -> (f32, S) {
+        self.sdf.union_child::<S>(self.kids[j as usize], self.p, self.mat, c)
     }
 }

@@ -1,0 +1,97 @@
+//! The scene's field: a compiled tree with its accelerators, answering "the
+//! distance, and the material, at p". This is the layer above both
+//! [`crate::compile`] (which knows nothing of accelerators) and
+//! [`crate::accel`] (which knows only child boxes and a way to evaluate a
+//! child): it finds the large unions, builds a structure over each from its
+//! children's boxes, and evaluates the tree, asking the structures which
+//! children to visit.
+
+mod eval;
+
+use crate::accel::{self, AccelKind, Accels, MIN_CHILDREN};
+use crate::compile::{CompileError, CompiledTree, Limits, NO_ACCEL};
+use crate::material::Material;
+use crate::op;
+use crate::sdf::{Blend, Sdf};
+use std::ops::{Deref, DerefMut};
+
+// The node format's "no accelerator" is the accelerators' "none".
+const _: () = assert!(NO_ACCEL == accel::NONE);
+
+/// A compiled tree and the accelerators over its large unions. It reads as
+/// its [`CompiledTree`] (nodes, links, materials, meshes).
+#[derive(Clone, Debug)]
+pub struct CompiledSdf {
+    /// The compiled tree.
+    pub tree: CompiledTree,
+    /// Accelerators over the large unions (their indices are in the nodes' `accel`).
+    pub accels: Accels,
+}
+
+impl Deref for CompiledSdf {
+    type Target = CompiledTree;
+    fn deref(&self) -> &CompiledTree {
+        &self.tree
+    }
+}
+
+impl DerefMut for CompiledSdf {
+    fn deref_mut(&mut self) -> &mut CompiledTree {
+        &mut self.tree
+    }
+}
+
+impl CompiledSdf {
+    /// Compiles `sdf` with the default material only and no acceleration.
+    pub fn new(sdf: &Sdf) -> Result<CompiledSdf, CompileError> {
+        CompiledSdf::with(sdf, vec![Material::default()], AccelKind::Naive, Limits::default())
+    }
+
+    /// Compiles `sdf` with a material table (index 0 is the default) and builds
+    /// the chosen accelerator over every large union.
+    pub fn with(
+        sdf: &Sdf,
+        materials: Vec<Material>,
+        accel: AccelKind,
+        limits: Limits,
+    ) -> Result<CompiledSdf, CompileError> {
+        Ok(CompiledSdf::build(CompiledTree::new(sdf, materials, limits)?, accel))
+    }
+
+    /// Builds the accelerators of `kind` over an already compiled tree.
+    pub fn build(tree: CompiledTree, kind: AccelKind) -> CompiledSdf {
+        let mut out = CompiledSdf {
+            tree,
+            accels: Accels::new(kind),
+        };
+        out.build_accels(kind);
+        out
+    }
+
+    /// (Re)builds the accelerators of every union and smooth union with more
+    /// than [`MIN_CHILDREN`] children with `kind`.
+    pub fn build_accels(&mut self, kind: AccelKind) {
+        let mut accels = Accels::new(kind);
+        let tree = &mut self.tree;
+        for i in 0..tree.nodes.len() {
+            let n = tree.nodes[i];
+            tree.nodes[i].accel = NO_ACCEL;
+            let union = n.op == op::UNION || n.op == op::SMOOTH_UNION;
+            if kind == AccelKind::Naive || !union || n.count <= MIN_CHILDREN {
+                continue;
+            }
+            let reach = if n.op == op::SMOOTH_UNION {
+                Blend::from_code(n.params[1]).support() * n.params[0]
+            } else {
+                0.0
+            };
+            let boxes: Vec<_> = tree
+                .children(&n)
+                .iter()
+                .map(|&c| tree.nodes[c as usize].bounds())
+                .collect();
+            tree.nodes[i].accel = accels.add_union(&boxes, reach);
+        }
+        self.accels = accels;
+    }
+}
