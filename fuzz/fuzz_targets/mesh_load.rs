@@ -57,7 +57,7 @@ fn check(m: TriMesh) {
     // The compiled scene evaluates the same distance.
     let expected = m.distance(c);
     let sdf =
-        raymarch::compile::CompiledSdf::new(&raymarch::sdf::Sdf::mesh(Arc::new(m))).expect("a loaded mesh compiles");
+        raymarch::field::CompiledSdf::new(&raymarch::sdf::Sdf::mesh(Arc::new(m))).expect("a loaded mesh compiles");
     let d = sdf.distance(c, &mut Default::default());
     assert_eq!(d, expected, "compiled distance at {c}");
 }

@@ -15,7 +15,7 @@
 //! `cargo run --release -- [WIDTH HEIGHT RUNS]` (default 320 180 5) writes
 //! `results.json`, `results.md` and `depth.png` (raymarch | saft | difference).
 
-use raymarch::compile::Counters;
+use raymarch::accel::Counters;
 use raymarch::render::{self, Footprint, Marcher, Ray, RenderOptions};
 use saft::sphere_tracing::{trace, Options};
 use saft::{Graph, NodeId};
