@@ -11,12 +11,12 @@
 
 use libfuzzer_sys::fuzz_target;
 use raymarch::glam::Vec3;
-use raymarch::mesh::{Limits, MeshError, TriMesh, MAX_COORDINATE};
+use raymarch::mesh::{MeshLimits, MeshError, TriMesh, MAX_COORDINATE};
 use std::sync::Arc;
 
 /// Smaller than the real limits, so that an input that instances a mesh
 /// many times reaches the limit (and its error) quickly.
-const LIMITS: Limits = Limits {
+const LIMITS: MeshLimits = MeshLimits {
     triangles: 100_000,
     vertices: 300_000,
     file_bytes: 1 << 20,

@@ -3,7 +3,7 @@
 //!
 //! A backend gets each compiled scene once ([`Backend::prepare`], where the
 //! GPU backend uploads its buffers) and then renders frames of it
-//! ([`Backend::frame`]), reporting what it did as a [`Frame`]. Counts a
+//! ([`Backend::frame`]), reporting what it did as a [`BenchFrame`]. Counts a
 //! backend cannot measure stay zero.
 
 use crate::BenchError;
@@ -27,7 +27,7 @@ pub struct Job<'a> {
 
 /// What one timed frame did.
 #[derive(Clone, Debug, Default)]
-pub struct Frame {
+pub struct BenchFrame {
     /// Rays, steps, evaluations, time by phase; `wall_seconds` is the frame time.
     pub stats: RenderStats,
     /// The frame as the device's timestamps measure it (GPU adapters with timestamp queries).
@@ -50,7 +50,7 @@ pub trait Backend {
     /// backend cannot render is [`BenchError::Unsupported`]: the case is skipped.
     fn prepare(&mut self, job: &Job) -> Result<f64, BenchError>;
     /// Renders one frame of the prepared scene.
-    fn frame(&mut self, job: &Job) -> Result<Frame, BenchError>;
+    fn frame(&mut self, job: &Job) -> Result<BenchFrame, BenchError>;
 }
 
 /// The backends the command line accepts.
@@ -153,7 +153,7 @@ impl Backend for CpuBackend {
         Ok(0.0)
     }
 
-    fn frame(&mut self, job: &Job) -> Result<Frame, BenchError> {
+    fn frame(&mut self, job: &Job) -> Result<BenchFrame, BenchError> {
         let opts = RenderOptions {
             threads: job.threads,
             aovs: false,
@@ -161,7 +161,7 @@ impl Backend for CpuBackend {
             ..Default::default()
         };
         render::render(job.scene, job.sdf, job.settings, &opts)
-            .map(|(_, stats)| Frame {
+            .map(|(_, stats)| BenchFrame {
                 stats,
                 device_seconds: None,
             })
@@ -215,13 +215,13 @@ impl Backend for GpuBackend {
         Ok(seconds)
     }
 
-    fn frame(&mut self, job: &Job) -> Result<Frame, BenchError> {
+    fn frame(&mut self, job: &Job) -> Result<BenchFrame, BenchError> {
         let s = self
             .scene
             .as_ref()
             .ok_or_else(|| BenchError::Render("frame before prepare".into()))?;
         let (wall, device) = self.gpu.time_frame(s).map_err(|e| BenchError::Render(e.to_string()))?;
-        Ok(Frame {
+        Ok(BenchFrame {
             stats: RenderStats {
                 width: job.settings.width,
                 height: job.settings.height,

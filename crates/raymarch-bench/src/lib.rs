@@ -44,7 +44,7 @@ pub mod results;
 mod run;
 pub mod spec;
 
-pub use backend::{Backend, BackendKind, CpuBackend, Frame, GpuBackend, Job};
+pub use backend::{Backend, BackendKind, BenchFrame, CpuBackend, GpuBackend, Job};
 pub use machine::Machine;
 pub use results::{Case, Counts, PhasesMs, Results, Skipped, Summary};
 pub use run::{object_count, run, run_on, BenchConfig, Progress, DEFAULT_SIZE};

@@ -6,7 +6,7 @@ use crate::results::{Case, Counts, PhasesMs, Results, RunSettings, Skipped, Summ
 use crate::spec::SceneSpec;
 use crate::BenchError;
 use raymarch::accel::AccelKind;
-use raymarch::compile::Limits;
+use raymarch::compile::CompileLimits;
 use raymarch::field::CompiledSdf;
 use raymarch::render::{Phases, RenderStats};
 use std::path::Path;
@@ -158,7 +158,7 @@ pub fn run_on(
                 &loaded.scene.root,
                 loaded.scene.materials.clone(),
                 AccelKind::Naive,
-                Limits::default(),
+                CompileLimits::default(),
             )
             .map_err(|e| BenchError::Scene(spec.to_string(), format!("root.{e}")))?;
             let compile = t.elapsed().as_secs_f64();

@@ -71,7 +71,7 @@ pub const MESH_STACK: u32 = 32;
 
 /// The `meshes` buffer, in 16-byte units: one header per mesh (first BVH
 /// node, first triangle, first pseudo-normal record, 1 when signed), then
-/// each mesh's [`raymarch::mesh::BvhNode`]s, [`raymarch::mesh::Triangle`]s
+/// each mesh's [`raymarch::mesh::MeshBvhNode`]s, [`raymarch::mesh::Triangle`]s
 /// and [`raymarch::mesh::PseudoNormals`] byte for byte.
 pub fn mesh_buffer(sdf: &CompiledSdf) -> Vec<u8> {
     let unit = |bytes: usize| (bytes / 16) as u32;

@@ -16,7 +16,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use glam::{Quat, Vec3};
 use raymarch::accel::AccelKind;
 use raymarch::accel::Counters;
-use raymarch::compile::Limits;
+use raymarch::compile::CompileLimits;
 use raymarch::field::CompiledSdf;
 use raymarch::material::Material;
 use raymarch::mesh::TriMesh;
@@ -77,7 +77,7 @@ fn scene(n: usize) -> Sdf {
 }
 
 fn compile(sdf: &Sdf, kind: AccelKind) -> CompiledSdf {
-    CompiledSdf::with(sdf, vec![Material::default()], kind, Limits::default()).unwrap()
+    CompiledSdf::with(sdf, vec![Material::default()], kind, CompileLimits::default()).unwrap()
 }
 
 fn build(c: &mut Criterion) {

@@ -134,7 +134,7 @@ fn the_scenes_of_the_scene_render_corpus_and_its_crashes_render() {
 }
 
 /// The limits the `mesh_load` target loads under.
-const MESH_LIMITS: raymarch::mesh::Limits = raymarch::mesh::Limits {
+const MESH_LIMITS: raymarch::mesh::MeshLimits = raymarch::mesh::MeshLimits {
     triangles: 100_000,
     vertices: 300_000,
     file_bytes: 1 << 20,
@@ -207,7 +207,7 @@ fn every_mesh_seed_loads_with_its_own_loader() {
             continue;
         };
         let data = std::fs::read(&p).unwrap();
-        let limits = raymarch::mesh::Limits::default();
+        let limits = raymarch::mesh::MeshLimits::default();
         let r = if stem.ends_with(".obj") {
             raymarch::mesh::TriMesh::from_obj_bytes(&data, stem, &limits)
         } else {

@@ -4,7 +4,7 @@
 //! exponentially, and OBJ files with bad numbers. Each must be a clear
 //! error, quickly, without a panic or a large allocation.
 
-use raymarch::mesh::{Limits, TriMesh, MAX_FILE_BYTES, MAX_TRIANGLES, MAX_VERTICES};
+use raymarch::mesh::{MeshLimits, TriMesh, MAX_FILE_BYTES, MAX_TRIANGLES, MAX_VERTICES};
 use serde_json::{json, Value};
 use std::time::Instant;
 
@@ -39,7 +39,7 @@ fn tetra() -> Value {
     })
 }
 
-fn load(doc: &Value, limits: &Limits) -> Result<TriMesh, String> {
+fn load(doc: &Value, limits: &MeshLimits) -> Result<TriMesh, String> {
     let bytes = serde_json::to_vec(doc).unwrap();
     TriMesh::from_gltf_bytes(&bytes, "t.gltf", limits).map_err(|e| e.to_string())
 }
@@ -47,7 +47,7 @@ fn load(doc: &Value, limits: &Limits) -> Result<TriMesh, String> {
 /// The error for `doc`, which must come quickly.
 fn error(doc: &Value) -> String {
     let start = Instant::now();
-    let e = load(doc, &Limits::default()).expect_err("loads");
+    let e = load(doc, &MeshLimits::default()).expect_err("loads");
     assert!(start.elapsed().as_secs_f64() < 2.0, "{e}: took {:?}", start.elapsed());
     e
 }
@@ -67,14 +67,14 @@ fn with(mut doc: Value, pointer: &str, value: Value) -> Value {
 
 #[test]
 fn the_valid_tetrahedron_loads() {
-    let m = load(&tetra(), &Limits::default()).unwrap();
+    let m = load(&tetra(), &MeshLimits::default()).unwrap();
     assert_eq!((m.triangle_count(), m.vertex_count()), (4, 4));
     assert!(m.distance(glam::Vec3::splat(0.1)) < 0.0);
 }
 
 #[test]
 fn the_default_limits_are_the_documented_constants() {
-    let l = Limits::default();
+    let l = MeshLimits::default();
     assert_eq!(
         (l.triangles, l.vertices, l.file_bytes),
         (MAX_TRIANGLES, MAX_VERTICES, MAX_FILE_BYTES)
@@ -211,19 +211,19 @@ fn instancing_is_bounded_by_the_limits() {
         "/scenes/0/nodes",
         json!((0..1000).collect::<Vec<_>>()),
     );
-    let m = load(&doc, &Limits::default()).unwrap();
+    let m = load(&doc, &MeshLimits::default()).unwrap();
     assert_eq!(m.triangle_count(), 4000);
-    let small = Limits {
+    let small = MeshLimits {
         triangles: 3999,
-        ..Limits::default()
+        ..MeshLimits::default()
     };
     assert_eq!(
         load(&doc, &small).unwrap_err(),
         "t.gltf: mesh 0 primitive 0: more than 30000000 vertices or 3999 triangles, the limits for a mesh"
     );
-    let small = Limits {
+    let small = MeshLimits {
         vertices: 100,
-        ..Limits::default()
+        ..MeshLimits::default()
     };
     assert!(load(&doc, &small).unwrap_err().contains("more than 100 vertices"));
 }
@@ -296,14 +296,14 @@ fn glb_headers_that_lie_are_errors() {
     let mut glb = b"glTF".to_vec();
     glb.extend(2u32.to_le_bytes());
     glb.extend(4u32.to_le_bytes()); // declared total length 4: less than the header
-    let e = TriMesh::from_gltf_bytes(&glb, "t.glb", &Limits::default())
+    let e = TriMesh::from_gltf_bytes(&glb, "t.glb", &MeshLimits::default())
         .unwrap_err()
         .to_string();
     assert_eq!(
         e,
         "t.glb: not a valid glTF file: the GLB header declares 4 bytes, less than the header itself"
     );
-    let e = TriMesh::from_gltf_bytes(b"glTF\x02\0", "t.glb", &Limits::default())
+    let e = TriMesh::from_gltf_bytes(b"glTF\x02\0", "t.glb", &MeshLimits::default())
         .unwrap_err()
         .to_string();
     assert_eq!(e, "t.glb: not a valid glTF file: the GLB header is cut short");
@@ -314,7 +314,7 @@ fn glb_headers_that_lie_are_errors() {
     glb.extend(u32::MAX.to_le_bytes());
     glb.extend(b"JSON");
     glb.extend(&json);
-    let e = TriMesh::from_gltf_bytes(&glb, "t.glb", &Limits::default())
+    let e = TriMesh::from_gltf_bytes(&glb, "t.glb", &MeshLimits::default())
         .unwrap_err()
         .to_string();
     assert!(e.starts_with("t.glb: not a valid glTF file: "), "{e}");
@@ -335,10 +335,10 @@ fn serde_messages_that_quote_the_input_are_clipped() {
 
 #[test]
 fn obj_limits_are_checked_line_by_line() {
-    let small = Limits {
+    let small = MeshLimits {
         triangles: 2,
         vertices: 5,
-        ..Limits::default()
+        ..MeshLimits::default()
     };
     let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
     assert_eq!(
@@ -347,7 +347,7 @@ fn obj_limits_are_checked_line_by_line() {
             .to_string(),
         "t.obj: line 7: more than 2 triangles, the limit for a mesh"
     );
-    let m = TriMesh::from_obj_bytes(obj.as_bytes(), "t.obj", &Limits::default()).unwrap();
+    let m = TriMesh::from_obj_bytes(obj.as_bytes(), "t.obj", &MeshLimits::default()).unwrap();
     assert_eq!(m.triangle_count(), 4);
     let many = "v 0 0 0\n".repeat(6);
     assert_eq!(
@@ -372,9 +372,9 @@ fn the_file_size_limit_applies_to_mesh_files_and_gltf_buffers() {
     let dir = tempfile::tempdir().unwrap();
     let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
     std::fs::write(dir.path().join("t.obj"), obj).unwrap();
-    let small = Limits {
+    let small = MeshLimits {
         file_bytes: 50,
-        ..Limits::default()
+        ..MeshLimits::default()
     };
     let e = TriMesh::load_inside(dir.path(), "t.obj", &small)
         .unwrap_err()
@@ -383,7 +383,7 @@ fn the_file_size_limit_applies_to_mesh_files_and_gltf_buffers() {
         e.ends_with("t.obj: the file is 64 bytes, more than the limit of 50 bytes"),
         "{e}"
     );
-    assert!(TriMesh::load_inside(dir.path(), "t.obj", &Limits::default()).is_ok());
+    assert!(TriMesh::load_inside(dir.path(), "t.obj", &MeshLimits::default()).is_ok());
 
     // A .gltf of under 1000 bytes with an external buffer file of 2000
     // bytes (96 used): a limit of 1000 passes the .gltf and refuses the buffer.
@@ -394,9 +394,9 @@ fn the_file_size_limit_applies_to_mesh_files_and_gltf_buffers() {
     let text = serde_json::to_vec(&doc).unwrap();
     assert!(text.len() < 1000);
     std::fs::write(dir.path().join("t.gltf"), &text).unwrap();
-    let limits = |file_bytes| Limits {
+    let limits = |file_bytes| MeshLimits {
         file_bytes,
-        ..Limits::default()
+        ..MeshLimits::default()
     };
     assert!(TriMesh::load_inside(dir.path(), "t.gltf", &limits(2000)).is_ok());
     let e = TriMesh::load_inside(dir.path(), "t.gltf", &limits(1000))
@@ -417,10 +417,10 @@ fn gltf_buffers_must_stay_inside_the_root() {
     // models/a.gltf -> ../t.bin stays inside the root; ../../t.bin does not.
     let inside = with(tetra(), "/buffers/0/uri", json!("../t.bin"));
     std::fs::write(root.path().join("models/a.gltf"), serde_json::to_vec(&inside).unwrap()).unwrap();
-    assert!(TriMesh::load_inside(root.path(), "models/a.gltf", &Limits::default()).is_ok());
+    assert!(TriMesh::load_inside(root.path(), "models/a.gltf", &MeshLimits::default()).is_ok());
     let outside = with(tetra(), "/buffers/0/uri", json!("../../t.bin"));
     std::fs::write(root.path().join("models/b.gltf"), serde_json::to_vec(&outside).unwrap()).unwrap();
-    let e = TriMesh::load_inside(root.path(), "models/b.gltf", &Limits::default())
+    let e = TriMesh::load_inside(root.path(), "models/b.gltf", &MeshLimits::default())
         .map(|_| ())
         .unwrap_err()
         .to_string();
@@ -434,7 +434,7 @@ fn gltf_buffers_must_stay_inside_the_root() {
         serde_json::to_vec(&absolute).unwrap(),
     )
     .unwrap();
-    let e = TriMesh::load_inside(root.path(), "models/c.gltf", &Limits::default())
+    let e = TriMesh::load_inside(root.path(), "models/c.gltf", &MeshLimits::default())
         .map(|_| ())
         .unwrap_err()
         .to_string();

@@ -4,7 +4,7 @@
 //! Every test runs in well under a few seconds.
 
 use raymarch::accel::AccelKind;
-use raymarch::compile::{Limits, MAX_DEPTH};
+use raymarch::compile::{CompileLimits, MAX_DEPTH};
 use raymarch::field::CompiledSdf;
 use raymarch::material::Material;
 use raymarch::render::film::{write_atomic, write_bytes_atomic};
@@ -130,7 +130,7 @@ fn a_code_built_tree_at_the_depth_limit_compiles_and_renders() {
     }
     let materials = vec![Material::default(), Material::default()];
     for accel in [AccelKind::Naive, AccelKind::Bvh] {
-        let sdf = CompiledSdf::with(&tree, materials.clone(), accel, Limits::default()).expect("at the limit");
+        let sdf = CompiledSdf::with(&tree, materials.clone(), accel, CompileLimits::default()).expect("at the limit");
         let scene = scene::parse(&format!(r#"{{{CAMERA}, "root": {{"sphere": {{"radius": 1}}}}}}"#)).unwrap();
         let settings = small(&scene);
         let (film, _) = render::render(&scene, &sdf, &settings, &RenderOptions::default()).expect("renders");
@@ -139,7 +139,7 @@ fn a_code_built_tree_at_the_depth_limit_compiles_and_renders() {
     }
     // One level more is refused.
     let deeper = Sdf::Union(vec![tree]);
-    let e = CompiledSdf::with(&deeper, materials, AccelKind::Naive, Limits::default()).unwrap_err();
+    let e = CompiledSdf::with(&deeper, materials, AccelKind::Naive, CompileLimits::default()).unwrap_err();
     assert!(e.message.contains("nested deeper than"), "{e}");
     dismantle(deeper);
 }
@@ -153,14 +153,20 @@ fn the_node_count_is_limited() {
             .map(|i| Sdf::sphere(0.1).translate(glam::Vec3::X * i as f32))
             .collect(),
     );
-    let limits = Limits {
+    let limits = CompileLimits {
         max_nodes: 150,
-        ..Limits::default()
+        ..CompileLimits::default()
     };
     // 1 union + 100 transforms + 100 spheres.
     let e = CompiledSdf::with(&tree, vec![Material::default()], AccelKind::Bvh, limits).unwrap_err();
     assert_eq!(e.message, "the scene has more than 150 nodes");
-    assert!(CompiledSdf::with(&tree, vec![Material::default()], AccelKind::Bvh, Limits::default()).is_ok());
+    assert!(CompiledSdf::with(
+        &tree,
+        vec![Material::default()],
+        AccelKind::Bvh,
+        CompileLimits::default()
+    )
+    .is_ok());
 }
 
 #[test]

@@ -15,7 +15,7 @@ pub(super) fn query<S: Sample, G: Gather<S>, K: Children<S>>(kids: &K, count: u3
 mod tests {
     use crate::accel::AccelKind;
     use crate::accel::Counters;
-    use crate::compile::Limits;
+    use crate::compile::CompileLimits;
     use crate::field::CompiledSdf;
     use crate::material::Material;
     use crate::sdf::Sdf;
@@ -27,7 +27,13 @@ mod tests {
             .map(|i| Sdf::sphere(0.3).translate(Vec3::new(i as f32, 0.0, 0.0)))
             .collect();
         let sdf = Sdf::union(spheres);
-        let s = CompiledSdf::with(&sdf, vec![Material::default()], AccelKind::Naive, Limits::default()).unwrap();
+        let s = CompiledSdf::with(
+            &sdf,
+            vec![Material::default()],
+            AccelKind::Naive,
+            CompileLimits::default(),
+        )
+        .unwrap();
         assert!(s.accels.unions.is_empty());
         assert!(s.nodes.iter().all(|n| n.accel == crate::compile::NO_ACCEL));
         let mut c = Counters::default();

@@ -3,7 +3,7 @@
 
 use super::AccelKind;
 use crate::accel::{Blender, Counters, Gather, Nearest};
-use crate::compile::{Limits, INHERIT};
+use crate::compile::{CompileLimits, INHERIT};
 use crate::field::CompiledSdf;
 use crate::material::Material;
 use crate::op;
@@ -82,7 +82,7 @@ pub(crate) struct Scenes {
 
 impl Scenes {
     pub(crate) fn new(sdf: &Sdf, materials: Vec<Material>, kind: AccelKind) -> Scenes {
-        let compile = |k| CompiledSdf::with(sdf, materials.clone(), k, Limits::default()).expect("compiles");
+        let compile = |k| CompiledSdf::with(sdf, materials.clone(), k, CompileLimits::default()).expect("compiles");
         Scenes {
             naive: compile(AccelKind::Naive),
             accel: compile(kind),

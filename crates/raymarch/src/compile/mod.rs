@@ -96,9 +96,9 @@ pub struct CompileError {
 /// (`scene::MAX_DEPTH`), well inside it.
 pub const MAX_DEPTH: usize = 512;
 
-/// Limits on what a tree may hold.
+/// CompileLimits on what a tree may hold.
 #[derive(Clone, Copy, Debug)]
-pub struct Limits {
+pub struct CompileLimits {
     /// Most nodes in the compiled tree.
     pub max_nodes: usize,
     /// Most copies one limited repetition may make.
@@ -112,9 +112,9 @@ pub struct Limits {
     pub max_cells: u64,
 }
 
-impl Default for Limits {
+impl Default for CompileLimits {
     fn default() -> Self {
-        Limits {
+        CompileLimits {
             max_nodes: 4_000_000,
             max_repeat: 1_000_000,
             max_depth: MAX_DEPTH,
@@ -145,7 +145,7 @@ pub struct CompiledTree {
 
 impl CompiledTree {
     /// Compiles `sdf` with a material table (index 0 is the default).
-    pub fn new(sdf: &Sdf, materials: Vec<Material>, limits: Limits) -> Result<CompiledTree, CompileError> {
+    pub fn new(sdf: &Sdf, materials: Vec<Material>, limits: CompileLimits) -> Result<CompiledTree, CompileError> {
         let mut c = Compiler {
             nodes: Vec::new(),
             links: Vec::new(),
@@ -230,7 +230,7 @@ struct Compiler {
     nodes: Vec<Node>,
     links: Vec<u32>,
     materials: u32,
-    limits: Limits,
+    limits: CompileLimits,
     /// Levels of the tree above the node being compiled.
     depth: usize,
     /// Copies of the node being compiled that one query evaluates (the

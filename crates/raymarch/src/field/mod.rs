@@ -9,7 +9,7 @@
 mod eval;
 
 use crate::accel::{self, AccelKind, Accels, MIN_CHILDREN};
-use crate::compile::{CompileError, CompiledTree, Limits, NO_ACCEL};
+use crate::compile::{CompileError, CompileLimits, CompiledTree, NO_ACCEL};
 use crate::material::Material;
 use crate::op;
 use crate::sdf::{Blend, Sdf};
@@ -44,7 +44,12 @@ impl DerefMut for CompiledSdf {
 impl CompiledSdf {
     /// Compiles `sdf` with the default material only and no acceleration.
     pub fn new(sdf: &Sdf) -> Result<CompiledSdf, CompileError> {
-        CompiledSdf::with(sdf, vec![Material::default()], AccelKind::Naive, Limits::default())
+        CompiledSdf::with(
+            sdf,
+            vec![Material::default()],
+            AccelKind::Naive,
+            CompileLimits::default(),
+        )
     }
 
     /// Compiles `sdf` with a material table (index 0 is the default) and builds
@@ -53,7 +58,7 @@ impl CompiledSdf {
         sdf: &Sdf,
         materials: Vec<Material>,
         accel: AccelKind,
-        limits: Limits,
+        limits: CompileLimits,
     ) -> Result<CompiledSdf, CompileError> {
         Ok(CompiledSdf::build(CompiledTree::new(sdf, materials, limits)?, accel))
     }

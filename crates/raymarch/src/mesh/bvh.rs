@@ -19,7 +19,7 @@ pub(super) const MAX_DEPTH: usize = 60;
 /// triangles from `index`.
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 #[repr(C, align(16))]
-pub struct BvhNode {
+pub struct MeshBvhNode {
     /// Box minimum.
     pub min: [f32; 3],
     /// Right child (inner) or first triangle (leaf).
@@ -32,9 +32,9 @@ pub struct BvhNode {
 
 /// The flat BVH over a mesh's triangles.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Bvh {
+pub struct MeshBvh {
     /// Nodes, root first, in depth-first order.
-    pub nodes: Vec<BvhNode>,
+    pub nodes: Vec<MeshBvhNode>,
     /// Depth of the tree (root = 1).
     pub depth: usize,
 }
@@ -43,14 +43,14 @@ struct Builder<'a> {
     boxes: &'a [Aabb],
     centroids: Vec<Vec3>,
     order: Vec<u32>,
-    nodes: Vec<BvhNode>,
+    nodes: Vec<MeshBvhNode>,
     depth: usize,
 }
 
-impl Bvh {
+impl MeshBvh {
     /// Builds over `boxes`; returns the tree and the order of the boxes in
     /// its leaves (leaf ranges index into that order).
-    pub fn build(boxes: &[Aabb]) -> (Bvh, Vec<u32>) {
+    pub fn build(boxes: &[Aabb]) -> (MeshBvh, Vec<u32>) {
         let mut b = Builder {
             boxes,
             centroids: boxes.iter().map(|b| b.center()).collect(),
@@ -62,7 +62,7 @@ impl Bvh {
             b.node(0, boxes.len(), 1);
         }
         (
-            Bvh {
+            MeshBvh {
                 nodes: b.nodes,
                 depth: b.depth,
             },
@@ -91,7 +91,7 @@ impl Builder<'_> {
         self.depth = self.depth.max(depth);
         let (b, cb) = self.bounds(lo, hi);
         let id = self.nodes.len();
-        self.nodes.push(BvhNode {
+        self.nodes.push(MeshBvhNode {
             min: b.min.to_array(),
             index: lo as u32,
             max: b.max.to_array(),

@@ -13,7 +13,7 @@
 //! a small file cannot instance itself exponentially) and the running
 //! vertex and triangle counts against the limits.
 
-use super::{Limits, MeshError};
+use super::{MeshError, MeshLimits};
 use base64::Engine;
 use glam::{Mat4, Vec3};
 use gltf::accessor::{DataType, Dimensions};
@@ -39,7 +39,7 @@ pub(super) enum External<'a> {
 
 struct Reader<'a> {
     file: &'a Path,
-    limits: &'a Limits,
+    limits: &'a MeshLimits,
 }
 
 impl Reader<'_> {
@@ -309,7 +309,7 @@ fn document(bytes: &[u8], r: &Reader) -> Result<gltf::Gltf, MeshError> {
 
 /// Reads positions and triangles from the bytes of a `.gltf` or `.glb`
 /// file; errors are about `file`, and external buffers come from `ext`.
-pub(super) fn parse(bytes: &[u8], file: &Path, ext: &External, limits: &Limits) -> Result<Out, MeshError> {
+pub(super) fn parse(bytes: &[u8], file: &Path, ext: &External, limits: &MeshLimits) -> Result<Out, MeshError> {
     let r = Reader { file, limits };
     let gltf = document(bytes, &r)?;
     let buffers = r.buffers(&gltf, ext)?;

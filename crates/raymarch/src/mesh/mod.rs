@@ -29,7 +29,7 @@ mod wide;
 #[cfg(test)]
 mod tests;
 
-pub use bvh::{Bvh, BvhNode};
+pub use bvh::{MeshBvh, MeshBvhNode};
 pub use paths::{resolve, Escape};
 pub use sign::{PseudoNormals, Topology};
 pub use triangle::{closest_point_triangle, Triangle};
@@ -61,7 +61,7 @@ pub const MAX_COORDINATE: f32 = 1e6;
 /// which; the OBJ reader checks the counts line by line before tobj
 /// allocates, the glTF reader before reading each primitive.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Limits {
+pub struct MeshLimits {
     /// Most triangles.
     pub triangles: usize,
     /// Most vertices.
@@ -70,9 +70,9 @@ pub struct Limits {
     pub file_bytes: u64,
 }
 
-impl Default for Limits {
-    fn default() -> Limits {
-        Limits {
+impl Default for MeshLimits {
+    fn default() -> MeshLimits {
+        MeshLimits {
             triangles: MAX_TRIANGLES,
             vertices: MAX_VERTICES,
             file_bytes: MAX_FILE_BYTES,
@@ -191,7 +191,7 @@ pub struct TriMesh {
     /// The triangles' distance records, in BVH leaf order.
     triangles: Vec<Triangle>,
     /// The binary BVH (the GPU's layout).
-    bvh: Bvh,
+    bvh: MeshBvh,
     /// Its four-wide collapse, which the CPU queries.
     wide: WideBvh,
     topology: Topology,
@@ -240,7 +240,7 @@ impl TriMesh {
     /// from outside). Welds identical positions, drops degenerate
     /// (zero or tiny area) triangles, builds the BVH and the pseudo-normals.
     pub fn new(positions: Vec<Vec3>, tris: Vec<[u32; 3]>, name: impl Into<String>) -> Result<TriMesh, MeshError> {
-        TriMesh::new_limited(positions, tris, name.into(), &Limits::default())
+        TriMesh::new_limited(positions, tris, name.into(), &MeshLimits::default())
     }
 
     /// [`TriMesh::new`] under `limits`.
@@ -248,7 +248,7 @@ impl TriMesh {
         positions: Vec<Vec3>,
         tris: Vec<[u32; 3]>,
         name: String,
-        limits: &Limits,
+        limits: &MeshLimits,
     ) -> Result<TriMesh, MeshError> {
         let invalid = |message: String| MeshError::Invalid {
             name: name.clone(),
@@ -322,7 +322,7 @@ impl TriMesh {
             .iter()
             .map(|t| Aabb::from_points(t.map(|i| positions[i as usize])))
             .collect();
-        let (bvh, order) = Bvh::build(&boxes);
+        let (bvh, order) = MeshBvh::build(&boxes);
         let tris: Vec<[u32; 3]> = order.iter().map(|&i| tris[i as usize]).collect();
         let triangles: Vec<Triangle> = tris.iter().filter_map(record).collect();
         let wide = WideBvh::new(&bvh, &triangles);
@@ -346,14 +346,14 @@ impl TriMesh {
     /// read relative to its directory, wherever they are.
     pub fn load(path: &Path) -> Result<TriMesh, MeshError> {
         let dir = path.parent().unwrap_or(Path::new(""));
-        TriMesh::load_from(path, &gltf::External::Anywhere(dir), &Limits::default())
+        TriMesh::load_from(path, &gltf::External::Anywhere(dir), &MeshLimits::default())
     }
 
     /// Loads `root/rel` as [`TriMesh::load`] does, under `limits`, and
     /// refuses every file outside `root`: the mesh itself and a glTF's
     /// external buffers (see [`resolve`]). This is how a scene loads its
     /// meshes unless outside paths are allowed.
-    pub fn load_inside(root: &Path, rel: &str, limits: &Limits) -> Result<TriMesh, MeshError> {
+    pub fn load_inside(root: &Path, rel: &str, limits: &MeshLimits) -> Result<TriMesh, MeshError> {
         let path = resolve(root, Path::new(""), rel).map_err(|e| MeshError::Format {
             file: PathBuf::from(rel),
             message: e.message(rel),
@@ -363,7 +363,7 @@ impl TriMesh {
     }
 
     /// An OBJ file's bytes as a mesh named `name`, under `limits`.
-    pub fn from_obj_bytes(bytes: &[u8], name: &str, limits: &Limits) -> Result<TriMesh, MeshError> {
+    pub fn from_obj_bytes(bytes: &[u8], name: &str, limits: &MeshLimits) -> Result<TriMesh, MeshError> {
         let (positions, tris) = obj::parse(bytes, Path::new(name), limits)?;
         TriMesh::new_limited(positions, tris, name.to_string(), limits)
     }
@@ -371,12 +371,12 @@ impl TriMesh {
     /// A glTF (JSON) or GLB file's bytes as a mesh named `name`, under
     /// `limits`. Its buffers must be embedded (base64 or the GLB binary
     /// chunk): a buffer in another file is an error.
-    pub fn from_gltf_bytes(bytes: &[u8], name: &str, limits: &Limits) -> Result<TriMesh, MeshError> {
+    pub fn from_gltf_bytes(bytes: &[u8], name: &str, limits: &MeshLimits) -> Result<TriMesh, MeshError> {
         let (positions, tris) = gltf::parse(bytes, Path::new(name), &gltf::External::None, limits)?;
         TriMesh::new_limited(positions, tris, name.to_string(), limits)
     }
 
-    fn load_from(path: &Path, external: &gltf::External, limits: &Limits) -> Result<TriMesh, MeshError> {
+    fn load_from(path: &Path, external: &gltf::External, limits: &MeshLimits) -> Result<TriMesh, MeshError> {
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
@@ -432,7 +432,7 @@ impl TriMesh {
     }
 
     /// The triangle BVH.
-    pub fn bvh(&self) -> &Bvh {
+    pub fn bvh(&self) -> &MeshBvh {
         &self.bvh
     }
 

@@ -4,7 +4,7 @@
 //! face indices (in range), and the vertex and triangle counts (within the
 //! limits, before tobj allocates anything for them).
 
-use super::{clip, Limits, MeshError, MAX_COORDINATE};
+use super::{clip, MeshError, MeshLimits, MAX_COORDINATE};
 use glam::Vec3;
 use std::path::Path;
 
@@ -48,7 +48,7 @@ fn check_vertex(words: &[&str]) -> Result<(), String> {
 /// Checks the text: every vertex's coordinates, every face's (and line's)
 /// indices (1-based, or negative relative), the counts against the limits.
 /// The first problem is an error with its line.
-fn check(text: &str, limits: &Limits) -> Result<(), String> {
+fn check(text: &str, limits: &MeshLimits) -> Result<(), String> {
     let count = |k: &str| text.lines().filter(|l| keyword(l) == Some(k)).count() as u64;
     let totals = [count("v"), count("vt"), count("vn")];
     let mut seen = [0u64; 3];
@@ -116,7 +116,7 @@ fn check(text: &str, limits: &Limits) -> Result<(), String> {
 }
 
 /// Reads positions and triangles from OBJ text; errors are about `file`.
-pub(super) fn parse(bytes: &[u8], file: &Path, limits: &Limits) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), MeshError> {
+pub(super) fn parse(bytes: &[u8], file: &Path, limits: &MeshLimits) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), MeshError> {
     let format = |message: String| MeshError::Format {
         file: file.to_path_buf(),
         message,
@@ -154,10 +154,10 @@ mod tests {
     use super::*;
 
     fn err(text: &str) -> String {
-        let limits = Limits {
+        let limits = MeshLimits {
             triangles: 4,
             vertices: 6,
-            ..Limits::default()
+            ..MeshLimits::default()
         };
         parse(text.as_bytes(), Path::new("t.obj"), &limits)
             .unwrap_err()
@@ -195,7 +195,7 @@ mod tests {
             err("v 1 1 1 1e-30\n"),
             "t.obj: line 1: vertex coordinate `1` divided by w = 1e-30 is out of range (coordinates must be within ±1e6)"
         );
-        let e = parse(b"v 0 0 0\n\xff", Path::new("t.obj"), &Limits::default()).unwrap_err();
+        let e = parse(b"v 0 0 0\n\xff", Path::new("t.obj"), &MeshLimits::default()).unwrap_err();
         assert_eq!(e.to_string(), "t.obj: line 2: not valid UTF-8");
     }
 
@@ -212,9 +212,9 @@ mod tests {
         assert!(parse(
             format!("{v}f 1 2 3 4 5 6\n").as_bytes(),
             Path::new("t.obj"),
-            &Limits {
+            &MeshLimits {
                 triangles: 4,
-                ..Limits::default()
+                ..MeshLimits::default()
             }
         )
         .is_ok());

@@ -2,11 +2,11 @@
 //! triangles a leaf packet, in structure-of-arrays form, so that one SIMD
 //! pass tests four boxes or measures four triangles (the layout of
 //! Embree's BVH4 and its closest-point query, Wald et al. 2014). It is
-//! collapsed from the binary [`Bvh`], which the GPU backend uploads, and
+//! collapsed from the binary [`MeshBvh`], which the GPU backend uploads, and
 //! returns the same nearest triangle.
 
 use super::bvh::MAX_DEPTH;
-use super::{Bvh, Triangle};
+use super::{MeshBvh, Triangle};
 use glam::{Vec3A, Vec4};
 
 /// Lanes of a node or a packet.
@@ -107,7 +107,7 @@ const STACK: usize = (W - 1) * MAX_DEPTH + 1;
 impl WideBvh {
     /// Collapses `bvh` (over `tris`, in its leaf order): each node takes
     /// the children of its largest inner children until it has four.
-    pub fn new(bvh: &Bvh, tris: &[Triangle]) -> WideBvh {
+    pub fn new(bvh: &MeshBvh, tris: &[Triangle]) -> WideBvh {
         let mut w = WideBvh::default();
         if !bvh.nodes.is_empty() {
             w.node(bvh, tris, 0);
@@ -130,7 +130,7 @@ impl WideBvh {
         std::mem::size_of_val(&self.nodes[..]) + std::mem::size_of_val(&self.packets[..])
     }
 
-    fn node(&mut self, bvh: &Bvh, tris: &[Triangle], root: usize) -> u32 {
+    fn node(&mut self, bvh: &MeshBvh, tris: &[Triangle], root: usize) -> u32 {
         let n = &bvh.nodes;
         let kids = |i: usize| [i + 1, n[i].index as usize];
         let area = |i: usize| {
@@ -184,7 +184,7 @@ impl WideBvh {
     }
 
     /// The triangle closest to `p` and its squared distance, as
-    /// [`Bvh::closest`]: nearest child first, children pruned against the
+    /// [`MeshBvh::closest`]: nearest child first, children pruned against the
     /// best squared distance, a fixed stack (no allocation).
     pub fn closest(&self, p: Vec3A) -> (u32, f32) {
         let (mut best, mut best2) = (0u32, f32::INFINITY);

@@ -71,7 +71,7 @@ impl Default for Camera {
 
 /// The camera's orthonormal frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Frame {
+pub struct CameraFrame {
     /// Unit view direction.
     pub forward: Vec3,
     /// Unit right vector: forward × up.
@@ -124,17 +124,17 @@ impl Camera {
     }
 
     /// The orthonormal frame (assumes a valid camera).
-    pub fn frame(&self) -> Frame {
+    pub fn frame(&self) -> CameraFrame {
         let forward = (self.look_at - self.position).normalize();
         let right = forward.cross(self.up).normalize();
         let up = right.cross(forward);
-        Frame { forward, right, up }
+        CameraFrame { forward, right, up }
     }
 
     /// The ray through image position (x, y) in pixels (x right, y down), for
     /// an image of `w` × `h` pixels. The centre of pixel (i, j) is (i + 0.5, j + 0.5).
     #[inline]
-    pub fn ray(&self, f: &Frame, x: f32, y: f32, w: u32, h: u32) -> Ray {
+    pub fn ray(&self, f: &CameraFrame, x: f32, y: f32, w: u32, h: u32) -> Ray {
         let aspect = w as f32 / h as f32;
         let u = 2.0 * x / w as f32 - 1.0;
         let v = 1.0 - 2.0 * y / h as f32;
@@ -167,7 +167,7 @@ impl Camera {
     /// Camera-space depth of the point at distance `t` along `ray`: its
     /// coordinate along the forward axis.
     #[inline]
-    pub fn depth(&self, f: &Frame, ray: &Ray, t: f32) -> f32 {
+    pub fn depth(&self, f: &CameraFrame, ray: &Ray, t: f32) -> f32 {
         (ray.at(t) - self.position).dot(f.forward)
     }
 }

@@ -13,7 +13,7 @@ pub mod settings;
 pub mod shade;
 mod tiles;
 
-pub use camera::{Camera, Frame, Projection, Ray};
+pub use camera::{Camera, CameraFrame, Projection, Ray};
 pub use film::Film;
 pub use light::{Environment, Light};
 pub use march::{Footprint, Hit, Marcher};
@@ -175,7 +175,7 @@ pub struct Stage<'a> {
 pub(crate) struct Integrator<'a> {
     sdf: &'a CompiledSdf,
     camera: Camera,
-    frame: Frame,
+    frame: CameraFrame,
     lights: &'a [Light],
     env: Environment,
     settings: RenderSettings,

@@ -1,6 +1,6 @@
 //! The scene file's serde types: exactly what a `.json` scene may contain.
 //!
-//! Every struct denies unknown fields. A [`Node`] object has one shape or
+//! Every struct denies unknown fields. A [`SceneNode`] object has one shape or
 //! operator key and optional modifier keys. It is read by a hand-written
 //! visitor over the object's keys, not a `flatten`ed enum (which would lose
 //! both `deny_unknown_fields` and error positions) nor a derived struct with
@@ -49,7 +49,7 @@ pub struct SceneFile {
     #[serde(default)]
     pub render: RenderSettings,
     /// The SDF tree.
-    pub root: Node,
+    pub root: SceneNode,
 }
 
 /// The `materials` object, in file order.
@@ -88,9 +88,10 @@ impl<'de> Deserialize<'de> for Materials {
 
 macro_rules! node_keys {
     ($(($code:literal, $c:ident, $field:ident, $key:literal, $variant:ident($ty:ident), $e:ident, $params:literal, $doc:literal)),* $(,)?) => {
-        /// The schema of [`Node`]: one optional property per key. Only the
-        /// schema is derived from it; [`Node`] itself stores the one shape or
-        /// operator as a [`NodeKind`], which keeps large scenes small.
+        // The schema of [`SceneNode`]: one optional property per key. Only the
+        // schema is derived from it; [`SceneNode`] itself stores the one shape or
+        // operator as a [`NodeKind`], which keeps large scenes small.
+        /// A node of the SDF tree: exactly one shape or operator key, plus optional modifier keys.
         #[derive(JsonSchema)]
         #[schemars(rename = "Node", deny_unknown_fields)]
         #[allow(dead_code)]
@@ -101,13 +102,13 @@ macro_rules! node_keys {
                 $field: Option<shape::$ty>,
             )*
             /// Union of the children: inside any of them.
-            union: Option<Vec<Node>>,
+            union: Option<Vec<SceneNode>>,
             /// Intersection of the children: inside all of them.
-            intersect: Option<Vec<Node>>,
+            intersect: Option<Vec<SceneNode>>,
             /// The first child minus all the others.
-            subtract: Option<Vec<Node>>,
+            subtract: Option<Vec<SceneNode>>,
             /// Inside exactly one of two children (folded left for more).
-            xor: Option<Vec<Node>>,
+            xor: Option<Vec<SceneNode>>,
             /// Smooth union with blend radius `k`.
             smooth_union: Option<Smooth>,
             /// Smooth intersection with blend radius `k`.
@@ -184,7 +185,7 @@ pub static NODE_KEYS: LazyLock<Vec<&'static str>> =
 /// plus optional modifiers. In the file it is one object:
 /// `{"sphere": {"radius": 1}, "translate": [0, 1, 0], "material": "red"}`.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Node {
+pub struct SceneNode {
     /// The shape or operator.
     pub kind: NodeKind,
     /// Translation [x, y, z], applied last.
@@ -203,19 +204,19 @@ pub struct Node {
     pub animate: Option<Box<Animate>>,
 }
 
-/// The shape or operator of a [`Node`]; the variant is the node's key.
+/// The shape or operator of a [`SceneNode`]; the variant is the node's key.
 #[derive(Clone, Debug, PartialEq)]
 pub enum NodeKind {
     /// A primitive (`sphere`, `box`, ...).
     Shape(Shape),
     /// `union`: inside any child.
-    Union(Vec<Node>),
+    Union(Vec<SceneNode>),
     /// `intersect`: inside every child.
-    Intersect(Vec<Node>),
+    Intersect(Vec<SceneNode>),
     /// `subtract`: the first child minus the others.
-    Subtract(Vec<Node>),
+    Subtract(Vec<SceneNode>),
     /// `xor`: inside exactly one of two children.
-    Xor(Vec<Node>),
+    Xor(Vec<SceneNode>),
     /// `smooth_union`.
     SmoothUnion(Smooth),
     /// `smooth_intersect`.
@@ -258,10 +259,10 @@ impl NodeKind {
     }
 }
 
-impl Node {
+impl SceneNode {
     /// A node with no modifiers.
-    pub fn new(kind: NodeKind) -> Node {
-        Node {
+    pub fn new(kind: NodeKind) -> SceneNode {
+        SceneNode {
             kind,
             translate: None,
             rotate: None,
@@ -274,13 +275,13 @@ impl Node {
     }
 }
 
-impl From<Shape> for Node {
-    fn from(s: Shape) -> Node {
-        Node::new(NodeKind::Shape(s))
+impl From<Shape> for SceneNode {
+    fn from(s: Shape) -> SceneNode {
+        SceneNode::new(NodeKind::Shape(s))
     }
 }
 
-impl JsonSchema for Node {
+impl JsonSchema for SceneNode {
     fn schema_name() -> std::borrow::Cow<'static, str> {
         "Node".into()
     }
@@ -289,7 +290,7 @@ impl JsonSchema for Node {
     }
 }
 
-impl Serialize for Node {
+impl Serialize for SceneNode {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         let mut m = s.serialize_map(None)?;
         match &self.kind {
@@ -367,15 +368,15 @@ pub(crate) fn no_key_message() -> String {
 /// The start of the message of a node with a second shape or operator key.
 pub(crate) const SECOND_KEY: &str = "a node must have exactly one shape or operator key";
 
-impl<'de> Deserialize<'de> for Node {
+impl<'de> Deserialize<'de> for SceneNode {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         struct V;
         impl<'de> Visitor<'de> for V {
-            type Value = Node;
+            type Value = SceneNode;
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
                 f.write_str("a node: an object with one shape or operator key")
             }
-            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Node, A::Error> {
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<SceneNode, A::Error> {
                 fn once<T, E: de::Error>(slot: &Option<T>, key: &'static str) -> Result<(), E> {
                     match slot {
                         Some(_) => Err(E::duplicate_field(key)),
@@ -450,7 +451,7 @@ impl<'de> Deserialize<'de> for Node {
                 let Some(kind) = kind else {
                     return Err(de::Error::custom(no_key_message()));
                 };
-                Ok(Node {
+                Ok(SceneNode {
                     kind,
                     translate,
                     rotate,
@@ -486,7 +487,7 @@ pub struct Smooth {
     #[serde(default)]
     pub blend: Blend,
     /// The children (at least one).
-    pub children: Vec<Node>,
+    pub children: Vec<SceneNode>,
 }
 
 /// `{"size": [x, y, z], "child": node}`.
@@ -496,7 +497,7 @@ pub struct Elongate {
     /// How far the child is stretched on each side of the origin, per axis, >= 0.
     pub size: [f32; 3],
     /// The stretched child.
-    pub child: Box<Node>,
+    pub child: Box<SceneNode>,
 }
 
 /// `{"axes": "xz", "child": node}`.
@@ -506,7 +507,7 @@ pub struct Mirror {
     /// The axes whose coordinate planes mirror the child.
     pub axes: MirrorAxes,
     /// The mirrored child (the half on the positive side of each plane is kept).
-    pub child: Box<Node>,
+    pub child: Box<SceneNode>,
 }
 
 /// Axes to mirror: letters (`"x"`, `"xz"`, `"xyz"`) or `[bool, bool, bool]`.
@@ -570,7 +571,7 @@ pub struct Repeat {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub count: Option<[u32; 3]>,
     /// The repeated child; it must fit inside one cell.
-    pub child: Box<Node>,
+    pub child: Box<SceneNode>,
 }
 
 /// A twist or bend: `{"rate": radians_per_unit, "child": node}`.
@@ -580,7 +581,7 @@ pub struct Warp {
     /// Radians of rotation per unit of distance along the warp axis.
     pub rate: f32,
     /// The warped child; it must be bounded.
-    pub child: Box<Node>,
+    pub child: Box<SceneNode>,
 }
 
 /// A rotation, in one of three forms.

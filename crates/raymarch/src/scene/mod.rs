@@ -25,7 +25,7 @@
 //! syntax and types only, and [`SceneFile::to_scene`] checks the values.
 //!
 //! Every error names the place: the JSON path and the line and column (see
-//! [`SceneError`]). Limits: files up to [`MAX_FILE_BYTES`], arrays and
+//! [`SceneError`]). CompileLimits: files up to [`MAX_FILE_BYTES`], arrays and
 //! objects nested at most [`MAX_DEPTH`] deep (serde_json's recursion limit;
 //! a deeper file is refused with an error, never a stack overflow), and
 //! numbers within the range of `f32` (`1e39` is refused rather than read as
@@ -45,14 +45,14 @@ mod tests;
 
 pub use error::{Diagnostic, Location, SceneError};
 pub use file::{
-    Animate, Bob, Elongate, Keyframe, Materials, MeshRef, Mirror, MirrorAxes, Node, NodeKind, Repeat, Rotate, Scale,
-    SceneFile, Smooth, Spin, Warp, MODIFIER_KEYS, NODE_KEYS, OPERATOR_KEYS, SHAPE_KEYS,
+    Animate, Bob, Elongate, Keyframe, Materials, MeshRef, Mirror, MirrorAxes, NodeKind, Repeat, Rotate, Scale,
+    SceneFile, SceneNode, Smooth, Spin, Warp, MODIFIER_KEYS, NODE_KEYS, OPERATOR_KEYS, SHAPE_KEYS,
 };
 pub use numbers::{MAX_MAGNITUDE, MIN_SIZE, SIZE_KEYS};
 pub use schema::schema;
 
 use crate::accel::AccelKind;
-use crate::compile::{CompileError, Limits};
+use crate::compile::{CompileError, CompileLimits};
 use crate::field::CompiledSdf;
 use crate::material::Material;
 use crate::render::{Camera, Environment, Light, RenderSettings};
@@ -91,7 +91,7 @@ impl Scene {
     /// Compiles the SDF tree with accelerator `accel`, posed at the file's
     /// `render.time` (move it with [`CompiledSdf::set_time`]).
     pub fn compile(&self, accel: AccelKind) -> Result<CompiledSdf, CompileError> {
-        let mut sdf = CompiledSdf::with(&self.root, self.materials.clone(), accel, Limits::default())?;
+        let mut sdf = CompiledSdf::with(&self.root, self.materials.clone(), accel, CompileLimits::default())?;
         sdf.set_time(self.render.time);
         Ok(sdf)
     }

@@ -1,15 +1,15 @@
 //! From a parsed [`SceneFile`] to a validated [`Scene`]: every value is
-//! checked, material names are resolved, and each [`Node`] is lowered to an
+//! checked, material names are resolved, and each [`SceneNode`] is lowered to an
 //! [`Sdf`] as shape → Round → Onion → Material → Transform (outermost).
 //! Finally the tree is compiled once, so that whatever the compiler refuses
 //! is refused here, with its path.
 
 use super::error::{Problem, SceneError};
-use super::file::{Animate, Node, NodeKind, SceneFile, Smooth};
+use super::file::{Animate, NodeKind, SceneFile, SceneNode, Smooth};
 use super::locate::{parse_path, Seg};
 use super::Scene;
 use crate::accel::AccelKind;
-use crate::compile::Limits;
+use crate::compile::CompileLimits;
 use crate::field::CompiledSdf;
 use crate::material::Material;
 use crate::mesh::{self, TriMesh};
@@ -86,7 +86,7 @@ pub(crate) fn scene(file: &SceneFile, base: &Path, options: &super::LoadOptions)
 
     // The compiler checks what lowering leaves to it (smooth k, repeat
     // cells, twist bounds, node limits); its paths are relative to the root.
-    CompiledSdf::with(&root, materials.clone(), AccelKind::Naive, Limits::default()).map_err(|e| {
+    CompiledSdf::with(&root, materials.clone(), AccelKind::Naive, CompileLimits::default()).map_err(|e| {
         let mut path = vec![key("root")];
         path.extend(parse_path(&e.path));
         Problem::new(path, e.message)
@@ -152,7 +152,7 @@ fn period_phase(period: f32, phase: f32, path: &[Seg]) -> Result<(), Problem> {
 
 /// Checks a node's `animate` block and builds its [`Animation`] over the
 /// node's static transform `base`.
-fn animation(a: &Animate, base: Transform, n: &Node, path: &[Seg]) -> Result<Animation, Problem> {
+fn animation(a: &Animate, base: Transform, n: &SceneNode, path: &[Seg]) -> Result<Animation, Problem> {
     let here = at(path, &["animate"]);
     if a.keyframes.is_none() && a.spin.is_none() && a.bob.is_none() {
         return Err(Problem::new(here, "give at least one of `keyframes`, `spin` and `bob`"));
@@ -276,7 +276,7 @@ struct Lower<'a> {
 }
 
 impl Lower<'_> {
-    fn node(&self, n: &Node, path: &mut Vec<Seg>) -> Result<Sdf, Problem> {
+    fn node(&self, n: &SceneNode, path: &mut Vec<Seg>) -> Result<Sdf, Problem> {
         let mut sdf = self.core(n, path)?;
         if let Some(r) = n.round {
             sdf = Sdf::Round(r, Box::new(sdf));
@@ -303,7 +303,7 @@ impl Lower<'_> {
         Ok(sdf)
     }
 
-    fn transform(&self, n: &Node, path: &[Seg]) -> Result<Transform, Problem> {
+    fn transform(&self, n: &SceneNode, path: &[Seg]) -> Result<Transform, Problem> {
         let mut t = Transform::default();
         if let Some(v) = n.translate {
             t.translation = Vec3::from_array(v);
@@ -317,7 +317,7 @@ impl Lower<'_> {
         Ok(t)
     }
 
-    fn list(&self, children: &[Node], keys: &[&str], path: &mut Vec<Seg>) -> Result<Vec<Sdf>, Problem> {
+    fn list(&self, children: &[SceneNode], keys: &[&str], path: &mut Vec<Seg>) -> Result<Vec<Sdf>, Problem> {
         if children.is_empty() {
             return Err(Problem::new(at(path, keys), "must have at least one child"));
         }
@@ -332,7 +332,7 @@ impl Lower<'_> {
         Ok(out)
     }
 
-    fn child(&self, c: &Node, op: &str, path: &mut Vec<Seg>) -> Result<Box<Sdf>, Problem> {
+    fn child(&self, c: &SceneNode, op: &str, path: &mut Vec<Seg>) -> Result<Box<Sdf>, Problem> {
         let mark = path.len();
         path.push(key(op));
         path.push(key("child"));
@@ -349,7 +349,7 @@ impl Lower<'_> {
     }
 
     /// The node's shape or operator.
-    fn core(&self, n: &Node, path: &mut Vec<Seg>) -> Result<Sdf, Problem> {
+    fn core(&self, n: &SceneNode, path: &mut Vec<Seg>) -> Result<Sdf, Problem> {
         let key = n.kind.key();
         Ok(match &n.kind {
             NodeKind::Shape(s) => {
@@ -406,7 +406,7 @@ impl Lower<'_> {
                 let mesh = if self.options.allow_outside_paths {
                     TriMesh::load(&file)
                 } else {
-                    TriMesh::load_inside(self.base, &m.path, &mesh::Limits::default())
+                    TriMesh::load_inside(self.base, &m.path, &mesh::MeshLimits::default())
                 };
                 let mesh = mesh.map(Arc::new).map_err(|e| Problem::new(here(), e.to_string()))?;
                 self.meshes.borrow_mut().insert(file, mesh.clone());
