@@ -48,7 +48,7 @@ fuzz_target!(|data: &[u8]| {
         ..RenderOptions::default()
     };
     for accel in [AccelKind::Naive, AccelKind::Bvh, AccelKind::Kdtree] {
-        let sdf = scene.compile(accel).expect("a loaded scene compiles");
+        let sdf = scene.compile(accel);
         if sdf.query_cost() > MAX_QUERY_COST {
             return;
         }

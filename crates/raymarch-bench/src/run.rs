@@ -156,11 +156,11 @@ pub fn run_on(
             let t = Instant::now();
             let mut sdf = CompiledSdf::with(
                 &loaded.scene.root,
-                loaded.scene.materials.clone(),
+                loaded.scene.materials().to_vec(),
                 AccelKind::Naive,
                 CompileLimits::default(),
             )
-            .map_err(|e| BenchError::Scene(spec.to_string(), format!("root.{e}")))?;
+            .map_err(|e| BenchError::Scene(spec.to_string(), e.to_string()))?;
             let compile = t.elapsed().as_secs_f64();
             let t = Instant::now();
             sdf.build_accels(accel);

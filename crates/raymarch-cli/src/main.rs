@@ -414,9 +414,7 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
         }
         check_output_dir(p)?;
     }
-    let mut sdf = scene
-        .compile(settings.accel)
-        .map_err(|e| bad_input(format!("root.{e}")))?;
+    let mut sdf = scene.compile(settings.accel);
     if timed_out.load(Ordering::SeqCst) {
         return Err(timed_out_failure(&a));
     }
@@ -616,9 +614,7 @@ fn render_frame(
 
 fn cmd_info(path: Option<&Path>, paths: PathArgs) -> Result<(), Failure> {
     let scene = load_scene(path, paths)?;
-    let sdf = scene
-        .compile(scene.render.accel)
-        .map_err(|e| bad_input(format!("root.{e}")))?;
+    let sdf = scene.compile(scene.render.accel);
     print!("{}", raymarch::info::describe(&scene, &sdf));
     Ok(())
 }

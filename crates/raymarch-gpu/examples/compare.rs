@@ -21,7 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     } else {
         AccelKind::Bvh
     };
-    let sdf = scene.compile(accel)?;
+    let sdf = scene.compile(accel);
     let (cpu, _) = render(
         &scene,
         &sdf,

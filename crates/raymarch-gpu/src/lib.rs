@@ -18,7 +18,7 @@
 //!         {"plane": {"normal": [0, 1, 0]}}
 //!     ]}
 //! }"#).unwrap();
-//! let sdf = scene.compile(AccelKind::Bvh).unwrap();
+//! let sdf = scene.compile(AccelKind::Bvh);
 //! let mut settings = scene.render;
 //! (settings.width, settings.height) = (32, 18);
 //!

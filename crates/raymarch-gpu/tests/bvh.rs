@@ -34,8 +34,8 @@ fn bvh_renders_the_same_image_as_naive() {
     ] {
         let scene = raymarch::scene::parse(&generate(family, n, seed)).unwrap();
         let s = at_size(&scene, w, h);
-        let naive = scene.compile(AccelKind::Naive).unwrap();
-        let bvh = scene.compile(AccelKind::Bvh).unwrap();
+        let naive = scene.compile(AccelKind::Naive);
+        let bvh = scene.compile(AccelKind::Bvh);
         let (a, sa) = g.render(&scene, &naive, &s, true).unwrap();
         let (b, sb) = g.render(&scene, &bvh, &s, true).unwrap();
         let diff = same(&a, &b);

@@ -88,7 +88,7 @@ fn check(name: &str, sdf: &CompiledSdf, pts: &[Vec3]) {
 fn showcase_distances_and_materials_match_the_cpu() {
     let scene = raymarch::scene::parse(raymarch::scenes::SHOWCASE).unwrap();
     for accel in [AccelKind::Naive, AccelKind::Bvh] {
-        let sdf = scene.compile(accel).unwrap();
+        let sdf = scene.compile(accel);
         check(&format!("showcase {accel}"), &sdf, &points(&sdf, 300, 7));
     }
 }
@@ -103,7 +103,7 @@ fn every_showcase_object_alone_matches_the_cpu() {
         let mut s = full.clone();
         s["root"] = k.clone();
         let scene = raymarch::scene::parse(&s.to_string()).unwrap();
-        let sdf = scene.compile(AccelKind::Naive).unwrap();
+        let sdf = scene.compile(AccelKind::Naive);
         let b = sdf
             .bounds()
             .inflate(0.3)
@@ -137,7 +137,7 @@ fn generated_scenes_match_the_cpu() {
     ] {
         let scene = raymarch::scene::parse(&raymarch::generate::generate(family, n, 4)).unwrap();
         for accel in [AccelKind::Naive, AccelKind::Bvh] {
-            let sdf = scene.compile(accel).unwrap();
+            let sdf = scene.compile(accel);
             check(&format!("{family:?} {n} {accel}"), &sdf, &points(&sdf, 4, 9));
         }
     }
@@ -165,7 +165,7 @@ fn mesh_distances_match_the_cpu() {
     let open = format!(r#"{{{cam}, "root": {{"mesh": {{"path": "open.obj"}}}}}}"#);
     let open = raymarch::scene::parse_in(&open, tmp).unwrap();
     for (name, scene) in [("spot", alone), ("mesh.json", file), ("open square", open)] {
-        let sdf = scene.compile(AccelKind::Bvh).unwrap();
+        let sdf = scene.compile(AccelKind::Bvh);
         let mut r = Rng(42);
         let near = sdf
             .bounds()

@@ -28,7 +28,7 @@ fn a_scene_over_the_buffer_limit_names_the_buffer_and_the_limit() {
     assert_eq!(g.limits().max_storage_buffer_binding_size, limit);
     // 2000 objects: about 4000 nodes of 112 bytes.
     let scene = raymarch::scene::parse(&generate(Family::Random, 2000, 1)).unwrap();
-    let sdf = scene.compile(AccelKind::Bvh).unwrap();
+    let sdf = scene.compile(AccelKind::Bvh);
     let mut s = scene.render;
     (s.width, s.height) = (16, 9);
     match g.render(&scene, &sdf, &s, false) {
@@ -70,7 +70,7 @@ fn a_scene_deeper_than_the_stacks_is_refused_before_upload() {
         ("smooth_union", limits.blend_slots as usize + 1, "smooth unions"),
     ] {
         let scene = scene_of(nested(levels, key));
-        let sdf = scene.compile(AccelKind::Naive).unwrap();
+        let sdf = scene.compile(AccelKind::Naive);
         match g.render(&scene, &sdf, &s, false) {
             Err(e @ GpuError::TooDeep { .. }) => {
                 assert!(e.to_string().contains(what), "{e}");
@@ -82,7 +82,7 @@ fn a_scene_deeper_than_the_stacks_is_refused_before_upload() {
     }
     // At the limit it renders.
     let scene = scene_of(nested(limits.depth as usize, "union"));
-    let sdf = scene.compile(AccelKind::Naive).unwrap();
+    let sdf = scene.compile(AccelKind::Naive);
     g.render(&scene, &sdf, &s, false).unwrap();
 }
 
@@ -92,13 +92,13 @@ fn kdtree_corrupt_scenes_and_bad_settings_are_errors() {
     let scene = raymarch::scene::parse(&generate(Family::Random, 50, 1)).unwrap();
     let mut s = scene.render;
     (s.width, s.height) = (8, 8);
-    let kd = scene.compile(AccelKind::Kdtree).unwrap();
+    let kd = scene.compile(AccelKind::Kdtree);
     assert!(matches!(
         g.render(&scene, &kd, &s, false),
         Err(GpuError::Unsupported(_))
     ));
 
-    let mut bad = scene.compile(AccelKind::Naive).unwrap();
+    let mut bad = scene.compile(AccelKind::Naive);
     let n = bad.nodes.len() as u32;
     bad.links[0] = n + 5;
     let e = g
@@ -106,7 +106,7 @@ fn kdtree_corrupt_scenes_and_bad_settings_are_errors() {
         .expect_err("a corrupt link is refused");
     assert!(matches!(e, GpuError::InvalidScene(_)), "{e}");
 
-    let ok = scene.compile(AccelKind::Naive).unwrap();
+    let ok = scene.compile(AccelKind::Naive);
     let mut zero = s;
     zero.width = 0;
     let e = g.render(&scene, &ok, &zero, false).expect_err("width 0 is refused");
@@ -123,7 +123,7 @@ fn a_mesh_over_the_buffer_limit_or_out_of_range_is_refused() {
     let text =
         r#"{"camera": {"position": [0, 0, -4], "look_at": [0, 0, 0]}, "root": {"mesh": {"path": "models/spot.obj"}}}"#;
     let scene = raymarch::scene::parse_in(text, &dir).unwrap();
-    let sdf = scene.compile(AccelKind::Bvh).unwrap();
+    let sdf = scene.compile(AccelKind::Bvh);
     let mut s = scene.render;
     (s.width, s.height) = (16, 9);
     let limit = 512 << 10;

@@ -23,7 +23,7 @@ fn private_stacks_render_the_same_image_as_scratch_stacks() {
     let scene = raymarch::scene::parse(raymarch::scenes::SHOWCASE).unwrap();
     let s = at_size(&scene, 32, 18);
     for accel in [AccelKind::Naive, AccelKind::Bvh] {
-        let sdf = scene.compile(accel).unwrap();
+        let sdf = scene.compile(accel);
         let (a, _) = private.render(&scene, &sdf, &s, true).unwrap();
         let (b, _) = scratch.render(&scene, &sdf, &s, true).unwrap();
         let agreement = compare(&a, &b);

@@ -192,9 +192,7 @@ pub(crate) fn run(opts: ViewOptions) -> Result<(), ViewError> {
         eprintln!("warning: {w}");
     }
     let accel = opts.accel.unwrap_or(scene.render.accel);
-    let sdf = scene
-        .compile(accel)
-        .map_err(|e| ViewError::Scene(format!("root.{e}")))?;
+    let sdf = scene.compile(accel);
     let event_loop = EventLoop::<UserEvent>::with_user_event()
         .build()
         .map_err(|e| ViewError::Window(e.to_string()))?;
@@ -315,7 +313,7 @@ impl App {
         if let Some(n) = &self.note {
             eprintln!("note: {n}");
         }
-        let mut sdf = self.scene.compile(accel).map_err(|e| format!("root.{e}"))?;
+        let mut sdf = self.scene.compile(accel);
         sdf.set_time(self.time);
         self.sdf = sdf;
         if let Some(Renderer::Gpu(g)) = &mut self.renderer {

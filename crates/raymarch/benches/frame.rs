@@ -26,7 +26,7 @@ fn frame(c: &mut Criterion) {
     g.throughput(Throughput::Elements(u64::from(SIZE.0 * SIZE.1)));
     for kind in [AccelKind::Naive, AccelKind::Bvh] {
         settings.accel = kind;
-        let sdf = scene.compile(kind).expect("showcase compiles");
+        let sdf = scene.compile(kind);
         g.bench_function(BenchmarkId::from_parameter(kind), |b| {
             b.iter(|| {
                 let (film, _) = render::render(&scene, &sdf, black_box(&settings), &opts).expect("renders");

@@ -25,9 +25,7 @@ fn points(n: usize) -> Vec<Vec3> {
 
 fn primitives(c: &mut Criterion) {
     let scene = raymarch::scene::parse(raymarch::scenes::SHOWCASE).expect("showcase parses");
-    let sdf = scene
-        .compile(raymarch::accel::AccelKind::Naive)
-        .expect("showcase compiles");
+    let sdf = scene.compile(raymarch::accel::AccelKind::Naive);
     let pts = points(256);
     let mut g = c.benchmark_group("primitive");
     g.sample_size(30)

@@ -181,7 +181,7 @@ mod tests {
         for f in [Family::Random, Family::City, Family::Blob] {
             for n in [1, 10, 1000] {
                 let scene = crate::scene::parse(&generate(f, n, 1)).unwrap_or_else(|e| panic!("{f:?} {n}: {e}"));
-                let sdf = scene.compile(crate::accel::AccelKind::Naive).unwrap();
+                let sdf = scene.compile(crate::accel::AccelKind::Naive);
                 let prims = sdf.nodes.iter().filter(|x| crate::op::is_leaf(x.op)).count();
                 assert_eq!(prims, n + 1, "{f:?} {n}: objects plus the ground");
             }
@@ -193,7 +193,7 @@ mod tests {
         // Sum of object volumes stays ≈ 10 % of the 512-unit volume for any N.
         for n in [10, 1000] {
             let scene = crate::scene::parse(&generate(Family::Random, n, 3)).unwrap();
-            let sdf = scene.compile(crate::accel::AccelKind::Naive).unwrap();
+            let sdf = scene.compile(crate::accel::AccelKind::Naive);
             let vol: f64 = sdf
                 .nodes
                 .iter()

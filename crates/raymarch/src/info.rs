@@ -104,7 +104,7 @@ pub fn describe(scene: &Scene, sdf: &CompiledSdf) -> String {
     let _ = writeln!(
         s,
         "materials: {} ({})",
-        scene.materials.len(),
+        scene.materials().len(),
         scene.material_names.join(", ")
     );
     let _ = writeln!(s, "lights: {}", scene.lights.len());

@@ -46,8 +46,7 @@ fn replay_parse(path: &Path) -> bool {
     match scene::parse(text) {
         Ok(s) => {
             for accel in [AccelKind::Bvh, AccelKind::Kdtree] {
-                s.compile(accel)
-                    .unwrap_or_else(|e| panic!("{name}: loads but does not compile: {e}"));
+                s.compile(accel);
             }
             true
         }
@@ -112,9 +111,7 @@ fn the_scenes_of_the_scene_render_corpus_and_its_crashes_render() {
             continue;
         };
         for accel in [AccelKind::Naive, AccelKind::Bvh, AccelKind::Kdtree] {
-            let sdf = s
-                .compile(accel)
-                .unwrap_or_else(|e| panic!("{name}: loads but does not compile: {e}"));
+            let sdf = s.compile(accel);
             if sdf.query_cost() > MAX_QUERY_COST {
                 continue;
             }

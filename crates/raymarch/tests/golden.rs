@@ -18,7 +18,7 @@ fn golden(name: &str, scene_text: &str, w: u32, h: u32) {
     let mut s = scene.render;
     s.width = w;
     s.height = h;
-    let sdf = scene.compile(AccelKind::Naive).unwrap();
+    let sdf = scene.compile(AccelKind::Naive);
     let (film, _) = render(&scene, &sdf, &s, &RenderOptions::default()).unwrap();
     let actual = film.to_image();
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
@@ -78,7 +78,7 @@ fn every_reference_scene_renders_small() {
         let mut s = scene.render;
         s.width = 64;
         s.height = 36;
-        let sdf = scene.compile(AccelKind::Bvh).unwrap();
+        let sdf = scene.compile(AccelKind::Bvh);
         let (_, stats) = render(&scene, &sdf, &s, &RenderOptions::default()).unwrap();
         assert!(
             stats.hits > 64 * 36 / 10,
@@ -115,7 +115,7 @@ fn accelerators_give_the_naive_image() {
         s.width = 64;
         s.height = 36;
         let image = |k: AccelKind| {
-            let sdf = scene.compile(k).unwrap();
+            let sdf = scene.compile(k);
             render(
                 &scene,
                 &sdf,

@@ -19,7 +19,7 @@ fn every_op_is_in_the_reference_scenes_and_evaluates() {
     let mut seen = BTreeSet::new();
     for file in ["scenes/showcase.json", "scenes/mesh.json"] {
         let scene = raymarch::scene::load(&root().join(file)).unwrap();
-        let sdf = scene.compile(AccelKind::Naive).unwrap();
+        let sdf = scene.compile(AccelKind::Naive);
         let mut c = Counters::default();
         for (i, n) in sdf.nodes.iter().enumerate() {
             assert!(op::info(n.op).is_some(), "{file}: node {i} has op {}", n.op);

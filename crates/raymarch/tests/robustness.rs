@@ -59,7 +59,7 @@ fn small(scene: &Scene) -> RenderSettings {
 }
 
 fn render_small(scene: &Scene, accel: AccelKind) -> Film {
-    let sdf = scene.compile(accel).expect("compiles");
+    let sdf = scene.compile(accel);
     let opts = RenderOptions {
         threads: 2,
         aovs: true,
@@ -114,8 +114,9 @@ fn a_code_built_tree_of_100k_nested_unions_is_a_compile_error() {
     }
     let e = CompiledSdf::new(&tree).unwrap_err();
     assert_eq!(e.message, format!("the tree is nested deeper than {MAX_DEPTH} levels"));
-    assert!(e.path.starts_with("union[0].union[0].union[0]"), "{}", e.path);
-    assert!(e.path.ends_with("...") && e.path.len() < 200, "{}", e.path);
+    let path = raymarch::node_path::display(&e.path);
+    assert!(path.starts_with("root.union[0].union[0].union[0]"), "{path}");
+    assert!(e.path.len() <= 40, "{path}");
     dismantle(tree);
 }
 
@@ -179,7 +180,7 @@ fn repetition_counts_and_nesting_are_limited() {
     let e = CompiledSdf::new(&rep(Some([1000, 1000, 2]), Sdf::sphere(1.0))).unwrap_err();
     assert_eq!(
         e.to_string(),
-        "repeat.count: 2000000 copies exceed the limit of 1000000"
+        "root.repeat.count: 2000000 copies exceed the limit of 1000000"
     );
     // Four nested 3-axis repetitions evaluate 8^4 = 4096 copies per query: allowed.
     let mut tree = Sdf::sphere(1.0);
@@ -199,7 +200,10 @@ fn repetition_counts_and_nesting_are_limited() {
         child: Box::new(tree),
     };
     let e = CompiledSdf::new(&tree).unwrap_err();
-    assert_eq!(e.path, "repeat.child.repeat.child.repeat.child.repeat.child.repeat");
+    assert_eq!(
+        raymarch::node_path::display(&e.path),
+        "root.repeat.child.repeat.child.repeat.child.repeat.child.repeat"
+    );
     assert!(
         e.message.contains("32768 times per query, more than the limit of 4096"),
         "{e}"
@@ -217,7 +221,7 @@ fn repetition_counts_and_nesting_are_limited() {
 #[test]
 fn image_size_and_samples_are_limited_before_any_memory_is_taken() {
     let scene = scene::parse(&format!(r#"{{{CAMERA}, "root": {{"sphere": {{"radius": 1}}}}}}"#)).unwrap();
-    let sdf = scene.compile(AccelKind::Naive).unwrap();
+    let sdf = scene.compile(AccelKind::Naive);
     let base = small(&scene);
     let cases = [
         (RenderSettings { width: 0, ..base }, "width"),
@@ -406,7 +410,7 @@ fn a_camera_along_its_up_vector_is_refused_and_one_nearly_along_it_renders() {
     // A camera built in code is checked by the renderer too.
     let mut s = scene::parse(&cam("[0, 0, -5]", "[0, 1, 0]")).unwrap();
     s.camera.up = glam::Vec3::new(0.0, 0.0, 1.0);
-    let sdf = s.compile(AccelKind::Naive).unwrap();
+    let sdf = s.compile(AccelKind::Naive);
     assert!(matches!(
         render::render(&s, &sdf, &small(&s), &RenderOptions::default()),
         Err(RenderError::Camera("up", _))
@@ -419,7 +423,7 @@ fn a_camera_along_its_up_vector_is_refused_and_one_nearly_along_it_renders() {
 fn a_cancelled_render_stops_within_a_pixel() {
     // One 16×16 tile of 1024 samples: minutes of work, cancelled after 100 ms.
     let s = scene::parse(raymarch::scenes::SHOWCASE).unwrap();
-    let sdf = s.compile(AccelKind::Bvh).unwrap();
+    let sdf = s.compile(AccelKind::Bvh);
     let settings = RenderSettings {
         width: 16,
         height: 16,

@@ -120,7 +120,7 @@ pub fn at_size(scene: &Scene, w: u32, h: u32) -> RenderSettings {
 
 /// Renders on the CPU (with AOVs) and on the GPU and compares them.
 pub fn cpu_vs_gpu(gpu: &mut GpuRenderer, name: &str, scene: &Scene, accel: AccelKind, s: &RenderSettings) -> Agreement {
-    let sdf = scene.compile(accel).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let sdf = scene.compile(accel);
     let t = std::time::Instant::now();
     let (cpu, _) = render(
         scene,

@@ -9,6 +9,7 @@
 use crate::geom::Aabb;
 use crate::material::Material;
 use crate::mesh::{SignMethod, TriMesh};
+use crate::node_path::{display, Seg};
 use crate::op::{self, Exactness};
 use crate::sdf::domain::warp_lipschitz;
 use crate::sdf::ops::{smin, BLEND_CAPACITY};
@@ -80,13 +81,17 @@ impl Node {
 
 /// A compile error: where in the tree, and what.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("{path}: {message}")]
+#[error("{}: {message}", display(.path))]
 pub struct CompileError {
-    /// Path of the offending node or field, in scene-file notation (`union[3].sphere.radius`).
-    pub path: String,
+    /// Path of the offending node or field from the root, as steps; it is
+    /// written `root.union[3].sphere.radius` ([`display`]).
+    pub path: Vec<Seg>,
     /// What was expected and what was found.
     pub message: String,
 }
+
+/// Steps of the path a too-deep error shows (its first ones: they say where).
+const SHOWN_STEPS: usize = 40;
 
 /// Deepest tree [`CompiledTree::new`] accepts by default, counted in
 /// [`Sdf`] nodes from the root to a leaf (every wrapper counts: transform,
@@ -156,7 +161,7 @@ impl CompiledTree {
             meshes: Vec::new(),
             animated: Vec::new(),
         };
-        let root = c.compile(sdf, &mut String::new())?;
+        let root = c.compile(sdf, &mut vec![Seg::key("root")])?;
         Ok(CompiledTree {
             nodes: c.nodes,
             links: c.links,
@@ -242,12 +247,10 @@ struct Compiler {
     animated: Vec<(u32, Arc<Animation>)>,
 }
 
-fn err(path: &str, field: &str, message: impl Into<String>) -> CompileError {
-    let path = match (path.is_empty(), field.is_empty()) {
-        (_, true) => path.to_string(),
-        (true, false) => field.to_string(),
-        (false, false) => format!("{path}.{field}"),
-    };
+/// The error at `path` followed by the member keys `tail`.
+fn err(path: &[Seg], tail: &[&str], message: impl Into<String>) -> CompileError {
+    let mut path = path.to_vec();
+    path.extend(tail.iter().map(|k| Seg::key(k)));
     CompileError {
         path,
         message: message.into(),
@@ -267,17 +270,17 @@ fn smooth_union_depth(k: f32, blend: crate::sdf::Blend, n: usize) -> f32 {
 }
 
 /// Checks a transform's channels; `prefix` goes before the field names.
-fn check_transform(t: &Transform, path: &str, prefix: &str) -> Result<(), CompileError> {
+fn check_transform(t: &Transform, path: &[Seg]) -> Result<(), CompileError> {
     if !(t.translation.is_finite()) {
-        return Err(err(path, &format!("{prefix}translate"), "must be finite"));
+        return Err(err(path, &["translate"], "must be finite"));
     }
     if !(t.rotation.is_finite() && (t.rotation.length() - 1.0).abs() < 1e-3) {
-        return Err(err(path, &format!("{prefix}rotate"), "must be a finite unit rotation"));
+        return Err(err(path, &["rotate"], "must be a finite unit rotation"));
     }
     if !(t.scale.is_finite() && t.scale.min_element() > 0.0) {
         return Err(err(
             path,
-            &format!("{prefix}scale"),
+            &["scale"],
             format!("every factor must be > 0, got {:?}", t.scale.to_array()),
         ));
     }
@@ -309,11 +312,11 @@ fn v4(v: Vec3) -> [f32; 4] {
 }
 
 impl Compiler {
-    fn push(&mut self, op: u32, params: [f32; 12], path: &str) -> Result<u32, CompileError> {
+    fn push(&mut self, op: u32, params: [f32; 12], path: &[Seg]) -> Result<u32, CompileError> {
         if self.nodes.len() >= self.limits.max_nodes {
             return Err(err(
                 path,
-                "",
+                &[],
                 format!("the scene has more than {} nodes", self.limits.max_nodes),
             ));
         }
@@ -359,16 +362,13 @@ impl Compiler {
         &self.nodes[id as usize]
     }
 
-    fn compile(&mut self, sdf: &Sdf, path: &mut String) -> Result<u32, CompileError> {
+    fn compile(&mut self, sdf: &Sdf, path: &mut Vec<Seg>) -> Result<u32, CompileError> {
         if self.depth >= self.limits.max_depth {
             // The path is as deep as the tree; its first steps say where.
-            let mut shown: String = path.chars().take(120).collect();
-            if shown.len() < path.len() {
-                shown.push_str("...");
-            }
+            let shown = &path[..path.len().min(SHOWN_STEPS)];
             return Err(err(
-                &shown,
-                "",
+                shown,
+                &[],
                 format!("the tree is nested deeper than {} levels", self.limits.max_depth),
             ));
         }
@@ -380,29 +380,23 @@ impl Compiler {
         r
     }
 
-    fn segment(path: &mut String, s: &str) {
-        if !path.is_empty() && !s.starts_with('[') {
-            path.push('.');
-        }
-        path.push_str(s);
-    }
-
-    fn compile_list(&mut self, children: &[Sdf], key: &str, path: &mut String) -> Result<Vec<u32>, CompileError> {
+    fn compile_list(&mut self, children: &[Sdf], keys: &[&str], path: &mut Vec<Seg>) -> Result<Vec<u32>, CompileError> {
         if children.is_empty() {
-            return Err(err(path, key, "must have at least one child"));
+            return Err(err(path, keys, "must have at least one child"));
         }
         let mark = path.len();
+        path.extend(keys.iter().map(|k| Seg::key(k)));
         let mut ids = Vec::with_capacity(children.len());
         for (i, c) in children.iter().enumerate() {
-            path.truncate(mark);
-            Self::segment(path, &format!("{key}[{i}]"));
+            path.push(Seg::Index(i));
             ids.push(self.compile(c, path)?);
+            path.pop();
         }
         path.truncate(mark);
         Ok(ids)
     }
 
-    fn compile_inner(&mut self, sdf: &Sdf, path: &mut String) -> Result<u32, CompileError> {
+    fn compile_inner(&mut self, sdf: &Sdf, path: &mut Vec<Seg>) -> Result<u32, CompileError> {
         use crate::sdf::ops::Blend;
         let smooth_params = |k: f32, blend: Blend| {
             let mut p = [0.0; 12];
@@ -412,8 +406,7 @@ impl Compiler {
         };
         match sdf {
             Sdf::Shape(s) => {
-                s.validate()
-                    .map_err(|e| err(path, &format!("{}.{}", s.key(), e.field), e.message))?;
+                s.validate().map_err(|e| err(path, &[s.key(), e.field], e.message))?;
                 let (code, params) = s.encode();
                 let id = self.push(code, params, path)?;
                 Ok(self.finish(id, &[], s.bounds(), 1.0, s.exactness(), s.is_unsigned()))
@@ -427,7 +420,7 @@ impl Compiler {
                     _ => op::XOR,
                 };
                 let id = self.push(code, [0.0; 12], path)?;
-                let ids = self.compile_list(cs, key, path)?;
+                let ids = self.compile_list(cs, &[key], path)?;
                 let boxes = ids.iter().map(|&i| self.node(i).bounds());
                 let bounds = match code {
                     op::UNION | op::XOR => boxes.fold(Aabb::EMPTY, Aabb::union),
@@ -444,7 +437,7 @@ impl Compiler {
             | Sdf::SmoothSubtract { k, blend, children } => {
                 let key = sdf.key();
                 if !(k.is_finite() && *k >= 0.0) {
-                    return Err(err(path, &format!("{key}.k"), format!("must be >= 0, got {k}")));
+                    return Err(err(path, &[key, "k"], format!("must be >= 0, got {k}")));
                 }
                 let code = match sdf {
                     Sdf::SmoothUnion { .. } => op::SMOOTH_UNION,
@@ -452,7 +445,7 @@ impl Compiler {
                     _ => op::SMOOTH_SUBTRACT,
                 };
                 let id = self.push(code, smooth_params(*k, *blend), path)?;
-                let ids = self.compile_list(children, &format!("{key}.children"), path)?;
+                let ids = self.compile_list(children, &[key, "children"], path)?;
                 // A blend of two lowers the distance by at most k, so the
                 // surface stays within k of the children's boxes. The n-ary
                 // union folds several blends and may go deeper.
@@ -471,7 +464,7 @@ impl Compiler {
                 Ok(self.finish(id, &ids, bounds, lip, Exactness::Bound, false))
             }
             Sdf::Transform(t, child) => {
-                check_transform(t, path, "")?;
+                check_transform(t, path)?;
                 let id = self.push(op::TRANSFORM, transform_params(t), path)?;
                 let c = self.compile(child, path)?;
                 let cn = *self.node(c);
@@ -490,17 +483,18 @@ impl Compiler {
                 ))
             }
             Sdf::Animate(a, child) => {
-                check_transform(&a.base, path, "")?;
+                check_transform(&a.base, path)?;
                 for (i, k) in a.keys.iter().enumerate() {
-                    let at = format!("animate.keyframes[{i}]");
+                    let mut at = path.clone();
+                    at.extend([Seg::key("animate"), Seg::key("keyframes"), Seg::Index(i)]);
                     if !k.time.is_finite() || (i > 0 && k.time <= a.keys[i - 1].time) {
-                        return Err(err(path, &format!("{at}.time"), "times must be finite and increasing"));
+                        return Err(err(&at, &["time"], "times must be finite and increasing"));
                     }
-                    check_transform(&a.pose(k), path, &format!("{at}."))?;
+                    check_transform(&a.pose(k), &at)?;
                 }
                 for (key, p) in [("spin", a.spin.map(|s| s.period)), ("bob", a.bob.map(|b| b.period))] {
                     if p.is_some_and(|p| !(p.is_finite() && p > 0.0)) {
-                        return Err(err(path, &format!("animate.{key}.period"), "must be > 0"));
+                        return Err(err(path, &["animate", key, "period"], "must be > 0"));
                     }
                 }
                 let id = self.push(op::TRANSFORM, transform_params(&a.at(0.0)), path)?;
@@ -528,7 +522,7 @@ impl Compiler {
                     ("onion", op::ONION)
                 };
                 if !(r.is_finite() && *r >= 0.0) {
-                    return Err(err(path, key, format!("must be >= 0, got {r}")));
+                    return Err(err(path, &[key], format!("must be >= 0, got {r}")));
                 }
                 let mut params = [0.0; 12];
                 params[0] = *r;
@@ -540,10 +534,15 @@ impl Compiler {
             }
             Sdf::Elongate(h, child) => {
                 if !(h.is_finite() && h.min_element() >= 0.0) {
-                    return Err(err(path, "elongate.size", "every component must be >= 0"));
+                    let [x, y, z] = h.to_array();
+                    return Err(err(
+                        path,
+                        &["elongate", "size"],
+                        format!("every component must be >= 0, got [{x}, {y}, {z}]"),
+                    ));
                 }
                 let id = self.push(op::ELONGATE, [h.x, h.y, h.z, 0., 0., 0., 0., 0., 0., 0., 0., 0.], path)?;
-                Self::segment(path, "elongate.child");
+                path.extend([Seg::key("elongate"), Seg::key("child")]);
                 let c = self.compile(child, path)?;
                 let cn = *self.node(c);
                 let b = cn.bounds().inflate_by(*h);
@@ -563,7 +562,7 @@ impl Compiler {
                     [f(axes[0]), f(axes[1]), f(axes[2]), 0., 0., 0., 0., 0., 0., 0., 0., 0.],
                     path,
                 )?;
-                Self::segment(path, "mirror.child");
+                path.extend([Seg::key("mirror"), Seg::key("child")]);
                 let c = self.compile(child, path)?;
                 let cn = *self.node(c);
                 let mut b = cn.bounds();
@@ -585,13 +584,13 @@ impl Compiler {
                 if !(spacing.is_finite() && spacing.min_element() >= 0.0 && spacing.max_element() > 0.0) {
                     return Err(err(
                         path,
-                        "repeat.spacing",
+                        &["repeat", "spacing"],
                         "components must be >= 0 and at least one > 0",
                     ));
                 }
                 if let Some(n) = count {
                     if n.contains(&0) {
-                        return Err(err(path, "repeat.count", "every count must be >= 1"));
+                        return Err(err(path, &["repeat", "count"], "every count must be >= 1"));
                     }
                     let total = (0..3)
                         .filter(|&a| spacing[a] > 0.0)
@@ -600,7 +599,7 @@ impl Compiler {
                     if total > self.limits.max_repeat {
                         return Err(err(
                             path,
-                            "repeat.count",
+                            &["repeat", "count"],
                             format!("{total} copies exceed the limit of {}", self.limits.max_repeat),
                         ));
                     }
@@ -618,7 +617,7 @@ impl Compiler {
                 if outer.saturating_mul(factor) > self.limits.max_cells {
                     return Err(err(
                         path,
-                        "repeat",
+                        &["repeat"],
                         format!(
                             "nested repetitions would evaluate their child {} times per query, more than the limit of {}",
                             outer.saturating_mul(factor),
@@ -627,11 +626,11 @@ impl Compiler {
                     ));
                 }
                 self.cells = outer * factor;
-                Self::segment(path, "repeat.child");
+                path.extend([Seg::key("repeat"), Seg::key("child")]);
                 let c = self.compile(child, path);
                 self.cells = outer;
                 let c = c?;
-                path.truncate(path.len() - ".child".len().min(path.len()));
+                path.pop();
                 let cn = *self.node(c);
                 let cb = cn.bounds();
                 // The neighbour check sees the two nearest copies per axis, so a
@@ -641,7 +640,7 @@ impl Compiler {
                     if s > 0.0 && !(cb.min[a] >= -0.5 * s - 1e-6 && cb.max[a] <= 0.5 * s + 1e-6) {
                         return Err(err(
                             path,
-                            "spacing",
+                            &["spacing"],
                             format!(
                                 "the child spans [{}, {}] on axis {}, wider than its cell [{}, {}]",
                                 cb.min[a],
@@ -682,16 +681,16 @@ impl Compiler {
                 let twist = matches!(sdf, Sdf::Twist(..));
                 let key = if twist { "twist" } else { "bend" };
                 if !k.is_finite() {
-                    return Err(err(path, &format!("{key}.rate"), "must be finite"));
+                    return Err(err(path, &[key, "rate"], "must be finite"));
                 }
                 let id = self.push(if twist { op::TWIST } else { op::BEND }, [0.0; 12], path)?;
-                Self::segment(path, &format!("{key}.child"));
+                path.extend([Seg::key(key), Seg::key("child")]);
                 let c = self.compile(child, path)?;
-                path.truncate(path.len() - ".child".len());
+                path.pop();
                 let cn = *self.node(c);
                 let cb = cn.bounds();
                 if !cb.is_finite() {
-                    return Err(err(path, "child", "must be bounded (a finite bounding box)"));
+                    return Err(err(path, &["child"], "must be bounded (a finite bounding box)"));
                 }
                 // Largest distance from the warp axis (Y for twist, Z for bend).
                 let r = cb
@@ -743,7 +742,7 @@ impl Compiler {
                 if *m >= self.materials {
                     return Err(err(
                         path,
-                        "material",
+                        &["material"],
                         format!("material {m} is not in the table of {}", self.materials),
                     ));
                 }

@@ -287,7 +287,7 @@ fn depth(root: crate::sdf::Sdf) -> Vec<f32> {
         hit_scale: 0.0005,
         ..Default::default()
     };
-    let sdf = scene.compile(crate::accel::AccelKind::Bvh).unwrap();
+    let sdf = scene.compile(crate::accel::AccelKind::Bvh);
     let opts = RenderOptions {
         threads: 2,
         aovs: true,
@@ -533,7 +533,7 @@ fn scene_mesh_node_loads_relative_to_the_file() {
     let file = write(&dir, "scene.json", text);
     let scene = crate::scene::load(&file).unwrap();
     assert!(scene.warnings().is_empty());
-    let sdf = scene.compile(crate::accel::AccelKind::Bvh).unwrap();
+    let sdf = scene.compile(crate::accel::AccelKind::Bvh);
     assert_eq!(sdf.meshes.len(), 1);
     let info = crate::info::describe(&scene, &sdf);
     assert!(info.contains("angle-weighted pseudo-normals"), "{info}");

@@ -20,8 +20,8 @@ pub(crate) fn scene_of(root: Sdf, camera: Camera) -> Scene {
         }],
         environment: Environment::default(),
         render: RenderSettings::default(),
-        materials: vec![Material::default()],
         material_names: vec!["default".into()],
+        tree: crate::compile::CompiledTree::new(&root, vec![Material::default()], Default::default()).unwrap(),
         root,
     }
 }
@@ -37,7 +37,7 @@ fn settings(w: u32, h: u32) -> RenderSettings {
 }
 
 fn run(scene: &Scene, s: &RenderSettings, threads: usize) -> (Film, RenderStats) {
-    let sdf = scene.compile(AccelKind::Naive).unwrap();
+    let sdf = scene.compile(AccelKind::Naive);
     render(
         scene,
         &sdf,
@@ -296,17 +296,16 @@ fn supersampling_averages_a_stratified_grid() {
         ..Default::default()
     };
     let mut scene = scene_of(
-        Sdf::cuboid(Vec3::new(10.0, 10.0, 0.1)).translate(Vec3::new(10.0, 0.0, 0.0)),
+        Sdf::cuboid(Vec3::new(10.0, 10.0, 0.1)).translate(Vec3::new(9.5, 0.0, 0.0)),
         cam,
     );
     scene.environment.ambient = 0.0;
     scene.lights = vec![];
-    scene.materials[0].emission = Vec3::ONE;
-    scene.materials[0].color = Vec3::ZERO;
+    scene.tree.materials[0].emission = Vec3::ONE;
+    scene.tree.materials[0].color = Vec3::ZERO;
     // A 2-pixel image 2 units wide, looking along +Z, so right is −X: pixel 0
     // spans x in [0, 1], pixel 1 spans [−1, 0]. The box covers x > −0.5: pixel 0
     // fully, pixel 1 in two of its four samples.
-    scene.root = Sdf::cuboid(Vec3::new(10.0, 10.0, 0.1)).translate(Vec3::new(9.5, 0.0, 0.0));
     let s = RenderSettings {
         width: 2,
         height: 1,

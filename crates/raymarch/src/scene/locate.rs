@@ -7,16 +7,7 @@
 //! valid) text that answers that. It never recurses, so it cannot overflow
 //! the stack however deep the file nests.
 
-use std::fmt::Write;
-
-/// One step of a path into the JSON document.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum Seg {
-    /// An object member.
-    Key(String),
-    /// An array element.
-    Index(usize),
-}
+pub use crate::node_path::{display, Seg};
 
 /// A place in the text: 1-based line and 1-based column, counted in
 /// characters (not bytes), as editors show them.
@@ -32,60 +23,6 @@ impl std::fmt::Display for Location {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "line {}, column {}", self.line, self.column)
     }
-}
-
-fn is_ident(k: &str) -> bool {
-    !k.is_empty()
-        && k.bytes()
-            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'$' || b == b'-')
-}
-
-/// Writes a path in scene-file notation: `root.union[3].sphere.radius`.
-/// Keys that are not plain identifiers are quoted: `materials["my red"]`.
-pub fn display(path: &[Seg]) -> String {
-    let mut s = String::new();
-    for seg in path {
-        match seg {
-            Seg::Key(k) if is_ident(k) => {
-                if !s.is_empty() {
-                    s.push('.');
-                }
-                s.push_str(k);
-            }
-            Seg::Key(k) => {
-                let quoted = serde_json::to_string(k).unwrap_or_else(|_| format!("{k:?}"));
-                let _ = write!(s, "[{quoted}]");
-            }
-            Seg::Index(i) => {
-                let _ = write!(s, "[{i}]");
-            }
-        }
-    }
-    s
-}
-
-/// Parses a path made of identifiers and indices (`union[3].sphere.radius`),
-/// as [`crate::compile::CompileError`] writes them.
-pub fn parse_path(s: &str) -> Vec<Seg> {
-    let mut out = Vec::new();
-    for part in s.split('.').filter(|p| !p.is_empty()) {
-        let (name, mut rest) = match part.find('[') {
-            Some(i) => (&part[..i], &part[i..]),
-            None => (part, ""),
-        };
-        if !name.is_empty() {
-            out.push(Seg::Key(name.to_string()));
-        }
-        while let Some(r) = rest.strip_prefix('[') {
-            let end = r.find(']').unwrap_or(r.len());
-            match r[..end].parse() {
-                Ok(i) => out.push(Seg::Index(i)),
-                Err(_) => out.push(Seg::Key(r[..end].to_string())),
-            }
-            rest = r.get(end + 1..).unwrap_or("");
-        }
-    }
-    out
 }
 
 /// The line and column of byte offset `off` in `text`.
@@ -460,13 +397,6 @@ mod tests {
         assert_eq!(display(&path_at(DOC, off)), "[\"é\"].d");
         let off = DOC.find("{\"b\"").unwrap();
         assert_eq!(display(&path_at(DOC, off)), "a[1]");
-    }
-
-    #[test]
-    fn paths_round_trip() {
-        let p = parse_path("union[3].smooth_union.children[1].box.half_size");
-        assert_eq!(display(&p), "union[3].smooth_union.children[1].box.half_size");
-        assert_eq!(p.len(), 7);
     }
 
     #[test]

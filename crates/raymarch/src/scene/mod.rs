@@ -52,7 +52,7 @@ pub use numbers::{MAX_MAGNITUDE, MIN_SIZE, SIZE_KEYS};
 pub use schema::schema;
 
 use crate::accel::AccelKind;
-use crate::compile::{CompileError, CompileLimits};
+use crate::compile::CompiledTree;
 use crate::field::CompiledSdf;
 use crate::material::Material;
 use crate::render::{Camera, Environment, Light, RenderSettings};
@@ -79,54 +79,33 @@ pub struct Scene {
     pub environment: Environment,
     /// Render settings from the file (the command line may override them).
     pub render: RenderSettings,
-    /// The material table; index 0 is the default material.
-    pub materials: Vec<Material>,
-    /// Names of the materials, parallel to `materials` (index 0 is "default").
+    /// Names of the materials, parallel to the tree's material table (index 0 is "default").
     pub material_names: Vec<String>,
-    /// The SDF tree.
+    /// The SDF tree, as the file describes it.
     pub root: Sdf,
+    /// The tree compiled by the loader (the one compile: whatever it
+    /// refuses, loading refuses), with the material table.
+    pub tree: CompiledTree,
 }
 
 impl Scene {
-    /// Compiles the SDF tree with accelerator `accel`, posed at the file's
-    /// `render.time` (move it with [`CompiledSdf::set_time`]).
-    pub fn compile(&self, accel: AccelKind) -> Result<CompiledSdf, CompileError> {
-        let mut sdf = CompiledSdf::with(&self.root, self.materials.clone(), accel, CompileLimits::default())?;
+    /// The compiled tree with accelerator `accel` built over it, posed at
+    /// the file's `render.time` (move it with [`CompiledTree::set_time`]).
+    /// Nothing is compiled again: the loader's tree is copied.
+    pub fn compile(&self, accel: AccelKind) -> CompiledSdf {
+        let mut sdf = CompiledSdf::build(self.tree.clone(), accel);
         sdf.set_time(self.render.time);
-        Ok(sdf)
+        sdf
+    }
+
+    /// The material table; index 0 is the default material.
+    pub fn materials(&self) -> &[Material] {
+        &self.tree.materials
     }
 
     /// The meshes in the tree, each once, in the order first met.
-    pub fn meshes(&self) -> Vec<std::sync::Arc<crate::mesh::TriMesh>> {
-        fn walk(s: &Sdf, out: &mut Vec<std::sync::Arc<crate::mesh::TriMesh>>) {
-            match s {
-                Sdf::Mesh(m) => {
-                    if !out.iter().any(|x| std::sync::Arc::ptr_eq(x, m)) {
-                        out.push(m.clone());
-                    }
-                }
-                Sdf::Shape(_) => {}
-                Sdf::Union(c) | Sdf::Intersect(c) | Sdf::Subtract(c) | Sdf::Xor(c) => {
-                    c.iter().for_each(|c| walk(c, out))
-                }
-                Sdf::SmoothUnion { children, .. }
-                | Sdf::SmoothIntersect { children, .. }
-                | Sdf::SmoothSubtract { children, .. } => children.iter().for_each(|c| walk(c, out)),
-                Sdf::Transform(_, c)
-                | Sdf::Animate(_, c)
-                | Sdf::Round(_, c)
-                | Sdf::Onion(_, c)
-                | Sdf::Elongate(_, c)
-                | Sdf::Mirror(_, c)
-                | Sdf::Twist(_, c)
-                | Sdf::Bend(_, c)
-                | Sdf::Material(_, c) => walk(c, out),
-                Sdf::Repeat { child, .. } => walk(child, out),
-            }
-        }
-        let mut out = Vec::new();
-        walk(&self.root, &mut out);
-        out
+    pub fn meshes(&self) -> &[std::sync::Arc<crate::mesh::TriMesh>] {
+        &self.tree.meshes
     }
 
     /// Load-time warnings the caller may print: degenerate triangles, open

@@ -51,8 +51,8 @@ fn the_issue_example_parses() {
     let s = parse(ISSUE_EXAMPLE).unwrap();
     assert_eq!(s.lights.len(), 2);
     assert_eq!(s.material_names, ["default", "red"]);
-    assert_eq!(s.materials.len(), 2);
-    assert_eq!(s.materials[1].color, Vec3::new(0.8, 0.1, 0.1));
+    assert_eq!(s.materials().len(), 2);
+    assert_eq!(s.materials()[1].color, Vec3::new(0.8, 0.1, 0.1));
     assert_eq!(s.render.width, 640);
     assert_eq!(s.camera.fov_y, 40.0);
     let Sdf::Union(children) = &s.root else {
@@ -67,7 +67,7 @@ fn the_issue_example_parses() {
     assert!(matches!(&**inner, Sdf::Material(1, c) if **c == Sdf::sphere(1.0)));
     assert!(matches!(children[2], Sdf::SmoothUnion { k, .. } if k == 0.3));
     assert!(matches!(children[4], Sdf::Shape(Shape::Plane(_))));
-    let compiled = s.compile(AccelKind::Bvh).unwrap();
+    let compiled = s.compile(AccelKind::Bvh);
     let d = compiled.distance(Vec3::new(0.0, 3.0, 0.0), &mut Counters::default());
     assert!((d - 1.0).abs() < 1e-5, "{d}");
 }
@@ -171,7 +171,7 @@ fn materials_are_inherited_and_children_keep_their_own() {
     assert!(matches!(&c[0], Sdf::Material(2, _)));
     assert!(matches!(&c[1], Sdf::Transform(..)));
 
-    let compiled = s.compile(AccelKind::Naive).unwrap();
+    let compiled = s.compile(AccelKind::Naive);
     let mut counters = Counters::default();
     let (_, near_sphere) = compiled.surface(Vec3::new(0.0, 1.01, 0.0), &mut counters);
     assert_eq!(near_sphere.color, Vec3::Z);
@@ -187,12 +187,12 @@ fn a_material_named_default_replaces_the_default() {
     ))
     .unwrap();
     assert_eq!(s.material_names, ["default", "shiny"]);
-    assert_eq!(s.materials[0].color, Vec3::Y);
-    assert_eq!(s.materials[1].metallic, 1.0);
+    assert_eq!(s.materials()[0].color, Vec3::Y);
+    assert_eq!(s.materials()[1].metallic, 1.0);
     assert_eq!(s.root, Sdf::Material(0, Box::new(Sdf::sphere(1.0))));
     // Without one, index 0 is the built-in default.
     let s = parse(&scene_with(r#"{"sphere": {"radius": 1}}"#, "")).unwrap();
-    assert_eq!(s.materials, [crate::material::Material::default()]);
+    assert_eq!(s.materials(), [crate::material::Material::default()]);
 }
 
 #[test]
@@ -354,7 +354,7 @@ fn nesting_to_the_limit_works_and_beyond_it_is_an_error() {
     // Levels: the file, root, and two per union; the sphere takes two more.
     let deepest = (MAX_DEPTH - 4) / 2;
     let s = parse(&nest(deepest)).unwrap();
-    s.compile(AccelKind::Bvh).unwrap();
+    s.compile(AccelKind::Bvh);
     let e = parse(&nest(deepest + 1)).unwrap_err();
     assert!(matches!(e, SceneError::Syntax(_)), "{e}");
     assert!(e.to_string().contains("recursion limit exceeded"), "{e}");

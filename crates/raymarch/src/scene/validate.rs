@@ -6,11 +6,9 @@
 
 use super::error::{Problem, SceneError};
 use super::file::{Animate, NodeKind, SceneFile, SceneNode, Smooth};
-use super::locate::{parse_path, Seg};
+use super::locate::Seg;
 use super::Scene;
-use crate::accel::AccelKind;
-use crate::compile::CompileLimits;
-use crate::field::CompiledSdf;
+use crate::compile::{CompileLimits, CompiledTree};
 use crate::material::Material;
 use crate::mesh::{self, TriMesh};
 use crate::sdf::animate::{Bob, Keyframe, Spin};
@@ -84,22 +82,20 @@ pub(crate) fn scene(file: &SceneFile, base: &Path, options: &super::LoadOptions)
     };
     let root = lower.node(&file.root, &mut vec![key("root")])?;
 
-    // The compiler checks what lowering leaves to it (smooth k, repeat
-    // cells, twist bounds, node limits); its paths are relative to the root.
-    CompiledSdf::with(&root, materials.clone(), AccelKind::Naive, CompileLimits::default()).map_err(|e| {
-        let mut path = vec![key("root")];
-        path.extend(parse_path(&e.path));
-        Problem::new(path, e.message)
-    })?;
+    // The compiler checks what lowering leaves to it (shape parameters,
+    // blend radii, sizes, repeat cells, twist bounds, node limits), once: its
+    // tree is the scene's. Its paths start at the root, like ours.
+    let tree = CompiledTree::new(&root, materials.clone(), CompileLimits::default())
+        .map_err(|e| Problem::new(e.path, e.message))?;
 
     Ok(Scene {
         camera: file.camera,
         lights: file.lights.clone(),
         environment: file.environment,
         render: file.render,
-        materials,
         material_names: names,
         root,
+        tree,
     })
 }
 
@@ -342,9 +338,6 @@ impl Lower<'_> {
     }
 
     fn smooth(&self, s: &Smooth, op: &str, path: &mut Vec<Seg>) -> Result<(f32, crate::sdf::Blend, Vec<Sdf>), Problem> {
-        if !(s.k.is_finite() && s.k >= 0.0) {
-            return Err(Problem::new(at(path, &[op, "k"]), format!("must be >= 0, got {}", s.k)));
-        }
         Ok((s.k, s.blend, self.list(&s.children, &[op, "children"], path)?))
     }
 
@@ -352,11 +345,7 @@ impl Lower<'_> {
     fn core(&self, n: &SceneNode, path: &mut Vec<Seg>) -> Result<Sdf, Problem> {
         let key = n.kind.key();
         Ok(match &n.kind {
-            NodeKind::Shape(s) => {
-                s.validate()
-                    .map_err(|e| Problem::new(at(path, &[key, e.field]), e.message))?;
-                Sdf::Shape(*s)
-            }
+            NodeKind::Shape(s) => Sdf::Shape(*s),
             NodeKind::Union(c) => Sdf::Union(self.list(c, &[key], path)?),
             NodeKind::Intersect(c) => Sdf::Intersect(self.list(c, &[key], path)?),
             NodeKind::Subtract(c) => Sdf::Subtract(self.list(c, &[key], path)?),
@@ -373,17 +362,7 @@ impl Lower<'_> {
                 let (k, blend, children) = self.smooth(s, key, path)?;
                 Sdf::SmoothSubtract { k, blend, children }
             }
-            NodeKind::Elongate(e) => {
-                let h = Vec3::from_array(e.size);
-                if !(h.is_finite() && h.min_element() >= 0.0) {
-                    let [x, y, z] = e.size;
-                    return Err(Problem::new(
-                        at(path, &[key, "size"]),
-                        format!("every component must be >= 0, got [{x}, {y}, {z}]"),
-                    ));
-                }
-                Sdf::Elongate(h, self.child(&e.child, key, path)?)
-            }
+            NodeKind::Elongate(e) => Sdf::Elongate(Vec3::from_array(e.size), self.child(&e.child, key, path)?),
             NodeKind::Mirror(m) => Sdf::Mirror(m.axes.flags(), self.child(&m.child, key, path)?),
             NodeKind::Repeat(r) => Sdf::Repeat {
                 spacing: Vec3::from_array(r.spacing),

@@ -29,7 +29,7 @@ const KEYED: &str = r#"{"sphere": {"radius": 0.5}, "animate": {"keyframes": [
 #[test]
 fn keyframed_position_is_the_linear_interpolation() {
     let s = parse(&scene(KEYED)).unwrap();
-    let mut sdf = s.compile(AccelKind::Bvh).unwrap();
+    let mut sdf = s.compile(AccelKind::Bvh);
     let keys = [
         (0.0, Vec3::ZERO),
         (2.0, Vec3::new(4.0, 2.0, 0.0)),
@@ -60,7 +60,7 @@ fn keyframed_position_is_the_linear_interpolation() {
 fn looped_keyframes_repeat_their_range() {
     let looped = KEYED.replace(r#""keyframes""#, r#""loop": true, "keyframes""#);
     let s = parse(&scene(&looped)).unwrap();
-    let mut sdf = s.compile(AccelKind::Naive).unwrap();
+    let mut sdf = s.compile(AccelKind::Naive);
     sdf.set_time(4.0); // 4 = 1 (mod 3): halfway to the second key.
     assert!((dist(&sdf, Vec3::new(2.0, 1.0, 0.0)) + 0.5).abs() < 1e-4);
     sdf.set_time(-2.0); // -2 = 1 (mod 3) as well.
@@ -86,7 +86,7 @@ fn keyframed_rotation_is_the_slerp() {
             "t = {t}: {q} vs {want}"
         );
         // The box's long end is at angle 90°·t.
-        let mut sdf = s.compile(AccelKind::Naive).unwrap();
+        let mut sdf = s.compile(AccelKind::Naive);
         sdf.set_time(t);
         let ang = t * std::f32::consts::FRAC_PI_2;
         let end = Vec3::new(ang.cos(), ang.sin(), 0.0);
@@ -99,7 +99,7 @@ fn spin_and_bob_follow_their_formulas() {
     let root = r#"{"box": {"half_size": [1, 0.1, 0.1]}, "translate": [0, 1, 0],
         "animate": {"spin": {"axis": [0, 1, 0], "period": 4}, "bob": {"axis": [0, 2, 0], "amplitude": 0.5, "period": 2}}}"#;
     let s = parse(&scene(root)).unwrap();
-    let mut sdf = s.compile(AccelKind::Naive).unwrap();
+    let mut sdf = s.compile(AccelKind::Naive);
     for &t in &[0.0f32, 0.5, 1.0, 1.7, 3.0] {
         sdf.set_time(t);
         let y = 1.0 + 0.5 * (t / 2.0 * std::f32::consts::TAU).sin();
@@ -207,7 +207,7 @@ fn set_time_changes_only_transform_parameters() {
         r#"{{"union": [{KEYED}, {{"plane": {{"normal": [0, 1, 0]}}}}]}}"#
     )))
     .unwrap();
-    let mut sdf = s.compile(AccelKind::Bvh).unwrap();
+    let mut sdf = s.compile(AccelKind::Bvh);
     let before = sdf.clone();
     sdf.set_time(1.5);
     for (i, (a, b)) in before.nodes.iter().zip(&sdf.nodes).enumerate() {
@@ -227,7 +227,7 @@ fn set_time_changes_only_transform_parameters() {
 fn render_time_in_the_file_poses_the_compiled_scene() {
     let text = scene(KEYED).replacen('{', r#"{"render": {"time": 2},"#, 1);
     let s = parse(&text).unwrap();
-    let sdf = s.compile(AccelKind::Naive).unwrap();
+    let sdf = s.compile(AccelKind::Naive);
     assert_eq!(sdf.time, 2.0);
     assert!((dist(&sdf, Vec3::new(4.0, 2.0, 0.0)) + 0.5).abs() < 1e-4);
 }

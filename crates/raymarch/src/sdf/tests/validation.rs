@@ -4,6 +4,7 @@
 
 use super::*;
 use crate::compile::CompileError;
+use crate::node_path::{display, Seg};
 const INFINITY: f32 = f32::INFINITY;
 const NAN: f32 = f32::NAN;
 
@@ -18,7 +19,8 @@ fn error(s: &Sdf) -> CompileError {
 /// Asserts that `s` fails with exactly `path`.
 fn fails_at(s: Sdf, path: &str) {
     let e = error(&s);
-    assert_eq!(e.path, path, "{s:?}: {e}");
+    // Compile paths start at the root.
+    assert_eq!(display(&e.path), format!("root.{path}"), "{s:?}: {e}");
     assert!(!e.message.is_empty());
 }
 
@@ -439,8 +441,12 @@ fn operator_errors_name_their_field_and_position() {
     fails_at(Sdf::Bend(1.0, Box::new(Sdf::plane(Vec3::Y, 0.0))), "bend.child");
     fails_at(ok().material(5), "material");
     // The path of a child inside a unary operator still names the field.
-    assert!(error(&Sdf::Twist(1.0, Box::new(bad()))).path.ends_with("sphere.radius"));
-    assert!(error(&bad().translate(Vec3::X)).path.ends_with("sphere.radius"));
+    assert!(error(&Sdf::Twist(1.0, Box::new(bad())))
+        .path
+        .ends_with(&[Seg::key("sphere"), Seg::key("radius")]));
+    assert!(error(&bad().translate(Vec3::X))
+        .path
+        .ends_with(&[Seg::key("sphere"), Seg::key("radius")]));
 }
 
 /// Special points where formulas divide or take roots: the origin, the axes,
