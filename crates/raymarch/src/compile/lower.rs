@@ -168,6 +168,20 @@ impl Compiler {
         id
     }
 
+    /// Finishes a domain operator over child `c` with box `b`: its value is
+    /// a bound, with the child's Lipschitz bound and sign convention.
+    fn finish_domain(&mut self, id: u32, c: u32, b: Aabb) -> u32 {
+        let cn = *self.node(c);
+        self.finish(
+            id,
+            &[c],
+            b,
+            cn.lipschitz,
+            Exactness::Bound,
+            cn.flags & flag::UNSIGNED != 0,
+        )
+    }
+
     fn node(&self, id: u32) -> &Node {
         &self.nodes[id as usize]
     }
@@ -356,14 +370,7 @@ impl Compiler {
                 let c = self.compile(child, path)?;
                 let cn = *self.node(c);
                 let b = cn.bounds().inflate_by(*h);
-                Ok(self.finish(
-                    id,
-                    &[c],
-                    b,
-                    cn.lipschitz,
-                    Exactness::Bound,
-                    cn.flags & flag::UNSIGNED != 0,
-                ))
+                Ok(self.finish_domain(id, c, b))
             }
             Sdf::Mirror(axes, child) => {
                 let f = |b: bool| if b { 1.0 } else { 0.0 };
@@ -376,14 +383,7 @@ impl Compiler {
                 let c = self.compile(child, path)?;
                 let cn = *self.node(c);
                 let b = bounds::mirror(cn.bounds(), *axes);
-                Ok(self.finish(
-                    id,
-                    &[c],
-                    b,
-                    cn.lipschitz,
-                    Exactness::Bound,
-                    cn.flags & flag::UNSIGNED != 0,
-                ))
+                Ok(self.finish_domain(id, c, b))
             }
             Sdf::Repeat { spacing, count, child } => {
                 if !(spacing.is_finite() && spacing.min_element() >= 0.0 && spacing.max_element() > 0.0) {
@@ -458,14 +458,7 @@ impl Compiler {
                     }
                 }
                 let b = bounds::repeat(cb, *spacing, *count);
-                Ok(self.finish(
-                    id,
-                    &[c],
-                    b,
-                    cn.lipschitz,
-                    Exactness::Bound,
-                    cn.flags & flag::UNSIGNED != 0,
-                ))
+                Ok(self.finish_domain(id, c, b))
             }
             Sdf::Twist(k, child) | Sdf::Bend(k, child) => {
                 let twist = matches!(sdf, Sdf::Twist(..));
@@ -488,14 +481,7 @@ impl Compiler {
                 n.params[0] = *k;
                 n.params[1] = r;
                 n.params[2] = lip;
-                Ok(self.finish(
-                    id,
-                    &[c],
-                    b,
-                    cn.lipschitz,
-                    Exactness::Bound,
-                    cn.flags & flag::UNSIGNED != 0,
-                ))
+                Ok(self.finish_domain(id, c, b))
             }
             Sdf::Mesh(m) => {
                 let index = match self.meshes.iter().position(|x| Arc::ptr_eq(x, m)) {
