@@ -88,11 +88,14 @@ fn check_transform(t: &Transform, path: &[Seg]) -> Result<(), CompileError> {
         return Err(err(path, &["rotate"], "must be a finite unit rotation"));
     }
     if !(t.scale.is_finite() && t.scale.min_element() > 0.0) {
-        return Err(err(
-            path,
-            &["scale"],
-            format!("every factor must be > 0, got {:?}", t.scale.to_array()),
-        ));
+        let [x, y, z] = t.scale.to_array();
+        // A uniform scale is one number in a scene file.
+        let message = if x == y && y == z {
+            format!("must be > 0, got {x}")
+        } else {
+            format!("every component must be > 0, got [{x}, {y}, {z}]")
+        };
+        return Err(err(path, &["scale"], message));
     }
     Ok(())
 }
@@ -316,9 +319,19 @@ impl Compiler {
                     }
                     check_transform(&a.pose(k), &at)?;
                 }
-                for (key, p) in [("spin", a.spin.map(|s| s.period)), ("bob", a.bob.map(|b| b.period))] {
-                    if p.is_some_and(|p| !(p.is_finite() && p > 0.0)) {
-                        return Err(err(path, &["animate", key, "period"], "must be > 0"));
+                let spin = a.spin.map(|s| (s.period, s.phase));
+                for (key, motion) in [("spin", spin), ("bob", a.bob.map(|b| (b.period, b.phase)))] {
+                    let Some((period, phase)) = motion else { continue };
+                    if !(period.is_finite() && period > 0.0) {
+                        let message = format!("must be > 0 seconds, got {period}");
+                        return Err(err(path, &["animate", key, "period"], message));
+                    }
+                    if !phase.is_finite() {
+                        return Err(err(
+                            path,
+                            &["animate", key, "phase"],
+                            format!("must be finite, got {phase}"),
+                        ));
                     }
                 }
                 let id = self.push(op::TRANSFORM, transform_params(&a.at(0.0)), path)?;

@@ -107,19 +107,6 @@ fn rotation(r: &super::Rotate, path: &[Seg]) -> Result<Quat, Problem> {
     })
 }
 
-/// A scale's factors; `path` is the `scale` field's.
-fn scale(s: &super::Scale, path: &[Seg]) -> Result<Vec3, Problem> {
-    let v = s.vec();
-    if !(v.is_finite() && v.min_element() > 0.0) {
-        let message = match s {
-            super::Scale::Uniform(s) => format!("must be > 0, got {s}"),
-            super::Scale::PerAxis([x, y, z]) => format!("every component must be > 0, got [{x}, {y}, {z}]"),
-        };
-        return Err(Problem::new(path.to_vec(), message));
-    }
-    Ok(v)
-}
-
 /// A unit axis; `path` is the `axis` field's.
 fn unit_axis(v: [f32; 3], path: &[Seg]) -> Result<Vec3, Problem> {
     let a = Vec3::from_array(v);
@@ -127,23 +114,6 @@ fn unit_axis(v: [f32; 3], path: &[Seg]) -> Result<Vec3, Problem> {
         return Err(Problem::new(path.to_vec(), "must not be the zero vector"));
     }
     Ok(a.normalize())
-}
-
-/// A period in seconds (> 0) and a phase (finite); `path` is the block's.
-fn period_phase(period: f32, phase: f32, path: &[Seg]) -> Result<(), Problem> {
-    if !(period.is_finite() && period > 0.0) {
-        return Err(Problem::new(
-            at(path, &["period"]),
-            format!("must be > 0 seconds, got {period}"),
-        ));
-    }
-    if !phase.is_finite() {
-        return Err(Problem::new(
-            at(path, &["phase"]),
-            format!("must be finite, got {phase}"),
-        ));
-    }
-    Ok(())
 }
 
 /// Checks a node's `animate` block and builds its [`Animation`] over the
@@ -217,14 +187,13 @@ fn animation(a: &Animate, base: Transform, n: &SceneNode, path: &[Seg]) -> Resul
                     .as_ref()
                     .map(|r| rotation(r, &at(&p, &["rotate"])))
                     .transpose()?,
-                scale: k.scale.as_ref().map(|s| scale(s, &at(&p, &["scale"]))).transpose()?,
+                scale: k.scale.as_ref().map(|s| s.vec()),
             });
         }
     }
     let spin = match &a.spin {
         Some(s) => {
             let p = at(&here, &["spin"]);
-            period_phase(s.period, s.phase, &p)?;
             Some(Spin {
                 axis: unit_axis(s.axis, &at(&p, &["axis"]))?,
                 period: s.period,
@@ -242,7 +211,6 @@ fn animation(a: &Animate, base: Transform, n: &SceneNode, path: &[Seg]) -> Resul
                     format!("must be >= 0, got {}", b.amplitude),
                 ));
             }
-            period_phase(b.period, b.phase, &p)?;
             Some(Bob {
                 axis: unit_axis(b.axis, &at(&p, &["axis"]))?,
                 amplitude: b.amplitude,
@@ -308,7 +276,7 @@ impl Lower<'_> {
             t.rotation = rotation(r, &at(path, &["rotate"]))?;
         }
         if let Some(s) = &n.scale {
-            t.scale = scale(s, &at(path, &["scale"]))?;
+            t.scale = s.vec();
         }
         Ok(t)
     }
