@@ -10,7 +10,8 @@ use crate::BenchError;
 use raymarch::field::CompiledSdf;
 use raymarch::render::{self, RenderOptions, RenderSettings, RenderStats};
 use raymarch::scene::Scene;
-use raymarch_gpu::{GpuRenderer, GpuScene};
+pub use raymarch_gpu::BackendKind;
+use raymarch_gpu::{choose_backend, Auto, AutoNotice, GpuRenderer, GpuScene};
 
 /// One frame to render.
 #[derive(Clone, Copy)]
@@ -53,61 +54,25 @@ pub trait Backend {
     fn frame(&mut self, job: &Job) -> Result<BenchFrame, BenchError>;
 }
 
-/// The backends the command line accepts.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum BackendKind {
-    /// The CPU renderer of the `raymarch` crate, tiles on a rayon pool.
-    #[default]
-    Cpu,
-    /// The wgpu compute kernel of `raymarch-gpu`, on the best adapter (a
-    /// software driver such as lavapipe included).
-    Gpu,
-    /// A hardware GPU when there is one, else the CPU ([`raymarch_gpu::open_hardware`]).
-    Auto,
-}
-
-impl BackendKind {
-    /// The name the command line uses.
-    pub fn name(self) -> &'static str {
-        match self {
-            BackendKind::Cpu => "cpu",
-            BackendKind::Gpu => "gpu",
-            BackendKind::Auto => "auto",
+/// Starts the backend `kind` names, and for [`BackendKind::Auto`] says in
+/// one line which one it picked and why ([`choose_backend`]).
+pub fn start(kind: BackendKind) -> Result<(Box<dyn Backend>, Option<String>), BenchError> {
+    match kind {
+        BackendKind::Cpu => Ok((Box::new(CpuBackend::new()), None)),
+        BackendKind::Gpu => {
+            let gpu = GpuRenderer::new().map_err(|e| BenchError::Render(e.to_string()))?;
+            Ok((Box::new(GpuBackend::new(gpu)), None))
         }
-    }
-
-    /// Starts the backend, and for [`BackendKind::Auto`] says in one line
-    /// which one it picked and why.
-    pub fn create(self) -> Result<(Box<dyn Backend>, Option<String>), BenchError> {
-        match self {
-            BackendKind::Cpu => Ok((Box::new(CpuBackend::new()), None)),
-            BackendKind::Gpu => {
-                let gpu = GpuRenderer::new().map_err(|e| BenchError::Render(e.to_string()))?;
-                Ok((Box::new(GpuBackend::new(gpu)), None))
+        BackendKind::Auto => Ok(match choose_backend(GpuRenderer::with_options) {
+            Auto::Gpu(gpu) => {
+                let notice = AutoNotice::Gpu(&gpu.adapter_info()).to_string();
+                (Box::new(GpuBackend::new(gpu)), Some(notice))
             }
-            BackendKind::Auto => Ok(match raymarch_gpu::open_hardware() {
-                Ok(gpu) => {
-                    let notice = format!("backend auto: the GPU, {}", gpu.adapter_info());
-                    (Box::new(GpuBackend::new(gpu)), Some(notice))
-                }
-                Err(e) => (
-                    Box::new(CpuBackend::new()),
-                    Some(format!("backend auto: {}; using the CPU", e.why_not())),
-                ),
-            }),
-        }
-    }
-}
-
-impl std::str::FromStr for BackendKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "cpu" => Ok(BackendKind::Cpu),
-            "gpu" => Ok(BackendKind::Gpu),
-            "auto" => Ok(BackendKind::Auto),
-            _ => Err(format!("unknown backend {s:?} (cpu, gpu, auto)")),
-        }
+            Auto::Cpu(why) => (
+                Box::new(CpuBackend::new()),
+                Some(AutoNotice::UsingCpu(&why).to_string()),
+            ),
+        }),
     }
 }
 

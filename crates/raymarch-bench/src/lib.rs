@@ -32,8 +32,9 @@
 //! ```
 //!
 //! The backend is a [`Backend`]: the CPU renderer ([`CpuBackend`]) or the
-//! GPU kernel ([`GpuBackend`]), chosen by [`BackendKind`]; `auto` takes a
-//! hardware GPU when there is one ([`raymarch_gpu::open_hardware`]).
+//! GPU kernel ([`GpuBackend`]), chosen by [`BackendKind`] and started by
+//! [`start_backend`]; `auto` takes a hardware GPU when there is one
+//! ([`raymarch_gpu::choose_backend`]).
 #![warn(missing_docs)]
 
 pub mod backend;
@@ -44,7 +45,7 @@ pub mod results;
 mod run;
 pub mod spec;
 
-pub use backend::{Backend, BackendKind, BenchFrame, CpuBackend, GpuBackend, Job};
+pub use backend::{start as start_backend, Backend, BackendKind, BenchFrame, CpuBackend, GpuBackend, Job};
 pub use machine::Machine;
 pub use results::{Case, Counts, PhasesMs, Results, Skipped, Summary};
 pub use run::{object_count, run, run_on, BenchConfig, Progress, DEFAULT_SIZE};

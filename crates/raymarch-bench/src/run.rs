@@ -119,7 +119,7 @@ fn ratio(a: u64, b: u64) -> f64 {
 /// Runs the benchmark on a new backend of `config.backend`; `progress`
 /// hears of each case as it starts.
 pub fn run(config: &BenchConfig, progress: &mut dyn FnMut(Progress)) -> Result<Results, BenchError> {
-    let (mut backend, _) = config.backend.create()?;
+    let (mut backend, _) = crate::backend::start(config.backend)?;
     run_on(config, backend.as_mut(), progress)
 }
 

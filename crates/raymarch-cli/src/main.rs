@@ -3,13 +3,13 @@
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use raymarch::accel::AccelKind;
-use raymarch::render::{self, film, RenderError, RenderOptions};
+use raymarch::render::{self, film};
 use raymarch::scene::{self, Scene};
-use raymarch_gpu::{GpuError, GpuRenderer};
+use raymarch_gpu::session::{self, SessionError};
+use raymarch_gpu::BackendKind;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// Exit codes: 0 ok, 1 render or output failure, 2 bad input, 3 timeout.
@@ -234,16 +234,6 @@ enum BackendArg {
     Auto,
 }
 
-impl From<BackendArg> for raymarch_bench::BackendKind {
-    fn from(b: BackendArg) -> Self {
-        match b {
-            BackendArg::Cpu => raymarch_bench::BackendKind::Cpu,
-            BackendArg::Gpu => raymarch_bench::BackendKind::Gpu,
-            BackendArg::Auto => raymarch_bench::BackendKind::Auto,
-        }
-    }
-}
-
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum AccelArg {
     Naive,
@@ -261,12 +251,24 @@ impl From<AccelArg> for AccelKind {
     }
 }
 
-/// The failure of a render stopped by `--timeout`.
-fn timed_out_failure(a: &RenderArgs) -> Failure {
-    Failure(
-        EXIT_TIMEOUT,
-        format!("timed out after {} s; no output was written", a.timeout.unwrap_or(0.0)),
-    )
+impl From<BackendArg> for BackendKind {
+    fn from(b: BackendArg) -> Self {
+        match b {
+            BackendArg::Cpu => BackendKind::Cpu,
+            BackendArg::Gpu => BackendKind::Gpu,
+            BackendArg::Auto => BackendKind::Auto,
+        }
+    }
+}
+
+impl From<ViewBackendArg> for BackendKind {
+    fn from(b: ViewBackendArg) -> Self {
+        match b {
+            ViewBackendArg::Auto => BackendKind::Auto,
+            ViewBackendArg::Cpu => BackendKind::Cpu,
+            ViewBackendArg::Gpu => BackendKind::Gpu,
+        }
+    }
 }
 
 /// An error and the exit code it maps to.
@@ -277,39 +279,22 @@ fn bad_input(e: impl std::fmt::Display) -> Failure {
 }
 
 fn failure(e: impl std::error::Error) -> Failure {
-    let mut msg = e.to_string();
-    let mut src = e.source();
-    while let Some(s) = src {
-        let s_msg = s.to_string();
-        if !msg.contains(&s_msg) {
-            msg.push_str(&format!(": {s_msg}"));
-        }
-        src = s.source();
-    }
-    Failure(EXIT_FAILURE, msg)
+    Failure(EXIT_FAILURE, session::error_chain(&e))
 }
 
-/// Outputs go into existing directories only: none is ever created.
-fn check_output_dir(p: &Path) -> Result<(), Failure> {
-    let dir = p
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    if !dir.is_dir() {
-        return Err(bad_input(format!(
-            "cannot write {}: directory {} does not exist",
-            p.display(),
-            dir.display()
-        )));
+impl From<SessionError> for Failure {
+    fn from(e: SessionError) -> Self {
+        let code = match e {
+            SessionError::Input(_) => EXIT_BAD_INPUT,
+            SessionError::Failed(_) => EXIT_FAILURE,
+            SessionError::TimedOut(_) => EXIT_TIMEOUT,
+        };
+        Failure(code, e.to_string())
     }
-    Ok(())
 }
 
 fn load_scene(path: Option<&Path>, paths: PathArgs) -> Result<Scene, Failure> {
-    let scene = match path {
-        Some(p) => scene::load_with(p, &paths.into()).map_err(|e| bad_input(format!("{}: {e}", p.display())))?,
-        None => scene::parse(raymarch::scenes::SHOWCASE).map_err(|e| bad_input(format!("built-in showcase: {e}")))?,
-    };
+    let scene = session::load_scene(path, &paths.into())?;
     for w in scene.warnings() {
         eprintln!("warning: {w}");
     }
@@ -347,271 +332,91 @@ fn main() -> ExitCode {
 }
 
 fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
-    // The timeout covers the whole command: loading, compiling, rendering.
-    let cancel = Arc::new(AtomicBool::new(false));
-    let timed_out = Arc::new(AtomicBool::new(false));
-    if let Some(secs) = a.timeout {
-        let limit = Duration::try_from_secs_f64(secs)
-            .ok()
-            .filter(|d| !d.is_zero() && d.as_secs() <= 1_000_000_000);
-        let Some(limit) = limit else {
-            return Err(bad_input(format!("--timeout must be in (0, 1e9] seconds, got {secs}")));
-        };
-        let (c, t) = (cancel.clone(), timed_out.clone());
-        std::thread::spawn(move || {
-            std::thread::sleep(limit);
-            t.store(true, Ordering::SeqCst);
-            c.store(true, Ordering::SeqCst);
-        });
-    }
-    let scene = load_scene(a.scene.as_deref(), a.paths)?;
-    let mut settings = scene.render;
-    if let Some(w) = a.width {
-        settings.width = w;
-    }
-    if let Some(h) = a.height {
-        settings.height = h;
-    }
-    if let Some(s) = a.samples {
-        settings.samples = s;
-    }
-    if let Some(k) = a.accel {
-        settings.accel = k.into();
-    }
-    settings.shadows &= !a.no_shadows;
-    settings.ao &= !a.no_ao;
-    if let Some(t) = a.time {
-        settings.time = t;
-    }
-    settings
-        .validate()
-        .map_err(|(f, m)| bad_input(format!("render.{f}: {m}")))?;
-    if !(a.fps.is_finite() && a.fps > 0.0 && a.fps <= 1e6) {
-        return Err(bad_input(format!("--fps must be in (0, 1e6], got {}", a.fps)));
-    }
-    // One frame at `settings.time`, or each frame of the range at its time.
-    let frames: Vec<(Option<u32>, f32)> = match a.frames {
-        None => vec![(None, settings.time)],
-        Some(r) => r.iter().map(|i| (Some(i), r.time(i, a.fps))).collect(),
-    };
-    let outputs = [
-        Some(&a.output),
-        a.depth.as_ref(),
-        a.normals.as_ref(),
-        a.steps.as_ref(),
-        a.stats.as_ref(),
-    ];
-    // Refuse before rendering if an output cannot be written.
-    for p in outputs.into_iter().flatten() {
-        let text = p.to_string_lossy();
-        if frames.len() > 1 && !render::frames::has_pattern(&text) {
-            return Err(bad_input(format!(
-                "{}: --frames {} renders {} frames, so the output needs a frame number pattern such as %04d",
-                p.display(),
-                a.frames.map(|r| r.to_string()).unwrap_or_default(),
-                frames.len()
-            )));
-        }
-        check_output_dir(p)?;
-    }
-    let mut sdf = scene
-        .compile(settings.accel)
-        .map_err(|e| bad_input(format!("root.{e}")))?;
-    if timed_out.load(Ordering::SeqCst) {
-        return Err(timed_out_failure(&a));
-    }
-    // One renderer for every frame: the shader compiles once.
-    let mut gpu = match a.backend {
-        BackendArg::Cpu => None,
-        BackendArg::Gpu => Some(GpuRenderer::new().map_err(failure)?),
-        BackendArg::Auto => match raymarch_gpu::open_hardware() {
-            Ok(g) => Some(g),
-            Err(e) => {
-                if !a.quiet {
-                    eprintln!("backend auto: {}; rendering on the CPU", e.why_not());
-                }
-                None
-            }
+    let job = session::RenderJob {
+        scene: a.scene,
+        load: a.paths.into(),
+        outputs: session::Outputs {
+            png: a.output,
+            depth: a.depth,
+            normals: a.normals,
+            steps: a.steps,
+            stats: a.stats,
         },
+        time: a.time,
+        frames: a.frames,
+        fps: a.fps,
+        width: a.width,
+        height: a.height,
+        samples: a.samples,
+        accel: a.accel.map(AccelKind::from),
+        no_shadows: a.no_shadows,
+        no_ao: a.no_ao,
+        threads: a.threads,
+        backend: a.backend.into(),
+        timeout: a.timeout,
     };
-    for (frame, time) in frames {
-        settings.time = time;
-        sdf.set_time(time);
-        let at = |p: &PathBuf| -> Result<PathBuf, Failure> {
-            match frame {
-                Some(i) if render::frames::has_pattern(&p.to_string_lossy()) => {
-                    render::frames::frame_path(&p.to_string_lossy(), i)
-                        .map(PathBuf::from)
-                        .map_err(bad_input)
-                }
-                _ => Ok(p.clone()),
-            }
-        };
-        let paths = FramePaths {
-            output: at(&a.output)?,
-            depth: a.depth.as_ref().map(at).transpose()?,
-            normals: a.normals.as_ref().map(at).transpose()?,
-            steps: a.steps.as_ref().map(at).transpose()?,
-            stats: a.stats.as_ref().map(at).transpose()?,
-        };
-        let frame = Frame {
-            scene: &scene,
-            sdf: &sdf,
-            settings: &settings,
-        };
-        render_frame(&a, &frame, &paths, &mut gpu, &cancel, &timed_out)?;
+    let report = Stderr {
+        quiet: a.quiet,
+        bar: Mutex::new(None),
+    };
+    session::render(&job, &report).map_err(Failure::from)
+}
+
+/// What a render session says, on standard error: warnings always; with
+/// `--quiet` nothing else. Only renders longer than about a second get a
+/// progress bar.
+struct Stderr {
+    quiet: bool,
+    /// The bar of the frame being rendered, when it started, and whether it is shown.
+    bar: Mutex<Option<(ProgressBar, Instant, bool)>>,
+}
+
+impl session::Report for Stderr {
+    fn warning(&self, message: &str) {
+        eprintln!("warning: {message}");
     }
-    Ok(())
-}
 
-/// The outputs of one frame.
-struct FramePaths {
-    output: PathBuf,
-    depth: Option<PathBuf>,
-    normals: Option<PathBuf>,
-    steps: Option<PathBuf>,
-    stats: Option<PathBuf>,
-}
+    fn notice(&self, line: &str) {
+        if !self.quiet {
+            eprintln!("{line}");
+        }
+    }
 
-/// What one frame renders: the scene, compiled and posed at its time, and the settings.
-struct Frame<'a> {
-    scene: &'a Scene,
-    sdf: &'a raymarch::field::CompiledSdf,
-    settings: &'a raymarch::render::RenderSettings,
-}
+    fn frame_started(&self, pixels: u64) {
+        let bar = ProgressBar::with_draw_target(Some(pixels), ProgressDrawTarget::hidden());
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {percent}% ({eta} left)")
+                .expect("valid template"),
+        );
+        *self.bar.lock().expect("bar lock") = Some((bar, Instant::now(), false));
+    }
 
-fn render_frame(
-    a: &RenderArgs,
-    frame: &Frame,
-    out: &FramePaths,
-    gpu: &mut Option<GpuRenderer>,
-    cancel: &AtomicBool,
-    timed_out: &AtomicBool,
-) -> Result<(), Failure> {
-    let Frame { scene, sdf, settings } = *frame;
-
-    let bar = ProgressBar::with_draw_target(
-        Some(settings.width as u64 * settings.height as u64),
-        ProgressDrawTarget::hidden(),
-    );
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {percent}% ({eta} left)")
-            .expect("valid template"),
-    );
-    let start = Instant::now();
-    let shown = AtomicBool::new(false);
-    let progress = |done: u64, _total: u64| {
-        if a.quiet {
+    fn progress(&self, done: u64, _total: u64) {
+        if self.quiet {
             return;
         }
-        // Only renders longer than about a second get a bar.
-        if !shown.load(Ordering::Relaxed)
-            && start.elapsed() > Duration::from_millis(800)
-            && !shown.swap(true, Ordering::Relaxed)
-        {
+        let mut guard = self.bar.lock().expect("bar lock");
+        let Some((bar, start, shown)) = guard.as_mut() else {
+            return;
+        };
+        if !*shown && start.elapsed() > Duration::from_millis(800) {
+            *shown = true;
             bar.set_draw_target(ProgressDrawTarget::stderr());
         }
         bar.set_position(done);
-    };
-    let notice = |msg: String| {
-        if !a.quiet {
-            eprintln!("{msg}");
-        }
-    };
-    let opts = RenderOptions {
-        threads: a.threads,
-        aovs: a.depth.is_some() || a.normals.is_some() || a.steps.is_some(),
-        timing: a.stats.is_some(),
-        progress: Some(&progress),
-        cancel: Some(cancel),
-    };
-    let render_error = |e: RenderError| match e {
-        RenderError::Cancelled if timed_out.load(Ordering::SeqCst) => timed_out_failure(a),
-        e @ (RenderError::Settings(..) | RenderError::Camera(..)) => bad_input(e),
-        e => failure(e),
-    };
-    let mut gpu_result = None;
-    if let Some(g) = gpu.as_mut() {
-        match g.render_with(scene, sdf, settings, &opts) {
-            Ok(r) => {
-                if a.backend == BackendArg::Auto {
-                    notice(format!("backend auto: the GPU, {}", g.adapter_info()));
-                }
-                gpu_result = Some(Ok(r));
-            }
-            Err(e) if a.backend == BackendArg::Auto && e.is_unsupported_scene() => {
-                notice(format!("backend auto: {e}; rendering on the CPU"));
-                *gpu = None;
-            }
-            Err(GpuError::Settings(e)) => gpu_result = Some(Err(render_error(e))),
-            Err(e) => gpu_result = Some(Err(failure(e))),
+    }
+
+    fn frame_rendered(&self) {
+        if let Some((bar, _, _)) = self.bar.lock().expect("bar lock").take() {
+            bar.finish_and_clear();
         }
     }
-    let backend = if gpu_result.as_ref().is_some_and(|r| r.is_ok()) {
-        "gpu"
-    } else {
-        "cpu"
-    };
-    // (film, stats as JSON, a one-line summary of who rendered it and how long it took)
-    let rendered = match gpu_result {
-        Some(r) => r.map(|(film, st)| {
-            let summary = format!(
-                "gpu {}, {}: {:.3} s (frame {:.1} ms, upload {:.1} ms, shader compile {:.0} ms)",
-                st.adapter,
-                st.accel,
-                st.frame_seconds + st.readback_seconds,
-                st.frame_seconds * 1e3,
-                st.upload_seconds * 1e3,
-                st.compile_seconds * 1e3
-            );
-            (film, serde_json::to_value(&st).expect("stats serialize"), summary)
-        }),
-        None => render::render(scene, sdf, settings, &opts)
-            .map_err(render_error)
-            .map(|(film, st)| {
-                let summary = format!("{} threads, {}: {:.3} s", st.threads, st.accel, st.wall_seconds);
-                (film, serde_json::to_value(&st).expect("stats serialize"), summary)
-            }),
-    };
-    bar.finish_and_clear();
-    let (film, stats, summary) = rendered?;
-    if timed_out.load(Ordering::SeqCst) {
-        return Err(timed_out_failure(a));
+
+    fn frame_written(&self, line: &str) {
+        if !self.quiet {
+            eprintln!("{line}");
+        }
     }
-    film.write_png(&out.output).map_err(failure)?;
-    if let Some(p) = &out.depth {
-        film.write_depth_exr(p).map_err(failure)?;
-    }
-    if let Some(p) = &out.normals {
-        film.write_normals_exr(p).map_err(failure)?;
-    }
-    if let Some(p) = &out.steps {
-        film.write_steps_exr(p).map_err(failure)?;
-    }
-    if let Some(p) = &out.stats {
-        let json = serde_json::json!({
-            "scene": a.scene.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "built-in showcase".into()),
-            "nodes": sdf.nodes.len(),
-            "backend": backend,
-            "time": settings.time,
-            "stats": stats,
-        });
-        film::write_bytes_atomic(
-            p,
-            serde_json::to_string_pretty(&json).expect("stats serialize").as_bytes(),
-        )
-        .map_err(failure)?;
-    }
-    if !a.quiet {
-        eprintln!(
-            "{}: {}x{}, {} spp, {summary}",
-            out.output.display(),
-            settings.width,
-            settings.height,
-            settings.samples,
-        );
-    }
-    Ok(())
 }
 
 fn cmd_info(path: Option<&Path>, paths: PathArgs) -> Result<(), Failure> {
@@ -631,7 +436,7 @@ fn cmd_gen(family: raymarch::generate::Family, count: usize, seed: u64, output: 
         return Err(bad_input(format!("--count must be in 1..={MAX_GEN}, got {count}")));
     }
     if let Some(p) = output {
-        check_output_dir(p)?;
+        session::check_output_dir(p).map_err(bad_input)?;
     }
     let text = raymarch::generate::generate(family, count, seed);
     match output {
@@ -652,7 +457,7 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Failure> {
             given
         }
     }
-    let (mut backend, notice) = raymarch_bench::BackendKind::from(a.backend).create().map_err(failure)?;
+    let (mut backend, notice) = raymarch_bench::start_backend(a.backend.into()).map_err(failure)?;
     if let Some(n) = notice.filter(|_| !a.quiet) {
         eprintln!("{n}");
     }
@@ -707,11 +512,7 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Failure> {
 fn cmd_view(a: ViewArgs) -> Result<(), Failure> {
     let opts = raymarch_view::ViewOptions {
         scene: a.scene,
-        backend: match a.backend {
-            ViewBackendArg::Auto => raymarch_view::Backend::Auto,
-            ViewBackendArg::Cpu => raymarch_view::Backend::Cpu,
-            ViewBackendArg::Gpu => raymarch_view::Backend::Gpu,
-        },
+        backend: a.backend.into(),
         width: a.width,
         height: a.height,
         accel: a.accel.map(AccelKind::from),

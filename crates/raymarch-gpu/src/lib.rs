@@ -56,15 +56,23 @@
 //!   and shown by a small pass (`shaders/present.wgsl`), for the viewer.
 //!   [`GpuRenderer::refresh`] moves the camera or the animation of an
 //!   uploaded scene without uploading it again.
+//! - [`backend`]: who renders ([`BackendKind`]); `auto` is decided once,
+//!   by [`choose_backend`], for the render command, the bench and the viewer.
+//! - [`session`]: what `raymarch render` does (load, override, check the
+//!   outputs, choose the backend, render each frame, write atomically,
+//!   time out), reporting through a [`session::Report`].
 #![warn(missing_docs)]
 
+pub mod backend;
 mod error;
 pub mod layout;
 mod present;
 mod renderer;
+pub mod session;
 pub mod shader;
 mod upload;
 
+pub use backend::{choose_backend, Auto, AutoNotice, BackendKind};
 pub use error::GpuError;
 pub use layout::StackLimits;
 pub use present::{PresentMode, Presenter};
@@ -104,17 +112,6 @@ pub struct GpuOptions {
     /// The sizes of those stacks (the default holds every scene up to 32
     /// levels of nesting).
     pub limits: StackLimits,
-}
-
-/// What `--backend auto` opens: a renderer on a hardware GPU, or why not
-/// ([`GpuError::NoAdapter`], or [`GpuError::SoftwareOnly`] when only a
-/// software driver such as lavapipe exists: on the same cores the CPU
-/// backend is faster).
-pub fn open_hardware() -> Result<GpuRenderer, GpuError> {
-    GpuRenderer::with_options(&GpuOptions {
-        hardware_only: true,
-        ..Default::default()
-    })
 }
 
 /// What one GPU render did and how long each part took.

@@ -4,7 +4,7 @@
 
 use crate::controls;
 use crate::overlay::{self, FrameTimes, Rgba};
-use crate::{watch, Backend, ViewError, ViewOptions};
+use crate::{watch, BackendKind, ViewError, ViewOptions};
 use glam::Vec3;
 use raymarch::accel::AccelKind;
 use raymarch::field::CompiledSdf;
@@ -14,7 +14,8 @@ use raymarch::render::frames::{frame_path, has_pattern};
 use raymarch::render::shade::to_srgb8;
 use raymarch::render::{self, Camera, Film, RenderOptions, RenderSettings};
 use raymarch::scene::{self, Scene};
-use raymarch_gpu::{GpuOptions, GpuRenderer, GpuScene, PresentMode, Presenter};
+use raymarch_gpu::session::check_output_dir;
+use raymarch_gpu::{choose_backend, Auto, AutoNotice, GpuOptions, GpuRenderer, GpuScene, PresentMode, Presenter};
 use std::collections::HashSet;
 use std::num::NonZeroU32;
 use std::path::{Path, PathBuf};
@@ -175,17 +176,7 @@ pub(crate) fn run(opts: ViewOptions) -> Result<(), ViewError> {
         .map(PathBuf::as_path)
         .chain(opts.reload_screenshots.iter().map(Path::new))
     {
-        let dir = p
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        if !dir.is_dir() {
-            return Err(ViewError::Options(format!(
-                "cannot write {}: directory {} does not exist",
-                p.display(),
-                dir.display()
-            )));
-        }
+        check_output_dir(p).map_err(ViewError::Options)?;
     }
     let (scene, text) = load(opts.scene.as_deref()).map_err(ViewError::Scene)?;
     for w in scene.warnings() {
@@ -748,12 +739,8 @@ impl App {
                 film: None,
             })))
         };
-        let gpu = |window: Arc<Window>, hardware_only: bool| {
-            let opts = GpuOptions {
-                hardware_only,
-                ..Default::default()
-            };
-            GpuRenderer::with_surface(&opts, window, w, h).map(|(gpu, presenter)| {
+        let gpu = |window: Arc<Window>, opts: &GpuOptions| {
+            GpuRenderer::with_surface(opts, window, w, h).map(|(gpu, presenter)| {
                 Renderer::Gpu(Box::new(Gpu {
                     gpu,
                     presenter,
@@ -762,13 +749,18 @@ impl App {
             })
         };
         match self.opts.backend {
-            Backend::Cpu => cpu(window),
-            Backend::Gpu => gpu(window, false).map_err(|e| ViewError::Backend(format!("GPU backend: {e}"))),
+            BackendKind::Cpu => cpu(window),
+            BackendKind::Gpu => {
+                gpu(window, &GpuOptions::default()).map_err(|e| ViewError::Backend(format!("GPU backend: {e}")))
+            }
             // A software adapter is slower than the CPU backend (`--backend gpu` uses it anyway).
-            Backend::Auto => gpu(window.clone(), true).or_else(|e| {
-                eprintln!("backend auto: {}; using the CPU", e.why_not());
-                cpu(window)
-            }),
+            BackendKind::Auto => match choose_backend(|opts| gpu(window.clone(), opts)) {
+                Auto::Gpu(r) => Ok(r),
+                Auto::Cpu(why) => {
+                    eprintln!("{}", AutoNotice::UsingCpu(&why));
+                    cpu(window)
+                }
+            },
         }
     }
 }

@@ -7,7 +7,7 @@
 //!
 //! - With a GPU adapter it renders with [`raymarch_gpu`] straight into the
 //!   window's wgpu surface ([`raymarch_gpu::Presenter`]).
-//! - Otherwise (or with [`Backend::Cpu`]) it renders with the CPU renderer
+//! - Otherwise (or with [`BackendKind::Cpu`]) it renders with the CPU renderer
 //!   at reduced resolution while the view changes, refining to full
 //!   resolution while it is still, and presents with softbuffer.
 //!
@@ -31,27 +31,19 @@ pub mod overlay;
 mod watch;
 
 use raymarch::accel::AccelKind;
+pub use raymarch_gpu::BackendKind;
 use std::path::PathBuf;
-
-/// Which renderer draws the frames.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Backend {
-    /// The GPU when a hardware adapter can present to the window, else the CPU.
-    #[default]
-    Auto,
-    /// The CPU renderer, presented with softbuffer.
-    Cpu,
-    /// The GPU renderer on any adapter, software drivers (lavapipe) included.
-    Gpu,
-}
 
 /// What [`run`] opens and does.
 #[derive(Clone, Debug)]
 pub struct ViewOptions {
     /// The scene file, watched for changes; the built-in showcase when `None`.
     pub scene: Option<PathBuf>,
-    /// Who renders.
-    pub backend: Backend,
+    /// Who renders: [`BackendKind::Auto`] takes the GPU when a hardware
+    /// adapter can present to the window, else the CPU; [`BackendKind::Gpu`]
+    /// takes any adapter, software drivers (lavapipe) included; the CPU
+    /// renderer is presented with softbuffer.
+    pub backend: BackendKind,
     /// Window width (default: the scene's `render.width`).
     pub width: Option<u32>,
     /// Window height (default: the scene's `render.height`).
@@ -83,7 +75,7 @@ impl Default for ViewOptions {
     fn default() -> Self {
         ViewOptions {
             scene: None,
-            backend: Backend::Auto,
+            backend: BackendKind::Auto,
             width: None,
             height: None,
             accel: None,
