@@ -421,8 +421,7 @@ impl session::Report for Stderr {
 
 fn cmd_info(path: Option<&Path>, paths: PathArgs) -> Result<(), Failure> {
     let scene = load_scene(path, paths)?;
-    let sdf = scene
-        .compile(scene.render.accel);
+    let sdf = scene.compile(scene.render.accel);
     print!("{}", raymarch::info::describe(&scene, &sdf));
     Ok(())
 }

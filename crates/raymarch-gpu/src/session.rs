@@ -336,8 +336,7 @@ pub fn render(job: &RenderJob, report: &dyn Report) -> Result<(), SessionError> 
         }
         check_output_dir(p).map_err(SessionError::Input)?;
     }
-    let mut sdf = scene
-        .compile(settings.accel);
+    let mut sdf = scene.compile(settings.accel);
     clock.check()?;
     let mut gpu = match job.backend {
         BackendKind::Cpu => None,

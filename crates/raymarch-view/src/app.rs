@@ -82,8 +82,7 @@ pub(crate) fn run(opts: ViewOptions) -> Result<(), ViewError> {
         eprintln!("warning: {w}");
     }
     let accel = opts.accel.unwrap_or(scene.render.accel);
-    let sdf = scene
-        .compile(accel);
+    let sdf = scene.compile(accel);
     let event_loop = EventLoop::<UserEvent>::with_user_event()
         .build()
         .map_err(|e| ViewError::Window(e.to_string()))?;
