@@ -16,6 +16,7 @@ use crate::sdf::{Animation, Sdf, Transform};
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use std::sync::Arc;
+mod check;
 
 /// Material index meaning "inherit from the parent".
 pub const INHERIT: u32 = u32::MAX;
