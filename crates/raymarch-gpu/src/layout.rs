@@ -1,5 +1,6 @@
-//! What goes into the GPU buffers, and the checks that a compiled scene fits
-//! the shader's fixed-size stacks.
+//! What goes into the GPU buffers: the records the WGSL mirrors, and the
+//! sizes of the shader's fixed-size stacks ([`StackLimits`]; whether a scene
+//! fits them is `needs`'s check).
 //!
 //! The node array ([`raymarch::compile::Node`], 112 bytes), the child links,
 //! the union accelerators ([`raymarch::accel::UnionAccel`], 48 bytes), their
@@ -10,13 +11,10 @@
 //! (the fields of [`Material`] in declaration order), [`GpuLight`] (the
 //! [`Light`] enum) and [`Params`] (camera, settings and environment).
 
-use crate::GpuError;
 use bytemuck::{Pod, Zeroable};
 use raymarch::accel::{AccelKind, STACK};
-use raymarch::compile::{INHERIT, NO_ACCEL};
 use raymarch::field::CompiledSdf;
 use raymarch::material::Material;
-use raymarch::op;
 use raymarch::render::{Light, Projection, RenderSettings};
 use raymarch::scene::Scene;
 
@@ -26,7 +24,7 @@ pub const BLEND_CAP: u32 = 24;
 
 /// The sizes of the evaluator's fixed stacks, compiled into the shader
 /// (WGSL has no recursion and no dynamic allocation). A scene that needs
-/// more is refused before upload with [`GpuError::TooDeep`].
+/// more is refused before upload with [`GpuError::TooDeep`](crate::GpuError::TooDeep).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct StackLimits {
     /// Most operator nodes (everything but primitives) on one root-to-leaf
@@ -66,7 +64,7 @@ impl StackLimits {
 pub const MESH_BINDING: u32 = 11;
 
 /// Entries of the mesh BVH traversal stack (`shaders/mesh.wgsl`): a mesh
-/// whose BVH is deeper is refused with [`GpuError::TooDeep`].
+/// whose BVH is deeper is refused with [`GpuError::TooDeep`](crate::GpuError::TooDeep).
 pub const MESH_STACK: u32 = 32;
 
 /// The `meshes` buffer, in 16-byte units: one header per mesh (first BVH
@@ -97,33 +95,6 @@ pub fn mesh_buffer(sdf: &CompiledSdf) -> Vec<u8> {
     let mut out = bytemuck::cast_slice::<[u32; 4], u8>(&headers).to_vec();
     out.extend_from_slice(&body);
     out
-}
-
-/// Checks mesh `m`'s BVH (depth-first layout, indices in range, depth
-/// within [`MESH_STACK`]) and its pseudo-normal records.
-fn check_mesh(i: usize, m: &raymarch::mesh::TriMesh) -> Result<(), GpuError> {
-    let (nodes, tris) = (&m.bvh().nodes, m.triangles().len() as u64);
-    let bad = |msg: String| invalid(format!("mesh {i}: {msg}"));
-    for (k, n) in nodes.iter().enumerate() {
-        if n.count > 0 && n.index as u64 + n.count as u64 > tris {
-            return Err(bad(format!("BVH leaf {k} runs past the {tris} triangles")));
-        }
-        if n.count == 0 && (n.index as usize <= k + 1 || n.index as usize >= nodes.len()) {
-            return Err(bad(format!("BVH node {k} is not in depth-first order")));
-        }
-    }
-    let signed = m.sign_method() == raymarch::mesh::SignMethod::PseudoNormal;
-    if nodes.is_empty() || (signed && m.topology().normals.len() as u64 != tris) {
-        return Err(bad("no BVH, or pseudo-normals missing".into()));
-    }
-    if m.bvh().depth as u32 > MESH_STACK {
-        return Err(GpuError::TooDeep {
-            what: "levels of mesh BVH",
-            needed: m.bvh().depth as u32,
-            limit: MESH_STACK,
-        });
-    }
-    Ok(())
 }
 
 /// Lights whose BRDF is added after ambient occlusion, as on the CPU
@@ -330,215 +301,4 @@ pub fn params(
         budget: i32::MAX,
         pad: 0,
     }
-}
-
-/// What a compiled scene needs of the shader's stacks.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Needs {
-    /// Operator nodes on the deepest path (frames; [`StackLimits::depth`]).
-    pub depth: u32,
-    /// Smooth unions on one path (blend buffers; [`StackLimits::blend_slots`]).
-    pub blend: u32,
-    /// BVH traversal entries on one path ([`StackLimits::traversal`]).
-    pub traversal: u32,
-}
-
-fn invalid(msg: String) -> GpuError {
-    GpuError::InvalidScene(msg)
-}
-
-/// Checks that every index of `sdf` is in range and the tree is acyclic,
-/// and measures what it needs of the shader's stacks; refuses a scene that
-/// needs more than `limits` hold.
-pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError> {
-    let nodes = &sdf.nodes;
-    let acc = &sdf.accels;
-    if sdf.materials.is_empty() {
-        return Err(invalid("the material table is empty".into()));
-    }
-    if sdf.root as usize >= nodes.len() {
-        return Err(invalid(format!(
-            "root {} is not one of the {} nodes",
-            sdf.root,
-            nodes.len()
-        )));
-    }
-    if acc.kind == AccelKind::Kdtree && !acc.unions.is_empty() {
-        return Err(GpuError::Unsupported(
-            "the kdtree accelerator (compile the scene with the naive or bvh accelerator)".into(),
-        ));
-    }
-    let bvh = acc.kind == AccelKind::Bvh;
-    // Per union accelerator: traversal entries its tree needs.
-    let mut tree_need = vec![0u32; acc.unions.len()];
-    for (i, m) in sdf.meshes.iter().enumerate() {
-        check_mesh(i, m)?;
-    }
-    for (i, n) in nodes.iter().enumerate() {
-        if n.op == op::MESH && n.params[0] as usize >= sdf.meshes.len() {
-            return Err(invalid(format!(
-                "node {i} uses mesh {}, past the {}",
-                n.params[0],
-                sdf.meshes.len()
-            )));
-        }
-        if op::info(n.op).is_none() {
-            return Err(invalid(format!("node {i} has an unknown op code {}", n.op)));
-        }
-        let prim = op::is_leaf(n.op);
-        if prim && n.count != 0 {
-            return Err(invalid(format!("primitive node {i} has children")));
-        }
-        if !prim && n.count == 0 {
-            return Err(invalid(format!("operator node {i} has no children")));
-        }
-        let end = n.first as u64 + n.count as u64;
-        if end > sdf.links.len() as u64 {
-            return Err(invalid(format!(
-                "node {i}'s children run past the {} links",
-                sdf.links.len()
-            )));
-        }
-        if let Some(&c) = sdf.children(n).iter().find(|&&c| c as usize >= nodes.len()) {
-            return Err(invalid(format!(
-                "node {i} links to node {c}, past the {} nodes",
-                nodes.len()
-            )));
-        }
-        if n.material != INHERIT && n.material as usize >= sdf.materials.len() {
-            return Err(invalid(format!(
-                "node {i} uses material {}, past the {} materials",
-                n.material,
-                sdf.materials.len()
-            )));
-        }
-        if !bvh || n.accel == NO_ACCEL {
-            continue;
-        }
-        if !(n.op == op::UNION || n.op == op::SMOOTH_UNION) {
-            return Err(invalid(format!("node {i} has an accelerator but is not a union")));
-        }
-        let Some(u) = acc.unions.get(n.accel as usize) else {
-            return Err(invalid(format!(
-                "node {i} uses accelerator {}, past the {}",
-                n.accel,
-                acc.unions.len()
-            )));
-        };
-        let always = u.always_first as u64..u.always_first as u64 + u.always_count as u64;
-        if always.end > acc.always.len() as u64 {
-            return Err(invalid(format!("union {}'s always list runs past its array", n.accel)));
-        }
-        if acc.always[always.start as usize..always.end as usize]
-            .iter()
-            .any(|&j| j >= n.count)
-        {
-            return Err(invalid(format!(
-                "union {}'s always list names a child it does not have",
-                n.accel
-            )));
-        }
-        if u.root != NO_ACCEL {
-            tree_need[n.accel as usize] =
-                bvh_need(sdf, u.root, n.count).map_err(|m| invalid(format!("union {}: {m}", n.accel)))?;
-        }
-    }
-    // Post-order walk from the root with cycle detection (no recursion: a
-    // compiled tree can be deep).
-    let mut state = vec![0u8; nodes.len()];
-    let mut need = vec![Needs::default(); nodes.len()];
-    let mut stack: Vec<(u32, u32)> = vec![(sdf.root, 0)];
-    state[sdf.root as usize] = 1;
-    while let Some(&(i, next)) = stack.last() {
-        let n = &nodes[i as usize];
-        if next < n.count {
-            let c = sdf.links[(n.first + next) as usize];
-            if let Some(top) = stack.last_mut() {
-                top.1 += 1;
-            }
-            match state[c as usize] {
-                0 => {
-                    state[c as usize] = 1;
-                    stack.push((c, 0));
-                }
-                1 => return Err(invalid(format!("node {c} is its own descendant"))),
-                _ => {}
-            }
-            continue;
-        }
-        stack.pop();
-        state[i as usize] = 2;
-        let prim = op::is_leaf(n.op);
-        let mut m = sdf.children(n).iter().fold(Needs::default(), |a, &c| {
-            let c = need[c as usize];
-            Needs {
-                depth: a.depth.max(c.depth),
-                blend: a.blend.max(c.blend),
-                traversal: a.traversal.max(c.traversal),
-            }
-        });
-        if !prim {
-            m.depth += 1;
-        }
-        if n.op == op::SMOOTH_UNION {
-            m.blend += 1;
-        }
-        if bvh && n.accel != NO_ACCEL {
-            m.traversal += tree_need[n.accel as usize];
-        }
-        need[i as usize] = m;
-    }
-    let needs = need[sdf.root as usize];
-    let too_deep = |what, needed, limit| Err(GpuError::TooDeep { what, needed, limit });
-    if needs.depth > limits.depth {
-        return too_deep("levels of operator nesting", needs.depth, limits.depth);
-    }
-    if needs.blend > limits.blend_slots {
-        return too_deep("smooth unions nested in one another", needs.blend, limits.blend_slots);
-    }
-    if needs.traversal > limits.traversal {
-        return too_deep(
-            "BVH traversal stack entries (nested accelerated unions)",
-            needs.traversal,
-            limits.traversal,
-        );
-    }
-    Ok(needs)
-}
-
-/// Checks a union's BVH (depth-first layout, indices in range) and returns
-/// the traversal entries it needs: its depth + 1.
-fn bvh_need(sdf: &CompiledSdf, root: u32, children: u32) -> Result<u32, String> {
-    let b = &sdf.accels.bvh;
-    let mut depth = 0u32;
-    let mut stack = vec![(root, 0u32)];
-    let mut visits = 0usize;
-    while let Some((i, d)) = stack.pop() {
-        visits += 1;
-        if visits > 2 * b.nodes.len() {
-            return Err("the BVH is not a tree".into());
-        }
-        let Some(n) = b.nodes.get(i as usize) else {
-            return Err(format!("BVH node {i} is past the {} nodes", b.nodes.len()));
-        };
-        depth = depth.max(d);
-        if n.count > 0 {
-            let end = n.offset as u64 + n.count as u64;
-            if end > b.items.len() as u64 {
-                return Err(format!("BVH leaf {i} runs past the {} items", b.items.len()));
-            }
-            if b.items[n.offset as usize..end as usize].iter().any(|&j| j >= children) {
-                return Err(format!("BVH leaf {i} names a child the union does not have"));
-            }
-        } else {
-            // Depth-first: the first child follows its parent, the second
-            // comes after the first's subtree; so every walk moves forward.
-            if n.offset <= i + 1 {
-                return Err(format!("BVH node {i} is not in depth-first order"));
-            }
-            stack.push((i + 1, d + 1));
-            stack.push((n.offset, d + 1));
-        }
-    }
-    Ok(depth + 1)
 }

@@ -37,10 +37,21 @@
 //!
 //! # Design
 //!
-//! - [`layout`]: what is uploaded (the node array, links, union
+//! Layers, bottom up: `error`, `layout`, `needs`, `shader`, `device`, `upload`, `renderer`, `present`.
+//!
+//! Each module imports only modules before it in that list (`scripts/gpu-layers`
+//! checks it); this file, the front door, re-exports the public types.
+//!
+//! - `error`: [`GpuError`], what can go wrong, for every layer.
+//! - [`layout`]: the records uploaded (the node array, links, union
 //!   accelerators, BVH nodes and items byte for byte; materials, lights and
-//!   a uniform block packed), and the check that a scene fits the shader's
+//!   a uniform block packed, mirrored in WGSL) and the sizes of the shader's
 //!   fixed stacks ([`StackLimits`]).
+//! - [`needs`]: whether a compiled scene fits those stacks. The tree's
+//!   structure is checked by the core
+//!   ([`CompiledTree::check_structure`](raymarch::compile::CompiledTree::check_structure));
+//!   the accelerators and meshes, as the shader reads them, and the depth
+//!   of each stack are checked here ([`needs::check`]).
 //! - [`shader`]: the WGSL source, assembled from `shaders/*.wgsl` with the
 //!   Rust constants (op codes, limits) prepended. WGSL has no recursion:
 //!   `shaders/eval.wgsl` evaluates the tree with an explicit stack machine,
@@ -48,18 +59,27 @@
 //!   (`shaders/render.wgsl`) is a single loop of steps (one evaluator step
 //!   or one integrator transition), and a CPU driver's dispatches can be
 //!   split into resumable rounds ([`Stacks::Scratch`]).
-//! - [`GpuRenderer`]: the device and pipeline, uploads, frames, readback,
+//! - `device`: the adapter, device and queue, buffers sized against the
+//!   device's limits, the driver's errors, and read-back. It knows nothing
+//!   of scenes or kernels.
+//! - `upload`: a compiled scene on a device ([`GpuScene`]): the bindings the
+//!   kernels read, the buffers, the bands a frame is split into.
+//! - `renderer`: [`GpuRenderer`], the kernels compiled once on a device,
+//!   frames (dispatch rounds, timestamps, readback into a [`Film`](raymarch::render::Film)),
 //!   benchmark frames ([`GpuRenderer::time_frame`]) and point probes
-//!   ([`GpuRenderer::probe`]).
-//! - [`Presenter`]: a window's surface ([`GpuRenderer::with_surface`]);
-//!   frames are rendered into a device buffer ([`GpuRenderer::render_to`])
-//!   and shown by a small pass (`shaders/present.wgsl`), for the viewer.
-//!   [`GpuRenderer::refresh`] moves the camera or the animation of an
-//!   uploaded scene without uploading it again.
+//!   ([`GpuRenderer::probe`]); [`GpuRenderer::upload`] and
+//!   [`GpuRenderer::refresh`] (a new camera or time for an uploaded scene)
+//!   hand its device and bindings to the upload.
+//! - `present`: a window's surface ([`Presenter`], opened by
+//!   [`GpuRenderer::with_surface`]); frames are rendered into a device
+//!   buffer ([`GpuRenderer::render_to`]) and shown by a small pass
+//!   (`shaders/present.wgsl`), for the viewer.
 #![warn(missing_docs)]
 
+mod device;
 mod error;
 pub mod layout;
+pub mod needs;
 mod present;
 mod renderer;
 pub mod shader;
@@ -68,96 +88,6 @@ mod upload;
 pub use error::GpuError;
 pub use layout::StackLimits;
 pub use present::{PresentMode, Presenter};
-pub use renderer::GpuRenderer;
+pub use renderer::{open_hardware, GpuOptions, GpuRenderer, GpuStats, Probe, STEP_BUDGET};
 pub use shader::Stacks;
-pub use upload::GpuScene;
-
-use serde::Serialize;
-
-/// Most pixels one dispatch renders; larger images are rendered in bands of
-/// rows (also when the pixel buffer would exceed the device's limits).
-pub const MAX_BAND_PIXELS: u64 = 1 << 22;
-
-/// Most invocations of one dispatch with [`Stacks::Scratch`]: each holds
-/// [`StackLimits::scratch_words`] words of stacks and its `State`.
-pub const MAX_SCRATCH_SLOTS: u64 = 8192;
-
-/// Steps per invocation and dispatch with [`Stacks::Scratch`] at first;
-/// halved whenever the driver stops a loop early (see `stack_scratch.wgsl`).
-pub const STEP_BUDGET: i32 = 24000;
-
-/// How to open the device.
-#[derive(Clone, Debug, Default)]
-pub struct GpuOptions {
-    /// Lowers the device's `max_storage_buffer_binding_size` (and
-    /// `max_buffer_size`) to this many bytes, e.g. to test the limit errors.
-    pub max_buffer_bytes: Option<u64>,
-    /// Prefer a low-power adapter over a discrete GPU.
-    pub low_power: bool,
-    /// Refuse software drivers (lavapipe, llvmpipe, SwiftShader) with
-    /// [`GpuError::SoftwareOnly`], before compiling anything: what
-    /// `--backend auto` asks for, since on the same cores the CPU backend is faster.
-    pub hardware_only: bool,
-    /// Where the evaluator keeps its stacks; by default private arrays on a
-    /// GPU and a scratch buffer on a CPU driver (lavapipe, llvmpipe).
-    pub stacks: Option<Stacks>,
-    /// The sizes of those stacks (the default holds every scene up to 32
-    /// levels of nesting).
-    pub limits: StackLimits,
-}
-
-/// What `--backend auto` opens: a renderer on a hardware GPU, or why not
-/// ([`GpuError::NoAdapter`], or [`GpuError::SoftwareOnly`] when only a
-/// software driver such as lavapipe exists: on the same cores the CPU
-/// backend is faster).
-pub fn open_hardware() -> Result<GpuRenderer, GpuError> {
-    GpuRenderer::with_options(&GpuOptions {
-        hardware_only: true,
-        ..Default::default()
-    })
-}
-
-/// What one GPU render did and how long each part took.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
-pub struct GpuStats {
-    /// The adapter ([`GpuRenderer::adapter_info`]).
-    pub adapter: String,
-    /// Accelerator used by the shader: `naive` or `bvh`.
-    pub accel: String,
-    /// Image width.
-    pub width: u32,
-    /// Image height.
-    pub height: u32,
-    /// Samples per pixel.
-    pub samples: u32,
-    /// Compiling the shader and the pipeline, once, when the renderer was created.
-    pub compile_seconds: f64,
-    /// Checking the scene and uploading its buffers (wall clock, until the device has them).
-    pub upload_seconds: f64,
-    /// The frame: from submitting the dispatches to their completion (wall clock, readback excluded).
-    pub frame_seconds: f64,
-    /// The frame as the device's timestamps measure it, when the adapter has timestamp queries.
-    pub gpu_seconds: Option<f64>,
-    /// Copying the pixels back and unpacking them into the [`raymarch::render::Film`].
-    pub readback_seconds: f64,
-    /// Bands of rows the frame was rendered in.
-    pub bands: u32,
-    /// Dispatches, all bands and rounds together (more than `bands` only
-    /// with [`Stacks::Scratch`]).
-    pub dispatches: u32,
-}
-
-/// The distance and material at one point, as the GPU evaluates them ([`GpuRenderer::probe`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Probe {
-    /// The distance (the evaluator of the marching loop).
-    pub distance: f32,
-    /// The distance from the material evaluator (the same tree, carrying materials).
-    pub surface_distance: f32,
-    /// The blended base colour.
-    pub color: glam::Vec3,
-    /// The blended roughness.
-    pub roughness: f32,
-    /// The blended metalness.
-    pub metallic: f32,
-}
+pub use upload::{GpuScene, MAX_BAND_PIXELS, MAX_SCRATCH_SLOTS};

@@ -4,9 +4,11 @@
 //! with an optional overlay blended on top. Nothing goes through the CPU
 //! except screenshots ([`GpuRenderer::read_presented`]).
 
+use crate::device::{block, buffer_entry};
+use crate::error::GpuError;
 use crate::layout::GpuPixel;
-use crate::renderer::{block, buffer_entry};
-use crate::{GpuError, GpuOptions, GpuRenderer, GpuScene};
+use crate::renderer::{GpuOptions, GpuRenderer};
+use crate::upload::GpuScene;
 use bytemuck::{Pod, Zeroable};
 use raymarch::render::Film;
 use std::time::Instant;
@@ -80,13 +82,13 @@ impl GpuRenderer {
             .map_err(|e| GpuError::NoAdapter(format!("cannot create a surface for the window: {e}")))?;
         let gpu = GpuRenderer::with_instance(&instance, opts, Some(&surface))?;
         let mut config = surface
-            .get_default_config(&gpu.adapter, width.max(1), height.max(1))
+            .get_default_config(&gpu.device.adapter, width.max(1), height.max(1))
             .ok_or_else(|| GpuError::Device {
                 adapter: gpu.adapter_info(),
                 message: "the adapter cannot present to this window".into(),
             })?;
         // Prefer a format without sRGB encoding: the pass encodes as the PNG writer does.
-        let caps = surface.get_capabilities(&gpu.adapter);
+        let caps = surface.get_capabilities(&gpu.device.adapter);
         if let Some(f) = caps.formats.iter().find(|f| !f.is_srgb()) {
             config.format = *f;
         }
@@ -168,7 +170,7 @@ impl GpuRenderer {
             return;
         }
         let px = (width as u64 * height as u64).max(1);
-        let buffer = |label, size, usage| self.buffer(label, size, usage);
+        let buffer = |label, size, usage| self.device.buffer(label, size, usage);
         use wgpu::BufferUsages as U;
         let frame_bytes = px * std::mem::size_of::<GpuPixel>() as u64;
         let frame = buffer("frame", frame_bytes, U::STORAGE | U::COPY_DST | U::COPY_SRC);
@@ -229,10 +231,10 @@ impl GpuRenderer {
                 row0 as u64 * w as u64 * px,
                 rows as u64 * w as u64 * px,
             );
-            r.queue.submit([enc.finish()]);
+            r.device.queue.submit([enc.finish()]);
             Ok(())
         })?;
-        self.wait()?;
+        self.device.wait()?;
         Ok(start.elapsed().as_secs_f64())
     }
 
@@ -249,7 +251,8 @@ impl GpuRenderer {
             .map(|o| (o.len() / w.max(1)).min(t.height as usize))
             .unwrap_or(0);
         if let Some(o) = overlay {
-            self.queue
+            self.device
+                .queue
                 .write_buffer(&t.overlay, 0, bytemuck::cast_slice(&o[..rows * w]));
         }
         let params = PresentParams {
@@ -265,7 +268,9 @@ impl GpuRenderer {
             win_width: p.config.width,
             win_height: p.config.height,
         };
-        self.queue.write_buffer(&t.uniform, 0, bytemuck::bytes_of(&params));
+        self.device
+            .queue
+            .write_buffer(&t.uniform, 0, bytemuck::bytes_of(&params));
         let frame = match p.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(f) | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
             wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
@@ -297,9 +302,9 @@ impl GpuRenderer {
             pass.set_bind_group(0, &t.bind_group, &[]);
             pass.draw(0..3, 0..1);
         }
-        self.queue.submit([enc.finish()]);
-        self.queue.present(frame);
-        self.wait()
+        self.device.queue.submit([enc.finish()]);
+        self.device.queue.present(frame);
+        self.device.wait()
     }
 
     /// Reads the presenter's last frame back (colour, depth, normals, steps),
@@ -309,10 +314,7 @@ impl GpuRenderer {
             return Err(GpuError::Gpu("no frame has been rendered".into()));
         };
         let size = t.width as u64 * t.height as u64 * std::mem::size_of::<GpuPixel>() as u64;
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(&t.frame, 0, &t.staging, 0, size);
-        self.queue.submit([enc.finish()]);
-        let px: Vec<GpuPixel> = bytemuck::pod_collect_to_vec(&self.read_buffer(&t.staging, size)?);
+        let px: Vec<GpuPixel> = self.device.read_back(&t.frame, &t.staging, size)?;
         let mut film = Film::new(t.width, t.height);
         for (i, p) in px.iter().enumerate() {
             film.color[i] = glam::Vec3::from_array(p.color);

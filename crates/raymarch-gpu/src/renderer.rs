@@ -1,20 +1,99 @@
 //! The device, the pipelines, and running frames: dispatch rounds,
 //! timestamps and readback.
 
+use crate::device::{block, Device, Request};
+use crate::error::GpuError;
 use crate::layout::{self, GpuPixel, Params, StackLimits};
-use crate::upload::{bases, Buffers, GpuScene};
-use crate::{shader, GpuError, GpuOptions, GpuStats, Probe, Stacks, MAX_SCRATCH_SLOTS, STEP_BUDGET};
+use crate::needs;
+use crate::shader::{self, Stacks};
+use crate::upload::{bases, Bindings, Buffers, GpuScene, MAX_SCRATCH_SLOTS};
 use bytemuck::Zeroable;
 use raymarch::accel::AccelKind;
 use raymarch::field::CompiledSdf;
 use raymarch::render::{Film, RenderError, RenderOptions, RenderSettings};
 use raymarch::scene::Scene;
+use serde::Serialize;
 use std::sync::atomic::Ordering;
-use std::sync::{mpsc, Arc, Mutex};
 use std::time::Instant;
 
-pub(crate) fn block<F: std::future::Future>(f: F) -> F::Output {
-    pollster::block_on(f)
+/// Steps per invocation and dispatch with [`Stacks::Scratch`] at first;
+/// halved whenever the driver stops a loop early (see `stack_scratch.wgsl`).
+pub const STEP_BUDGET: i32 = 24000;
+
+/// How to open the device.
+#[derive(Clone, Debug, Default)]
+pub struct GpuOptions {
+    /// Lowers the device's `max_storage_buffer_binding_size` (and
+    /// `max_buffer_size`) to this many bytes, e.g. to test the limit errors.
+    pub max_buffer_bytes: Option<u64>,
+    /// Prefer a low-power adapter over a discrete GPU.
+    pub low_power: bool,
+    /// Refuse software drivers (lavapipe, llvmpipe, SwiftShader) with
+    /// [`GpuError::SoftwareOnly`], before compiling anything: what
+    /// `--backend auto` asks for, since on the same cores the CPU backend is faster.
+    pub hardware_only: bool,
+    /// Where the evaluator keeps its stacks; by default private arrays on a
+    /// GPU and a scratch buffer on a CPU driver (lavapipe, llvmpipe).
+    pub stacks: Option<Stacks>,
+    /// The sizes of those stacks (the default holds every scene up to 32
+    /// levels of nesting).
+    pub limits: StackLimits,
+}
+
+/// What `--backend auto` opens: a renderer on a hardware GPU, or why not
+/// ([`GpuError::NoAdapter`], or [`GpuError::SoftwareOnly`] when only a
+/// software driver such as lavapipe exists: on the same cores the CPU
+/// backend is faster).
+pub fn open_hardware() -> Result<GpuRenderer, GpuError> {
+    GpuRenderer::with_options(&GpuOptions {
+        hardware_only: true,
+        ..Default::default()
+    })
+}
+
+/// What one GPU render did and how long each part took.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct GpuStats {
+    /// The adapter ([`GpuRenderer::adapter_info`]).
+    pub adapter: String,
+    /// Accelerator used by the shader: `naive` or `bvh`.
+    pub accel: String,
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// Samples per pixel.
+    pub samples: u32,
+    /// Compiling the shader and the pipeline, once, when the renderer was created.
+    pub compile_seconds: f64,
+    /// Checking the scene and uploading its buffers (wall clock, until the device has them).
+    pub upload_seconds: f64,
+    /// The frame: from submitting the dispatches to their completion (wall clock, readback excluded).
+    pub frame_seconds: f64,
+    /// The frame as the device's timestamps measure it, when the adapter has timestamp queries.
+    pub gpu_seconds: Option<f64>,
+    /// Copying the pixels back and unpacking them into the [`raymarch::render::Film`].
+    pub readback_seconds: f64,
+    /// Bands of rows the frame was rendered in.
+    pub bands: u32,
+    /// Dispatches, all bands and rounds together (more than `bands` only
+    /// with [`Stacks::Scratch`]).
+    pub dispatches: u32,
+}
+
+/// The distance and material at one point, as the GPU evaluates them ([`GpuRenderer::probe`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Probe {
+    /// The distance (the evaluator of the marching loop).
+    pub distance: f32,
+    /// The distance from the material evaluator (the same tree, carrying materials).
+    pub surface_distance: f32,
+    /// The blended base colour.
+    pub color: glam::Vec3,
+    /// The blended roughness.
+    pub roughness: f32,
+    /// The blended metalness.
+    pub metallic: f32,
 }
 
 struct Timestamps {
@@ -27,27 +106,19 @@ struct Timestamps {
 /// Most rounds of one band with [`Stacks::Scratch`] before giving up.
 const MAX_ROUNDS: u32 = 1 << 20;
 
-/// The GPU renderer: adapter, device and compiled pipeline, created once
+/// The GPU renderer: the device and the compiled kernels, created once
 /// and used for any number of scenes and frames.
 pub struct GpuRenderer {
-    pub(crate) adapter: wgpu::Adapter,
-    pub(crate) device: wgpu::Device,
-    pub(crate) queue: wgpu::Queue,
+    pub(crate) device: Device,
     module: wgpu::ShaderModule,
     pipeline_layout: wgpu::PipelineLayout,
-    pub(crate) layout: wgpu::BindGroupLayout,
+    bindings: Bindings,
     pipeline: wgpu::ComputePipeline,
     probe: Option<wgpu::ComputePipeline>,
-    info: wgpu::AdapterInfo,
-    pub(crate) stacks: Stacks,
-    pub(crate) limits: StackLimits,
-    /// Bytes of the shader's `State` in a storage array.
-    pub(crate) state_size: u64,
     /// Steps per dispatch with [`Stacks::Scratch`]; halved when the driver stops loops early.
     budget: i32,
     compile_seconds: f64,
     timestamps: Option<Timestamps>,
-    errors: Arc<Mutex<Vec<String>>>,
 }
 
 /// What the dispatches of one frame took.
@@ -56,43 +127,6 @@ pub(crate) struct Ran {
     wall: f64,
     gpu: Option<f64>,
     dispatches: u32,
-}
-
-/// A bind-group layout entry for a whole buffer (uniform or storage).
-pub(crate) fn buffer_entry(
-    binding: u32,
-    visibility: wgpu::ShaderStages,
-    ty: wgpu::BufferBindingType,
-) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility,
-        ty: wgpu::BindingType::Buffer {
-            ty,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-fn describe(info: &wgpu::AdapterInfo) -> String {
-    format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type)
-}
-
-/// The size of the WGSL struct `State` as an array element.
-fn state_size(src: &str) -> Result<u64, GpuError> {
-    let module = naga::front::wgsl::parse_str(src).map_err(|e| GpuError::Shader(e.emit_to_string(src)))?;
-    let mut layouter = naga::proc::Layouter::default();
-    layouter
-        .update(module.to_ctx())
-        .map_err(|e| GpuError::Shader(e.to_string()))?;
-    let (h, _) = module
-        .types
-        .iter()
-        .find(|(_, t)| t.name.as_deref() == Some("State"))
-        .ok_or_else(|| GpuError::Shader("no State struct".into()))?;
-    Ok(layouter[h].to_stride() as u64)
 }
 
 impl GpuRenderer {
@@ -115,90 +149,29 @@ impl GpuRenderer {
         opts: &GpuOptions,
         surface: Option<&wgpu::Surface<'_>>,
     ) -> Result<GpuRenderer, GpuError> {
-        let power = if opts.low_power {
-            wgpu::PowerPreference::LowPower
-        } else {
-            wgpu::PowerPreference::HighPerformance
+        let request = Request {
+            max_buffer_bytes: opts.max_buffer_bytes,
+            low_power: opts.low_power,
+            hardware_only: opts.hardware_only,
         };
-        let request = |fallback| {
-            block(instance.request_adapter(&wgpu::RequestAdapterOptions {
-                power_preference: power,
-                force_fallback_adapter: fallback,
-                compatible_surface: surface,
-                ..Default::default()
-            }))
-        };
-        let adapter = match request(false) {
-            Ok(a) => a,
-            Err(e) => request(true).map_err(|_| GpuError::NoAdapter(e.to_string()))?,
-        };
-        let info = adapter.get_info();
-        if opts.hardware_only && info.device_type == wgpu::DeviceType::Cpu {
-            return Err(GpuError::SoftwareOnly(describe(&info)));
-        }
-        let mut limits = adapter.limits();
-        if let Some(max) = opts.max_buffer_bytes {
-            limits.max_storage_buffer_binding_size = limits.max_storage_buffer_binding_size.min(max);
-            limits.max_buffer_size = limits.max_buffer_size.min(max);
-        }
-        let features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
-        let (device, queue) = block(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("raymarch"),
-            required_features: features,
-            required_limits: limits,
-            ..Default::default()
-        }))
-        .map_err(|e| GpuError::Device {
-            adapter: describe(&info),
-            message: e.to_string(),
-        })?;
-        let errors = Arc::new(Mutex::new(Vec::new()));
-        let sink = errors.clone();
-        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
-            if let Ok(mut v) = sink.lock() {
-                v.push(e.to_string());
-            }
-        }));
-
-        let stacks = opts.stacks.unwrap_or(if info.device_type == wgpu::DeviceType::Cpu {
+        let device = Device::open(instance, &request, surface)?;
+        let stacks = opts.stacks.unwrap_or(if device.is_software() {
             Stacks::Scratch
         } else {
             Stacks::Private
         });
-        let storage_buffers = if stacks == Stacks::Scratch { 11 } else { 8 };
-        if device.limits().max_storage_buffers_per_shader_stage < storage_buffers {
-            return Err(GpuError::Device {
-                adapter: describe(&info),
-                message: format!(
-                    "the kernel binds {storage_buffers} storage buffers, the device allows {}",
-                    device.limits().max_storage_buffers_per_shader_stage
-                ),
-            });
-        }
         let start = Instant::now();
         let src = shader::source(stacks, &opts.limits);
-        let state_size = state_size(&src)?;
+        let state_size = shader::state_size(&src)?;
+        let bindings = Bindings::new(&device, stacks, opts.limits, state_size)?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("raymarch render"),
             source: wgpu::ShaderSource::Wgsl(src.into()),
         });
-        let entry = |binding, ty| buffer_entry(binding, wgpu::ShaderStages::COMPUTE, ty);
-        let storage = |read_only| wgpu::BufferBindingType::Storage { read_only };
-        let mut entries = vec![entry(0, wgpu::BufferBindingType::Uniform)];
-        entries.extend((1..7).map(|b| entry(b, storage(true))));
-        entries.push(entry(7, storage(false)));
-        if stacks == Stacks::Scratch {
-            entries.extend((8..11).map(|b| entry(b, storage(false))));
-        }
-        entries.push(entry(layout::MESH_BINDING, storage(true)));
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("raymarch scene"),
-            entries: &entries,
-        });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("raymarch"),
-            bind_group_layouts: &[Some(&layout)],
+            bind_group_layouts: &[Some(&bindings.layout)],
             immediate_size: 0,
         });
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -214,58 +187,42 @@ impl GpuRenderer {
         }
         let compile_seconds = start.elapsed().as_secs_f64();
 
-        let timestamps = features.contains(wgpu::Features::TIMESTAMP_QUERY).then(|| Timestamps {
+        use wgpu::BufferUsages as U;
+        let timestamps = device.has_timestamps().then(|| Timestamps {
             set: device.create_query_set(&wgpu::QuerySetDescriptor {
                 label: Some("frame"),
                 ty: wgpu::QueryType::Timestamp,
                 count: 2,
             }),
-            resolve: device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("timestamps"),
-                size: 16,
-                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            }),
-            read: device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("timestamps read"),
-                size: 16,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }),
-            period_ns: queue.get_timestamp_period() as f64,
+            resolve: device.buffer("timestamps", 16, U::QUERY_RESOLVE | U::COPY_SRC),
+            read: device.buffer("timestamps read", 16, U::MAP_READ | U::COPY_DST),
+            period_ns: device.queue.get_timestamp_period() as f64,
         });
         let r = GpuRenderer {
-            adapter,
             device,
-            queue,
             module,
             pipeline_layout,
-            layout,
+            bindings,
             pipeline,
             probe: None,
-            info,
-            stacks,
-            limits: opts.limits,
-            state_size,
             budget: STEP_BUDGET,
             compile_seconds,
             timestamps,
-            errors,
         };
-        r.take_error()?;
+        r.device.take_error()?;
         Ok(r)
     }
 
     /// The adapter: name, backend and device type, e.g.
     /// `llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu)`.
     pub fn adapter_info(&self) -> String {
-        describe(&self.info)
+        self.device.adapter_info()
     }
 
     /// True on a software driver (lavapipe, llvmpipe, SwiftShader): a CPU
     /// pretending to be a GPU, usually slower than the CPU backend.
     pub fn is_software(&self) -> bool {
-        self.info.device_type == wgpu::DeviceType::Cpu
+        self.device.is_software()
     }
 
     /// The device's limits (the adapter's, lowered by [`GpuOptions`]).
@@ -280,12 +237,12 @@ impl GpuRenderer {
 
     /// Where the evaluator keeps its stacks on this device.
     pub fn stacks(&self) -> Stacks {
-        self.stacks
+        self.bindings.stacks
     }
 
     /// The sizes of the evaluator's stacks in the compiled shader.
     pub fn stack_limits(&self) -> StackLimits {
-        self.limits
+        self.bindings.limits
     }
 
     /// True when frames are also timed by device timestamps.
@@ -293,53 +250,30 @@ impl GpuRenderer {
         self.timestamps.is_some()
     }
 
-    fn take_error(&self) -> Result<(), GpuError> {
-        let mut v = self
-            .errors
-            .lock()
-            .map_err(|_| GpuError::Gpu("the error log is poisoned".into()))?;
-        if v.is_empty() {
-            Ok(())
-        } else {
-            let msg = v.join("; ");
-            v.clear();
-            Err(GpuError::Gpu(msg))
-        }
+    /// Checks `sdf` against the shader's limits and uploads it with the
+    /// camera, lights and `settings`, ready for [`GpuRenderer::render_uploaded`].
+    pub fn upload(
+        &mut self,
+        scene: &Scene,
+        sdf: &CompiledSdf,
+        settings: &RenderSettings,
+    ) -> Result<GpuScene, GpuError> {
+        GpuScene::upload(&self.device, &self.bindings, scene, sdf, settings)
     }
 
-    /// An uninitialized buffer.
-    pub(crate) fn buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
-        self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size,
-            usage,
-            mapped_at_creation: false,
-        })
-    }
-
-    pub(crate) fn wait(&self) -> Result<(), GpuError> {
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| GpuError::Gpu(e.to_string()))?;
-        self.take_error()
-    }
-
-    pub(crate) fn read_buffer(&self, b: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
-        let (tx, rx) = mpsc::channel();
-        b.slice(..size).map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.wait()?;
-        rx.recv()
-            .map_err(|_| GpuError::Gpu("the buffer was never mapped".into()))?
-            .map_err(|e| GpuError::Gpu(format!("mapping a buffer: {e}")))?;
-        let data = b
-            .slice(..size)
-            .get_mapped_range()
-            .map_err(|e| GpuError::Gpu(format!("mapping a buffer: {e}")))?
-            .to_vec();
-        b.unmap();
-        Ok(data)
+    /// Updates an uploaded scene for a new camera, settings or time without
+    /// uploading it again: the uniform block is recomputed and the node
+    /// array rewritten (animated nodes move; boxes, links and accelerators
+    /// do not). Returns `false`, changing nothing, when `sdf` or the image
+    /// size is not the one uploaded: upload it again then.
+    pub fn refresh(
+        &mut self,
+        s: &mut GpuScene,
+        scene: &Scene,
+        sdf: &CompiledSdf,
+        settings: &RenderSettings,
+    ) -> Result<bool, GpuError> {
+        s.refresh(&self.device, scene, sdf, settings)
     }
 
     /// Runs `pipeline` over `groups` workgroups until every invocation is
@@ -362,9 +296,9 @@ impl GpuRenderer {
         p.budget = if b.resumable.is_some() { self.budget } else { i32::MAX };
         p.round = 0;
         loop {
-            self.queue.write_buffer(&b.uniform, 0, bytemuck::bytes_of(&p));
+            self.device.queue.write_buffer(&b.uniform, 0, bytemuck::bytes_of(&p));
             if let Some(r) = &b.resumable {
-                self.queue.write_buffer(&r.status, 0, &[0u8; 16]);
+                self.device.queue.write_buffer(&r.status, 0, &[0u8; 16]);
             }
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
@@ -389,19 +323,19 @@ impl GpuRenderer {
             }
             let cmd = enc.finish();
             let start = Instant::now();
-            self.queue.submit([cmd]);
-            self.wait()?;
+            self.device.queue.submit([cmd]);
+            self.device.wait()?;
             ran.wall += start.elapsed().as_secs_f64();
             ran.dispatches += 1;
             if let Some(t) = &self.timestamps {
-                let v: Vec<u64> = bytemuck::pod_collect_to_vec(&self.read_buffer(&t.read, 16)?);
+                let v: Vec<u64> = bytemuck::pod_collect_to_vec(&self.device.read_buffer(&t.read, 16)?);
                 let g = v[1].saturating_sub(v[0]) as f64 * t.period_ns * 1e-9;
                 ran.gpu = ran.gpu.map(|a| a + g);
             }
             let Some(r) = &b.resumable else {
                 return Ok(ran);
             };
-            let status: Vec<u32> = bytemuck::pod_collect_to_vec(&self.read_buffer(&r.status_read, 16)?);
+            let status: Vec<u32> = bytemuck::pod_collect_to_vec(&self.device.read_buffer(&r.status_read, 16)?);
             let (pending, stopped) = (status[0], status[1]);
             if stopped > 0 {
                 // The driver ended loops before the budget did: start over with less.
@@ -415,7 +349,7 @@ impl GpuRenderer {
                 p.budget = self.budget;
                 p.round = 0;
                 if let Some(bytes) = reset {
-                    self.queue.write_buffer(&b.pixels, 0, bytes);
+                    self.device.queue.write_buffer(&b.pixels, 0, bytes);
                 }
                 continue;
             }
@@ -492,10 +426,7 @@ impl GpuRenderer {
         let ran = self.frame(s, opts.aovs, |r, row0, rows| {
             let start = Instant::now();
             let size = rows as u64 * w as u64 * std::mem::size_of::<GpuPixel>() as u64;
-            let mut enc = r.device.create_command_encoder(&Default::default());
-            enc.copy_buffer_to_buffer(&s.buffers.pixels, 0, &s.buffers.staging, 0, size);
-            r.queue.submit([enc.finish()]);
-            let px: Vec<GpuPixel> = bytemuck::pod_collect_to_vec(&r.read_buffer(&s.buffers.staging, size)?);
+            let px: Vec<GpuPixel> = r.device.read_back(&s.buffers.pixels, &s.buffers.staging, size)?;
             let base = row0 as usize * w as usize;
             for (k, p) in px.iter().enumerate() {
                 let i = base + k;
@@ -570,7 +501,7 @@ impl GpuRenderer {
     /// material, as [`CompiledSdf::distance`] and [`CompiledSdf::surface`]
     /// give them on the CPU. For tests and debugging.
     pub fn probe(&mut self, sdf: &CompiledSdf, points: &[glam::Vec3]) -> Result<Vec<Probe>, GpuError> {
-        layout::check(sdf, &self.limits)?;
+        needs::check(sdf, &self.bindings.limits)?;
         let pipeline = match &self.probe {
             Some(p) => p.clone(),
             None => {
@@ -590,7 +521,7 @@ impl GpuRenderer {
                 p
             }
         };
-        let chunk = if self.stacks == Stacks::Scratch {
+        let chunk = if self.bindings.stacks == Stacks::Scratch {
             MAX_SCRATCH_SLOTS as usize
         } else {
             points.len().max(1)
@@ -616,13 +547,10 @@ impl GpuRenderer {
                 })
                 .collect();
             let bytes = bytemuck::cast_slice::<GpuPixel, u8>(&input);
-            let b = self.upload_buffers(sdf, &[], &params, pts.len() as u64)?;
-            self.queue.write_buffer(&b.pixels, 0, bytes);
+            let b = Buffers::new(&self.device, &self.bindings, sdf, &[], &params, pts.len() as u64)?;
+            self.device.queue.write_buffer(&b.pixels, 0, bytes);
             self.run(&pipeline, &b, params, ((pts.len() as u32).div_ceil(64), 1), Some(bytes))?;
-            let mut enc = self.device.create_command_encoder(&Default::default());
-            enc.copy_buffer_to_buffer(&b.pixels, 0, &b.staging, 0, bytes.len() as u64);
-            self.queue.submit([enc.finish()]);
-            let o: Vec<GpuPixel> = bytemuck::pod_collect_to_vec(&self.read_buffer(&b.staging, bytes.len() as u64)?);
+            let o: Vec<GpuPixel> = self.device.read_back(&b.pixels, &b.staging, bytes.len() as u64)?;
             out.extend(o.iter().map(|o| Probe {
                 distance: o.depth,
                 surface_distance: f32::from_bits(o.steps),

@@ -3,6 +3,7 @@
 //! functions, the evaluator template instantiated twice (distance only, and
 //! distance with material), and the render kernel.
 
+use crate::error::GpuError;
 use crate::layout::{StackLimits, BLEND_CAP, MAX_LIT, MESH_STACK, WORKGROUP};
 use raymarch::compile::{flag, INHERIT, NO_ACCEL};
 use raymarch::op;
@@ -116,6 +117,23 @@ pub fn source(stacks: Stacks, limits: &StackLimits) -> String {
     s.push('\n');
     s.push_str(PROBE);
     s
+}
+
+/// The size of the WGSL struct `State` (one invocation's integrator state,
+/// stored between dispatches with [`Stacks::Scratch`]) as an array element,
+/// from naga's layout of `src`.
+pub(crate) fn state_size(src: &str) -> Result<u64, GpuError> {
+    let module = naga::front::wgsl::parse_str(src).map_err(|e| GpuError::Shader(e.emit_to_string(src)))?;
+    let mut layouter = naga::proc::Layouter::default();
+    layouter
+        .update(module.to_ctx())
+        .map_err(|e| GpuError::Shader(e.to_string()))?;
+    let (h, _) = module
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some("State"))
+        .ok_or_else(|| GpuError::Shader("no State struct".into()))?;
+    Ok(layouter[h].to_stride() as u64)
 }
 
 #[cfg(test)]

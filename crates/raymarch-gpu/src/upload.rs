@@ -1,9 +1,13 @@
-//! Uploading a compiled scene: the buffers, the device's limits, and the
-//! bind group the kernels read.
+//! Uploading a compiled scene onto a [`Device`]: the bindings the kernels
+//! read ([`Bindings`]), the buffers (the compiled scene byte for byte), the
+//! bands a frame is split into to fit the device's limits, and the uniform
+//! block ([`GpuScene`]).
 
-use crate::layout::{self, GpuLight, GpuMaterial, GpuPixel, Params, MESH_BINDING};
-use crate::renderer::{block, GpuRenderer};
-use crate::{GpuError, Stacks, MAX_BAND_PIXELS, MAX_SCRATCH_SLOTS};
+use crate::device::{block, buffer_entry, Device};
+use crate::error::GpuError;
+use crate::layout::{self, GpuLight, GpuMaterial, GpuPixel, Params, StackLimits, MESH_BINDING};
+use crate::needs;
+use crate::shader::Stacks;
 use raymarch::accel::AccelKind;
 use raymarch::field::CompiledSdf;
 use raymarch::render::{RenderError, RenderSettings};
@@ -11,8 +15,63 @@ use raymarch::scene::Scene;
 use std::time::Instant;
 use wgpu::util::DeviceExt;
 
+/// Most pixels one dispatch renders; larger images are rendered in bands of
+/// rows (also when the pixel buffer would exceed the device's limits).
+pub const MAX_BAND_PIXELS: u64 = 1 << 22;
+
+/// Most invocations of one dispatch with [`Stacks::Scratch`]: each holds
+/// [`StackLimits::scratch_words`] words of stacks and its `State`.
+pub const MAX_SCRATCH_SLOTS: u64 = 8192;
+
+/// What the kernels bind, fixed when they are compiled: the scene's
+/// bind-group layout, where the evaluator keeps its stacks, their sizes,
+/// and the size of the shader's `State`.
+pub(crate) struct Bindings {
+    pub layout: wgpu::BindGroupLayout,
+    pub stacks: Stacks,
+    pub limits: StackLimits,
+    /// Bytes of the shader's `State` in a storage array.
+    pub state_size: u64,
+}
+
+impl Bindings {
+    /// The scene's bind-group layout on `device`: the uniform block, six
+    /// read-only scene buffers, the pixels, with [`Stacks::Scratch`] the
+    /// scratch, state and status buffers, and the meshes at [`MESH_BINDING`].
+    pub fn new(device: &Device, stacks: Stacks, limits: StackLimits, state_size: u64) -> Result<Bindings, GpuError> {
+        let storage_buffers = if stacks == Stacks::Scratch { 11 } else { 8 };
+        let max = device.limits().max_storage_buffers_per_shader_stage;
+        if max < storage_buffers {
+            return Err(GpuError::Device {
+                adapter: device.adapter_info(),
+                message: format!("the kernel binds {storage_buffers} storage buffers, the device allows {max}"),
+            });
+        }
+        let entry = |binding, ty| buffer_entry(binding, wgpu::ShaderStages::COMPUTE, ty);
+        let storage = |read_only| wgpu::BufferBindingType::Storage { read_only };
+        let mut entries = vec![entry(0, wgpu::BufferBindingType::Uniform)];
+        entries.extend((1..7).map(|b| entry(b, storage(true))));
+        entries.push(entry(7, storage(false)));
+        if stacks == Stacks::Scratch {
+            entries.extend((8..11).map(|b| entry(b, storage(false))));
+        }
+        entries.push(entry(MESH_BINDING, storage(true)));
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("raymarch scene"),
+            entries: &entries,
+        });
+        Ok(Bindings {
+            layout,
+            stacks,
+            limits,
+            state_size,
+        })
+    }
+}
+
 /// A scene uploaded to the device, ready to render frames
-/// ([`GpuRenderer::upload`], [`GpuRenderer::render_uploaded`]).
+/// ([`GpuRenderer::upload`](crate::GpuRenderer::upload),
+/// [`GpuRenderer::render_uploaded`](crate::GpuRenderer::render_uploaded)).
 pub struct GpuScene {
     pub(crate) params: Params,
     pub(crate) buffers: Buffers,
@@ -36,6 +95,88 @@ impl GpuScene {
     /// Rows rendered per dispatch.
     pub fn band_rows(&self) -> u32 {
         self.band_rows
+    }
+
+    /// Checks `sdf` against the shader's limits and uploads it with the
+    /// camera, lights and `settings` for kernels that bind `bindings`.
+    pub(crate) fn upload(
+        device: &Device,
+        bindings: &Bindings,
+        scene: &Scene,
+        sdf: &CompiledSdf,
+        settings: &RenderSettings,
+    ) -> Result<GpuScene, GpuError> {
+        let start = Instant::now();
+        settings.validate().map_err(|(f, m)| RenderError::Settings(f, m))?;
+        scene.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
+        needs::check(sdf, &bindings.limits)?;
+        let lights: Vec<GpuLight> = scene.lights.iter().map(GpuLight::from).collect();
+        let (always_base, items_base) = bases(sdf);
+        let mut params = layout::params(scene, sdf, settings, always_base, items_base);
+
+        // Bands of rows: each fits the pixel buffer's limits (and the scratch slots).
+        let w = settings.width as u64;
+        let px_size = std::mem::size_of::<GpuPixel>() as u64;
+        let l = device.limits();
+        let max_bytes = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
+        let mut band_rows = (max_bytes / (w * px_size))
+            .min(MAX_BAND_PIXELS / w)
+            .min(settings.height as u64);
+        if bindings.stacks == Stacks::Scratch {
+            band_rows = band_rows.min((MAX_SCRATCH_SLOTS / w).max(1));
+        }
+        if band_rows == 0 {
+            return Err(GpuError::BufferLimit {
+                buffer: "pixels",
+                size: w * px_size,
+                limit: max_bytes,
+                limit_name: "max_storage_buffer_binding_size",
+            });
+        }
+        let band_rows = band_rows as u32;
+        params.slots = band_rows * settings.width;
+        let buffers = Buffers::new(device, bindings, sdf, &lights, &params, params.slots as u64)?;
+        Ok(GpuScene {
+            params,
+            buffers,
+            band_rows,
+            accel: if sdf.accels.kind == AccelKind::Bvh {
+                "bvh"
+            } else {
+                "naive"
+            }
+            .into(),
+            upload_seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Updates the scene for a new camera, settings or time without
+    /// uploading it again (see [`GpuRenderer::refresh`](crate::GpuRenderer::refresh)).
+    pub(crate) fn refresh(
+        &mut self,
+        device: &Device,
+        scene: &Scene,
+        sdf: &CompiledSdf,
+        settings: &RenderSettings,
+    ) -> Result<bool, GpuError> {
+        settings.validate().map_err(|(f, m)| RenderError::Settings(f, m))?;
+        scene.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
+        let bytes = pad_to(&sdf.nodes);
+        if settings.width != self.params.width
+            || settings.height != self.params.height
+            || bytes.len() as u64 != self.buffers.nodes.size()
+            || (sdf.accels.kind == AccelKind::Bvh) != (self.accel == "bvh")
+        {
+            return Ok(false);
+        }
+        let (always_base, items_base) = bases(sdf);
+        let mut params = layout::params(scene, sdf, settings, always_base, items_base);
+        params.slots = self.params.slots;
+        self.params = params;
+        if sdf.is_animated() {
+            device.queue.write_buffer(&self.buffers.nodes, 0, &bytes);
+        }
+        Ok(true)
     }
 }
 
@@ -75,136 +216,14 @@ pub(crate) fn bases(sdf: &CompiledSdf) -> (u32, u32) {
     (l, l + sdf.accels.always.len() as u32)
 }
 
-impl GpuRenderer {
-    pub(crate) fn check_size(&self, buffer: &'static str, size: u64) -> Result<(), GpuError> {
-        let l = self.device.limits();
-        if size > l.max_storage_buffer_binding_size {
-            return Err(GpuError::BufferLimit {
-                buffer,
-                size,
-                limit: l.max_storage_buffer_binding_size,
-                limit_name: "max_storage_buffer_binding_size",
-            });
-        }
-        if size > l.max_buffer_size {
-            return Err(GpuError::BufferLimit {
-                buffer,
-                size,
-                limit: l.max_buffer_size,
-                limit_name: "max_buffer_size",
-            });
-        }
-        Ok(())
-    }
-
-    fn storage_buffer(&self, name: &'static str, bytes: &[u8]) -> Result<wgpu::Buffer, GpuError> {
-        self.storage_buffer_with(name, bytes, wgpu::BufferUsages::empty())
-    }
-
-    fn storage_buffer_with(
-        &self,
-        name: &'static str,
-        bytes: &[u8],
-        usage: wgpu::BufferUsages,
-    ) -> Result<wgpu::Buffer, GpuError> {
-        self.check_size(name, bytes.len() as u64)?;
-        Ok(self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some(name),
-            contents: bytes,
-            usage: wgpu::BufferUsages::STORAGE | usage,
-        }))
-    }
-
-    /// Updates an uploaded scene for a new camera, settings or time without
-    /// uploading it again: the uniform block is recomputed and the node
-    /// array rewritten (animated nodes move; boxes, links and accelerators
-    /// do not). Returns `false`, changing nothing, when `sdf` or the image
-    /// size is not the one uploaded: upload it again then.
-    pub fn refresh(
-        &mut self,
-        s: &mut GpuScene,
-        scene: &Scene,
-        sdf: &CompiledSdf,
-        settings: &RenderSettings,
-    ) -> Result<bool, GpuError> {
-        settings.validate().map_err(|(f, m)| RenderError::Settings(f, m))?;
-        scene.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
-        let bytes = pad_to(&sdf.nodes);
-        if settings.width != s.params.width
-            || settings.height != s.params.height
-            || bytes.len() as u64 != s.buffers.nodes.size()
-            || (sdf.accels.kind == AccelKind::Bvh) != (s.accel == "bvh")
-        {
-            return Ok(false);
-        }
-        let (always_base, items_base) = bases(sdf);
-        let mut params = layout::params(scene, sdf, settings, always_base, items_base);
-        params.slots = s.params.slots;
-        s.params = params;
-        if sdf.is_animated() {
-            self.queue.write_buffer(&s.buffers.nodes, 0, &bytes);
-        }
-        Ok(true)
-    }
-
-    /// Checks `sdf` against the shader's limits and uploads it with the
-    /// camera, lights and `settings`, ready for [`GpuRenderer::render_uploaded`].
-    pub fn upload(
-        &mut self,
-        scene: &Scene,
-        sdf: &CompiledSdf,
-        settings: &RenderSettings,
-    ) -> Result<GpuScene, GpuError> {
-        let start = Instant::now();
-        settings.validate().map_err(|(f, m)| RenderError::Settings(f, m))?;
-        scene.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
-        layout::check(sdf, &self.limits)?;
-        let lights: Vec<GpuLight> = scene.lights.iter().map(GpuLight::from).collect();
-        let (always_base, items_base) = bases(sdf);
-        let mut params = layout::params(scene, sdf, settings, always_base, items_base);
-
-        // Bands of rows: each fits the pixel buffer's limits (and the scratch slots).
-        let w = settings.width as u64;
-        let px_size = std::mem::size_of::<GpuPixel>() as u64;
-        let l = self.device.limits();
-        let max_bytes = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
-        let mut band_rows = (max_bytes / (w * px_size))
-            .min(MAX_BAND_PIXELS / w)
-            .min(settings.height as u64);
-        if self.stacks == Stacks::Scratch {
-            band_rows = band_rows.min((MAX_SCRATCH_SLOTS / w).max(1));
-        }
-        if band_rows == 0 {
-            return Err(GpuError::BufferLimit {
-                buffer: "pixels",
-                size: w * px_size,
-                limit: max_bytes,
-                limit_name: "max_storage_buffer_binding_size",
-            });
-        }
-        let band_rows = band_rows as u32;
-        params.slots = band_rows * settings.width;
-        let buffers = self.upload_buffers(sdf, &lights, &params, params.slots as u64)?;
-        Ok(GpuScene {
-            params,
-            buffers,
-            band_rows,
-            accel: if sdf.accels.kind == AccelKind::Bvh {
-                "bvh"
-            } else {
-                "naive"
-            }
-            .into(),
-            upload_seconds: start.elapsed().as_secs_f64(),
-        })
-    }
-
+impl Buffers {
     /// Creates the scene's buffers (the compiled scene byte for byte), the
     /// pixel buffer for `pixels` pixels (or probe points), the scratch
     /// buffers with [`Stacks::Scratch`], and the bind group; waits until the
     /// device has them.
-    pub(crate) fn upload_buffers(
-        &self,
+    pub fn new(
+        device: &Device,
+        bindings: &Bindings,
         sdf: &CompiledSdf,
         lights: &[GpuLight],
         params: &Params,
@@ -219,30 +238,31 @@ impl GpuRenderer {
         indices.extend_from_slice(&acc.bvh.items);
         let materials: Vec<GpuMaterial> = sdf.materials.iter().map(GpuMaterial::from).collect();
         let pixel_bytes = pixels.max(1) * std::mem::size_of::<GpuPixel>() as u64;
-        self.check_size("pixels", pixel_bytes)?;
-        let scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let nodes = self.storage_buffer_with("nodes", &pad_to(&sdf.nodes), wgpu::BufferUsages::COPY_DST)?;
-        let indices_buf = self.storage_buffer("indices (links, union always-lists, BVH items)", &pad_to(&indices))?;
-        let materials_buf = self.storage_buffer("materials", &pad_to(&materials))?;
-        let lights_buf = self.storage_buffer("lights", &pad_to(lights))?;
-        let unions = self.storage_buffer("unions", &pad_to(if bvh { &acc.unions[..] } else { &[] }))?;
-        let bvh_buf = self.storage_buffer("bvh", &pad_to(if bvh { &acc.bvh.nodes[..] } else { &[] }))?;
-        let meshes = self.storage_buffer("meshes", &pad_to(&layout::mesh_buffer(sdf)))?;
-        let uniform = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        device.check_size("pixels", pixel_bytes)?;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        use wgpu::BufferUsages as U;
+        let storage = |name, bytes: &[u8]| device.storage_buffer(name, bytes, U::empty());
+        let nodes = device.storage_buffer("nodes", &pad_to(&sdf.nodes), U::COPY_DST)?;
+        let indices_buf = storage("indices (links, union always-lists, BVH items)", &pad_to(&indices))?;
+        let materials_buf = storage("materials", &pad_to(&materials))?;
+        let lights_buf = storage("lights", &pad_to(lights))?;
+        let unions = storage("unions", &pad_to(if bvh { &acc.unions[..] } else { &[] }))?;
+        let bvh_buf = storage("bvh", &pad_to(if bvh { &acc.bvh.nodes[..] } else { &[] }))?;
+        let meshes = storage("meshes", &pad_to(&layout::mesh_buffer(sdf)))?;
+        let uniform = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::bytes_of(params),
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            usage: U::UNIFORM | U::COPY_DST,
         });
-        let buffer = |label, size, usage| self.buffer(label, size, usage);
-        use wgpu::BufferUsages as U;
+        let buffer = |label, size, usage| device.buffer(label, size, usage);
         let pixels_buf = buffer("pixels", pixel_bytes, U::STORAGE | U::COPY_SRC | U::COPY_DST);
         let staging = buffer("pixels read", pixel_bytes, U::MAP_READ | U::COPY_DST);
-        let resumable = if self.stacks == Stacks::Scratch {
+        let resumable = if bindings.stacks == Stacks::Scratch {
             let slots = params.slots.max(1) as u64;
-            let scratch_bytes = slots * self.limits.scratch_words() as u64 * 4;
-            self.check_size("scratch", scratch_bytes)?;
-            let state_bytes = slots * self.state_size;
-            self.check_size("states", state_bytes)?;
+            let scratch_bytes = slots * bindings.limits.scratch_words() as u64 * 4;
+            device.check_size("scratch", scratch_bytes)?;
+            let state_bytes = slots * bindings.state_size;
+            device.check_size("states", state_bytes)?;
             Some(Resumable {
                 _scratch: buffer("scratch", scratch_bytes, U::STORAGE),
                 _states: buffer("states", state_bytes, U::STORAGE),
@@ -277,17 +297,17 @@ impl GpuRenderer {
             binding: MESH_BINDING,
             resource: meshes.as_entire_binding(),
         });
-        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("raymarch scene"),
-            layout: &self.layout,
+            layout: &bindings.layout,
             entries: &entries,
         });
         if let Some(e) = block(scope.pop()) {
             return Err(GpuError::Gpu(format!("uploading the scene: {e}")));
         }
         // Make sure the data is on the device before the clock stops.
-        self.queue.submit([]);
-        self.wait()?;
+        device.queue.submit([]);
+        device.wait()?;
         let bytes = bound[..7].iter().map(|b| b.size()).sum::<u64>() + meshes.size();
         Ok(Buffers {
             uniform,
