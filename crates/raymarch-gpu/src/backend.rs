@@ -5,7 +5,8 @@
 //! the same cores a software driver such as lavapipe is slower than the CPU
 //! backend. What it chose is said in one line ([`AutoNotice`]).
 
-use crate::{GpuError, GpuOptions};
+use crate::error::GpuError;
+use crate::renderer::GpuOptions;
 use std::fmt;
 
 /// The backends `--backend` names.

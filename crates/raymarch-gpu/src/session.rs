@@ -27,7 +27,8 @@
 //! ```
 
 use crate::backend::{choose_backend, Auto, AutoNotice, BackendKind};
-use crate::{GpuError, GpuRenderer};
+use crate::error::GpuError;
+use crate::renderer::GpuRenderer;
 use raymarch::accel::AccelKind;
 use raymarch::field::CompiledSdf;
 use raymarch::render::frames::{self, FrameRange};

@@ -12,6 +12,7 @@
 //! - this file: the compiled tree, its limits and its errors.
 
 mod bounds;
+mod check;
 mod lower;
 mod node;
 
