@@ -131,6 +131,9 @@ pub struct Counts {
     pub primary_steps: u64,
     /// Steps of shadow rays.
     pub shadow_steps: u64,
+    /// Distance evaluations that refined primary hits onto the surface.
+    #[serde(default)]
+    pub refine_steps: u64,
     /// Primitive distance evaluations, all phases.
     pub evals: u64,
     /// Accelerator nodes visited, all phases.

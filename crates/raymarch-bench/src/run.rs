@@ -218,6 +218,7 @@ pub fn run_on(
                     hits: last.hits,
                     primary_steps: last.primary_steps,
                     shadow_steps: last.shadow_steps,
+                    refine_steps: last.refine_steps,
                     evals: last.evals,
                     visits: last.visits,
                 };

@@ -144,6 +144,20 @@ struct State {
     omega: f32,
     steps: u32,
     hit: u32,
+    // The refinement (Marcher::refine): a = (t, d) outside, b = the sample
+    // before it or the bracket's inside end, the Illinois weights, which
+    // side moved last, whether b is inside, evaluations, tolerance, and the
+    // point asked for.
+    r_a: vec2<f32>,
+    r_b: vec2<f32>,
+    r_w: vec2<f32>,
+    r_side: i32,
+    r_bracket: u32,
+    r_n: u32,
+    r_done: u32,        // converged without a bracket
+    r_t0: f32,          // the march's point, t + d
+    r_tol: f32,
+    r_next: f32,
     p: vec3<f32>,
     h: f32,
     tap: u32,
@@ -202,6 +216,7 @@ var<private> budget: i32;
 //   SAMPLE  set up the next ray: a sample of the stratified grid, or the
 //           pixel-centre AOV ray after the samples
 //   MARCH   Marcher::march
+//   REFINE  Marcher::refine: the hit moved onto the surface
 //   HIT     after the march: sky, or start the normal
 //   NORMAL  shade::normal (four taps)
 //   MATERIAL the blended material at the hit (eval_m)
@@ -219,6 +234,7 @@ const PH_SHADOW: u32 = 6u;
 const PH_AO: u32 = 7u;
 const PH_SHADE: u32 = 8u;
 const PH_END: u32 = 9u;
+const PH_REFINE: u32 = 10u;
 
 const EV_NONE: u32 = 0u;
 const EV_D: u32 = 1u;
@@ -239,6 +255,85 @@ fn start_pixel() {
     st.px.depth = inf();
     st.px.normal = vec3<f32>(0.0);
     st.px.steps = 0u;
+}
+
+// The refinement's next point into st.r_next (Marcher::refine's loop head);
+// false when it is done (converged, or out of evaluations).
+fn refine_next() -> bool {
+    if st.r_n >= REFINE_EVALS {
+        return false;
+    }
+    let a = st.r_a;
+    let b = st.r_b;
+    var next: f32;
+    if st.r_bracket != 0u {
+        let fa = st.r_w.x * a.y;
+        let fb = st.r_w.y * b.y;
+        next = a.x + fa * (b.x - a.x) / (fa - fb);
+    } else {
+        let slope = (a.y - b.y) / (a.x - b.x);
+        var secant = a.x + a.y;
+        if a.x > b.x && slope < 0.0 {
+            secant = a.x - a.y / slope;
+        }
+        next = clamp(secant, a.x + a.y, a.x + REFINE_STRETCH * a.y);
+    }
+    let step = next - a.x;
+    // !(finite) || |step| <= tol, written so that NaN and ±∞ stop too.
+    let finite = abs(step) <= 3.40282347e38;
+    if !finite || abs(step) <= st.r_tol {
+        st.r_done = u32(finite);
+        return false;
+    }
+    st.r_next = next;
+    return true;
+}
+
+// The refined t (Marcher::refine's return): the outside end of a bracket or
+// a converged point; otherwise the march's point (a silhouette).
+fn refine_result() -> f32 {
+    if st.r_bracket != 0u || st.r_done != 0u {
+        return st.r_a.x;
+    }
+    return st.r_t0;
+}
+
+// Takes the distance dn at st.r_next; false when the refinement is done.
+fn refine_take(dn: f32) -> bool {
+    st.r_n += 1u;
+    let next = st.r_next;
+    if dn >= 0.0 {
+        if st.r_bracket != 0u {
+            st.r_a = vec2<f32>(next, dn);
+            st.r_w.x = 1.0;
+            if st.r_side > 0 {
+                st.r_w.y *= 0.5;
+            }
+            st.r_side = 1;
+        } else if dn >= st.r_a.y {
+            // Not approaching: a silhouette (refine_result keeps the march's point).
+            return false;
+        } else {
+            st.r_b = st.r_a;
+            st.r_a = vec2<f32>(next, dn);
+        }
+        if dn == 0.0 {
+            st.r_done = 1u;
+            return false;
+        }
+    } else {
+        st.r_b = vec2<f32>(next, dn);
+        st.r_w.y = 1.0;
+        if st.r_bracket != 0u && st.r_side < 0 {
+            st.r_w.x *= 0.5;
+        }
+        st.r_side = -1;
+        st.r_bracket = 1u;
+    }
+    if st.r_bracket != 0u && st.r_b.x - st.r_a.x <= st.r_tol {
+        return false;
+    }
+    return true;
 }
 
 // One transition of the pixel's state machine (it may ask for a distance).
@@ -292,9 +387,41 @@ fn advance(i: u32, j: u32) {
             st.t = st.t_prev + st.d_prev;
             st.omega = 1.0;
         } else if dd < footprint(st.t) {
-            st.t = st.t + dd;
             st.hit = 1u;
             st.ph = PH_HIT;
+            if (params.flags & P_REFINE) == 0u {
+                st.t = st.t + dd;
+                return;
+            }
+            st.r_a = vec2<f32>(st.t, dd);
+            st.r_b = st.r_a;
+            st.r_bracket = 0u;
+            if dd < 0.0 {
+                if st.steps > 1u {
+                    st.r_b = vec2<f32>(st.t_prev, st.d_prev);
+                }
+                if st.r_b.y > 0.0 && st.r_b.x < st.t {
+                    let inside = st.r_a;
+                    st.r_a = st.r_b;
+                    st.r_b = inside;
+                    st.r_bracket = 1u;
+                } else {
+                    st.t = st.t + dd;
+                    return;
+                }
+            }
+            st.r_tol = REFINE_TOLERANCE * max(st.r_a.x, 1e-3);
+            st.r_w = vec2<f32>(1.0);
+            st.r_side = 0;
+            st.r_n = 0u;
+            st.r_done = 0u;
+            st.r_t0 = st.t + dd;
+            if refine_next() {
+                st.ph = PH_REFINE;
+                ask(at(ray, st.r_next));
+            } else {
+                st.t = refine_result();
+            }
             return;
         } else if st.t > st.t_end {
             st.ph = PH_HIT;
@@ -309,6 +436,13 @@ fn advance(i: u32, j: u32) {
             return;
         }
         ask(at(ray, st.t));
+    } else if ph == PH_REFINE {
+        if refine_take(d * params.misc.x) && refine_next() {
+            ask(at(ray, st.r_next));
+            return;
+        }
+        st.t = refine_result();
+        st.ph = PH_HIT;
     } else if ph == PH_HIT {
         let k = st.k;
         let aov_ray = k == n_samples || (k == 0u && n_samples == 1u);

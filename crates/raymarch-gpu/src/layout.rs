@@ -181,6 +181,8 @@ pub const P_AO: u32 = 2;
 pub const P_AOVS: u32 = 4;
 /// Shader flag: traverse the BVHs of the accelerated unions.
 pub const P_ACCEL: u32 = 8;
+/// Shader flag: refine hits onto the surface (`Marcher::refine`).
+pub const P_REFINE: u32 = 16;
 
 /// The uniform block: camera, settings and environment, 272 bytes (see
 /// `shaders/scene.wgsl` for the meaning of each lane).
@@ -263,6 +265,9 @@ pub fn params(
     }
     if sdf.accels.kind == AccelKind::Bvh {
         flags |= P_ACCEL;
+    }
+    if settings.refine {
+        flags |= P_REFINE;
     }
     let ortho = cam.projection == Projection::Orthographic;
     Params {

@@ -7,6 +7,7 @@ use crate::error::GpuError;
 use crate::layout::{StackLimits, BLEND_CAP, MAX_LIT, MESH_STACK, WORKGROUP};
 use raymarch::compile::{flag, INHERIT, NO_ACCEL};
 use raymarch::op;
+use raymarch::render::march;
 use std::fmt::Write;
 
 const SCENE: &str = include_str!("../shaders/scene.wgsl");
@@ -64,6 +65,10 @@ fn header(l: &StackLimits) -> String {
     for o in op::table() {
         let _ = writeln!(h, "const {}: u32 = {}u;", o.wgsl_name(), o.code);
     }
+    // The hit refinement's constants (raymarch::render::march).
+    let _ = writeln!(h, "const REFINE_EVALS: u32 = {}u;", march::REFINE_EVALS);
+    let _ = writeln!(h, "const REFINE_STRETCH: f32 = {:?};", march::REFINE_STRETCH);
+    let _ = writeln!(h, "const REFINE_TOLERANCE: f32 = {:e};", march::REFINE_TOLERANCE);
     h.push_str("const PI: f32 = 3.14159265358979;\n\n");
     h
 }

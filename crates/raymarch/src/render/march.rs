@@ -1,5 +1,18 @@
 //! Sphere tracing (Hart 1996) with a pixel-footprint hit threshold and
-//! optional over-relaxation (Keinert et al. 2014, "Enhanced Sphere Tracing").
+//! optional over-relaxation (Keinert et al. 2014, "Enhanced Sphere Tracing"),
+//! then each hit refined onto the surface along the ray ([`Marcher::refine`]).
+//!
+//! The footprint test decides *whether* a ray sees a surface; where it stops
+//! is only as precise as the footprint, and far less at grazing angles (the
+//! distance to a plane is perpendicular to it, the ray still has far to go).
+//! The refinement moves the hit to the root of the field along the ray: a
+//! safe sphere-tracing step, then secant steps through the last two samples
+//! (clamped between one safe step and [`REFINE_STRETCH`] of them), then, once a sample
+//! lands inside, the Illinois variant of regula falsi in that bracket. A
+//! plane is found in one step (the field is linear along the ray); curved
+//! surfaces in two or three. Every candidate is evaluated before it is kept,
+//! and the hit is always an evaluated point on the outside, so the normal,
+//! the material and the shadow origin are taken outside the surface.
 
 use super::camera::Ray;
 use crate::accel::Counters;
@@ -15,7 +28,21 @@ pub struct Hit {
     pub steps: u32,
     /// True when the ray reached a surface.
     pub hit: bool,
+    /// Distance evaluations the refinement took (not counted in `steps`).
+    pub refine: u32,
 }
+
+/// Most distance evaluations one refinement takes.
+pub const REFINE_EVALS: u32 = 6;
+/// A secant step goes at most this many sphere-tracing steps ahead: the
+/// ground seen at 0.9° or more is reached in one step. A feature thinner
+/// along the ray than that jump (at most this many times the hit's distance,
+/// itself below one footprint) may be skipped; head on, the jump is about
+/// the hit's distance.
+pub const REFINE_STRETCH: f32 = 64.0;
+/// The refinement stops once a step moves the point less than this, relative
+/// to t (f32 resolves about 6e-8).
+pub const REFINE_TOLERANCE: f32 = 1e-6;
 
 /// The hit threshold at distance t: `scale · (angle · t + size)`, the pixel's
 /// footprint (perspective: angle; orthographic: size), with a small floor.
@@ -50,6 +77,8 @@ pub struct Marcher<'a> {
     pub step_scale: f32,
     /// The scene's bounding box, used to skip empty space before and after it.
     pub bounds: Aabb,
+    /// Refine hits onto the surface ([`Marcher::refine`]).
+    pub refine: bool,
 }
 
 /// Entry and exit distances of `ray` through box `b`, if it crosses it.
@@ -92,6 +121,7 @@ impl<'a> Marcher<'a> {
             omega,
             step_scale: if l > 1.0 { 1.0 / l } else { 1.0 },
             bounds: sdf.bounds(),
+            refine: true,
         }
     }
 
@@ -101,6 +131,7 @@ impl<'a> Marcher<'a> {
             t: f32::INFINITY,
             steps,
             hit: false,
+            refine: 0,
         };
         let Some((t_in, t_out)) = ray_box(ray, &self.bounds.inflate(1e-3)) else {
             return miss(0);
@@ -121,12 +152,20 @@ impl<'a> Marcher<'a> {
                 continue;
             }
             if d < fp.at(t) {
-                // The surface is at least d further along the ray: take that
-                // last safe step for free (it sharpens the depth).
+                let (t, refine) = if self.refine {
+                    // The previous sample, when there is one.
+                    let prev = if steps > 1 { (t_prev, d_prev) } else { (t, d) };
+                    self.refine(ray, (t, d), prev, c)
+                } else {
+                    // The surface is at least d further along the ray: take
+                    // that last safe step for free.
+                    (t + d, 0)
+                };
                 return Hit {
-                    t: t + d,
+                    t,
                     steps,
                     hit: true,
+                    refine,
                 };
             }
             if t > t_end {
@@ -137,5 +176,113 @@ impl<'a> Marcher<'a> {
             t += omega * d;
         }
         miss(steps)
+    }
+
+    /// Moves a hit onto the surface along the ray: `hit` is the sample (t, d)
+    /// that passed the footprint test, `prev` the sample before it (or `hit`
+    /// again when the march hit at its first step), used only when `hit` is
+    /// inside (then the two bracket the surface). Returns the refined t,
+    /// an evaluated point outside the surface (or on it) within
+    /// [`REFINE_TOLERANCE`] of the root when the evaluations allow, and the
+    /// evaluations taken. A ray whose distance stops falling, or departs
+    /// from the secant's line by more than half the last distance, before
+    /// it lands inside or converges passes the surface without crossing it
+    /// (a silhouette pixel, which the footprint test counts as covered): it
+    /// keeps the march's point rather than go on to a farther surface.
+    pub fn refine(&self, ray: &Ray, hit: (f32, f32), prev: (f32, f32), c: &mut Counters) -> (f32, u32) {
+        let (t, d) = hit;
+        // a: the outside sample nearest the surface; b: the sample before it,
+        // or the inside end of the bracket once there is one. The march's
+        // earlier samples are too far apart for a secant (its first step can
+        // start at the scene's box), so the first step is a safe
+        // sphere-tracing step, and the secants use the samples from there.
+        let (mut a, mut b) = (hit, hit);
+        let mut bracket = false;
+        if d < 0.0 {
+            // The hit sample is inside (over-relaxation, or a start inside).
+            if prev.1 > 0.0 && prev.0 < t {
+                (a, b, bracket) = (prev, hit, true);
+            } else {
+                return (t + d, 0);
+            }
+        }
+        let tolerance = REFINE_TOLERANCE * a.0.max(1e-3);
+        // Illinois: the weights of a's and b's values in the chord.
+        let (mut wa, mut wb) = (1.0f32, 1.0f32);
+        let mut side = 0i32;
+        let mut evals = 0;
+        let mut converged = false;
+        while evals < REFINE_EVALS {
+            // The line's value at the next point, when a secant predicts it.
+            let mut predicted = f32::NAN;
+            let next = if bracket {
+                // Regula falsi in (a, b).
+                let (fa, fb) = (wa * a.1, wb * b.1);
+                a.0 + fa * (b.0 - a.0) / (fa - fb)
+            } else {
+                // Secant through b and a, between one and REFINE_STRETCH safe steps ahead.
+                let slope = (a.1 - b.1) / (a.0 - b.0);
+                let secant = if a.0 > b.0 && slope < 0.0 {
+                    a.0 - a.1 / slope
+                } else {
+                    a.0 + a.1
+                };
+                let next = secant.clamp(a.0 + a.1, a.0 + REFINE_STRETCH * a.1);
+                if a.0 > b.0 && slope < 0.0 {
+                    predicted = a.1 + slope * (next - a.0);
+                }
+                next
+            };
+            if !(next - a.0).is_finite() || (next - a.0).abs() <= tolerance {
+                converged = (next - a.0).is_finite();
+                break;
+            }
+            let dn = self.sdf.distance(ray.at(next), c) * self.step_scale;
+            evals += 1;
+            if (dn - predicted).abs() > 0.5 * a.1 {
+                // The field is not the line the secant drew (it bends away:
+                // the ray passed one surface and heads for another).
+                break;
+            }
+            if dn >= 0.0 {
+                if bracket {
+                    a = (next, dn);
+                    wa = 1.0;
+                    if side > 0 {
+                        wb *= 0.5;
+                    }
+                    side = 1;
+                } else if dn >= a.1 {
+                    // Not approaching: the ray passes the surface (a
+                    // silhouette); going on would reach a farther one.
+                    break;
+                } else {
+                    (b, a) = (a, (next, dn));
+                }
+                if dn == 0.0 {
+                    converged = true;
+                    break;
+                }
+            } else {
+                b = (next, dn);
+                wb = 1.0;
+                if bracket && side < 0 {
+                    wa *= 0.5;
+                }
+                side = -1;
+                bracket = true;
+            }
+            if bracket && b.0 - a.0 <= tolerance {
+                break;
+            }
+        }
+        if bracket || converged {
+            (a.0, evals)
+        } else {
+            // No root along the ray: it passes within a footprint of the
+            // surface without crossing it (a silhouette). Keep the march's
+            // point, as without refinement.
+            (t + d, evals)
+        }
     }
 }

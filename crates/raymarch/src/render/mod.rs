@@ -107,6 +107,9 @@ pub struct RenderStats {
     pub primary_steps: u64,
     /// Steps of shadow rays.
     pub shadow_steps: u64,
+    /// Distance evaluations that refined primary hits onto the surface
+    /// (beside `primary_steps`; see [`Marcher::refine`]).
+    pub refine_steps: u64,
     /// Primitive distance evaluations, all phases.
     pub evals: u64,
     /// Accelerator nodes visited, all phases.
@@ -124,6 +127,7 @@ impl RenderStats {
         self.hits += t.hits;
         self.primary_steps += t.primary_steps;
         self.shadow_steps += t.shadow_steps;
+        self.refine_steps += t.refine_steps;
         self.evals += t.counters.evals;
         self.visits += t.counters.visits;
         self.phases += t.phases;
@@ -137,6 +141,7 @@ pub(crate) struct TileStats {
     hits: u64,
     primary_steps: u64,
     shadow_steps: u64,
+    refine_steps: u64,
     counters: Counters,
     phases: Phases,
 }
@@ -206,7 +211,10 @@ impl<'a> Integrator<'a> {
                 angle: angle * settings.hit_scale,
                 size: size * settings.hit_scale,
             },
-            marcher: Marcher::new(sdf, settings.max_steps, settings.max_distance, settings.over_relaxation),
+            marcher: Marcher {
+                refine: settings.refine,
+                ..Marcher::new(sdf, settings.max_steps, settings.max_distance, settings.over_relaxation)
+            },
             timing,
         }
     }
@@ -265,6 +273,7 @@ impl<'a> Integrator<'a> {
         let hit = self.marcher.march(ray, &self.footprint, c);
         st.primary_rays += 1;
         st.primary_steps += hit.steps as u64;
+        st.refine_steps += hit.refine as u64;
         clock.lap(&mut st.phases.primary);
         if !hit.hit {
             let sky = self.env.sky(ray.dir);

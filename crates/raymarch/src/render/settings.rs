@@ -66,6 +66,11 @@ pub struct RenderSettings {
     /// Scale of the hit threshold relative to the pixel footprint (t × pixel angle).
     #[serde(default = "one")]
     pub hit_scale: f32,
+    /// Refine every hit onto the surface along the ray (a few more distance
+    /// evaluations a hit), so that depth, normals and shadow origins are
+    /// exact at any angle; false keeps the point where the march stopped.
+    #[serde(default = "yes")]
+    pub refine: bool,
     /// Exposure multiplier applied before tone mapping.
     #[serde(default = "one")]
     pub exposure: f32,
@@ -93,6 +98,7 @@ impl Default for RenderSettings {
             ao: true,
             over_relaxation: 1.0,
             hit_scale: 1.0,
+            refine: true,
             exposure: 1.0,
             accel: default_accel(),
             time: 0.0,

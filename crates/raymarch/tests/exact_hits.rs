@@ -1,0 +1,218 @@
+//! Exact hits (the marcher's refinement): the depth and normal AOVs against
+//! analytic intersections (tests/common/exact.rs), perspective and
+//! orthographic, at 64×36 and at 1280×720, with a ground plane seen at
+//! grazing angles. Depth within 1e-4 relative on ≥ 99.5 % of the pixels that
+//! count, normals within 1e-3 radians (plus the tetrahedron's own error on a
+//! curved face) on ≥ 99 % of interior pixels; see tests/common/exact.rs for
+//! which pixels count.
+
+#[path = "common/exact.rs"]
+mod exact;
+
+use raymarch::accel::AccelKind;
+use raymarch::render::{render, RenderOptions};
+
+fn check(ortho: bool, w: u32, h: u32) -> exact::Report {
+    let scene = raymarch::scene::parse(&exact::scene_json(ortho, w, h)).unwrap();
+    let s = scene.render;
+    let sdf = scene.compile(AccelKind::Bvh);
+    let opts = RenderOptions {
+        aovs: true,
+        ..Default::default()
+    };
+    let (film, stats) = render(&scene, &sdf, &s, &opts).unwrap();
+    let rep = exact::compare(&film, &scene.camera, w, h, s.max_steps, s.max_distance, 1e-4, 1e-3);
+    let per_hit = stats.refine_steps as f64 / stats.hits.max(1) as f64;
+    eprintln!(
+        "{} {w}x{h}: depth {}/{} within 1e-4 ({:.3} %), median {:.2e}, p99 {:.2e}, plane median {:.2e}; \
+         {} out of steps; normals {}/{} ({:.3} %); {per_hit:.2} refinement evaluations a hit",
+        if ortho { "orthographic" } else { "perspective" },
+        rep.depth_ok,
+        rep.counted,
+        100.0 * rep.depth_fraction(),
+        rep.median,
+        rep.p99,
+        rep.plane_median,
+        rep.out_of_steps,
+        rep.normal_ok,
+        rep.normal_counted,
+        100.0 * rep.normal_fraction(),
+    );
+    assert!(rep.counted > (w * h / 4) as usize, "too few pixels count: {rep:?}");
+    assert!(rep.depth_fraction() >= 0.995, "depth: {rep:?}");
+    assert!(rep.normal_fraction() >= 0.99, "normals: {rep:?}");
+    rep
+}
+
+#[test]
+fn perspective_small() {
+    check(false, 64, 36);
+}
+
+#[test]
+fn orthographic_small() {
+    check(true, 64, 36);
+}
+
+#[test]
+fn perspective_720p() {
+    check(false, 1280, 720);
+}
+
+#[test]
+fn orthographic_720p() {
+    check(true, 1280, 720);
+}
+
+/// Without the refinement the same comparison fails (the test can fail):
+/// the march stops within a footprint, far from 1e-4 at grazing angles.
+#[test]
+fn unrefined_depth_is_not_exact() {
+    let (w, h) = (64, 36);
+    let mut scene = raymarch::scene::parse(&exact::scene_json(false, w, h)).unwrap();
+    scene.render.refine = false;
+    let sdf = scene.compile(AccelKind::Bvh);
+    let opts = RenderOptions {
+        aovs: true,
+        ..Default::default()
+    };
+    let (film, _) = render(&scene, &sdf, &scene.render, &opts).unwrap();
+    let rep = exact::compare(&film, &scene.camera, w, h, 256, 100.0, 1e-4, 1e-3);
+    assert!(rep.depth_fraction() < 0.9, "{rep:?}");
+}
+
+/// An icosphere of radius 1 (vertices on the sphere), `levels` times
+/// subdivided: 20·4^levels triangles, as OBJ text; and the distance from
+/// the centre to its nearest face plane (the mesh lies between that sphere
+/// and the unit sphere).
+fn icosphere(levels: u32) -> (String, f64) {
+    use glam::DVec3;
+    let g = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut v: Vec<DVec3> = [
+        (-1.0, g, 0.0),
+        (1.0, g, 0.0),
+        (-1.0, -g, 0.0),
+        (1.0, -g, 0.0),
+        (0.0, -1.0, g),
+        (0.0, 1.0, g),
+        (0.0, -1.0, -g),
+        (0.0, 1.0, -g),
+        (g, 0.0, -1.0),
+        (g, 0.0, 1.0),
+        (-g, 0.0, -1.0),
+        (-g, 0.0, 1.0),
+    ]
+    .iter()
+    .map(|&(x, y, z)| DVec3::new(x, y, z).normalize())
+    .collect();
+    let mut f: Vec<[usize; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..levels {
+        let mut mid = std::collections::HashMap::new();
+        let mut midpoint = |a: usize, b: usize, v: &mut Vec<DVec3>| {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                v.push(((v[a] + v[b]) * 0.5).normalize());
+                v.len() - 1
+            })
+        };
+        let mut next = Vec::with_capacity(f.len() * 4);
+        for [a, b, c] in f {
+            let (ab, bc, ca) = (midpoint(a, b, &mut v), midpoint(b, c, &mut v), midpoint(c, a, &mut v));
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        f = next;
+    }
+    let inner = f
+        .iter()
+        .map(|&[a, b, c]| (v[b] - v[a]).cross(v[c] - v[a]).normalize().dot(v[a]).abs())
+        .fold(f64::INFINITY, f64::min);
+    let mut obj = String::new();
+    for p in &v {
+        obj += &format!("v {:.9} {:.9} {:.9}\n", p.x, p.y, p.z);
+    }
+    for t in &f {
+        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    (obj, inner)
+}
+
+/// A tessellated sphere (5,120 triangles, OBJ) at 160×120: every interior
+/// pixel's depth puts its hit between the mesh's inner sphere and the unit
+/// sphere (the tessellation bound), on ≥ 99 % of them. fb0f015 managed 45 %.
+#[test]
+fn tessellated_sphere_depth_within_the_tessellation_bound() {
+    let (obj, inner) = icosphere(4);
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("ico.obj"), obj).unwrap();
+    let (w, h) = (160, 120);
+    let text = format!(
+        r#"{{"camera": {{"position": [0.4, 0.9, -3.2], "look_at": [0, 0, 0], "fov_y": 45}},
+            "render": {{"width": {w}, "height": {h}, "shadows": false, "ao": false}},
+            "root": {{"mesh": {{"path": "ico.obj"}}}}}}"#
+    );
+    let scene = raymarch::scene::parse_in(&text, dir.path()).unwrap();
+    let sdf = scene.compile(AccelKind::Bvh);
+    let opts = RenderOptions {
+        aovs: true,
+        ..Default::default()
+    };
+    let (film, _) = render(&scene, &sdf, &scene.render, &opts).unwrap();
+    let cam = &scene.camera;
+    let frame = cam.frame();
+    // Where the ray of pixel (i, j) meets the sphere of radius r.
+    let sphere_t = |i: u32, j: u32, r: f64| -> Option<f64> {
+        let ray = cam.ray(&frame, i as f32 + 0.5, j as f32 + 0.5, w, h);
+        let (o, d) = (ray.origin.as_dvec3(), ray.dir.as_dvec3());
+        let b = o.dot(d);
+        let disc = b * b - (o.length_squared() - r * r);
+        (disc >= 0.0).then(|| -b - disc.sqrt())
+    };
+    let (mut counted, mut ok) = (0, 0);
+    for j in 1..h - 1 {
+        for i in 1..w - 1 {
+            // Interior: the pixel and its neighbours cross the inner sphere.
+            let interior = (-1i32..=1).all(|dj| {
+                (-1i32..=1).all(|di| sphere_t((i as i32 + di) as u32, (j as i32 + dj) as u32, inner).is_some())
+            });
+            if !interior {
+                continue;
+            }
+            let k = (j * w + i) as usize;
+            let ray = cam.ray(&frame, i as f32 + 0.5, j as f32 + 0.5, w, h);
+            let z = film.depth[k] as f64;
+            // Depth along forward back to t along the (unit) ray.
+            let t = z / ray.dir.as_dvec3().dot(frame.forward.as_dvec3());
+            let (t_outer, t_inner) = (sphere_t(i, j, 1.0).unwrap(), sphere_t(i, j, inner).unwrap());
+            let slack = 1e-5 * t_outer;
+            counted += 1;
+            ok += (t >= t_outer - slack && t <= t_inner + slack) as usize;
+        }
+    }
+    let frac = ok as f64 / counted as f64;
+    eprintln!(
+        "icosphere: {ok}/{counted} interior pixels within the tessellation bound ({:.2} %), inner radius {inner:.6}",
+        100.0 * frac
+    );
+    assert!(counted > 3000, "{counted}");
+    assert!(frac >= 0.99, "{ok}/{counted}");
+}
