@@ -217,6 +217,9 @@ struct RenderArgs {
     /// Turn ambient occlusion off (overrides the scene)
     #[arg(long)]
     no_ao: bool,
+    /// Keep the point where the march stopped instead of refining each hit onto the surface (overrides the scene's render.refine)
+    #[arg(long)]
+    no_refine: bool,
     /// Stop after this many seconds (exit code 3; existing outputs are kept)
     #[arg(long, value_name = "SECONDS")]
     timeout: Option<f64>,
@@ -351,6 +354,7 @@ fn cmd_render(a: RenderArgs) -> Result<(), Failure> {
         accel: a.accel.map(AccelKind::from),
         no_shadows: a.no_shadows,
         no_ao: a.no_ao,
+        no_refine: a.no_refine,
         threads: a.threads,
         backend: a.backend.into(),
         timeout: a.timeout,

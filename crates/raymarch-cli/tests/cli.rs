@@ -74,6 +74,28 @@ fn writes_aovs_and_stats() {
     for phase in ["primary", "normals", "shadows", "ao", "shading"] {
         assert!(st["phases"][phase].as_f64().unwrap() > 0.0, "phase {phase}");
     }
+    // Every hit is refined (a few evaluations each), unless --no-refine.
+    let (hits, refine) = (st["hits"].as_u64().unwrap(), st["refine_steps"].as_u64().unwrap());
+    assert!(
+        hits > 0 && refine > hits / 2 && refine <= 6 * hits,
+        "{hits} hits, {refine} refinement steps"
+    );
+    let o = raymarch(&[
+        "render",
+        "-o",
+        &png,
+        "--width",
+        "64",
+        "--height",
+        "36",
+        "--no-refine",
+        "--stats",
+        &stats,
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(s["stats"]["refine_steps"].as_u64(), Some(0));
 }
 
 #[test]

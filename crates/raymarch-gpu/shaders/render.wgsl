@@ -154,8 +154,10 @@ struct State {
     r_side: i32,
     r_bracket: u32,
     r_n: u32,
-    r_done: u32,        // converged without a bracket
+    r_sil: u32,         // a silhouette: keep the march's point
     r_t0: f32,          // the march's point, t + d
+    r_pred: f32,        // the secant line's value at r_next
+    r_has_pred: u32,    // whether a secant predicted it
     r_tol: f32,
     r_next: f32,
     p: vec3<f32>,
@@ -266,6 +268,7 @@ fn refine_next() -> bool {
     let a = st.r_a;
     let b = st.r_b;
     var next: f32;
+    st.r_has_pred = 0u;
     if st.r_bracket != 0u {
         let fa = st.r_w.x * a.y;
         let fb = st.r_w.y * b.y;
@@ -277,31 +280,38 @@ fn refine_next() -> bool {
             secant = a.x - a.y / slope;
         }
         next = clamp(secant, a.x + a.y, a.x + REFINE_STRETCH * a.y);
+        if a.x > b.x && slope < 0.0 {
+            st.r_has_pred = 1u;
+            st.r_pred = a.y + slope * (next - a.x);
+        }
     }
     let step = next - a.x;
     // !(finite) || |step| <= tol, written so that NaN and ±∞ stop too.
-    let finite = abs(step) <= 3.40282347e38;
-    if !finite || abs(step) <= st.r_tol {
-        st.r_done = u32(finite);
+    if !(abs(step) <= 3.40282347e38) || abs(step) <= st.r_tol {
         return false;
     }
     st.r_next = next;
     return true;
 }
 
-// The refined t (Marcher::refine's return): the outside end of a bracket or
-// a converged point; otherwise the march's point (a silhouette).
+// The refined t (Marcher::refine's return): the march's point for a
+// silhouette, else the outside point nearest the surface.
 fn refine_result() -> f32 {
-    if st.r_bracket != 0u || st.r_done != 0u {
-        return st.r_a.x;
+    if st.r_sil != 0u {
+        return st.r_t0;
     }
-    return st.r_t0;
+    return st.r_a.x;
 }
 
 // Takes the distance dn at st.r_next; false when the refinement is done.
 fn refine_take(dn: f32) -> bool {
     st.r_n += 1u;
     let next = st.r_next;
+    if st.r_has_pred != 0u && abs(dn - st.r_pred) > 0.5 * st.r_a.y {
+        // The field is not the secant's line: a silhouette (see Marcher::refine).
+        st.r_sil = 1u;
+        return false;
+    }
     if dn >= 0.0 {
         if st.r_bracket != 0u {
             st.r_a = vec2<f32>(next, dn);
@@ -310,15 +320,15 @@ fn refine_take(dn: f32) -> bool {
                 st.r_w.y *= 0.5;
             }
             st.r_side = 1;
-        } else if dn >= st.r_a.y {
+        } else if dn >= st.r_a.y * REFINE_FALL {
             // Not approaching: a silhouette (refine_result keeps the march's point).
+            st.r_sil = 1u;
             return false;
         } else {
             st.r_b = st.r_a;
             st.r_a = vec2<f32>(next, dn);
         }
         if dn == 0.0 {
-            st.r_done = 1u;
             return false;
         }
     } else {
@@ -414,7 +424,7 @@ fn advance(i: u32, j: u32) {
             st.r_w = vec2<f32>(1.0);
             st.r_side = 0;
             st.r_n = 0u;
-            st.r_done = 0u;
+            st.r_sil = 0u;
             st.r_t0 = st.t + dd;
             if refine_next() {
                 st.ph = PH_REFINE;

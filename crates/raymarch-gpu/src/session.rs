@@ -206,6 +206,8 @@ pub struct RenderJob {
     pub no_shadows: bool,
     /// Ambient occlusion off, whatever the scene says.
     pub no_ao: bool,
+    /// Hits not refined onto the surface, whatever the scene says.
+    pub no_refine: bool,
     /// Worker threads of the CPU renderer (0: every core).
     pub threads: usize,
     /// Who renders.
@@ -230,6 +232,7 @@ impl RenderJob {
             accel: None,
             no_shadows: false,
             no_ao: false,
+            no_refine: false,
             threads: 0,
             backend: BackendKind::Auto,
             timeout: None,
@@ -253,6 +256,7 @@ impl RenderJob {
         }
         settings.shadows &= !self.no_shadows;
         settings.ao &= !self.no_ao;
+        settings.refine &= !self.no_refine;
         if let Some(t) = self.time {
             settings.time = t;
         }

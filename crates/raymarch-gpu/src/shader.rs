@@ -69,6 +69,7 @@ fn header(l: &StackLimits) -> String {
     let _ = writeln!(h, "const REFINE_EVALS: u32 = {}u;", march::REFINE_EVALS);
     let _ = writeln!(h, "const REFINE_STRETCH: f32 = {:?};", march::REFINE_STRETCH);
     let _ = writeln!(h, "const REFINE_TOLERANCE: f32 = {:e};", march::REFINE_TOLERANCE);
+    let _ = writeln!(h, "const REFINE_FALL: f32 = {:?};", march::REFINE_FALL);
     h.push_str("const PI: f32 = 3.14159265358979;\n\n");
     h
 }

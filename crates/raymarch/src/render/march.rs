@@ -40,6 +40,10 @@ pub const REFINE_EVALS: u32 = 6;
 /// itself below one footprint) may be skipped; head on, the jump is about
 /// the hit's distance.
 pub const REFINE_STRETCH: f32 = 64.0;
+/// Before it lands inside, each step must lower the distance below this
+/// fraction of the last one (127/128: slower falls need more than
+/// [`REFINE_STRETCH`] steps anyway, and their secants would be rounding).
+pub const REFINE_FALL: f32 = 0.9921875;
 /// The refinement stops once a step moves the point less than this, relative
 /// to t (f32 resolves about 6e-8).
 pub const REFINE_TOLERANCE: f32 = 1e-6;
@@ -184,11 +188,12 @@ impl<'a> Marcher<'a> {
     /// inside (then the two bracket the surface). Returns the refined t,
     /// an evaluated point outside the surface (or on it) within
     /// [`REFINE_TOLERANCE`] of the root when the evaluations allow, and the
-    /// evaluations taken. A ray whose distance stops falling, or departs
-    /// from the secant's line by more than half the last distance, before
-    /// it lands inside or converges passes the surface without crossing it
-    /// (a silhouette pixel, which the footprint test counts as covered): it
-    /// keeps the march's point rather than go on to a farther surface.
+    /// evaluations taken. A ray whose distance stops falling (by less than
+    /// [`REFINE_FALL`]), or departs from the secant's line by more than half
+    /// the last distance, before it lands inside passes the surface without
+    /// crossing it (a silhouette pixel, which the footprint test counts as
+    /// covered): it keeps the march's point rather than go on to a farther
+    /// surface.
     pub fn refine(&self, ray: &Ray, hit: (f32, f32), prev: (f32, f32), c: &mut Counters) -> (f32, u32) {
         let (t, d) = hit;
         // a: the outside sample nearest the surface; b: the sample before it,
@@ -211,10 +216,10 @@ impl<'a> Marcher<'a> {
         let (mut wa, mut wb) = (1.0f32, 1.0f32);
         let mut side = 0i32;
         let mut evals = 0;
-        let mut converged = false;
+        let mut silhouette = false;
         while evals < REFINE_EVALS {
             // The line's value at the next point, when a secant predicts it.
-            let mut predicted = f32::NAN;
+            let mut predicted = None;
             let next = if bracket {
                 // Regula falsi in (a, b).
                 let (fa, fb) = (wa * a.1, wb * b.1);
@@ -229,19 +234,19 @@ impl<'a> Marcher<'a> {
                 };
                 let next = secant.clamp(a.0 + a.1, a.0 + REFINE_STRETCH * a.1);
                 if a.0 > b.0 && slope < 0.0 {
-                    predicted = a.1 + slope * (next - a.0);
+                    predicted = Some(a.1 + slope * (next - a.0));
                 }
                 next
             };
             if !(next - a.0).is_finite() || (next - a.0).abs() <= tolerance {
-                converged = (next - a.0).is_finite();
                 break;
             }
             let dn = self.sdf.distance(ray.at(next), c) * self.step_scale;
             evals += 1;
-            if (dn - predicted).abs() > 0.5 * a.1 {
+            if predicted.is_some_and(|v| (dn - v).abs() > 0.5 * a.1) {
                 // The field is not the line the secant drew (it bends away:
                 // the ray passed one surface and heads for another).
+                silhouette = true;
                 break;
             }
             if dn >= 0.0 {
@@ -252,15 +257,16 @@ impl<'a> Marcher<'a> {
                         wb *= 0.5;
                     }
                     side = 1;
-                } else if dn >= a.1 {
-                    // Not approaching: the ray passes the surface (a
-                    // silhouette); going on would reach a farther one.
+                } else if dn >= a.1 * REFINE_FALL {
+                    // Not approaching (or too slowly to tell from rounding):
+                    // the ray passes the surface (a silhouette); going on
+                    // would reach a farther one.
+                    silhouette = true;
                     break;
                 } else {
                     (b, a) = (a, (next, dn));
                 }
                 if dn == 0.0 {
-                    converged = true;
                     break;
                 }
             } else {
@@ -276,13 +282,15 @@ impl<'a> Marcher<'a> {
                 break;
             }
         }
-        if bracket || converged {
-            (a.0, evals)
-        } else {
+        if silhouette {
             // No root along the ray: it passes within a footprint of the
-            // surface without crossing it (a silhouette). Keep the march's
-            // point, as without refinement.
+            // surface without crossing it. Keep the march's point, as
+            // without refinement.
             (t + d, evals)
+        } else {
+            // Converged, or the outside point nearest the surface when the
+            // evaluations ran out (the distance fell at every step).
+            (a.0, evals)
         }
     }
 }
