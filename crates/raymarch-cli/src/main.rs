@@ -12,6 +12,8 @@ use std::process::ExitCode;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
+mod mesh;
+
 /// Exit codes: 0 ok, 1 render or output failure, 2 bad input, 3 timeout.
 const EXIT_FAILURE: u8 = 1;
 const EXIT_BAD_INPUT: u8 = 2;
@@ -55,6 +57,8 @@ enum Command {
     },
     /// Benchmark scenes × accelerators × threads; write results.json, results.md and charts
     Bench(BenchArgs),
+    /// Turn the scene into a watertight triangle mesh (dual contouring): .glb, .gltf, .obj, .stl or .ply
+    Mesh(mesh::MeshArgs),
     /// Open a window that renders the scene continuously, reloads it when the file changes and plays
     /// its animation (controls: see the README)
     View(ViewArgs),
@@ -321,6 +325,7 @@ fn main() -> ExitCode {
         } => cmd_gen(family, count, seed, output.as_deref()),
         Command::Bench(args) => cmd_bench(args),
         Command::View(args) => cmd_view(args),
+        Command::Mesh(args) => mesh::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -40,6 +40,7 @@ pub mod geom;
 pub mod info;
 pub mod material;
 pub mod mesh;
+pub mod meshing;
 pub mod node_path;
 pub mod op;
 pub mod render;

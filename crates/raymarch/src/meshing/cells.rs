@@ -1,0 +1,187 @@
+//! One brick of cells: the signs at its lattice points, the crossings on its
+//! edges (Hermite data: point and normal), and a vertex for every surface
+//! piece of every cell, placed by the QEF.
+
+use super::grid::{Field, Grid};
+use super::octree::BRICK;
+use super::qef;
+use super::topology::{self, corner, edge_corners, face_rule, Rule, NONE};
+use crate::accel::Counters;
+use glam::{IVec3, Vec3};
+
+/// Lattice points along a brick's side.
+const SIDE: i32 = BRICK + 1;
+
+/// A brick's cells and vertices.
+pub struct Brick {
+    /// The brick, in brick coordinates.
+    pub at: IVec3,
+    /// Per cell (x fastest): the inside-corner mask in bits 0..8 and each
+    /// edge's piece in two bits from bit 8 (meaningful on sign-changing edges).
+    pub cells: Vec<u32>,
+    /// Per cell: the index of its first vertex among the brick's.
+    pub first: Vec<u32>,
+    /// The vertices' positions.
+    pub positions: Vec<Vec3>,
+    /// Field evaluations spent.
+    pub evaluations: u64,
+}
+
+impl Brick {
+    /// The local index of cell `l` (0..BRICK per axis).
+    #[inline]
+    pub fn index(l: IVec3) -> usize {
+        (l.x + BRICK * (l.y + BRICK * l.z)) as usize
+    }
+
+    /// The piece of edge `e` in cell record `rec`.
+    #[inline]
+    pub fn piece(rec: u32, e: usize) -> u32 {
+        (rec >> (8 + 2 * e)) & 3
+    }
+}
+
+/// Samples brick `at` and places its vertices.
+pub fn build(field: &Field, grid: &Grid, at: IVec3) -> Brick {
+    let mut c = Counters::default();
+    let base = at * BRICK;
+    let mut evaluations = 0u64;
+    // Signed values at the brick's (BRICK+1)³ lattice points.
+    let mut values = Vec::with_capacity((SIDE * SIDE * SIDE) as usize);
+    for z in 0..SIDE {
+        for y in 0..SIDE {
+            for x in 0..SIDE {
+                values.push(field.value(grid.point(base + IVec3::new(x, y, z)), &mut c));
+            }
+        }
+    }
+    evaluations += values.len() as u64;
+    let local = |l: IVec3| (l.x + SIDE * (l.y + SIDE * l.z)) as usize;
+    let inside_local = |l: IVec3| values[local(l)] < 0.0;
+    // Points beyond the brick are needed only around ambiguous faces on its border.
+    let extra = std::cell::Cell::new(0u64);
+    let inside = |g: IVec3| {
+        let l = g - base;
+        if l.cmpge(IVec3::ZERO).all() && l.cmplt(IVec3::splat(SIDE)).all() {
+            inside_local(l)
+        } else {
+            extra.set(extra.get() + 1);
+            field.value(grid.point(g), &mut Counters::default()) < 0.0
+        }
+    };
+
+    let n = (BRICK * BRICK * BRICK) as usize;
+    let mut cells = vec![0u32; n];
+    let mut first = vec![0u32; n];
+    let mut positions = Vec::new();
+    // Crossing point and normal of each sign-changing edge, computed once.
+    let mut hermite: Vec<Option<(Vec3, Vec3)>> = vec![None; (SIDE * SIDE * SIDE * 3) as usize];
+    let mut points = Vec::with_capacity(12);
+    let mut normals = Vec::with_capacity(12);
+    for z in 0..BRICK {
+        for y in 0..BRICK {
+            for x in 0..BRICK {
+                let l = IVec3::new(x, y, z);
+                let mask = (0..8).fold(0u8, |m, k| m | ((inside_local(l + corner(k)) as u8) << k));
+                if mask == 0 || mask == 255 {
+                    continue;
+                }
+                let cell = base + l;
+                let rules: [Rule; 6] = std::array::from_fn(|f| face_rule(&inside, cell, mask, f));
+                let (piece, count) = topology::pieces(mask, rules);
+                let mut rec = mask as u32;
+                for (e, &p) in piece.iter().enumerate() {
+                    if p != NONE {
+                        rec |= (p as u32) << (8 + 2 * e);
+                    }
+                }
+                let i = Brick::index(l);
+                cells[i] = rec;
+                first[i] = positions.len() as u32;
+                for k in 0..count {
+                    points.clear();
+                    normals.clear();
+                    for e in (0..12).filter(|&e| piece[e] as usize == k) {
+                        let (a, b) = edge_corners(e);
+                        let la = l + corner(a);
+                        let slot = local(la) * 3 + e / 4;
+                        let h = *hermite[slot].get_or_insert_with(|| {
+                            let (p, used) = crossing(
+                                field,
+                                grid,
+                                base + la,
+                                e / 4,
+                                values[local(la)],
+                                values[local(l + corner(b))],
+                            );
+                            evaluations += used;
+                            evaluations += 5;
+                            (p, field.normal(p, &mut c))
+                        });
+                        points.push(h.0);
+                        normals.push(h.1);
+                    }
+                    let v = if count == 1 {
+                        qef::solve(&points, &normals)
+                    } else {
+                        points.iter().sum::<Vec3>() / points.len() as f32
+                    };
+                    positions.push(clamp_to_cell(grid, cell, v));
+                }
+            }
+        }
+    }
+    Brick {
+        at,
+        cells,
+        first,
+        positions,
+        evaluations: evaluations + extra.get(),
+    }
+}
+
+/// Where the field crosses zero on the edge from lattice point `g` along
+/// `axis`, given its values `fa` and `fb` at the ends: regula falsi with the
+/// Illinois modification, a few steps. Returns the point and the evaluations spent.
+fn crossing(field: &Field, grid: &Grid, g: IVec3, axis: usize, fa: f32, fb: f32) -> (Vec3, u64) {
+    let p0 = grid.point(g);
+    let mut dir = Vec3::ZERO;
+    dir[axis] = grid.h;
+    let (mut t0, mut t1, mut f0, mut f1) = (0.0f32, 1.0f32, fa, fb);
+    let mut side = 0;
+    let mut used = 0;
+    let tol = grid.h * 1e-5;
+    for _ in 0..6 {
+        let t = (t0 * f1 - t1 * f0) / (f1 - f0);
+        let f = field.value(p0 + dir * t, &mut Counters::default());
+        used += 1;
+        if f.abs() < tol {
+            return (p0 + dir * t, used);
+        }
+        if (f < 0.0) == (f0 < 0.0) {
+            t0 = t;
+            f0 = f;
+            if side == -1 {
+                f1 *= 0.5;
+            }
+            side = -1;
+        } else {
+            t1 = t;
+            f1 = f;
+            if side == 1 {
+                f0 *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    let t = (t0 * f1 - t1 * f0) / (f1 - f0);
+    (p0 + dir * t, used)
+}
+
+/// `v` moved into the cell at `cell`, kept off its faces by a thousandth of a
+/// cell so that vertices of different cells never coincide.
+fn clamp_to_cell(grid: &Grid, cell: IVec3, v: Vec3) -> Vec3 {
+    let lo = grid.point(cell);
+    let margin = grid.h * 1e-3;
+    v.clamp(lo + margin, lo + grid.h - margin)
+}
