@@ -1,6 +1,9 @@
 //! The round trip: a scene meshed, the mesh loaded back as a `mesh` node and
 //! rendered with the same camera; the depth agrees with the SDF's within the
-//! cell size wherever both rays hit away from a silhouette.
+//! cell size wherever both rays hit away from a silhouette or a depth edge.
+//! Both renders use a hit threshold of a hundredth of the pixel footprint:
+//! with the default (the footprint itself, 0.03 here, more than a cell) the
+//! two marchers stop short by different amounts at grazing angles.
 
 use super::super::write::save;
 use super::*;
@@ -8,7 +11,7 @@ use crate::render::{render, RenderOptions};
 use crate::scene;
 
 const CAMERA: &str = r#""camera": {"position": [2.2, 1.6, -2.6], "look_at": [0, 0, 0], "fov_y": 40},
-    "render": {"width": 64, "height": 64, "max_steps": 2048}"#;
+    "render": {"width": 64, "height": 64, "max_steps": 4096, "hit_scale": 0.01}"#;
 
 fn depth(text: &str, dir: &std::path::Path) -> (Vec<f32>, u32) {
     let s = scene::parse_in(text, dir).unwrap();
@@ -51,7 +54,8 @@ fn an_exported_mesh_renders_like_its_scene() {
         let (mut compared, mut worst) = (0, 0.0f32);
         for i in 0..a.len() {
             let (x, y) = ((i as u32 % w) as i64, (i as u32 / w) as i64);
-            // Away from silhouettes: every neighbour hits in both renders.
+            // Away from silhouettes and depth edges: every neighbour hits in
+            // both renders, at a depth within a few cells of the pixel's.
             let inner = (-1..=1).all(|dy| {
                 (-1..=1).all(|dx| {
                     let (nx, ny) = (x + dx, y + dy);
@@ -59,7 +63,7 @@ fn an_exported_mesh_renders_like_its_scene() {
                         return false;
                     }
                     let j = (ny * w as i64 + nx) as usize;
-                    hit(&a, j) && hit(&b, j)
+                    hit(&a, j) && hit(&b, j) && (a[j] - a[i]).abs() < 4.0 * h
                 })
             });
             if inner {
@@ -67,6 +71,7 @@ fn an_exported_mesh_renders_like_its_scene() {
                 worst = worst.max((a[i] - b[i]).abs());
             }
         }
+        eprintln!("{ext}: {compared} pixels compared, largest difference {worst} (cell {h})");
         assert!(compared > 500, "{ext}: only {compared} pixels compared");
         assert!(worst <= h, "{ext}: depths differ by {worst} (cell {h})");
     }

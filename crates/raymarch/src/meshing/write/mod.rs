@@ -66,7 +66,7 @@ pub enum SaveError {
 }
 
 /// Writes `mesh` to `path` in the format its extension names, atomically.
-pub fn save(mesh: &IndexedMesh, path: &Path) -> Result<MeshFormat, SaveError> {
+pub fn save(mesh: &IndexedMesh, path: &Path) -> std::result::Result<MeshFormat, SaveError> {
     let format = MeshFormat::from_path(path).ok_or_else(|| SaveError::Format(path.display().to_string()))?;
     write_atomic(path, |tmp| {
         let mut w = BufWriter::new(std::fs::File::create(tmp)?);
