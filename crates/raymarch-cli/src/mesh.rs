@@ -25,7 +25,7 @@ pub struct MeshArgs {
     cell: Option<f32>,
     /// The box to mesh, x0,y0,z0,x1,y1,z1; the mesh is closed where the box cuts the scene
     /// [default: the box of the scene's finite parts, grown by 2 cells]
-    #[arg(long, value_name = "X0,Y0,Z0,X1,Y1,Z1", value_parser = parse_bounds)]
+    #[arg(long, value_name = "X0,Y0,Z0,X1,Y1,Z1", value_parser = parse_bounds, allow_hyphen_values = true)]
     bounds: Option<Aabb>,
     /// Time in seconds for animated scenes (default: the scene's render.time)
     #[arg(long)]

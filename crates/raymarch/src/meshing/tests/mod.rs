@@ -255,3 +255,33 @@ fn resolutions_out_of_range_are_refused() {
 
 mod formats;
 mod round_trip;
+
+/// The case the face rule exists for: two cells sharing an ambiguous face,
+/// whose inside diagonal connects through the far side of both. Paired
+/// around the inside corners, each cell joins the face's two pairs into one
+/// piece, and the mesh edge between the two vertices would have four
+/// triangles; the rule pairs that face around its outside corners instead.
+#[test]
+fn an_outside_tunnel_on_both_sides_switches_the_face() {
+    use glam::IVec3;
+    use topology::{face_rule, pieces, Rule};
+    let inside = |g: IVec3| {
+        let on_face = [IVec3::new(1, 0, 0), IVec3::new(1, 1, 1)];
+        let far = [IVec3::new(0, 0, 0), IVec3::new(0, 1, 1), IVec3::new(0, 1, 0)];
+        on_face.contains(&g) || far.contains(&g) || far.iter().any(|&f| f + IVec3::new(2, 0, 0) == g)
+    };
+    let mask_at = |cell: IVec3| (0..8).fold(0u8, |m, k| m | ((inside(cell + topology::corner(k)) as u8) << k));
+    let (a, b) = (IVec3::ZERO, IVec3::X);
+    let shared = [1, 0]; // face x = 1: side 1 of cell a, side 0 of cell b
+    for (cell, f) in [(a, shared[0]), (b, shared[1])] {
+        let mask = mask_at(cell);
+        assert_eq!(pieces(mask, [Rule::Inside; 6]).1, 1, "joined under the inside rule");
+        assert_eq!(face_rule(inside, cell, mask, f), Rule::Outside);
+        let mut rules = [Rule::Inside; 6];
+        rules[f] = Rule::Outside;
+        assert_eq!(pieces(mask, rules).1, 2, "split under the outside rule");
+    }
+    // One side alone does not switch the face.
+    let one_sided = |g: IVec3| inside(g) && g.x < 2;
+    assert_eq!(face_rule(one_sided, a, mask_at(a), 1), Rule::Inside);
+}
