@@ -87,7 +87,7 @@ pub fn build(field: &Field, grid: &Grid, at: IVec3) -> Brick {
                     continue;
                 }
                 let cell = base + l;
-                let rules: [Rule; 6] = std::array::from_fn(|f| face_rule(&inside, cell, mask, f));
+                let rules: [Rule; 6] = std::array::from_fn(|f| face_rule(inside, cell, mask, f));
                 let (piece, count) = topology::pieces(mask, rules);
                 let mut rec = mask as u32;
                 for (e, &p) in piece.iter().enumerate() {

@@ -223,7 +223,7 @@ pub fn plan(sdf: &CompiledSdf, options: &MeshOptions) -> Result<(Grid, Vec<Strin
         }
         Resolution::CellSize(h) => {
             let n = longest / h + 2.0 * margin;
-            if !(h > 0.0 && h.is_finite()) || !(n <= MAX_CELLS as f32) {
+            if !(h > 0.0 && h.is_finite() && n <= MAX_CELLS as f32) {
                 return Err(MeshError::Resolution(format!("cell size {h} ({n} cells)")));
             }
             h

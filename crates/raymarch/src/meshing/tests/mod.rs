@@ -177,10 +177,10 @@ fn every_piece_is_a_cycle() {
             });
             let (piece, n) = topology::pieces(mask, r);
             assert!((1..=4).contains(&n), "mask {mask:08b}: {n} pieces");
-            for e in 0..12 {
+            for (e, &p) in piece.iter().enumerate() {
                 let (a, b) = topology::edge_corners(e);
                 let crosses = (mask >> a & 1) != (mask >> b & 1);
-                assert_eq!(crosses, piece[e] != topology::NONE, "mask {mask:08b} edge {e}");
+                assert_eq!(crosses, p != topology::NONE, "mask {mask:08b} edge {e}");
             }
             for k in 0..n as u8 {
                 assert!(piece.iter().filter(|&&p| p == k).count() >= 3);
