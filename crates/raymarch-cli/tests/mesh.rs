@@ -134,3 +134,27 @@ fn an_unbounded_scene_is_clipped_with_a_warning() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+#[test]
+fn time_poses_an_animated_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/animated.json");
+    let mesh_at = |t: &str| {
+        let out = dir.path().join(format!("t{t}.stl"));
+        let o = raymarch(&[
+            "mesh",
+            scene.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--resolution",
+            "24",
+            "--time",
+            t,
+            "--quiet",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(out).unwrap()
+    };
+    assert_ne!(mesh_at("0"), mesh_at("0.5"), "the mesh does not move with --time");
+    assert_eq!(mesh_at("0.5"), mesh_at("0.5"), "meshing is not deterministic");
+}
