@@ -20,7 +20,9 @@
 //! corners of that face's diagonal connect through the far side of the cell
 //! ([`joins`]), and this happens on at most one face of a cell, so switching
 //! a face only ever splits a cycle. Hence every edge of the mesh has two
-//! triangles and every vertex one fan (tested in `tests.rs` exhaustively).
+//! triangles and every vertex one fan. `tests/mod.rs` checks the pieces for
+//! every mask and rule, the switching case itself, and the whole mesh on
+//! random shapes thinner than a cell.
 
 use glam::IVec3;
 
