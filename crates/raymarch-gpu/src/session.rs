@@ -32,7 +32,7 @@ use crate::renderer::GpuRenderer;
 use raymarch::accel::AccelKind;
 use raymarch::field::CompiledSdf;
 use raymarch::render::frames::{self, FrameRange};
-use raymarch::render::{self, film, RenderError, RenderOptions, RenderSettings};
+use raymarch::render::{self, film, Film, RenderError, RenderOptions, RenderSettings};
 use raymarch::scene::{self, LoadOptions, Scene};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -339,17 +339,7 @@ pub fn render(job: &RenderJob, report: &dyn Report) -> Result<(), SessionError> 
     }
     let mut sdf = scene.compile(settings.accel);
     clock.check()?;
-    let mut gpu = match job.backend {
-        BackendKind::Cpu => None,
-        BackendKind::Gpu => Some(GpuRenderer::new().map_err(failure)?),
-        BackendKind::Auto => match choose_backend(GpuRenderer::with_options) {
-            Auto::Gpu(g) => Some(g),
-            Auto::Cpu(why) => {
-                report.notice(&AutoNotice::RenderingOnCpu(&why).to_string());
-                None
-            }
-        },
-    };
+    let mut gpu = open_backend(job.backend, report)?;
     for (frame, time) in frames {
         settings.time = time;
         sdf.set_time(time);
@@ -362,6 +352,98 @@ pub fn render(job: &RenderJob, report: &dyn Report) -> Result<(), SessionError> 
         render_frame(job, &frame, &outputs, &mut gpu, &clock, report)?;
     }
     Ok(())
+}
+
+/// Opens the renderer that `backend` asks for; `None` renders on the CPU.
+/// For `auto` that is [`choose_backend`]'s choice, told to `report` when it
+/// is the CPU.
+pub fn open_backend(backend: BackendKind, report: &dyn Report) -> Result<Option<GpuRenderer>, SessionError> {
+    Ok(match backend {
+        BackendKind::Cpu => None,
+        BackendKind::Gpu => Some(GpuRenderer::new().map_err(failure)?),
+        BackendKind::Auto => match choose_backend(GpuRenderer::with_options) {
+            Auto::Gpu(g) => Some(g),
+            Auto::Cpu(why) => {
+                report.notice(&AutoNotice::RenderingOnCpu(&why).to_string());
+                None
+            }
+        },
+    })
+}
+
+/// A frame rendered by [`render_film`].
+#[derive(Debug)]
+pub struct Rendered {
+    /// The picture and its AOVs.
+    pub film: Film,
+    /// The renderer's statistics, as JSON.
+    pub stats: serde_json::Value,
+    /// Who rendered it and how long it took, in one line.
+    pub summary: String,
+    /// `"gpu"` or `"cpu"`.
+    pub backend: &'static str,
+}
+
+/// Renders one frame of `scene` (compiled as `sdf`) on `gpu` when there is
+/// one, else on the CPU. With `backend` `auto`, a scene this GPU cannot
+/// render goes to the CPU (told to `report`), and `gpu` becomes `None`.
+/// Writes nothing. A cancelled render is a [`SessionError::Failed`].
+pub fn render_film(
+    scene: &Scene,
+    sdf: &CompiledSdf,
+    settings: &RenderSettings,
+    opts: &RenderOptions,
+    backend: BackendKind,
+    gpu: &mut Option<GpuRenderer>,
+    report: &dyn Report,
+) -> Result<Rendered, SessionError> {
+    let render_error = |e: RenderError| match e {
+        e @ (RenderError::Settings(..) | RenderError::Camera(..)) => bad_input(e),
+        e => failure(e),
+    };
+    let auto = backend == BackendKind::Auto;
+    let mut gpu_result = None;
+    if let Some(g) = gpu.as_mut() {
+        match g.render_with(scene, sdf, settings, opts) {
+            Ok(r) => {
+                if auto {
+                    report.notice(&AutoNotice::Gpu(&g.adapter_info()).to_string());
+                }
+                gpu_result = Some(Ok(r));
+            }
+            // `auto` renders on the CPU what this GPU cannot.
+            Err(e) if auto && e.is_unsupported_scene() => {
+                report.notice(&AutoNotice::RenderingOnCpu(&e.to_string()).to_string());
+                *gpu = None;
+            }
+            Err(GpuError::Settings(e)) => gpu_result = Some(Err(render_error(e))),
+            Err(e) => gpu_result = Some(Err(failure(e))),
+        }
+    }
+    match gpu_result {
+        Some(r) => r.map(|(film, st)| Rendered {
+            summary: format!(
+                "gpu {}, {}: {:.3} s (frame {:.1} ms, upload {:.1} ms, shader compile {:.0} ms)",
+                st.adapter,
+                st.accel,
+                st.frame_seconds + st.readback_seconds,
+                st.frame_seconds * 1e3,
+                st.upload_seconds * 1e3,
+                st.compile_seconds * 1e3
+            ),
+            stats: serde_json::to_value(&st).expect("stats serialize"),
+            film,
+            backend: "gpu",
+        }),
+        None => render::render(scene, sdf, settings, opts)
+            .map_err(render_error)
+            .map(|(film, st)| Rendered {
+                summary: format!("{} threads, {}: {:.3} s", st.threads, st.accel, st.wall_seconds),
+                stats: serde_json::to_value(&st).expect("stats serialize"),
+                film,
+                backend: "cpu",
+            }),
+    }
 }
 
 /// What one frame renders: the scene, compiled and posed at its time, and the settings.
@@ -379,7 +461,7 @@ fn render_frame(
     clock: &Clock,
     report: &dyn Report,
 ) -> Result<(), SessionError> {
-    let FrameJob { scene, sdf, settings } = *frame;
+    let FrameJob { sdf, settings, .. } = *frame;
     report.frame_started(settings.width as u64 * settings.height as u64);
     let progress = |done: u64, total: u64| report.progress(done, total);
     let opts = RenderOptions {
@@ -389,58 +471,17 @@ fn render_frame(
         progress: Some(&progress),
         cancel: Some(&clock.cancel),
     };
-    let render_error = |e: RenderError| match e {
-        RenderError::Cancelled if clock.timed_out() => SessionError::TimedOut(clock.seconds),
-        e @ (RenderError::Settings(..) | RenderError::Camera(..)) => bad_input(e),
-        e => failure(e),
-    };
-    let auto = job.backend == BackendKind::Auto;
-    let mut gpu_result = None;
-    if let Some(g) = gpu.as_mut() {
-        match g.render_with(scene, sdf, settings, &opts) {
-            Ok(r) => {
-                if auto {
-                    report.notice(&AutoNotice::Gpu(&g.adapter_info()).to_string());
-                }
-                gpu_result = Some(Ok(r));
-            }
-            // `auto` renders on the CPU what this GPU cannot.
-            Err(e) if auto && e.is_unsupported_scene() => {
-                report.notice(&AutoNotice::RenderingOnCpu(&e.to_string()).to_string());
-                *gpu = None;
-            }
-            Err(GpuError::Settings(e)) => gpu_result = Some(Err(render_error(e))),
-            Err(e) => gpu_result = Some(Err(failure(e))),
-        }
-    }
-    let backend = if gpu_result.as_ref().is_some_and(|r| r.is_ok()) {
-        "gpu"
-    } else {
-        "cpu"
-    };
-    // (film, stats as JSON, a one-line summary of who rendered it and how long it took)
-    let rendered = match gpu_result {
-        Some(r) => r.map(|(film, st)| {
-            let summary = format!(
-                "gpu {}, {}: {:.3} s (frame {:.1} ms, upload {:.1} ms, shader compile {:.0} ms)",
-                st.adapter,
-                st.accel,
-                st.frame_seconds + st.readback_seconds,
-                st.frame_seconds * 1e3,
-                st.upload_seconds * 1e3,
-                st.compile_seconds * 1e3
-            );
-            (film, serde_json::to_value(&st).expect("stats serialize"), summary)
-        }),
-        None => render::render(scene, sdf, settings, &opts)
-            .map_err(render_error)
-            .map(|(film, st)| {
-                let summary = format!("{} threads, {}: {:.3} s", st.threads, st.accel, st.wall_seconds);
-                (film, serde_json::to_value(&st).expect("stats serialize"), summary)
-            }),
-    };
+    let rendered = render_film(frame.scene, sdf, settings, &opts, job.backend, gpu, report);
     report.frame_rendered();
-    let (film, stats, summary) = rendered?;
+    let Rendered {
+        film,
+        stats,
+        summary,
+        backend,
+    } = match rendered {
+        Err(_) if clock.timed_out() => return Err(SessionError::TimedOut(clock.seconds)),
+        r => r?,
+    };
     clock.check()?;
     film.write_png(&out.png).map_err(failure)?;
     if let Some(p) = &out.depth {

@@ -1,0 +1,98 @@
+"""Shapes are values: immutable, printed as their JSON, equal when their
+JSON is, picklable, and they survive a trip through a scene file."""
+
+import json
+import pickle
+
+import numpy as np
+import pytest
+
+import raymarch as rm
+
+
+def example():
+    f = rm.sphere(1) & rm.box(0.75)
+    c = rm.infinite_cylinder(0.5)
+    f -= c | c.rotate([1, 0, 0], 90) | c.rotate([0, 0, 1], 90)
+    return rm.union(f.translate([0, 1, 0]).material("red"), rm.torus(1, 0.25).twist(0.5), k=0.25,
+                    blend="cubic").repeat([6, 0, 6], count=[2, 1, 2])
+
+
+def test_repr_is_the_scene_json():
+    s = rm.sphere(1).translate([0, 1, 0])
+    assert repr(s) == '{"sphere": {"radius": 1.0}, "translate": [0.0, 1.0, 0.0]}'
+    assert json.loads(repr(example())) == example().to_dict()
+
+
+def test_equal_when_the_json_is():
+    assert rm.sphere(1) == rm.sphere(1.0) == rm.Shape({"sphere": {"radius": 1}})
+    assert hash(rm.sphere(1)) == hash(rm.Shape({"sphere": {"radius": 1}}))
+    assert rm.sphere(1) != rm.sphere(2)
+    assert len({rm.sphere(1), rm.sphere(1), rm.box(1)}) == 2
+
+
+def test_immutable():
+    s = rm.sphere(1)
+    with pytest.raises(AttributeError):
+        s.radius = 2
+    t = s.translate([1, 0, 0])
+    assert s == rm.sphere(1) and t != s
+    d = s.to_dict()
+    d["sphere"]["radius"] = 5
+    assert s == rm.sphere(1)
+
+
+def test_pickle_round_trip():
+    s = example()
+    t = pickle.loads(pickle.dumps(s))
+    assert t == s
+    p = np.random.default_rng(1).uniform(-3, 3, (200, 3))
+    assert np.array_equal(t(p), s(p))
+
+
+def test_shape_to_scene_file_to_load_to_shape(tmp_path):
+    s = example()
+    scene = rm.Scene(s, materials={"red": {"color": [0.8, 0.1, 0.1]}})
+    path = tmp_path / "x.json"
+    scene.save(path)
+    back = rm.load(path)
+    assert back.root == s
+    assert back == scene
+    assert rm.Shape(json.loads(s.json())) == s
+
+
+def test_chained_transforms_keep_their_order():
+    # translate then rotate: the rotation turns the translated shape.
+    s = rm.sphere(0.5).translate([2, 0, 0]).rotate([0, 0, 1], 90)
+    assert s.to_dict() == {"union": [{"sphere": {"radius": 0.5}, "translate": [2.0, 0.0, 0.0]}],
+                           "rotate": {"axis": [0, 0, 1], "degrees": 90}}
+    assert abs(s(np.array([[0.0, 2.0, 0.0]]))[0] + 0.5) < 1e-5
+    # rotate then translate fits one node.
+    assert list(rm.sphere(1).rotate([0, 1, 0], 30).translate(1).to_dict()) == ["sphere", "rotate", "translate"]
+
+
+def test_operators_flatten_into_n_ary_nodes():
+    a, b, c = rm.sphere(1), rm.box(1), rm.torus(1, 0.25)
+    assert (a | b | c).to_dict() == {"union": [a.to_dict(), b.to_dict(), c.to_dict()]}
+    assert (a & b & c).to_dict() == {"intersect": [a.to_dict(), b.to_dict(), c.to_dict()]}
+    assert (a - b - c).to_dict() == {"subtract": [a.to_dict(), b.to_dict(), c.to_dict()]}
+    # a - (b - c) is not a - b - c
+    assert (a - (b - c)).to_dict() == {"subtract": [a.to_dict(), (b - c).to_dict()]}
+
+
+def test_info_mirrors_raymarch_info():
+    assert rm.sphere(1).exact and rm.sphere(1).lipschitz == 1.0
+    assert not rm.ellipsoid([1, 2, 3]).exact
+    assert not rm.sphere(1).scale([1, 2, 1]).exact
+    lo, hi = rm.sphere(1).translate([1, 0, 0]).bounds()
+    assert np.allclose(lo, [0, -1, -1]) and np.allclose(hi, [2, 1, 1])
+    lo, hi = rm.plane().bounds()
+    assert np.isinf(lo[0]) and np.isinf(hi[0])
+    assert rm.sphere(1).twist(2).lipschitz > 1
+
+
+def test_help_is_useful():
+    assert "radius" in rm.sphere.__doc__
+    assert "Shape" in repr(rm.Shape) and rm.Shape.__doc__
+    import inspect
+    assert list(inspect.signature(rm.sphere).parameters) == ["radius"]
