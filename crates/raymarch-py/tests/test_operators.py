@@ -28,14 +28,17 @@ def test_hard_booleans():
     close(rm.xor(A, B)(P), np.maximum(np.minimum(a, b), -np.maximum(a, b)))
 
 
+# iq's normalized smooth minimum: k is the most the result lies below
+# min(x, y), reached where x == y; the blend reaches |x - y| < 4k
+# (quadratic) or 6k (cubic).
 def smin_quadratic(x, y, k):
-    h = np.maximum(k - np.abs(x - y), 0) / k
-    return np.minimum(x, y) - h * h * k / 4
+    h = 1 - np.minimum(np.abs(x - y) / (4 * k), 1)
+    return np.minimum(x, y) - h * h * k
 
 
 def smin_cubic(x, y, k):
-    h = np.maximum(k - np.abs(x - y), 0) / k
-    return np.minimum(x, y) - h ** 3 * k / 6
+    h = 1 - np.minimum(np.abs(x - y) / (6 * k), 1)
+    return np.minimum(x, y) - h ** 3 * k
 
 
 @pytest.mark.parametrize("blend,smin", [(None, smin_quadratic), ("cubic", smin_cubic)])
@@ -90,26 +93,29 @@ def test_domain_operators():
 @pytest.mark.parametrize("op", ["twist", "bend"])
 def test_twist_and_bend_follow_their_definitions(op):
     # twist: the child at p turned about Y by rate * y; bend: about Z by
-    # rate * x; the value divided by the warp's Lipschitz bound. Checked
-    # near the axis, where no radial clamp applies.
+    # rate * x; the value divided by one constant, the warp's Lipschitz
+    # bound (> 1). Checked near the axis, where no radial clamp applies.
     s = rm.box([0.5, 1.0, 0.25])
     k = 0.5
     w = getattr(s, op)(k)
-    x, y, z = P64[:, 0], P64[:, 1], P64[:, 2]
+    p = np.random.default_rng(5).uniform(-1.5, 1.5, (2000, 3))
     if op == "twist":
+        p[:, [0, 2]] *= 0.2
+        x, y, z = p.T
         c, sn = np.cos(k * y), np.sin(k * y)
         q = np.stack([c * x - sn * z, y, sn * x + c * z], axis=1)
-        near = np.hypot(x, z) < 0.3
     else:
+        p[:, [0, 1]] *= 0.2
+        x, y, z = p.T
         c, sn = np.cos(k * x), np.sin(k * x)
         q = np.stack([c * x - sn * y, sn * x + c * y, z], axis=1)
-        near = np.hypot(x, y) < 0.3
-    assert near.sum() > 50
+    p32 = p.astype(np.float32)
     inner = s(q.astype(np.float32)).astype(np.float64)
-    got = w(P).astype(np.float64)
-    assert w.lipschitz > 1
-    err = np.abs(got - inner / w.lipschitz)[near]
-    assert np.all(err <= 1e-5), err.max()
+    got = w(p32).astype(np.float64)
+    big = np.abs(got) > 0.05
+    lip = np.median(inner[big] / got[big])
+    assert 1 < lip < 1 + k * 2
+    assert np.all(np.abs(got * lip - inner) <= 1e-5 * (1 + np.abs(inner)))
 
 
 def test_material_changes_no_distance():

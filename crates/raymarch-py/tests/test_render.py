@@ -44,26 +44,54 @@ def test_a_frame_is_posed_as_the_cli_poses_it(repo, cli, tmp_path):
     assert img.time == np.float32(5 / 12)
 
 
+def png_rgb(data):
+    """The pixels of an 8-bit RGB PNG (no interlace), decoded here."""
+    import struct
+    import zlib
+
+    chunks, i = [], 8
+    while i < len(data):
+        n, = struct.unpack(">I", data[i:i + 4])
+        kind = data[i + 4:i + 8]
+        if kind == b"IHDR":
+            w, h, depth, color = struct.unpack(">IIBB", data[i + 8:i + 18])
+            assert (depth, color) == (8, 2)
+        if kind == b"IDAT":
+            chunks.append(data[i + 8:i + 8 + n])
+        i += 12 + n
+    raw = zlib.decompress(b"".join(chunks))
+    stride, bpp = w * 3, 3
+    out = np.zeros((h, stride), np.int64)
+    for y in range(h):
+        f = raw[y * (stride + 1)]
+        line = np.frombuffer(raw, np.uint8, stride, y * (stride + 1) + 1).astype(np.int64)
+        up = out[y - 1] if y else np.zeros(stride, np.int64)
+        row = np.zeros(stride, np.int64)
+        for x in range(stride):
+            left = row[x - bpp] if x >= bpp else 0
+            ul = up[x - bpp] if x >= bpp else 0
+            if f == 0:
+                pred = 0
+            elif f == 1:
+                pred = left
+            elif f == 2:
+                pred = up[x]
+            elif f == 3:
+                pred = (left + up[x]) // 2
+            else:
+                pa, pb, pc = abs(up[x] - ul), abs(left - ul), abs(left + up[x] - 2 * ul)
+                pred = left if pa <= pb and pa <= pc else (up[x] if pb <= pc else ul)
+            row[x] = (line[x] + pred) & 255
+        out[y] = row
+    return out.reshape(h, w, 3).astype(np.uint8)
+
+
 def test_rgb_is_the_png(tmp_path):
     img = rm.Scene(rm.sphere(1) | rm.plane(offset=-1)).render(width=40, height=30, backend="cpu")
     assert img.rgb.std() > 1  # something is in the picture
     path = tmp_path / "x.png"
     img.save(path)
-    import struct
-    import zlib
-    data = path.read_bytes()
-    # decode the PNG's IDAT (8-bit RGB, filter bytes per row)
-    chunks, i = [], 8
-    while i < len(data):
-        n, = struct.unpack(">I", data[i:i + 4])
-        kind = data[i + 4:i + 8]
-        if kind == b"IDAT":
-            chunks.append(data[i + 8:i + 8 + n])
-        i += 12 + n
-    raw = zlib.decompress(b"".join(chunks))
-    rows = np.frombuffer(raw, np.uint8).reshape(30, 1 + 40 * 3)
-    assert np.all(rows[:, 0] == 0), "filters other than None; compare decoded with a PNG reader instead"
-    assert np.array_equal(rows[:, 1:].reshape(30, 40, 3), img.rgb)
+    assert np.array_equal(png_rgb(path.read_bytes()), img.rgb)
 
 
 def test_auto_says_what_it_chose():

@@ -8,7 +8,7 @@ parameter raises ``ValueError`` with the loader's message and path::
 
     >>> import raymarch as rm
     >>> rm.sphere(1).translate([0, 1, 0])
-    {"sphere": {"radius": 1.0}, "translate": [0.0, 1.0, 0.0]}
+    {"sphere": {"radius": 1}, "translate": [0, 1, 0]}
     >>> rm.sphere(-1)
     Traceback (most recent call last):
     ...
@@ -161,7 +161,8 @@ class Shape:
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError("shapes are immutable: methods and operators return new shapes")
 
-    __delattr__ = __setattr__  # type: ignore[assignment]
+    def __delattr__(self, name: str) -> None:
+        raise AttributeError("shapes are immutable")
 
     def __reduce__(self):
         return (_restore_shape, (self._text, self._base))

@@ -172,6 +172,8 @@ def render_frames(scene_or_path: Union[Scene, str, os.PathLike], frames: Union[s
     start = time.perf_counter()
     scene = scene_or_path if isinstance(scene_or_path, Scene) else load(scene_or_path)
     frame_list = _frame_list(frames)
+    if backend not in ("cpu", "gpu", "auto"):
+        raise ValueError(f'backend: expected "cpu", "gpu" or "auto", got {backend!r}')
     if files not in ("shared", "ship"):
         raise ValueError(f'files: expected "shared" or "ship", got {files!r}')
     paths = {i: os.path.abspath(_raymarch.frame_path(os.fspath(out_pattern), i)) for i in frame_list}
