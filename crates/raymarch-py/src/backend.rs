@@ -100,7 +100,11 @@ mod gpu {
                     *auto_slot = Some((g, said));
                 }
                 let (g, said) = auto_slot.as_mut().expect("set above");
-                notices.0.lock().unwrap_or_else(|e| e.into_inner()).extend(said.iter().cloned());
+                notices
+                    .0
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .extend(said.iter().cloned());
                 (BackendKind::Auto, g)
             }
         };

@@ -13,13 +13,13 @@ use glam::Vec3;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use rayon::prelude::*;
 use raymarch::accel::{AccelKind, Counters};
 use raymarch::field::CompiledSdf;
 use raymarch::render::frames::{self, FrameRange};
 use raymarch::render::{Film, RenderOptions, RenderSettings};
 use raymarch::scene::{self, LoadOptions, Scene, SceneError};
 use raymarch::sdf::Exactness;
+use rayon::prelude::*;
 use std::collections::BTreeSet;
 use std::fmt::Display;
 use std::path::{Path, PathBuf};
@@ -121,7 +121,9 @@ fn read_points(points: &Bound<'_, PyAny>) -> PyResult<Vec<Vec3>> {
     } else if let Ok(a) = points.extract::<PyReadonlyArray2<'_, f64>>() {
         rows(&a, |x| x as f32)
     } else {
-        Err(value_error("points: expected an (N, 3) numpy array of float32 or float64"))
+        Err(value_error(
+            "points: expected an (N, 3) numpy array of float32 or float64",
+        ))
     }
 }
 
@@ -222,7 +224,12 @@ impl SceneData {
 /// the package, from Python values).
 #[pyfunction]
 #[pyo3(signature = (text, base_dir=None, allow_outside_paths=true))]
-fn parse_scene(py: Python<'_>, text: String, base_dir: Option<PathBuf>, allow_outside_paths: bool) -> PyResult<SceneData> {
+fn parse_scene(
+    py: Python<'_>,
+    text: String,
+    base_dir: Option<PathBuf>,
+    allow_outside_paths: bool,
+) -> PyResult<SceneData> {
     let base = base_or_cwd(base_dir);
     let options = LoadOptions { allow_outside_paths };
     let scene = py
@@ -490,14 +497,18 @@ impl Image {
     #[getter]
     fn rgb<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let (w, h) = (self.film.width as usize, self.film.height as usize);
-        Ok(PyArray1::from_vec(py, self.film.to_srgb8()).reshape([h, w, 3])?.into_any())
+        Ok(PyArray1::from_vec(py, self.film.to_srgb8())
+            .reshape([h, w, 3])?
+            .into_any())
     }
 
     /// (H, W) float32 camera-space depth; inf where the ray missed.
     #[getter]
     fn depth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let (w, h) = (self.film.width as usize, self.film.height as usize);
-        Ok(PyArray1::from_vec(py, self.film.depth.clone()).reshape([h, w])?.into_any())
+        Ok(PyArray1::from_vec(py, self.film.depth.clone())
+            .reshape([h, w])?
+            .into_any())
     }
 
     /// (H, W, 3) float32 world-space unit normals; zero where the ray missed.
@@ -512,7 +523,9 @@ impl Image {
     #[getter]
     fn steps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let (w, h) = (self.film.width as usize, self.film.height as usize);
-        Ok(PyArray1::from_vec(py, self.film.steps.clone()).reshape([h, w])?.into_any())
+        Ok(PyArray1::from_vec(py, self.film.steps.clone())
+            .reshape([h, w])?
+            .into_any())
     }
 
     /// Writes the picture as an 8-bit sRGB PNG, atomically.

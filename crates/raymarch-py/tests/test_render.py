@@ -146,3 +146,16 @@ def test_the_gil_is_released_while_rendering():
     t.join()
     during = [x for x in ticks if start < x < end]
     assert len(during) >= 0.2 * (end - start) / 0.001
+
+
+@pytest.mark.skipif(os.environ.get("RAYMARCH_PY_GPU_TEST") != "1" or not rm.has_gpu(),
+                    reason="set RAYMARCH_PY_GPU_TEST=1 to render on the GPU (lavapipe compiles the shader for a minute)")
+def test_gpu_backend_renders_the_cpus_picture(repo):
+    scene = rm.load(repo / "scenes" / "showcase.json")
+    try:
+        g = scene.render(width=64, height=36, backend="gpu")
+    except RuntimeError as e:
+        pytest.skip(f"no GPU adapter: {e}")
+    c = scene.render(width=64, height=36, backend="cpu")
+    assert g.backend == "gpu"
+    assert np.abs(g.rgb.astype(int) - c.rgb.astype(int)).max() <= 2
