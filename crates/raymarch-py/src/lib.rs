@@ -100,9 +100,34 @@ fn compile_shape(py: Python<'_>, node: &str, base_dir: Option<PathBuf>) -> PyRes
     Ok(Field { sdf: Arc::new(sdf) })
 }
 
-/// Reads an (N, 3) float32 or float64 array into points.
-fn read_points(points: &Bound<'_, PyAny>) -> PyResult<Vec<Vec3>> {
-    fn rows<T: numpy::Element + Copy>(a: &PyReadonlyArray2<'_, T>, f: impl Fn(T) -> f32) -> PyResult<Vec<Vec3>> {
+/// `f(p)` at every point of an (N, 3) C-contiguous float32 or float64
+/// array, on every core, without the GIL: `width` outputs a point. The
+/// points are read in place (converted to f32 as they are read), not
+/// copied first.
+fn map_points<'py, T: numpy::Element + Send + Copy + Default>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    width: usize,
+    f: impl Fn(Vec3, &mut Counters, &mut [T]) + Sync + Send,
+) -> PyResult<Bound<'py, PyArray1<T>>> {
+    fn run<S: Copy + Sync, T: Send + Copy + Default>(
+        xyz: &[S],
+        to_f32: impl Fn(S) -> f32 + Sync,
+        width: usize,
+        f: &(impl Fn(Vec3, &mut Counters, &mut [T]) + Sync),
+    ) -> Vec<T> {
+        let mut out = vec![T::default(); xyz.len() / 3 * width];
+        out.par_chunks_mut(CHUNK * width)
+            .zip(xyz.par_chunks(CHUNK * 3))
+            .for_each(|(o, p)| {
+                let mut c = Counters::default();
+                for (o, p) in o.chunks_exact_mut(width).zip(p.chunks_exact(3)) {
+                    f(Vec3::new(to_f32(p[0]), to_f32(p[1]), to_f32(p[2])), &mut c, o);
+                }
+            });
+        out
+    }
+    fn slice<'a, S: numpy::Element>(a: &'a PyReadonlyArray2<'_, S>) -> PyResult<&'a [S]> {
         let shape = a.shape();
         if shape[1] != 3 {
             return Err(value_error(format!(
@@ -110,67 +135,42 @@ fn read_points(points: &Bound<'_, PyAny>) -> PyResult<Vec<Vec3>> {
                 shape[0], shape[1]
             )));
         }
-        let v = a.as_array();
-        Ok(v.rows()
-            .into_iter()
-            .map(|r| Vec3::new(f(r[0]), f(r[1]), f(r[2])))
-            .collect())
+        a.as_slice()
+            .map_err(|_| value_error("points: expected a C-contiguous array"))
     }
-    if let Ok(a) = points.extract::<PyReadonlyArray2<'_, f32>>() {
-        rows(&a, |x| x)
+    let out = if let Ok(a) = points.extract::<PyReadonlyArray2<'_, f32>>() {
+        let xyz = slice(&a)?;
+        py.detach(|| run(xyz, |x| x, width, &f))
     } else if let Ok(a) = points.extract::<PyReadonlyArray2<'_, f64>>() {
-        rows(&a, |x| x as f32)
+        let xyz = slice(&a)?;
+        py.detach(|| run(xyz, |x| x as f32, width, &f))
     } else {
-        Err(value_error(
+        return Err(value_error(
             "points: expected an (N, 3) numpy array of float32 or float64",
-        ))
-    }
-}
-
-/// `f(p)` at every point, on every core, without the GIL.
-fn map_points<T: Send + Copy + Default>(
-    py: Python<'_>,
-    points: Vec<Vec3>,
-    width: usize,
-    f: impl Fn(Vec3, &mut Counters, &mut [T]) + Sync + Send,
-) -> Vec<T> {
-    py.detach(move || {
-        let mut out = vec![T::default(); points.len() * width];
-        out.par_chunks_mut(CHUNK * width)
-            .zip(points.par_chunks(CHUNK))
-            .for_each(|(o, p)| {
-                let mut c = Counters::default();
-                for (o, p) in o.chunks_exact_mut(width).zip(p) {
-                    f(*p, &mut c, o);
-                }
-            });
-        out
-    })
+        ));
+    };
+    Ok(PyArray1::from_vec(py, out))
 }
 
 #[pymethods]
 impl Field {
     /// Distances at an (N, 3) array of points, as an (N,) float32 array.
     fn distance<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let pts = read_points(points)?;
-        let sdf = self.sdf.clone();
-        let out = map_points(py, pts, 1, move |p, c, o| o[0] = sdf.distance(p, c));
-        Ok(PyArray1::from_vec(py, out))
+        let sdf = &self.sdf;
+        map_points(py, points, 1, |p, c, o| o[0] = sdf.distance(p, c))
     }
 
     /// Gradients by central differences, flat (3N,) float32; step
     /// h = 1e-3 (1 + max |p_i|).
     fn gradient<'py>(&self, py: Python<'py>, points: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let pts = read_points(points)?;
-        let sdf = self.sdf.clone();
-        let out = map_points(py, pts, 3, move |p, c, o| {
+        let sdf = &self.sdf;
+        map_points(py, points, 3, |p, c, o| {
             let h = 1e-3 * (1.0 + p.abs().max_element());
             for (a, g) in o.iter_mut().enumerate() {
                 let e = Vec3::AXES[a] * h;
                 *g = (sdf.distance(p + e, c) - sdf.distance(p - e, c)) / (2.0 * h);
             }
-        });
-        Ok(PyArray1::from_vec(py, out))
+        })
     }
 
     /// ((min x, y, z), (max x, y, z)); infinite where the shape is.
@@ -308,84 +308,12 @@ impl SceneData {
         self.scene.warnings()
     }
 
-    /// The render settings of a render with these arguments, checked, as
-    /// a dict (the file's `render` block with the overrides).
+    /// The file's render settings with the overrides of a render, checked
+    /// with the CLI's messages (`render.width: must be in 1..=16384, got 0`).
     #[pyo3(signature = (width=None, height=None, samples=None, time=None, frame=None, fps=24.0,
                         accel=None, shadows=None, ao=None))]
     #[allow(clippy::too_many_arguments)]
-    fn settings<'py>(
-        &self,
-        py: Python<'py>,
-        width: Option<u32>,
-        height: Option<u32>,
-        samples: Option<u32>,
-        time: Option<f32>,
-        frame: Option<u32>,
-        fps: f32,
-        accel: Option<&str>,
-        shadows: Option<bool>,
-        ao: Option<bool>,
-    ) -> PyResult<Bound<'py, PyAny>> {
-        let s = self.checked_settings(width, height, samples, time, frame, fps, accel, shadows, ao)?;
-        let text = serde_json::to_string(&s).expect("settings serialize");
-        py.import("json")?.call_method1("loads", (text,))
-    }
-
-    /// Renders one frame; see `raymarch.Scene.render`.
-    #[pyo3(signature = (width=None, height=None, samples=None, backend="auto", time=None, frame=None, fps=24.0,
-                        accel=None, shadows=None, ao=None, threads=0))]
-    #[allow(clippy::too_many_arguments)]
-    fn render(
-        &self,
-        py: Python<'_>,
-        width: Option<u32>,
-        height: Option<u32>,
-        samples: Option<u32>,
-        backend: &str,
-        time: Option<f32>,
-        frame: Option<u32>,
-        fps: f32,
-        accel: Option<&str>,
-        shadows: Option<bool>,
-        ao: Option<bool>,
-        threads: usize,
-    ) -> PyResult<Image> {
-        let settings = self.checked_settings(width, height, samples, time, frame, fps, accel, shadows, ao)?;
-        let backend: backend::Kind = backend.parse().map_err(|e| value_error(format!("backend: {e}")))?;
-        let scene = self.scene.clone();
-        let rendered = py.detach(|| {
-            let mut slot = self.compiled.lock().unwrap_or_else(|e| e.into_inner());
-            if slot.as_ref().is_none_or(|s| s.accels.kind != settings.accel) {
-                *slot = Some(scene.compile(settings.accel));
-            }
-            let sdf = slot.as_mut().expect("compiled above");
-            sdf.set_time(settings.time);
-            let opts = RenderOptions {
-                threads,
-                aovs: true,
-                ..Default::default()
-            };
-            backend::render(backend, &scene, sdf, &settings, &opts)
-        });
-        let r = rendered.map_err(|e| match e {
-            backend::Error::Input(m) => value_error(m),
-            backend::Error::Failed(m) => PyRuntimeError::new_err(m),
-        })?;
-        Ok(Image {
-            film: r.film,
-            stats: r.stats.to_string(),
-            backend: r.backend,
-            notices: r.notices,
-            time: settings.time,
-        })
-    }
-}
-
-impl SceneData {
-    /// The file's render settings with the overrides of a render, checked
-    /// with the CLI's messages.
-    #[allow(clippy::too_many_arguments)]
-    fn checked_settings(
+    fn settings(
         &self,
         width: Option<u32>,
         height: Option<u32>,
@@ -396,7 +324,7 @@ impl SceneData {
         accel: Option<&str>,
         shadows: Option<bool>,
         ao: Option<bool>,
-    ) -> PyResult<RenderSettings> {
+    ) -> PyResult<Settings> {
         let mut settings: RenderSettings = self.scene.render;
         if let Some(w) = width {
             settings.width = w;
@@ -431,7 +359,55 @@ impl SceneData {
         settings
             .validate()
             .map_err(|(f, m)| value_error(format!("render.{f}: {m}")))?;
-        Ok(settings)
+        Ok(Settings(settings))
+    }
+
+    /// Renders one frame with `settings` (from [`SceneData::settings`]);
+    /// see `raymarch.Scene.render`.
+    #[pyo3(signature = (settings, backend="auto", threads=0))]
+    fn render(&self, py: Python<'_>, settings: &Settings, backend: &str, threads: usize) -> PyResult<Image> {
+        let settings = settings.0;
+        let backend: backend::Kind = backend.parse().map_err(|e| value_error(format!("backend: {e}")))?;
+        let scene = self.scene.clone();
+        let rendered = py.detach(|| {
+            let mut slot = self.compiled.lock().unwrap_or_else(|e| e.into_inner());
+            if slot.as_ref().is_none_or(|s| s.accels.kind != settings.accel) {
+                *slot = Some(scene.compile(settings.accel));
+            }
+            let sdf = slot.as_mut().expect("compiled above");
+            sdf.set_time(settings.time);
+            let opts = RenderOptions {
+                threads,
+                aovs: true,
+                ..Default::default()
+            };
+            backend::render(backend, &scene, sdf, &settings, &opts)
+        });
+        let r = rendered.map_err(|e| match e {
+            backend::Error::Input(m) => value_error(m),
+            backend::Error::Failed(m) => PyRuntimeError::new_err(m),
+        })?;
+        Ok(Image {
+            film: r.film,
+            stats: r.stats.to_string(),
+            backend: r.backend,
+            notices: r.notices,
+            time: settings.time,
+        })
+    }
+}
+
+/// Checked render settings: the scene file's `render` block with a
+/// render's overrides.
+#[pyclass(frozen, module = "raymarch._raymarch")]
+struct Settings(RenderSettings);
+
+#[pymethods]
+impl Settings {
+    /// The settings as a dict, in the scene file's keys.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let text = serde_json::to_string(&self.0).expect("settings serialize");
+        py.import("json")?.call_method1("loads", (text,))
     }
 }
 
@@ -560,6 +536,7 @@ fn _raymarch(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Field>()?;
     m.add_class::<SceneData>()?;
     m.add_class::<Image>()?;
+    m.add_class::<Settings>()?;
     m.add_function(wrap_pyfunction!(compile_shape, m)?)?;
     m.add_function(wrap_pyfunction!(parse_scene, m)?)?;
     m.add_function(wrap_pyfunction!(load_scene, m)?)?;

@@ -101,9 +101,9 @@ def test_auto_says_what_it_chose():
         assert any("backend auto" in n for n in img.notices)
 
 
-def test_the_gil_is_released_while_evaluating():
-    shape = rm.union(*[rm.sphere(0.1).translate([i * 0.3, 0, 0]) for i in range(40)], k=0.05)
-    points = np.random.default_rng(0).uniform(-2, 14, (2_000_000, 3)).astype(np.float32)
+def ticks_while(f):
+    """How often another thread ticked (every millisecond it can run) while
+    `f` ran, and how long `f` took."""
     ticks = []
     stop = threading.Event()
 
@@ -116,36 +116,28 @@ def test_the_gil_is_released_while_evaluating():
     t.start()
     time.sleep(0.05)
     start = time.perf_counter()
-    shape(points)
+    f()
     end = time.perf_counter()
     stop.set()
     t.join()
-    during = [x for x in ticks if start < x < end]
-    assert end - start > 0.05, "the evaluation was too short to tell"
-    # Held GIL: no tick at all in between (a thread waits 5 ms for it);
-    # released: about one tick a millisecond.
-    assert len(during) >= 0.2 * (end - start) / 0.001, (len(during), end - start)
+    return sum(start < x < end for x in ticks), end - start
+
+
+def test_the_gil_is_released_while_evaluating():
+    shape = rm.union(*[rm.sphere(0.1).translate([i * 0.3, 0, 0]) for i in range(40)], k=0.05)
+    points = np.random.default_rng(0).uniform(-2, 14, (2_000_000, 3)).astype(np.float32)
+    n, seconds = ticks_while(lambda: shape(points))
+    assert seconds > 0.05, "the evaluation was too short to tell"
+    # Held GIL: no tick at all in between (a waiting thread gets it only
+    # every 5 ms, and then the call holds it again); released: about one a
+    # millisecond.
+    assert n >= 0.2 * seconds / 0.001, (n, seconds)
 
 
 def test_the_gil_is_released_while_rendering():
     scene = rm.Scene(rm.union(*[rm.sphere(0.2).translate([i * 0.5 - 2, 0, 0]) for i in range(9)]))
-    ticks = []
-    stop = threading.Event()
-
-    def count():
-        while not stop.is_set():
-            ticks.append(time.perf_counter())
-            time.sleep(0.001)
-
-    t = threading.Thread(target=count)
-    t.start()
-    start = time.perf_counter()
-    scene.render(width=320, height=240, samples=2, backend="cpu")
-    end = time.perf_counter()
-    stop.set()
-    t.join()
-    during = [x for x in ticks if start < x < end]
-    assert len(during) >= 0.2 * (end - start) / 0.001
+    n, seconds = ticks_while(lambda: scene.render(width=320, height=240, samples=2, backend="cpu"))
+    assert n >= 0.2 * seconds / 0.001, (n, seconds)
 
 
 @pytest.mark.skipif(os.environ.get("RAYMARCH_PY_GPU_TEST") != "1" or not rm.has_gpu(),

@@ -101,6 +101,11 @@ def _dumps(x: Any, path: str, indent: Optional[int] = None) -> str:
         raise ValueError(_not_finite(x, path) or "a number is not finite") from None
 
 
+def _given(**fields: Any) -> Dict[str, Any]:
+    """The fields that are not None, as JSON values."""
+    return {k: _plain(v) for k, v in fields.items() if v is not None}
+
+
 def _vec3(v: Vec3) -> Any:
     """A number stands for the same value on the three axes."""
     if isinstance(v, numbers.Real) and not isinstance(v, bool):
@@ -129,7 +134,7 @@ def _points(points: Any) -> np.ndarray:
         p = p.reshape(1, 3)
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"points: expected an array of shape (N, 3), got {p.shape}")
-    return p
+    return np.ascontiguousarray(p)
 
 
 class Shape:
@@ -274,17 +279,8 @@ class Shape:
         """Rotates the shape: ``degrees`` counter-clockwise about ``axis``,
         or ``euler=[x, y, z]`` degrees (about X, then Y, then Z), or
         ``quaternion=[x, y, z, w]``."""
-        r: Dict[str, Any] = {}
-        if axis is not None or degrees is not None:
-            if axis is not None:
-                r["axis"] = _plain(axis)
-            if degrees is not None:
-                r["degrees"] = _plain(degrees)
-        if euler is not None:
-            r["euler"] = _vec3(euler)
-        if quaternion is not None:
-            r["quaternion"] = _plain(quaternion)
-        return self._modify("rotate", r)
+        euler = _vec3(euler) if euler is not None else None
+        return self._modify("rotate", _given(axis=axis, degrees=degrees, euler=euler, quaternion=quaternion))
 
     def scale(self, factor: Vec3) -> "Shape":
         """Scales the shape: a number (exact) or [x, y, z] (a bound)."""
@@ -308,15 +304,9 @@ class Shape:
         """Moves the shape over time, as the scene format's ``animate``:
         ``keyframes=[{"time": 0, "translate": [...]}, ...]``, ``loop``,
         ``spin={"axis": [...], "period": s}``, ``bob={"axis", "amplitude", "period"}``."""
-        a: Dict[str, Any] = {}
-        if keyframes is not None:
-            a["keyframes"] = _plain(list(keyframes))
+        a = _given(keyframes=list(keyframes) if keyframes is not None else None, spin=spin, bob=bob)
         if loop:
             a["loop"] = True
-        if spin is not None:
-            a["spin"] = _plain(spin)
-        if bob is not None:
-            a["bob"] = _plain(bob)
         return self._modify("animate", a)
 
     # Domain operators.
@@ -579,12 +569,7 @@ class Scene:
             raise ValueError(f"root: expected a Shape, got a {type(root).__name__}")
         file: Dict[str, Any] = {"camera": _plain(camera) if camera is not None else _framing(root),
                                 "lights": _plain(lights) if lights is not None else _DEFAULT_LIGHTS}
-        if materials is not None:
-            file["materials"] = _plain(materials)
-        if environment is not None:
-            file["environment"] = _plain(environment)
-        if render is not None:
-            file["render"] = _plain(render)
+        file.update(_given(materials=materials, environment=environment, render=render))
         file["root"] = root._node()
         text = _dumps(file, "", indent=2)
         object.__setattr__(self, "_data", _raymarch.parse_scene(text, root._base, True))
@@ -686,7 +671,8 @@ class Scene:
         ``"kdtree"``; ``shadows`` and ``ao`` switch those off or on;
         ``threads=0`` uses every core. Returns an :class:`Image`.
         """
-        return self._data.render(width, height, samples, backend, time, frame, fps, accel, shadows, ao, threads)
+        settings = self._data.settings(width, height, samples, time, frame, fps, accel, shadows, ao)
+        return self._data.render(settings, backend, threads)
 
 
 def _restore_scene(text: str, base: str, allow: bool) -> Scene:

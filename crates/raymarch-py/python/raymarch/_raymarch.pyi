@@ -27,11 +27,11 @@ class SceneData:
     def settings(self, width: Optional[int] = None, height: Optional[int] = None, samples: Optional[int] = None,
                  time: Optional[float] = None, frame: Optional[int] = None, fps: float = 24.0,
                  accel: Optional[str] = None, shadows: Optional[bool] = None,
-                 ao: Optional[bool] = None) -> Dict[str, Any]: ...
-    def render(self, width: Optional[int] = None, height: Optional[int] = None, samples: Optional[int] = None,
-               backend: str = "auto", time: Optional[float] = None, frame: Optional[int] = None,
-               fps: float = 24.0, accel: Optional[str] = None, shadows: Optional[bool] = None,
-               ao: Optional[bool] = None, threads: int = 0) -> Image: ...
+                 ao: Optional[bool] = None) -> Settings: ...
+    def render(self, settings: Settings, backend: str = "auto", threads: int = 0) -> Image: ...
+
+class Settings:
+    def to_dict(self) -> Dict[str, Any]: ...
 
 class Image:
     """A rendered image: the picture (``rgb``), its AOVs and statistics."""

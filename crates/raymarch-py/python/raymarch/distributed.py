@@ -183,7 +183,7 @@ def render_frames(scene_or_path: Union[Scene, str, os.PathLike], frames: Union[s
     options = {"fps": fps, "width": width, "height": height, "samples": samples,
                "backend": backend, "threads": threads}
     # Bad settings fail here, once, not in every task.
-    scene._data.settings(width, height, samples, None, frame_list[0], fps, None, None, None)
+    scene._data.settings(width, height, samples, None, frame_list[0], fps)
     report = FramesReport()
     todo = []
     for i in frame_list:
