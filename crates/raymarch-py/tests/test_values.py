@@ -95,3 +95,13 @@ def test_help_is_useful():
     assert "Shape" in repr(rm.Shape) and rm.Shape.__doc__
     import inspect
     assert list(inspect.signature(rm.sphere).parameters) == ["radius"]
+
+
+def test_a_mesh_shape_travels_to_another_working_directory(repo, tmp_path, monkeypatch):
+    monkeypatch.chdir(repo / "scenes")
+    s = rm.mesh("models/spot.obj")
+    p = np.random.default_rng(2).uniform(-1, 1, (100, 3))
+    want = s(p)
+    monkeypatch.chdir(tmp_path)
+    t = pickle.loads(pickle.dumps(s.translate([0, 0, 0])))
+    assert np.array_equal(t(p), want)

@@ -148,7 +148,8 @@ class Shape:
 
     ``Shape(node)`` takes a node as a dict (or JSON text) directly; mesh
     paths in it are relative to ``base_dir`` (default: the current
-    directory).
+    directory, when the shape is made). A shape built from others takes
+    the first one's directory.
     """
 
     __slots__ = ("_text", "_base", "_field")
@@ -157,7 +158,9 @@ class Shape:
         if isinstance(node, str):
             node = json.loads(node)
         text = _dumps(_plain(node), "root")
-        base = os.path.abspath(base_dir) if base_dir is not None else None
+        # Absolute, so that the shape finds its meshes wherever it is
+        # unpickled (a Dask worker with another working directory).
+        base = os.path.abspath(base_dir if base_dir is not None else os.getcwd())
         field = _raymarch.compile_shape(text, base)
         object.__setattr__(self, "_text", text)
         object.__setattr__(self, "_base", base)
@@ -176,11 +179,10 @@ class Shape:
         """A fresh copy of the node."""
         return json.loads(self._text)
 
-    def _derive(self, node: Mapping[str, Any], *others: "Shape") -> "Shape":
-        base = self._base
-        for o in others:
-            base = base or o._base
-        return Shape(node, base_dir=base)
+    def _derive(self, node: Mapping[str, Any]) -> "Shape":
+        """A shape built from this one (and maybe others): its mesh paths are
+        relative to this one's directory."""
+        return Shape(node, base_dir=self._base)
 
     # What it is.
     def json(self, indent: Optional[int] = None) -> str:
@@ -203,7 +205,8 @@ class Shape:
     # Evaluation.
     def __call__(self, points: Points) -> np.ndarray:
         """Distances at an (N, 3) float32 or float64 array: an (N,) float32
-        array. Runs on every core, with the GIL released."""
+        array. Runs on every core, with the GIL released; the array is read
+        in place, so do not write to it from another thread meanwhile."""
         return self._field.distance(_points(points))
 
     def distance(self, points: Points) -> np.ndarray:
@@ -375,7 +378,7 @@ def _boolean(key: str, shapes: Sequence[Shape], k: Optional[float], blend: Optio
             smooth["blend"] = blend
         smooth["children"] = children
         node = {f"smooth_{key}": smooth}
-    return shapes[0]._derive(node, *shapes[1:])
+    return shapes[0]._derive(node)
 
 
 def union(*shapes: Shape, k: Optional[float] = None, blend: Optional[str] = None) -> Shape:
@@ -406,7 +409,7 @@ difference = subtract
 def mesh(path: Union[str, os.PathLike]) -> Shape:
     """A triangle mesh from an OBJ, glTF or GLB file (signed when closed).
     A relative path is relative to the current directory."""
-    return Shape({"mesh": {"path": os.fspath(path)}}, base_dir=os.getcwd())
+    return Shape({"mesh": {"path": os.fspath(path)}})
 
 
 def _prim(key: str, **params: Any) -> Shape:
