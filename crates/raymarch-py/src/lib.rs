@@ -73,6 +73,9 @@ struct Field {
     sdf: Arc<CompiledSdf>,
 }
 
+/// A mesh as flat arrays: positions (3V,) and triangles (3T,).
+type MeshArrays<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<u32>>);
+
 /// Compiles a node (scene-format JSON text) into a [`Field`]. Its material
 /// names stand for default materials; its mesh paths are relative to
 /// `base_dir` (default: the current directory) and may lead anywhere.
@@ -195,6 +198,35 @@ impl Field {
     #[getter]
     fn nodes(&self) -> usize {
         self.sdf.nodes.len()
+    }
+
+    /// A watertight triangle mesh of the surface (`raymarch::meshing`, what
+    /// `raymarch mesh` runs): flat float32 positions (3V,), flat uint32
+    /// triangles (3T,); written to `path` too when given (.glb .gltf .obj
+    /// .stl .ply, atomically). The GIL is released while it meshes.
+    #[pyo3(signature = (resolution=256, bounds=None, path=None))]
+    fn mesh<'py>(
+        &self,
+        py: Python<'py>,
+        resolution: u32,
+        bounds: Option<([f32; 3], [f32; 3])>,
+        path: Option<std::path::PathBuf>,
+    ) -> PyResult<MeshArrays<'py>> {
+        let options = raymarch::meshing::MeshOptions {
+            resolution: raymarch::meshing::Resolution::Cells(resolution),
+            bounds: bounds.map(|(lo, hi)| raymarch::geom::Aabb::new(Vec3::from(lo), Vec3::from(hi))),
+        };
+        let sdf = self.sdf.clone();
+        let meshed = py
+            .detach(move || raymarch::meshing::mesh(&sdf, &options, &()))
+            .map_err(value_error)?;
+        if let Some(path) = path {
+            raymarch::meshing::write::save(&meshed.mesh, &path).map_err(value_error)?;
+        }
+        let m = &meshed.mesh;
+        let positions: Vec<f32> = m.positions.iter().flat_map(|p| p.to_array()).collect();
+        let triangles: Vec<u32> = m.triangles.iter().flatten().copied().collect();
+        Ok((PyArray1::from_vec(py, positions), PyArray1::from_vec(py, triangles)))
     }
 }
 

@@ -235,6 +235,19 @@ class Shape:
         """Lipschitz bound of the field, as ``raymarch info`` says."""
         return self._field.lipschitz
 
+    def mesh(self, resolution: int = 256, bounds=None, path=None) -> Tuple[np.ndarray, np.ndarray]:
+        """A watertight, manifold triangle mesh of the surface, as ``raymarch
+        mesh`` makes it (dual contouring; ``resolution`` cells along the
+        longest side of ``bounds``, by default the shape's finite box grown by
+        two cells): ``(vertices (V, 3) float32, faces (T, 3) uint32)``,
+        counter-clockwise seen from outside. With ``path`` (.glb .gltf .obj
+        .stl .ply) it is also written there, atomically."""
+        if bounds is not None:
+            lo, hi = bounds
+            bounds = (tuple(float(x) for x in lo), tuple(float(x) for x in hi))
+        v, f = self._field.mesh(int(resolution), bounds, None if path is None else os.fspath(path))
+        return v.reshape(-1, 3), f.reshape(-1, 3)
+
     # Booleans.
     def __or__(self, other: "Shape") -> "Shape":
         return union(self, other)

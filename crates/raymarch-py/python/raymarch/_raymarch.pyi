@@ -1,7 +1,7 @@
 """Type stubs of the compiled module (src/lib.rs); use the `raymarch` package."""
 
 from os import PathLike
-from typing import Any, Dict, List, Optional, Tuple, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -17,6 +17,8 @@ class Field:
     def lipschitz(self) -> float: ...
     @property
     def nodes(self) -> int: ...
+    def mesh(self, resolution: int = 256, bounds: Optional[Tuple[Sequence[float], Sequence[float]]] = None,
+             path: Optional[str] = None) -> Tuple[np.ndarray, np.ndarray]: ...
 
 class SceneData:
     @property
