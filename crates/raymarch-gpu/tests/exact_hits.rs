@@ -18,18 +18,8 @@ fn check(ortho: bool, w: u32, h: u32) {
     let sdf = scene.compile(AccelKind::Bvh);
     let (film, _) = gpu.render(&scene, &sdf, &s, true).unwrap();
     let rep = exact::compare(&film, &scene.camera, w, h, s.max_steps, s.max_distance, 1e-4, 1e-3);
-    eprintln!(
-        "GPU {} {w}x{h}: depth {:.3} % within 1e-4 (median {:.2e}, p99 {:.2e}), {} out of steps, normals {:.3} %",
-        if ortho { "orthographic" } else { "perspective" },
-        100.0 * rep.depth_fraction(),
-        rep.median,
-        rep.p99,
-        rep.out_of_steps,
-        100.0 * rep.normal_fraction()
-    );
-    assert!(rep.counted > (w * h / 4) as usize, "too few pixels count: {rep:?}");
-    assert!(rep.depth_fraction() >= 0.995, "depth: {rep:?}");
-    assert!(rep.normal_fraction() >= 0.99, "normals: {rep:?}");
+    let projection = if ortho { "orthographic" } else { "perspective" };
+    rep.assert_exact(&format!("GPU {projection} {w}x{h}"), w * h);
 }
 
 #[test]

@@ -23,24 +23,11 @@ fn check(ortho: bool, w: u32, h: u32) -> exact::Report {
     let (film, stats) = render(&scene, &sdf, &s, &opts).unwrap();
     let rep = exact::compare(&film, &scene.camera, w, h, s.max_steps, s.max_distance, 1e-4, 1e-3);
     let per_hit = stats.refine_steps as f64 / stats.hits.max(1) as f64;
-    eprintln!(
-        "{} {w}x{h}: depth {}/{} within 1e-4 ({:.3} %), median {:.2e}, p99 {:.2e}, plane median {:.2e}; \
-         {} out of steps; normals {}/{} ({:.3} %); {per_hit:.2} refinement evaluations a hit",
-        if ortho { "orthographic" } else { "perspective" },
-        rep.depth_ok,
-        rep.counted,
-        100.0 * rep.depth_fraction(),
-        rep.median,
-        rep.p99,
-        rep.plane_median,
-        rep.out_of_steps,
-        rep.normal_ok,
-        rep.normal_counted,
-        100.0 * rep.normal_fraction(),
+    let projection = if ortho { "orthographic" } else { "perspective" };
+    rep.assert_exact(
+        &format!("{projection} {w}x{h} ({per_hit:.2} refinement evaluations a hit)"),
+        w * h,
     );
-    assert!(rep.counted > (w * h / 4) as usize, "too few pixels count: {rep:?}");
-    assert!(rep.depth_fraction() >= 0.995, "depth: {rep:?}");
-    assert!(rep.normal_fraction() >= 0.99, "normals: {rep:?}");
     rep
 }
 

@@ -232,6 +232,32 @@ impl Report {
     pub fn normal_fraction(&self) -> f64 {
         self.normal_ok as f64 / self.normal_counted.max(1) as f64
     }
+
+    /// Prints the comparison of render `what` (of `pixels` pixels) and
+    /// asserts the bar: a quarter of the pixels count, ≥ 99.5 % of them
+    /// within the depth tolerance, ≥ 99 % of interior normals within theirs.
+    pub fn assert_exact(&self, what: &str, pixels: u32) {
+        eprintln!(
+            "{what}: depth {}/{} within tolerance ({:.3} %), median {:.2e}, p99 {:.2e}, plane median {:.2e}; \
+             {} out of steps; normals {}/{} ({:.3} %)",
+            self.depth_ok,
+            self.counted,
+            100.0 * self.depth_fraction(),
+            self.median,
+            self.p99,
+            self.plane_median,
+            self.out_of_steps,
+            self.normal_ok,
+            self.normal_counted,
+            100.0 * self.normal_fraction(),
+        );
+        assert!(
+            self.counted > (pixels / 4) as usize,
+            "{what}: too few pixels count: {self:?}"
+        );
+        assert!(self.depth_fraction() >= 0.995, "{what}: depth: {self:?}");
+        assert!(self.normal_fraction() >= 0.99, "{what}: normals: {self:?}");
+    }
 }
 
 fn quantile(v: &mut [f64], q: f64) -> f64 {
