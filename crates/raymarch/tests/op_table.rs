@@ -33,7 +33,7 @@ fn every_op_is_in_the_reference_scenes_and_evaluates() {
                 Vec3::ZERO
             };
             for p in [centre, centre + Vec3::new(1.0, 0.5, 0.25)] {
-                let d = sdf.eval::<()>(i as u32, p, 0, &mut c).0;
+                let d = sdf.node_distance(i as u32, p, &mut c);
                 assert!(d.is_finite(), "{file}: {} at {p} gives {d}", op::name(n.op));
             }
         }

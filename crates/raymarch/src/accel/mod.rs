@@ -134,6 +134,12 @@ pub struct Accels {
 }
 
 impl Accels {
+    /// True unless the kind is naive (no structure is queried).
+    #[inline]
+    pub fn is_active(&self) -> bool {
+        self.kind != AccelKind::Naive
+    }
+
     /// No structure yet: [`Accels::add_union`] adds one per union.
     pub fn new(kind: AccelKind) -> Accels {
         Accels {

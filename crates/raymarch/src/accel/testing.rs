@@ -281,16 +281,15 @@ pub(crate) fn check_equal(kind: AccelKind, seed: u64, n: usize, points: usize) -
 /// The distance of the scene's root union at `p`, queried with `far`.
 pub(crate) fn distance_far(s: &CompiledSdf, p: Vec3, far: f32, c: &mut Counters) -> f32 {
     let n = s.root_node();
-    let mat = if n.material != INHERIT { n.material } else { 0 };
     match n.op {
-        op::UNION => {
+        op::UNION if n.count > 2 => {
             let mut g = Nearest::new(());
-            s.union_query(n, p, mat, far, c, &mut g);
+            s.root_union_query(p, far, c, &mut g);
             g.finish().0
         }
-        op::SMOOTH_UNION => {
+        op::SMOOTH_UNION if n.count > 2 => {
             let mut g = Blender::new(n.params[0], Blend::from_code(n.params[1]), ());
-            s.union_query(n, p, mat, far, c, &mut g);
+            s.root_union_query(p, far, c, &mut g);
             g.finish().0
         }
         _ => s.distance(p, c),

@@ -15,6 +15,7 @@ mod bounds;
 mod check;
 mod lower;
 mod node;
+pub mod program;
 
 pub use node::{flag, Node, INHERIT, NO_ACCEL};
 

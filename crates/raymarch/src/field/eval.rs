@@ -1,9 +1,13 @@
-//! Evaluation of the compiled tree: the distance, and optionally the
-//! material, at a point.
+//! The evaluator: runs a flat [`Program`] with explicit stacks, for the
+//! distance, and optionally the material, at a point. Nothing recurses on
+//! the tree's depth: the only re-entry is an accelerated union evaluating
+//! its children's spans, at most [`MAX_REENTRY`] deep (deeper unions run
+//! their children in line, with the same result).
 
 use super::CompiledSdf;
 use crate::accel::{Blender, Children, Counters, Gather, Nearest, Sample};
-use crate::compile::{flag, Node, INHERIT};
+use crate::compile::program::{self, kind, Instr, Outline, Program};
+use crate::compile::{flag, Node};
 use crate::geom::Aabb;
 use crate::material::Material;
 use crate::op;
@@ -11,36 +15,202 @@ use crate::sdf::domain;
 use crate::sdf::ops::{self, Blend};
 use crate::sdf::shape;
 use glam::{Quat, Vec3};
+use std::cell::RefCell;
+
+/// Deepest nesting of accelerated unions evaluated through their
+/// accelerator; deeper ones are evaluated in line.
+pub const MAX_REENTRY: u32 = 16;
+
+/// The stacks of one evaluation, kept per thread and reused.
+pub struct Stacks<S> {
+    vals: Vec<(f32, S)>,
+    pts: Vec<Vec3>,
+    blends: Vec<Blender<S>>,
+    reps: Vec<Repeat<S>>,
+}
+
+impl<S> Default for Stacks<S> {
+    fn default() -> Self {
+        Stacks {
+            vals: Vec::new(),
+            pts: Vec::new(),
+            blends: Vec::new(),
+            reps: Vec::new(),
+        }
+    }
+}
+
+/// A repetition in progress: its cells, the next one, the nearest so far.
+struct Repeat<S> {
+    cells: [Vec3; 8],
+    m: u32,
+    j: u32,
+    near: Nearest<S>,
+}
+
+/// A sample type with per-thread evaluation stacks.
+pub trait Eval: Sample + 'static {
+    /// Runs `f` with this thread's stacks.
+    fn with_stacks<R>(f: impl FnOnce(&mut Stacks<Self>) -> R) -> R;
+}
+
+thread_local! {
+    static STACKS_D: RefCell<Stacks<()>> = RefCell::new(Stacks::default());
+    static STACKS_M: RefCell<Stacks<Material>> = RefCell::new(Stacks::default());
+}
+
+impl Eval for () {
+    #[inline]
+    fn with_stacks<R>(f: impl FnOnce(&mut Stacks<()>) -> R) -> R {
+        STACKS_D.with(|s| match s.try_borrow_mut() {
+            Ok(mut s) => f(&mut s),
+            // Re-entered from inside an evaluation (never in the renderer).
+            Err(_) => f(&mut Stacks::default()),
+        })
+    }
+}
+
+impl Eval for Material {
+    #[inline]
+    fn with_stacks<R>(f: impl FnOnce(&mut Stacks<Material>) -> R) -> R {
+        STACKS_M.with(|s| match s.try_borrow_mut() {
+            Ok(mut s) => f(&mut s),
+            Err(_) => f(&mut Stacks::default()),
+        })
+    }
+}
+
+/// Watches an evaluation: after each instruction, `pc` is the next one and
+/// `top` the value on top of the stack. The pruning pass records values with
+/// it; rendering uses `()`, which costs nothing.
+pub trait Trace {
+    /// Called after every instruction.
+    fn after(&mut self, pc: u32, top: f32);
+}
+
+impl Trace for () {
+    #[inline(always)]
+    fn after(&mut self, _: u32, _: f32) {}
+}
 
 impl CompiledSdf {
     /// Distance at `p`.
     #[inline]
     pub fn distance(&self, p: Vec3, c: &mut Counters) -> f32 {
-        self.eval::<()>(self.root, p, 0, c).0
+        self.run::<()>(&self.program, p, c).0
     }
 
     /// Distance and blended material at `p`.
     pub fn surface(&self, p: Vec3, c: &mut Counters) -> (f32, Material) {
-        self.eval::<Material>(self.root, p, 0, c)
+        self.run::<Material>(&self.program, p, c)
     }
 
-    /// Evaluates node `i` at `p`, with `mat` the inherited material.
-    pub fn eval<S: Sample>(&self, i: u32, p: Vec3, mat: u32, c: &mut Counters) -> (f32, S) {
-        let n = &self.nodes[i as usize];
-        let mat = if n.material != INHERIT { n.material } else { mat };
-        let k = &n.params;
-        match n.op {
-            op::UNION => self.union::<S, _>(n, p, mat, c, Nearest::new(S::leaf(&self.materials, mat))),
-            op::SMOOTH_UNION => {
-                let g = Blender::new(k[0], Blend::from_code(k[1]), S::leaf(&self.materials, mat));
-                self.union::<S, _>(n, p, mat, c, g)
-            }
-            op::INTERSECT | op::SUBTRACT | op::XOR | op::SMOOTH_INTERSECT | op::SMOOTH_SUBTRACT => {
-                let (kk, blend) = (k[0], Blend::from_code(k[1]));
-                let kids = self.children(n);
-                let (mut d, mut s) = self.eval::<S>(kids[0], p, mat, c);
-                for &ch in &kids[1..] {
-                    let (e, t) = self.eval::<S>(ch, p, mat, c);
+    /// Distance of node `i`'s subtree alone at `p` (its own program, emitted
+    /// for the call: for tests and tools, not for rendering).
+    pub fn node_distance(&self, i: u32, p: Vec3, c: &mut Counters) -> f32 {
+        let prog = program::emit(&self.tree, &Outline::rooted(&self.tree, i), false, None);
+        self.run::<()>(&prog, p, c).0
+    }
+
+    /// Runs `prog` (the scene's program or a cell's) at `p`.
+    #[inline]
+    pub fn run<S: Eval>(&self, prog: &Program, p: Vec3, c: &mut Counters) -> (f32, S) {
+        S::with_stacks(|st| self.run_with(prog, p, st, c, &mut ()))
+    }
+
+    /// Runs `prog` at `p` on the stacks `st`, with `trace` watching.
+    pub fn run_with<S: Sample, T: Trace>(
+        &self,
+        prog: &Program,
+        p: Vec3,
+        st: &mut Stacks<S>,
+        c: &mut Counters,
+        trace: &mut T,
+    ) -> (f32, S) {
+        st.vals.clear();
+        st.pts.clear();
+        st.blends.clear();
+        st.reps.clear();
+        self.exec(prog, 0, prog.code.len() as u32, p, st, c, trace, 0);
+        st.vals.pop().unwrap_or((f32::INFINITY, S::leaf(&self.materials, 0)))
+    }
+
+    /// Runs instructions `start..end` of `prog` at `p`; leaves one more
+    /// value on the stack.
+    #[allow(clippy::too_many_arguments)]
+    fn exec<S: Sample, T: Trace>(
+        &self,
+        prog: &Program,
+        start: u32,
+        end: u32,
+        p: Vec3,
+        st: &mut Stacks<S>,
+        c: &mut Counters,
+        trace: &mut T,
+        reentry: u32,
+    ) {
+        let code = &prog.code[..];
+        let mut p = p;
+        let mut pc = start;
+        while pc < end {
+            let ins: Instr = code[pc as usize];
+            let n = &self.nodes[ins.node as usize];
+            let k = &n.params;
+            pc += 1;
+            match ins.kind() {
+                kind::LEAF => {
+                    c.evals += 1;
+                    let d = if n.op == op::MESH {
+                        self.meshes[k[0] as usize].distance(p)
+                    } else {
+                        shape::eval(n.op, k, p)
+                    };
+                    st.vals.push((d, S::leaf(&self.materials, ins.arg())));
+                }
+                kind::PUSH => {
+                    st.pts.push(p);
+                    p = map_point(n, p);
+                }
+                kind::POP => {
+                    let q = st.pts.pop().expect("a POP follows its PUSH");
+                    let top = st.vals.last_mut().expect("a POP follows a value");
+                    top.0 = finish_point(n, q, top.0);
+                    p = q;
+                }
+                kind::POST => {
+                    let child = &self.nodes[self.links[n.first as usize] as usize];
+                    let top = st.vals.last_mut().expect("a POST follows a value");
+                    let d = raise(child, p, top.0);
+                    top.0 = if n.op == op::ROUND { d - k[0] } else { d.abs() - k[0] };
+                }
+                kind::RAISE => {
+                    let top = st.vals.last_mut().expect("a RAISE follows a value");
+                    let bd = n.bounds().distance(p);
+                    if bd > 0.0 {
+                        top.0 = top.0.max(bd);
+                    }
+                }
+                kind::MIN => {
+                    let b = st.vals.pop().expect("a fold has two values");
+                    let top = st.vals.last_mut().expect("a fold has two values");
+                    // Nearest: the first of equal children stays.
+                    if b.0 < top.0 {
+                        *top = b;
+                    }
+                }
+                kind::SMOOTH2 => {
+                    let b = st.vals.pop().expect("a fold has two values");
+                    let a = st.vals.pop().expect("a fold has two values");
+                    let mut g = Blender::new(k[0], Blend::from_code(k[1]), S::leaf(&self.materials, ins.arg()));
+                    g.offer(a.0, 0, a.1);
+                    g.offer(b.0, 1, b.1);
+                    st.vals.push(g.finish());
+                }
+                kind::COMBINE => {
+                    let (e, t) = st.vals.pop().expect("a fold has two values");
+                    let top = st.vals.last_mut().expect("a fold has two values");
+                    let d = top.0;
+                    let (kk, blend) = (k[0], Blend::from_code(k[1]));
                     let (nd, m) = match n.op {
                         op::INTERSECT => ops::intersect(d, e),
                         op::SUBTRACT => ops::intersect(d, -e),
@@ -48,137 +218,210 @@ impl CompiledSdf {
                         op::SMOOTH_INTERSECT => ops::smax(d, e, kk, blend),
                         _ => ops::smax(d, -e, kk, blend),
                     };
-                    d = nd;
-                    s = s.mix(t, m);
+                    *top = (nd, top.1.mix(t, m));
                 }
-                (d, s)
-            }
-            op::TRANSFORM => {
-                let inv = Quat::from_xyzw(k[0], k[1], k[2], k[3]);
-                let q = (inv * (p - Vec3::new(k[4], k[5], k[6]))) / Vec3::new(k[7], k[8], k[9]);
-                let (d, s) = self.eval::<S>(self.links[n.first as usize], q, mat, c);
-                (d * k[10], s)
-            }
-            // The child's value is raised to its box distance (when only a
-            // bound) so that the surface, where it is k[0], stays within k[0]
-            // of the child's box.
-            op::ROUND => {
-                let (d, s) = self.union_child::<S>(self.links[n.first as usize], p, mat, c);
-                (d - k[0], s)
-            }
-            op::ONION => {
-                let (d, s) = self.union_child::<S>(self.links[n.first as usize], p, mat, c);
-                (d.abs() - k[0], s)
-            }
-            op::ELONGATE => self.eval::<S>(
-                self.links[n.first as usize],
-                domain::elongate(p, Vec3::new(k[0], k[1], k[2])),
-                mat,
-                c,
-            ),
-            op::MIRROR => {
-                let q = domain::mirror(p, [k[0] > 0.5, k[1] > 0.5, k[2] > 0.5]);
-                self.eval::<S>(self.links[n.first as usize], q, mat, c)
-            }
-            op::REPEAT => {
-                let spacing = Vec3::new(k[0], k[1], k[2]);
-                let count = if k[3] > 0.0 || k[4] > 0.0 || k[5] > 0.0 {
-                    Some([k[3] as u32, k[4] as u32, k[5] as u32])
-                } else {
-                    None
-                };
-                let child = self.links[n.first as usize];
-                let center = self.nodes[child as usize].bounds().center();
-                let (cells, m) = domain::repeat_cells(p, spacing, count, center);
-                let mut g = Nearest::new(S::leaf(&self.materials, mat));
-                for (j, q) in cells[..m].iter().enumerate() {
-                    let (d, s) = self.eval::<S>(child, *q, mat, c);
-                    g.offer(d, j as u32, s);
+                kind::GROUP => {
+                    if n.accel != crate::accel::NONE && reentry < MAX_REENTRY && self.accels.is_active() {
+                        let s = ins.arg() as usize;
+                        let spans = &prog.spans[s..s + 2 + 2 * n.count as usize];
+                        let kids = SpanChildren {
+                            sdf: self,
+                            prog,
+                            node: n,
+                            spans: &spans[2..],
+                            p,
+                            st: RefCell::new(&mut *st),
+                            trace: RefCell::new(&mut *trace),
+                            reentry: reentry + 1,
+                        };
+                        let leaf = S::leaf(&self.materials, spans[0]);
+                        let v = if n.op == op::UNION {
+                            let mut g = Nearest::new(leaf);
+                            self.accels.query(n.accel, &kids, n.count, p, f32::INFINITY, c, &mut g);
+                            g.finish()
+                        } else {
+                            let mut g = Blender::new(k[0], Blend::from_code(k[1]), leaf);
+                            self.accels.query(n.accel, &kids, n.count, p, f32::INFINITY, c, &mut g);
+                            g.finish()
+                        };
+                        drop(kids);
+                        st.vals.push(v);
+                        pc = spans[1];
+                        trace.after(pc, v.0);
+                        continue;
+                    }
                 }
-                g.finish()
+                kind::BLEND => {
+                    let leaf = S::leaf(&self.materials, ins.arg());
+                    st.blends.push(Blender::new(k[0], Blend::from_code(k[1]), leaf));
+                }
+                kind::OFFER => {
+                    let (d, s) = st.vals.pop().expect("an OFFER follows a value");
+                    st.blends
+                        .last_mut()
+                        .expect("an OFFER is inside a blend")
+                        .offer(d, ins.arg(), s);
+                }
+                kind::BLEND_END => {
+                    let g = st.blends.pop().expect("a blend ends once");
+                    st.vals.push(g.finish());
+                }
+                kind::REPEAT => {
+                    let spacing = Vec3::new(k[0], k[1], k[2]);
+                    let count = if k[3] > 0.0 || k[4] > 0.0 || k[5] > 0.0 {
+                        Some([k[3] as u32, k[4] as u32, k[5] as u32])
+                    } else {
+                        None
+                    };
+                    let child = self.links[n.first as usize];
+                    let center = self.nodes[child as usize].bounds().center();
+                    let (cells, m) = domain::repeat_cells(p, spacing, count, center);
+                    st.pts.push(p);
+                    p = cells[0];
+                    st.reps.push(Repeat {
+                        cells,
+                        m: m as u32,
+                        j: 0,
+                        near: Nearest::new(S::leaf(&self.materials, ins.arg())),
+                    });
+                }
+                kind::REPEAT_NEXT => {
+                    let (d, s) = st.vals.pop().expect("a repetition's child has a value");
+                    let r = st.reps.last_mut().expect("a repetition is open");
+                    r.near.offer(d, r.j, s);
+                    r.j += 1;
+                    if r.j < r.m {
+                        p = r.cells[r.j as usize];
+                        pc = pc - 1 - ins.arg();
+                    } else {
+                        let r = st.reps.pop().expect("a repetition is open");
+                        p = st.pts.pop().expect("a repetition pushed its point");
+                        st.vals.push(r.near.finish());
+                    }
+                }
+                _ => {
+                    // kind::EMPTY
+                    st.vals.push((f32::INFINITY, S::leaf(&self.materials, ins.arg())));
+                }
             }
-            op::TWIST | op::BEND => {
-                // Evaluate at the point projected onto the warp's cylinder, so the
-                // Lipschitz compensation holds; outside it, the radial gap is a bound too.
-                let axis = if n.op == op::TWIST { 1 } else { 2 };
-                let (q, outside) = domain::radial_clamp(p, axis, k[1]);
-                let w = if n.op == op::TWIST {
-                    domain::twist(q, k[0])
-                } else {
-                    domain::bend(q, k[0])
-                };
-                let (d, s) = self.eval::<S>(self.links[n.first as usize], w, mat, c);
-                let d = d / k[2];
-                (if outside > 0.0 { d.max(outside) } else { d }, s)
-            }
-            op::MESH => {
-                c.evals += 1;
-                (self.meshes[k[0] as usize].distance(p), S::leaf(&self.materials, mat))
-            }
-            code => {
-                c.evals += 1;
-                (shape::eval(code, k, p), S::leaf(&self.materials, mat))
-            }
+            trace.after(pc, st.vals.last().map_or(f32::INFINITY, |v| v.0));
         }
     }
 
-    /// Child `i` of a union, its value raised to its box distance when it is
-    /// only a bound (still a bound, and never below what the box promises, so
-    /// every accelerator can prune on boxes and agree with the naive loop).
-    #[inline]
-    pub fn union_child<S: Sample>(&self, i: u32, p: Vec3, mat: u32, c: &mut Counters) -> (f32, S) {
-        let (d, s) = self.eval::<S>(i, p, mat, c);
-        let n = &self.nodes[i as usize];
-        if n.flags & flag::EXACT == 0 {
-            let bd = n.bounds().distance(p);
-            if bd > 0.0 {
-                return (d.max(bd), s);
-            }
-        }
-        (d, s)
-    }
-
-    fn union<S: Sample, G: Gather<S>>(&self, n: &Node, p: Vec3, mat: u32, c: &mut Counters, mut g: G) -> (f32, S) {
-        self.union_query(n, p, mat, f32::INFINITY, c, &mut g);
-        g.finish()
-    }
-
-    /// Offers to `g` the children of union `n` that can change its value at
-    /// `p`, through its accelerator (see [`Accels::query`](crate::accel::Accels::query) for `far`).
-    pub fn union_query<S: Sample, G: Gather<S>>(
-        &self,
-        n: &Node,
-        p: Vec3,
-        mat: u32,
-        far: f32,
-        c: &mut Counters,
-        g: &mut G,
-    ) {
-        let kids = UnionChildren {
-            sdf: self,
-            kids: self.children(n),
-            p,
-            mat,
-        };
-        self.accels.query(n.accel, &kids, n.count, p, far, c, g);
+    /// Offers to `g` the children of the root union that can change its
+    /// value at `p`, through its accelerator, with `far` (see
+    /// [`Accels::query`](crate::accel::Accels::query)). The root must be a
+    /// union of more than two children.
+    pub fn root_union_query<S: Eval, G: Gather<S>>(&self, p: Vec3, far: f32, c: &mut Counters, g: &mut G) {
+        let ins = self.program.code[0];
+        assert_eq!(ins.kind(), kind::GROUP, "the root is a union of more than two children");
+        let n = &self.nodes[ins.node as usize];
+        let s = ins.arg() as usize;
+        let spans = &self.program.spans[s..s + 2 + 2 * n.count as usize];
+        S::with_stacks(|st| {
+            st.vals.clear();
+            let mut none = ();
+            let kids = SpanChildren {
+                sdf: self,
+                prog: &self.program,
+                node: n,
+                spans: &spans[2..],
+                p,
+                st: RefCell::new(st),
+                trace: RefCell::new(&mut none),
+                reentry: 1,
+            };
+            self.accels.query(n.accel, &kids, n.count, p, far, c, g);
+        });
     }
 }
 
-/// The children of one union at one point, as the accelerators see them.
-struct UnionChildren<'a> {
+/// The point `node` (transform, elongate, mirror, twist, bend) gives its child.
+#[inline]
+fn map_point(n: &Node, p: Vec3) -> Vec3 {
+    let k = &n.params;
+    match n.op {
+        op::TRANSFORM => {
+            let inv = Quat::from_xyzw(k[0], k[1], k[2], k[3]);
+            (inv * (p - Vec3::new(k[4], k[5], k[6]))) / Vec3::new(k[7], k[8], k[9])
+        }
+        op::ELONGATE => domain::elongate(p, Vec3::new(k[0], k[1], k[2])),
+        op::MIRROR => domain::mirror(p, [k[0] > 0.5, k[1] > 0.5, k[2] > 0.5]),
+        _ => {
+            // Twist and bend: evaluated at the point projected onto the
+            // warp's cylinder, so the Lipschitz compensation holds.
+            let axis = if n.op == op::TWIST { 1 } else { 2 };
+            let (q, _) = domain::radial_clamp(p, axis, k[1]);
+            if n.op == op::TWIST {
+                domain::twist(q, k[0])
+            } else {
+                domain::bend(q, k[0])
+            }
+        }
+    }
+}
+
+/// The value of `node` at `p` from its child's value `d`.
+#[inline]
+fn finish_point(n: &Node, p: Vec3, d: f32) -> f32 {
+    let k = &n.params;
+    match n.op {
+        op::TRANSFORM => d * k[10],
+        op::TWIST | op::BEND => {
+            // Outside the cylinder, the radial gap is a bound too.
+            let axis = if n.op == op::TWIST { 1 } else { 2 };
+            let (_, outside) = domain::radial_clamp(p, axis, k[1]);
+            let d = d / k[2];
+            if outside > 0.0 {
+                d.max(outside)
+            } else {
+                d
+            }
+        }
+        _ => d,
+    }
+}
+
+/// A child's value raised to its box distance when it is only a bound
+/// (still a bound, and never below what the box promises, so every
+/// accelerator can prune on boxes and agree with the naive loop).
+#[inline]
+fn raise(child: &Node, p: Vec3, d: f32) -> f32 {
+    if child.flags & flag::EXACT == 0 {
+        let bd = child.bounds().distance(p);
+        if bd > 0.0 {
+            return d.max(bd);
+        }
+    }
+    d
+}
+
+/// The children of one accelerated union at one point, as the accelerators
+/// see them: each child is its span of the program.
+struct SpanChildren<'a, 's, 't, S, T> {
     sdf: &'a CompiledSdf,
-    kids: &'a [u32],
+    prog: &'a Program,
+    node: &'a Node,
+    spans: &'a [u32],
     p: Vec3,
-    mat: u32,
+    st: RefCell<&'s mut Stacks<S>>,
+    trace: RefCell<&'t mut T>,
+    reentry: u32,
 }
 
-impl<S: Sample> Children<S> for UnionChildren<'_> {
+impl<S: Sample, T: Trace> Children<S> for SpanChildren<'_, '_, '_, S, T> {
     #[inline]
     fn child_box(&self, j: u32) -> Aabb {
-        self.sdf.nodes[self.kids[j as usize] as usize].bounds()
+        let c = self.sdf.links[(self.node.first + j) as usize];
+        self.sdf.nodes[c as usize].bounds()
     }
     #[inline]
     fn value(&self, j: u32, c: &mut Counters) -> (f32, S) {
-        self.sdf.union_child::<S>(self.kids[j as usize], self.p, self.mat, c)
+        let mut st = self.st.borrow_mut();
+        let mut trace = self.trace.borrow_mut();
+        let (a, b) = (self.spans[2 * j as usize], self.spans[2 * j as usize + 1]);
+        self.sdf
+            .exec(self.prog, a, b, self.p, &mut **st, c, &mut **trace, self.reentry);
+        st.vals.pop().expect("a child leaves its value")
     }
 }

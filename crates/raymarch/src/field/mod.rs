@@ -8,7 +8,10 @@
 
 mod eval;
 
+pub use eval::{Eval, Stacks, Trace, MAX_REENTRY};
+
 use crate::accel::{self, AccelKind, Accels, MIN_CHILDREN};
+use crate::compile::program::{self, Outline, Program};
 use crate::compile::{CompileError, CompileLimits, CompiledTree, NO_ACCEL};
 use crate::material::Material;
 use crate::op;
@@ -26,6 +29,8 @@ pub struct CompiledSdf {
     pub tree: CompiledTree,
     /// Accelerators over the large unions (their indices are in the nodes' `accel`).
     pub accels: Accels,
+    /// The tree as one flat program (every node, in postorder).
+    pub program: Program,
 }
 
 impl Deref for CompiledSdf {
@@ -65,9 +70,11 @@ impl CompiledSdf {
 
     /// Builds the accelerators of `kind` over an already compiled tree.
     pub fn build(tree: CompiledTree, kind: AccelKind) -> CompiledSdf {
+        let program = program::emit(&tree, &Outline::full(&tree), true, None);
         let mut out = CompiledSdf {
             tree,
             accels: Accels::new(kind),
+            program,
         };
         out.build_accels(kind);
         out

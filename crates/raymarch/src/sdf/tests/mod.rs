@@ -145,7 +145,7 @@ pub fn dist(c: &CompiledSdf, p: Vec3) -> f32 {
 
 /// The value of node `i` at `p` (in that node's own frame).
 pub fn node_dist(c: &CompiledSdf, i: u32, p: Vec3) -> f32 {
-    c.eval::<()>(i, p, 0, &mut Counters::default()).0
+    c.node_distance(i, p, &mut Counters::default())
 }
 
 // ---------------------------------------------------------------------------
