@@ -31,7 +31,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ..Default::default()
         },
     )?;
-    // COMPARE_STACKS=private|scratch, COMPARE_LIMITS=depth,blend,traversal
+    // COMPARE_STACKS=private|scratch, COMPARE_LIMITS=values,points,blends,repeats,traversal
     let mut opts = raymarch_gpu::GpuOptions::default();
     match std::env::var("COMPARE_STACKS").as_deref() {
         Ok("private") => opts.stacks = Some(raymarch_gpu::Stacks::Private),
@@ -41,9 +41,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Ok(l) = std::env::var("COMPARE_LIMITS") {
         let v: Vec<u32> = l.split(',').map(|x| x.parse().unwrap()).collect();
         opts.limits = raymarch_gpu::StackLimits {
-            depth: v[0],
-            blend_slots: v[1],
-            traversal: v[2],
+            values: v[0],
+            points: v[1],
+            blends: v[2],
+            repeats: v[3],
+            traversal: v[4],
         };
     }
     let mut gpu = GpuRenderer::with_options(&opts)?;

@@ -1,267 +1,389 @@
-// The evaluator of the compiled node array: compile/eval.rs without
-// recursion, as a coroutine. `shader.rs` instantiates this template twice:
-//   eval_begin_d / eval_step_d   the distance (Sample = ())
-//   eval_begin_m / eval_step_m   the distance and the blended material
+// The evaluator of the flat program (compile/program.rs) as field/eval.rs
+// runs it: a loop over the instructions, with explicit stacks, operation
+// for operation the same float ops in the same order. `shader.rs`
+// instantiates this template twice:
+//   eval_begin_d / eval_run_d   the distance (Sample = ())
+//   eval_begin_m / eval_run_m   the distance and the blended material
 // Lines ending in `//@m` exist only in the material variant, lines ending
 // in `//@d` only in the distance variant, and `_V` becomes `_d` or `_m`.
 //
-// The stack machine. `eval_begin` sets up an evaluation at p; every
-// `eval_step` does one step and returns true when the value is in st.rd
-// (and st.rs). Its state lives in the pixel's State `st` (render.wgsl), so
-// that the render kernel can suspend an evaluation anywhere between steps
-// and resume it in a later dispatch (stack_scratch.wgsl). Primitives are
-// evaluated in place. An operator node gets a frame: the live frame (the
-// node being stepped) is st.fr_*, its suspended ancestors sit in the frame
-// stack of stack.wgsl (saved on a call, restored on a return). A step
-// either calls a child (sets st.c_node, c_p, c_mat: mode CALL) or returns
-// (leaves its value in st.rd / rs: mode RET); the parent is then stepped
-// with the child's value; or, during a long BVH walk, asks to be stepped
-// again (mode STEP). Limits, checked on the CPU before upload (layout.rs):
-//   MAX_DEPTH    operator nodes on any root-to-leaf path
-//   BLEND_SLOTS  smooth unions on any path (each holds a sorted buffer of
-//                BLEND_CAP children, compile/gather.rs Blender)
-//   TSTACK       BVH traversal entries of all the accelerated unions on any
-//                path (one shared stack; a union's entries sit above its
-//                parent's and are gone when it returns)
+// `eval_begin` sets up an evaluation at p; `eval_run` runs instructions
+// until the program ends (true: the value is in st.rd, and st.rs) or the
+// dispatch's step budget is spent (false: the registers are in the pixel's
+// State `st`, render.wgsl, the stacks in stack_*.wgsl, and a later dispatch
+// resumes; see stack_scratch.wgsl). On a GPU the budget is unlimited and
+// `eval_run` is one plain loop. The stacks, sized by StackLimits (checked on
+// the CPU before upload, needs.rs):
+//   values       (distance, material)                    VALUES
+//   points       the points of enclosing point maps       POINTS
+//   blend frames n-ary smooth unions (accel::Blender)     BLENDS × BLEND_CAP entries
+//   repetitions  the nearest cell so far (accel::Nearest) REPEATS
+//   traversal    the BVH walk of one accelerated union    TSTACK
+// An accelerated union (GROUP, with its BVH and P_ACCEL) walks its BVH and
+// runs each candidate child's span of the program (Program::spans) in
+// place, offering the value to its gather; unions inside those spans run
+// naive, which gives the same value (the gathers are order independent).
 
-fn eval_begin_V(root: u32, p0: vec3<f32>) {
-    st.e_sp = 0u;
-    st.e_live = 0u;
-    st.e_tsp = 0u;
-    st.e_nbl = 0u;
-    st.e_mode = MODE_CALL;
-    st.c_node = root;
-    st.c_p = p0;
-    st.c_mat = 0u;
+// Blender::offer on blend frame f: insertion into the sorted buffer; when
+// full, the farthest is dropped.
+fn blend_offer_V(f: u32, d: f32, i: u32, s: Material) {
+    var h = bhead_load(f);
+    if d >= h.min + blend_reach(h.node) {
+        return;
+    }
+    h.min = min(h.min, d);
+    let base = f * BLEND_CAP;
+    var j = h.n;
+    if j == BLEND_CAP {
+        let e = blend_load(base + j - 1u);
+        if !(d < e.d || (d == e.d && i < e.i)) {
+            bhead_save(f, h);
+            return;
+        }
+        j -= 1u;
+    } else {
+        h.n = j + 1u;
+    }
+    loop {
+        budget -= 1;
+        if j == 0u {
+            break;
+        }
+        let e = blend_load(base + j - 1u);
+        if !(d < e.d || (d == e.d && i < e.i)) {
+            break;
+        }
+        blend_save(base + j, e);
+        blend_save_s(base + j, blend_load_s(base + j - 1u)); //@m
+        j -= 1u;
+    }
+    blend_save(base + j, Entry(d, i));
+    blend_save_s(base + j, s); //@m
+    bhead_save(f, h);
 }
 
-fn eval_step_V() -> bool {
-    let use_accel = (params.flags & P_ACCEL) != 0u;
-    var sp = st.e_sp;
-    var live = st.e_live != 0u;
-    var tsp = st.e_tsp;
-    var nbl = st.e_nbl;
-    var mode = st.e_mode;
-    var c_node = st.c_node;
-    var c_p = st.c_p;
-    var c_mat = st.c_mat;
-    var rd = st.rd;
-    var rs = st.rs; //@m
-    // The live frame.
-    var fr_node = st.fr_node;
-    var fr_mat = st.fr_mat;
-    var fr_p = st.fr_p;
-    var fr_k = st.fr_k;   // progress: children called, cells done, BVH phase
-    var fr_j = st.fr_j;   // position of the child being evaluated
-    var fr_i = st.fr_i;   // Nearest: index of the nearest; Blender: entries
-    var fr_a = st.fr_a;   // BVH leaf cursor
-    var fr_b = st.fr_b;   // BVH leaf end
-    var fr_t = st.fr_t;   // BVH traversal stack base
-    var fr_bl = st.fr_bl; // smooth union: first entry of its blend slot
-    var fr_d = st.fr_d;   // accumulated distance / nearest / blender min
-    var fr_x = st.fr_x;   // twist and bend: distance outside the cylinder
-    var fr_s = st.fr_s; //@m
-    var done = false;
-
-    {
-        if mode == MODE_CALL {
-            let op = nodes[c_node].op;
-            let nm = nodes[c_node].material;
-            let mat = select(c_mat, nm, nm != INHERIT);
-            // A transform over a primitive (most children of a large union) is
-            // evaluated in place too: the same arithmetic as its frame would do.
-            var leaf = c_node;
-            var q = c_p;
-            var scale = 1.0;
-            var leaf_mat = mat;
-            if op == OP_TRANSFORM {
-                let c = indices[nodes[c_node].first];
-                if nodes[c].op < PRIM_LAST || nodes[c].op == OP_MESH {
-                    let t = nodes[c_node];
-                    q = quat_rotate(t.k0, c_p - vec3<f32>(t.k1.x, t.k1.y, t.k1.z)) / vec3<f32>(t.k1.w, t.k2.x, t.k2.y);
-                    scale = t.k2.z;
-                    leaf = c;
-                    let cm = nodes[c].material;
-                    leaf_mat = select(mat, cm, cm != INHERIT);
-                }
-            }
-            let leaf_op = nodes[leaf].op;
-            if leaf_op < PRIM_LAST || leaf_op == OP_MESH {
-                let n = nodes[leaf];
-                rd = primitive(leaf_op, n.k0, n.k1, n.k2, q);
-                if leaf != c_node {
-                    rd = rd * scale;
-                }
-                rs = material(leaf_mat); //@m
-                mode = MODE_RET;
-                if !live {
-                    done = true;
-                }
-            } else {
-                if live {
-                    if sp + 1u >= MAX_DEPTH {
-                        // Refused on the CPU before upload; never reached.
-                        st.rd = inf();
-                        st.e_live = 0u;
-                        return true;
-                    }
-                    frame_save(sp, Frame(fr_node, fr_mat, fr_k, fr_j, fr_i, fr_a, fr_b, fr_t, fr_bl, fr_d, fr_x, fr_p));
-                    frame_save_s(sp, fr_s); //@m
-                    sp += 1u;
-                }
-                live = true;
-                fr_node = c_node;
-                fr_mat = mat;
-                fr_p = c_p;
-                fr_k = 0u;
-                fr_j = 0u;
-                fr_i = 0xffffffffu;
-                fr_d = inf();
-                fr_x = 0.0;
-                fr_s = material(mat); //@m
-                if op == OP_SMOOTH_UNION {
-                    fr_i = 0u;
-                    fr_bl = min(nbl, BLEND_SLOTS - 1u) * BLEND_CAP;
-                    nbl += 1u;
-                }
-                mode = MODE_STEP;
-            }
-        }
+// Blender::finish of blend frame f: the sorted entries within reach of the
+// nearest, folded with smin.
+fn blend_finish_V(f: u32) -> Val {
+    let h = bhead_load(f);
+    let kk = nodes[h.node].k0.x;
+    let cubic = nodes[h.node].k0.y > 0.5;
+    var r: Val;
+    if h.n == 0u {
+        r.d = inf();
+        r.s = material(h.mat); //@m
+        return r;
     }
-    if !done {
-        let has = mode == MODE_RET;
-        let ni = fr_node;
-        let op = nodes[ni].op;
-        let kids = nodes[ni].first;
-        let count = nodes[ni].count;
-        let p = fr_p;
-        let mat = fr_mat;
-        // Unless a branch below calls a child, the frame returns (rd, rs).
-        mode = MODE_RET;
+    let base = f * BLEND_CAP;
+    r.d = blend_load(base).d;
+    r.s = blend_load_s(base); //@m
+    let lim = h.min + blend_reach(h.node);
+    for (var e = 1u; e < h.n; e++) {
+        budget -= 1;
+        let di = blend_load(base + e).d;
+        if di >= lim {
+            break;
+        }
+        let w = smin(r.d, di, kk, cubic);
+        r.d = w.x;
+        r.s = mat_mix(r.s, blend_load_s(base + e), w.y); //@m
+    }
+    return r;
+}
 
-        if op == OP_UNION || op == OP_SMOOTH_UNION {
-            let is_smooth = op == OP_SMOOTH_UNION;
-            let kk = nodes[ni].k0.x;
-            let cubic = nodes[ni].k0.y > 0.5;
-            var support = 4.0;
-            if cubic {
-                support = 6.0;
-            }
-            let reach = select(0.0, support * kk, is_smooth);
-            if has {
-                // CompiledSdf::union_child: a bound is raised to its box distance.
-                let j = fr_j;
-                let c = indices[kids + j];
-                var d = rd;
-                if (nodes[c].flags & FLAG_EXACT) == 0u {
-                    let bd = box_distance(nodes[c].bmin.xyz, nodes[c].bmax.xyz, p);
-                    if bd > 0.0 {
-                        d = max(d, bd);
-                    }
+// SMOOTH2: the Blender of binary smooth union `ni` offered a (child 0) and
+// then b (child 1), and finished; no frame is needed for two entries.
+fn blend2_V(ni: u32, mat: u32, a: Val, b: Val) -> Val {
+    let kk = nodes[ni].k0.x;
+    let cubic = nodes[ni].k0.y > 0.5;
+    let reach = blend_reach(ni);
+    // The entries kept, sorted by (distance, child): e0, e1.
+    var e0 = a;
+    var e1 = b;
+    var n = 0u;
+    var lo = inf();
+    if !(a.d >= lo + reach) {
+        lo = min(lo, a.d);
+        n = 1u;
+    }
+    if !(b.d >= lo + reach) {
+        lo = min(lo, b.d);
+        if n == 0u {
+            e0 = b;
+        } else if b.d < a.d {
+            e0 = b;
+            e1 = a;
+        }
+        n += 1u;
+    }
+    var r: Val;
+    if n == 0u {
+        r.d = inf();
+        r.s = material(mat); //@m
+        return r;
+    }
+    r = e0;
+    if n == 2u && !(e1.d >= lo + reach) {
+        let w = smin(r.d, e1.d, kk, cubic);
+        r.d = w.x;
+        r.s = mat_mix(r.s, e1.s, w.y); //@m
+    }
+    return r;
+}
+
+// An evaluation of the scene's program at p0.
+fn eval_begin_V(p0: vec3<f32>) {
+    st.e_base = 0u;
+    st.e_pc = 0u;
+    st.e_end = params.code_len;
+    st.e_vsp = 0u;
+    st.e_psp = 0u;
+    st.e_bsp = 0u;
+    st.e_rsp = 0u;
+    st.e_p = p0;
+    st.g_on = 0u;
+}
+
+fn eval_run_V() -> bool {
+    let use_accel = (params.flags & P_ACCEL) != 0u;
+    let base = st.e_base;
+    var pc = st.e_pc;
+    var end = st.e_end;
+    var vsp = st.e_vsp;
+    var psp = st.e_psp;
+    var bsp = st.e_bsp;
+    var rsp = st.e_rsp;
+    var p = st.e_p;
+    // The accelerated union under way (g_on): its node, spans, the end of
+    // the run it interrupted, the child being run (g_j), progress through
+    // the always list and the walk (g_k), the BVH leaf cursor (g_a..g_b),
+    // the traversal stack depth, and for a hard union the nearest so far
+    // (a smooth union gathers in a blend frame).
+    var g_on = st.g_on;
+    var g_node = st.g_node;
+    var g_span = st.g_span;
+    var g_end = st.g_end;
+    var g_j = st.g_j;
+    var g_k = st.g_k;
+    var g_a = st.g_a;
+    var g_b = st.g_b;
+    var g_tsp = st.g_tsp;
+    var g_d = st.g_d;
+    var g_i = st.g_i;
+    var g_mat = st.g_mat; //@m
+    var done = false;
+    loop {
+        if budget <= 0 {
+            break;
+        }
+        budget -= 1;
+        if pc < end {
+            let ins = prog[pc];
+            pc += 1u;
+            let k = ins.x & 0xffu;
+            let arg = ins.x >> 8u;
+            let ni = ins.y;
+            if k == K_LEAF {
+                let n = nodes[ni];
+                val_save(vsp, primitive(n.op, n.k0, n.k1, n.k2, p));
+                val_save_s(vsp, material(arg)); //@m
+                vsp += 1u;
+            } else if k == K_PUSH {
+                pt_save(psp, p);
+                psp += 1u;
+                p = map_point(ni, p);
+            } else if k == K_POP {
+                psp -= 1u;
+                let q = pt_load(psp);
+                val_save(vsp - 1u, finish_point(ni, q, val_load(vsp - 1u)));
+                p = q;
+            } else if k == K_POST {
+                // Round and onion: raise the child, then offset.
+                let n = nodes[ni];
+                let d = raise(indices[n.first], p, val_load(vsp - 1u));
+                if n.op == OP_ONION {
+                    val_save(vsp - 1u, abs(d) - n.k0.x);
+                } else {
+                    // OP_ROUND
+                    val_save(vsp - 1u, d - n.k0.x);
                 }
-                if !is_smooth {
-                    // Nearest::offer
-                    if d < fr_d || (d == fr_d && j < fr_i) {
-                        fr_d = d;
-                        fr_i = j;
-                        fr_s = rs; //@m
-                    }
-                } else if d < fr_d + reach {
-                    // Blender::offer: insertion into the sorted buffer; when
-                    // full, the farthest is dropped.
-                    fr_d = min(fr_d, d);
-                    let base = fr_bl;
-                    var at = fr_i;
-                    var keep = true;
-                    if at == BLEND_CAP {
-                        let e = blend_load(base + at - 1u);
-                        keep = d < e.d || (d == e.d && j < e.i);
-                        at -= 1u;
-                    } else {
-                        fr_i = at + 1u;
-                    }
-                    if keep {
-                        loop {
-                            budget -= 1;
-                            if at == 0u {
-                                break;
-                            }
-                            let e = blend_load(base + at - 1u);
-                            if !(d < e.d || (d == e.d && j < e.i)) {
-                                break;
-                            }
-                            blend_save(base + at, e);
-                            blend_save_s(base + at, blend_load_s(base + at - 1u)); //@m
-                            at -= 1u;
-                        }
-                        blend_save(base + at, Entry(d, j));
-                        blend_save_s(base + at, rs); //@m
-                    }
+            } else if k == K_RAISE {
+                let bd = box_distance(nodes[ni].bmin.xyz, nodes[ni].bmax.xyz, p);
+                if bd > 0.0 {
+                    val_save(vsp - 1u, max(val_load(vsp - 1u), bd));
                 }
-            }
-            // The next child to evaluate, if any.
-            var next = 0xffffffffu;
-            var walking = false;
-            let accel = nodes[ni].accel;
-            if !use_accel || accel == NO_ACCEL {
-                if fr_k < count {
-                    next = fr_k;
-                    fr_k += 1u;
+            } else if k == K_MIN {
+                // Nearest: the first of equal children stays.
+                vsp -= 1u;
+                let b = val_load(vsp);
+                if b < val_load(vsp - 1u) {
+                    val_save(vsp - 1u, b);
+                    val_save_s(vsp - 1u, val_load_s(vsp)); //@m
+                }
+            } else if k == K_COMBINE {
+                vsp -= 1u;
+                let e = val_load(vsp);
+                let d = val_load(vsp - 1u);
+                let n = nodes[ni];
+                let kk = n.k0.x;
+                let cubic = n.k0.y > 0.5;
+                var r: vec2<f32>;
+                if n.op == OP_INTERSECT {
+                    r = op_intersect(d, e);
+                } else if n.op == OP_SUBTRACT {
+                    r = op_intersect(d, -e);
+                } else if n.op == OP_XOR {
+                    r = op_xor(d, e);
+                } else if n.op == OP_SMOOTH_INTERSECT {
+                    r = smax(d, e, kk, cubic);
+                } else {
+                    // OP_SMOOTH_SUBTRACT
+                    r = smax(d, -e, kk, cubic);
+                }
+                val_save(vsp - 1u, r.x);
+                val_save_s(vsp - 1u, mat_mix(val_load_s(vsp - 1u), val_load_s(vsp), r.y)); //@m
+            } else if k == K_SMOOTH2 {
+                vsp -= 1u;
+                var a: Val;
+                var b: Val;
+                a.d = val_load(vsp - 1u);
+                b.d = val_load(vsp);
+                a.s = val_load_s(vsp - 1u); //@m
+                b.s = val_load_s(vsp); //@m
+                let r = blend2_V(ni, arg, a, b);
+                val_save(vsp - 1u, r.d);
+                val_save_s(vsp - 1u, r.s); //@m
+            } else if k == K_GROUP {
+                if use_accel && g_on == 0u && nodes[ni].accel != NO_ACCEL {
+                    // Evaluate the union through its BVH: no instruction runs
+                    // (end = pc) until a child's span is chosen below.
+                    g_on = 1u;
+                    g_node = ni;
+                    g_span = params.spans_base + arg;
+                    g_end = end;
+                    g_j = NO_INDEX;
+                    g_k = 0u;
+                    g_a = 0u;
+                    g_b = 0u;
+                    g_tsp = 0u;
+                    let leaf = indices[g_span];
+                    g_d = inf();
+                    g_i = NO_INDEX;
+                    g_mat = material(leaf); //@m
+                    if nodes[ni].op == OP_SMOOTH_UNION {
+                        bhead_save(bsp, BlendHead(ni, leaf, 0u, inf()));
+                        bsp += 1u;
+                    }
+                    end = pc;
+                }
+            } else if k == K_BLEND {
+                bhead_save(bsp, BlendHead(ni, arg, 0u, inf()));
+                bsp += 1u;
+            } else if k == K_OFFER {
+                vsp -= 1u;
+                blend_offer_V(bsp - 1u, val_load(vsp), arg, val_load_s(vsp)); //@m
+                blend_offer_V(bsp - 1u, val_load(vsp), arg, no_material()); //@d
+            } else if k == K_BLEND_END {
+                bsp -= 1u;
+                let r = blend_finish_V(bsp);
+                val_save(vsp, r.d);
+                val_save_s(vsp, r.s); //@m
+                vsp += 1u;
+            } else if k == K_REPEAT {
+                // The cells at p; the child runs in each (REPEAT_NEXT).
+                let c = repeat_cells_of(ni, p);
+                pt_save(psp, p);
+                psp += 1u;
+                rep_save(rsp, RepFrame(0u, c.n.x * c.n.y * c.n.z, inf(), NO_INDEX));
+                rep_save_s(rsp, material(arg)); //@m
+                rsp += 1u;
+                p = repeat_point(p, nodes[ni].k0.xyz, c, 0u);
+            } else if k == K_REPEAT_NEXT {
+                // Nearest::offer with the cell's index; the next cell, or done.
+                vsp -= 1u;
+                let d = val_load(vsp);
+                var r = rep_load(rsp - 1u);
+                if d < r.d || (d == r.d && r.j < r.i) {
+                    r.d = d;
+                    r.i = r.j;
+                    rep_save_s(rsp - 1u, val_load_s(vsp)); //@m
+                }
+                r.j += 1u;
+                let q = pt_load(psp - 1u);
+                if r.j < r.m {
+                    rep_save(rsp - 1u, r);
+                    p = repeat_point(q, nodes[ni].k0.xyz, repeat_cells_of(ni, q), r.j);
+                    pc = pc - 1u - arg;
+                } else {
+                    rsp -= 1u;
+                    psp -= 1u;
+                    p = q;
+                    val_save(vsp, r.d);
+                    val_save_s(vsp, rep_load_s(rsp)); //@m
+                    vsp += 1u;
                 }
             } else {
-                let u = unions[accel];
-                if fr_k < u.always_count {
-                    next = indices[params.always_base + u.always_first + fr_k];
-                    fr_k += 1u;
-                } else {
-                    if fr_k == u.always_count {
-                        // Start the traversal (accel/bvh.rs Bvh::query, far = ∞).
-                        fr_k += 1u;
-                        fr_t = tsp;
-                        fr_a = 0u;
-                        fr_b = 0u;
-                        if u.root != NO_ACCEL {
-                            let r = bvh[u.root];
-                            tstack_save(tsp, Entry(box_distance(r.bmin, r.bmax, p), u.root));
-                            tsp = min(tsp + 1u, TSTACK);
-                        }
+                // K_EMPTY: an empty union.
+                val_save(vsp, inf());
+                val_save_s(vsp, material(arg)); //@m
+                vsp += 1u;
+            }
+        } else if g_on != 0u {
+            // The accelerated union (accel/mod.rs Accels::query, far = ∞):
+            // take the value of the child just run, then one action towards
+            // the next child (the always list, then bvh.rs Bvh::query), or
+            // finish the gather and go on after the union.
+            let n = nodes[g_node];
+            let hard = n.op == OP_UNION;
+            if g_j != NO_INDEX {
+                vsp -= 1u;
+                let d = val_load(vsp);
+                if hard {
+                    if d < g_d || (d == g_d && g_j < g_i) {
+                        g_d = d;
+                        g_i = g_j;
+                        g_mat = val_load_s(vsp); //@m
                     }
-                    // At most BVH_ACTIONS visits per step; then the frame is stepped again.
-                    var actions = 0u;
-                    loop {
-                        budget -= 1;
-                        actions += 1u;
-                        if actions > BVH_ACTIONS {
-                            walking = true;
-                            break;
-                        }
-                        let cut = fr_d + reach;
-                        if fr_a < fr_b {
-                            // Query::offer: a leaf's children, unless their box is too far.
-                            let j = indices[params.items_base + fr_a];
-                            fr_a += 1u;
-                            let c = indices[kids + j];
-                            let bd = box_distance(nodes[c].bmin.xyz, nodes[c].bmax.xyz, p);
-                            if !beyond(bd, cut) {
-                                next = j;
-                                break;
-                            }
-                            continue;
-                        }
-                        if tsp == fr_t {
-                            break;
-                        }
-                        tsp -= 1u;
-                        let top = tstack_load(tsp);
-                        if beyond(top.d, cut) {
-                            continue;
-                        }
-                        let bn = bvh[top.i];
-                        if bn.count > 0u {
-                            fr_a = bn.offset;
-                            fr_b = bn.offset + bn.count;
-                            continue;
-                        }
+                } else {
+                    blend_offer_V(bsp - 1u, d, g_j, val_load_s(vsp)); //@m
+                    blend_offer_V(bsp - 1u, d, g_j, no_material()); //@d
+                }
+                g_j = NO_INDEX;
+            }
+            var cut = g_d;
+            if !hard {
+                cut = bhead_load(bsp - 1u).min + blend_reach(g_node);
+            }
+            let u = unions[n.accel];
+            var next = NO_INDEX;
+            if g_k < u.always_count {
+                next = indices[params.always_base + u.always_first + g_k];
+                g_k += 1u;
+            } else if g_k == u.always_count {
+                // Start the walk at the root.
+                g_k += 1u;
+                if u.root != NO_ACCEL {
+                    let r = bvh[u.root];
+                    tstack_save(0u, Entry(box_distance(r.bmin, r.bmax, p), u.root));
+                    g_tsp = 1u;
+                }
+            } else if g_a < g_b {
+                // Query::offer: the leaf's next child, unless its box is too far.
+                let j = indices[params.items_base + g_a];
+                g_a += 1u;
+                let c = indices[n.first + j];
+                if !beyond(box_distance(nodes[c].bmin.xyz, nodes[c].bmax.xyz, p), cut) {
+                    next = j;
+                }
+            } else if g_tsp > 0u {
+                g_tsp -= 1u;
+                let top = tstack_load(g_tsp);
+                if !beyond(top.d, cut) {
+                    let bn = bvh[top.i];
+                    if bn.count > 0u {
+                        g_a = bn.offset;
+                        g_b = bn.offset + bn.count;
+                    } else {
                         let l = top.i + 1u;
                         let r = bn.offset;
                         let dl = box_distance(bvh[l].bmin, bvh[l].bmax, p);
@@ -274,210 +396,69 @@ fn eval_step_V() -> bool {
                             far = Entry(dl, l);
                         }
                         if !beyond(far.d, cut) {
-                            tstack_save(tsp, far);
-                            tsp = min(tsp + 1u, TSTACK);
+                            tstack_save(g_tsp, far);
+                            g_tsp = min(g_tsp + 1u, TSTACK);
                         }
                         if !beyond(near.d, cut) {
-                            tstack_save(tsp, near);
-                            tsp = min(tsp + 1u, TSTACK);
+                            tstack_save(g_tsp, near);
+                            g_tsp = min(g_tsp + 1u, TSTACK);
                         }
                     }
                 }
-            }
-            if walking {
-                mode = MODE_STEP;
-            } else if next != 0xffffffffu {
-                fr_j = next;
-                c_node = indices[kids + next];
-                c_p = p;
-                c_mat = mat;
-                mode = MODE_CALL;
-            } else if !is_smooth {
-                rd = fr_d;
-                rs = fr_s; //@m
             } else {
-                // Blender::finish: fold the sorted children within reach of the nearest.
-                let base = fr_bl;
-                let n = fr_i;
-                nbl -= 1u;
-                if n == 0u {
-                    rd = inf();
-                    rs = material(mat); //@m
+                // Every child that can change the value was offered.
+                if hard {
+                    val_save(vsp, g_d);
+                    val_save_s(vsp, g_mat); //@m
                 } else {
-                    var d = blend_load(base).d;
-                    rs = blend_load_s(base); //@m
-                    let lim = fr_d + reach;
-                    for (var e = 1u; e < n; e++) {
-                        budget -= 1;
-                        let di = blend_load(base + e).d;
-                        if di >= lim {
-                            break;
-                        }
-                        let r = smin(d, di, kk, cubic);
-                        d = r.x;
-                        rs = mat_mix(rs, blend_load_s(base + e), r.y); //@m
-                    }
-                    rd = d;
+                    bsp -= 1u;
+                    let r = blend_finish_V(bsp);
+                    val_save(vsp, r.d);
+                    val_save_s(vsp, r.s); //@m
                 }
+                vsp += 1u;
+                pc = base + indices[g_span + 1u];
+                end = g_end;
+                g_on = 0u;
             }
-        } else if op == OP_INTERSECT || op == OP_SUBTRACT || op == OP_XOR || op == OP_SMOOTH_INTERSECT
-            || op == OP_SMOOTH_SUBTRACT {
-            if has {
-                if fr_k == 1u {
-                    fr_d = rd;
-                    fr_s = rs; //@m
-                } else {
-                    let kk = nodes[ni].k0.x;
-                    let cubic = nodes[ni].k0.y > 0.5;
-                    let d = fr_d;
-                    var r: vec2<f32>;
-                    if op == OP_INTERSECT {
-                        r = op_intersect(d, rd);
-                    } else if op == OP_SUBTRACT {
-                        r = op_intersect(d, -rd);
-                    } else if op == OP_XOR {
-                        r = op_xor(d, rd);
-                    } else if op == OP_SMOOTH_INTERSECT {
-                        r = smax(d, rd, kk, cubic);
-                    } else {
-                        r = smax(d, -rd, kk, cubic);
-                    }
-                    fr_d = r.x;
-                    fr_s = mat_mix(fr_s, rs, r.y); //@m
-                }
-            }
-            if fr_k < count {
-                c_node = indices[kids + fr_k];
-                fr_k += 1u;
-                c_p = p;
-                c_mat = mat;
-                mode = MODE_CALL;
-            } else {
-                rd = fr_d;
-                rs = fr_s; //@m
-            }
-        } else if op == OP_REPEAT {
-            let spacing = nodes[ni].k0.xyz;
-            let cnt = vec3<f32>(nodes[ni].k0.w, nodes[ni].k1.x, nodes[ni].k1.y);
-            let child = indices[kids];
-            let center = (nodes[child].bmin.xyz + nodes[child].bmax.xyz) * 0.5;
-            let cells = repeat_cells(p, spacing, cnt, center);
-            if has {
-                // Nearest::offer with the cell's index.
-                let j = fr_k - 1u;
-                if rd < fr_d || (rd == fr_d && j < fr_i) {
-                    fr_d = rd;
-                    fr_i = j;
-                    fr_s = rs; //@m
-                }
-            }
-            if fr_k < cells.n.x * cells.n.y * cells.n.z {
-                c_p = repeat_point(p, spacing, cells, fr_k);
-                fr_k += 1u;
-                c_node = child;
-                c_mat = mat;
-                mode = MODE_CALL;
-            } else {
-                rd = fr_d;
-                rs = fr_s; //@m
+            if next != NO_INDEX {
+                g_j = next;
+                pc = base + indices[g_span + 2u + 2u * next];
+                end = base + indices[g_span + 3u + 2u * next];
             }
         } else {
-            // Unary operators: move the point, call the child, adjust its value.
-            let k0 = nodes[ni].k0;
-            let k1 = nodes[ni].k1;
-            let k2 = nodes[ni].k2;
-            if !has {
-                var q = p;
-                if op == OP_TRANSFORM {
-                    q = quat_rotate(k0, p - vec3<f32>(k1.x, k1.y, k1.z)) / vec3<f32>(k1.w, k2.x, k2.y);
-                } else if op == OP_ELONGATE {
-                    q = elongate(p, k0.xyz);
-                } else if op == OP_MIRROR {
-                    q = mirror(p, k0.xyz);
-                } else if op == OP_TWIST || op == OP_BEND {
-                    let twisting = op == OP_TWIST;
-                    let c = radial_clamp(p, twisting, k0.y);
-                    fr_x = c.w;
-                    if twisting {
-                        q = twist(c.xyz, k0.x);
-                    } else {
-                        q = bend(c.xyz, k0.x);
-                    }
-                }
-                c_node = indices[kids];
-                c_p = q;
-                c_mat = mat;
-                mode = MODE_CALL;
-            } else {
-                if op == OP_TRANSFORM {
-                    rd = rd * k2.z;
-                } else if op == OP_ROUND || op == OP_ONION {
-                    // CompiledSdf::union_child: a bound is raised to its box distance.
-                    let c = indices[kids];
-                    if (nodes[c].flags & FLAG_EXACT) == 0u {
-                        let bd = box_distance(nodes[c].bmin.xyz, nodes[c].bmax.xyz, p);
-                        if bd > 0.0 {
-                            rd = max(rd, bd);
-                        }
-                    }
-                    if op == OP_ROUND {
-                        rd = rd - k0.x;
-                    } else {
-                        rd = abs(rd) - k0.x;
-                    }
-                } else if op == OP_TWIST || op == OP_BEND {
-                    rd = rd / k0.z;
-                    if fr_x > 0.0 {
-                        rd = max(rd, fr_x);
-                    }
-                }
-            }
-        }
-        if mode == MODE_RET {
-            // The live frame returns: resume its parent, if any.
-            if sp == 0u {
-                done = true;
-            } else {
-                sp -= 1u;
-                let f = frame_load(sp);
-                fr_node = f.node;
-                fr_mat = f.mat;
-                fr_k = f.k;
-                fr_j = f.j;
-                fr_i = f.i;
-                fr_a = f.a;
-                fr_b = f.b;
-                fr_t = f.t;
-                fr_bl = f.bl;
-                fr_d = f.d;
-                fr_x = f.x;
-                fr_p = f.p;
-                fr_s = frame_load_s(sp); //@m
-            }
+            done = true;
+            break;
         }
     }
-    st.e_sp = sp;
-    st.e_live = select(0u, 1u, live);
-    st.e_tsp = tsp;
-    st.e_nbl = nbl;
-    st.e_mode = mode;
-    st.c_node = c_node;
-    st.c_p = c_p;
-    st.c_mat = c_mat;
-    st.rd = rd;
-    st.rs = rs; //@m
-    st.fr_node = fr_node;
-    st.fr_mat = fr_mat;
-    st.fr_p = fr_p;
-    st.fr_k = fr_k;
-    st.fr_j = fr_j;
-    st.fr_i = fr_i;
-    st.fr_a = fr_a;
-    st.fr_b = fr_b;
-    st.fr_t = fr_t;
-    st.fr_bl = fr_bl;
-    st.fr_d = fr_d;
-    st.fr_x = fr_x;
-    st.fr_s = fr_s; //@m
+    st.e_pc = pc;
+    st.e_end = end;
+    st.e_vsp = vsp;
+    st.e_psp = psp;
+    st.e_bsp = bsp;
+    st.e_rsp = rsp;
+    st.e_p = p;
+    st.g_on = g_on;
+    st.g_node = g_node;
+    st.g_span = g_span;
+    st.g_end = g_end;
+    st.g_j = g_j;
+    st.g_k = g_k;
+    st.g_a = g_a;
+    st.g_b = g_b;
+    st.g_tsp = g_tsp;
+    st.g_d = g_d;
+    st.g_i = g_i;
+    st.g_mat = g_mat; //@m
+    if done {
+        // The program's value (eval.rs run_with: or nothing, +∞).
+        if vsp > 0u {
+            st.rd = val_load(vsp - 1u);
+            st.rs = val_load_s(vsp - 1u); //@m
+        } else {
+            st.rd = inf();
+            st.rs = material(0u); //@m
+        }
+    }
     return done;
 }

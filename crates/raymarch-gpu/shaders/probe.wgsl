@@ -13,7 +13,7 @@ fn probe(@builtin(global_invocation_id) gid: vec3<u32>) {
     let p = pixels[i].color;
     if !resume() {
         st.ph = 0u;
-        eval_begin_d(params.root, p);
+        eval_begin_d(p);
     } else if st.ph == PH_END {
         return;
     }
@@ -24,12 +24,12 @@ fn probe(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         budget -= 1;
         if st.ph == 0u {
-            if eval_step_d() {
+            if eval_run_d() {
                 st.d = st.rd;
                 st.ph = 1u;
-                eval_begin_m(params.root, p);
+                eval_begin_m(p);
             }
-        } else if eval_step_m() {
+        } else if eval_run_m() {
             st.ph = PH_END;
         }
     }

@@ -184,30 +184,30 @@ struct State {
     sca: f32,
     sum: vec3<f32>,
     px: Pixel,
-    // The evaluator.
-    e_mode: u32,
-    e_sp: u32,
-    e_live: u32,
-    e_tsp: u32,
-    e_nbl: u32,
-    c_node: u32,
-    c_mat: u32,
-    c_p: vec3<f32>,
+    // The evaluator (eval.wgsl): where it is in the program, the stack
+    // depths, the point, the result, and the accelerated union under way.
+    e_base: u32,
+    e_pc: u32,
+    e_end: u32,
+    e_vsp: u32,
+    e_psp: u32,
+    e_bsp: u32,
+    e_rsp: u32,
+    e_p: vec3<f32>,
     rd: f32,
     rs: Material,
-    fr_node: u32,
-    fr_mat: u32,
-    fr_p: vec3<f32>,
-    fr_k: u32,
-    fr_j: u32,
-    fr_i: u32,
-    fr_a: u32,
-    fr_b: u32,
-    fr_t: u32,
-    fr_bl: u32,
-    fr_d: f32,
-    fr_x: f32,
-    fr_s: Material,
+    g_on: u32,
+    g_node: u32,
+    g_span: u32,
+    g_end: u32,
+    g_j: u32,
+    g_k: u32,
+    g_a: u32,
+    g_b: u32,
+    g_tsp: u32,
+    g_d: f32,
+    g_i: u32,
+    g_mat: Material,
 }
 
 var<private> st: State;
@@ -244,7 +244,7 @@ const EV_M: u32 = 2u;
 
 // Asks for the distance at q: the next steps evaluate it into st.d.
 fn ask(q: vec3<f32>) {
-    eval_begin_d(params.root, q);
+    eval_begin_d(q);
     st.ev = EV_D;
 }
 
@@ -500,7 +500,7 @@ fn advance(i: u32, j: u32) {
             return;
         }
         st.ph = PH_MATERIAL;
-        eval_begin_m(params.root, st.p);
+        eval_begin_m(st.p);
         st.ev = EV_M;
     } else if ph == PH_MATERIAL {
         st.m = st.rs;
@@ -653,8 +653,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     budget = params.budget;
-    // A transition, then the evaluation it asked for, step by step. Lanes
-    // that evaluate step together; every iteration of every loop counts in
+    // A transition, then the evaluation it asked for (a loop over the
+    // program's instructions). Every iteration of every loop counts in
     // `budget`.
     loop {
         if st.ph == PH_END || budget <= 0 {
@@ -664,24 +664,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             budget -= 1;
             advance(i, j);
         }
-        loop {
-            if st.ev != EV_D || budget <= 0 {
-                break;
-            }
-            budget -= 1;
-            if eval_step_d() {
-                st.d = st.rd;
-                st.ev = EV_NONE;
-            }
+        if st.ev == EV_D && eval_run_d() {
+            st.d = st.rd;
+            st.ev = EV_NONE;
         }
-        loop {
-            if st.ev != EV_M || budget <= 0 {
-                break;
-            }
-            budget -= 1;
-            if eval_step_m() {
-                st.ev = EV_NONE;
-            }
+        if st.ev == EV_M && eval_run_m() {
+            st.ev = EV_NONE;
         }
     }
     if st.ph != PH_END {

@@ -3,6 +3,7 @@
 //
 // Every record matches a `#[repr(C)]` Rust type byte for byte:
 //   Node        raymarch::compile::Node         112 bytes
+//   vec2<u32>   raymarch::compile::program::Instr  8 bytes (kind | arg << 8, node)
 //   UnionAccel  raymarch::accel::UnionAccel      48 bytes
 //   BvhNode     raymarch::accel::BvhNode         32 bytes
 //   Material    raymarch_gpu::layout::GpuMaterial 32 bytes (color, roughness, metallic, emission)
@@ -74,6 +75,8 @@ struct Params {
     fog_color: vec4<f32>,   // w: exposure
     march: vec4<f32>,       // footprint angle, footprint size, max distance, omega
     misc: vec4<f32>,        // step scale, -, -, -
+    cell_origin: vec4<f32>, // cells: the grid's corner
+    cell_size: vec4<f32>,   // cells: the grid's extent
     width: u32,
     height: u32,
     samples: u32,
@@ -89,7 +92,15 @@ struct Params {
     slots: u32,             // stack_scratch.wgsl: invocations of a dispatch
     round: u32,             // stack_scratch.wgsl: 0, then 1, 2, ... while pixels remain
     budget: i32,            // steps per invocation and dispatch
+    code_len: u32,          // instructions of the scene's program (at 0 in `prog`)
+    spans_base: u32,        // offset of the program's spans in `indices`
+    cell_levels: u32,       // cells: levels of the grid, 0 without cells
+    cell_entries: u32,      // cells: offset of the cell entries in `prog`
+    cell_programs: u32,     // cells: offset of the (start, len) of each cell program in `prog`
+    cell_code: u32,         // cells: offset of the cell programs' code in `prog`
     pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 struct Pixel {
@@ -107,13 +118,15 @@ const P_REFINE: u32 = 16u;
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> nodes: array<Node>;
-// links ++ always ++ BVH items, each uploaded as it is.
+// links ++ always ++ BVH items ++ program spans, each uploaded as it is.
 @group(0) @binding(2) var<storage, read> indices: array<u32>;
 @group(0) @binding(3) var<storage, read> materials: array<Material>;
 @group(0) @binding(4) var<storage, read> lights: array<Light>;
 @group(0) @binding(5) var<storage, read> unions: array<UnionAccel>;
 @group(0) @binding(6) var<storage, read> bvh: array<BvhNode>;
 @group(0) @binding(7) var<storage, read_write> pixels: array<Pixel>;
+// The flat program (and, with cells, the cells' programs and entries).
+@group(0) @binding(12) var<storage, read> prog: array<vec2<u32>>;
 
 fn inf() -> f32 {
     return bitcast<f32>(0x7f800000u);
@@ -593,14 +606,14 @@ fn round_away(x: f32) -> f32 {
 // Domain repetition (iq sdfrepetition with the neighbour check): the cells
 // to evaluate at p, as in domain::repeat_cells. Returns the cell ids
 // (first, neighbour) per axis in .lo/.hi and the count per axis in .n.
-struct Cells {
+struct RepeatCells {
     lo: vec3<f32>,
     hi: vec3<f32>,
     n: vec3<u32>,
 }
 
-fn repeat_cells(p: vec3<f32>, spacing: vec3<f32>, count: vec3<f32>, center: vec3<f32>) -> Cells {
-    var c: Cells;
+fn repeat_cells(p: vec3<f32>, spacing: vec3<f32>, count: vec3<f32>, center: vec3<f32>) -> RepeatCells {
+    var c: RepeatCells;
     let limited = count.x > 0.0 || count.y > 0.0 || count.z > 0.0;
     for (var a = 0; a < 3; a++) {
         let s = spacing[a];
@@ -636,7 +649,7 @@ fn repeat_cells(p: vec3<f32>, spacing: vec3<f32>, count: vec3<f32>, center: vec3
 }
 
 // The local point of cell `j` (x fastest, as in repeat_cells).
-fn repeat_point(p: vec3<f32>, spacing: vec3<f32>, c: Cells, j: u32) -> vec3<f32> {
+fn repeat_point(p: vec3<f32>, spacing: vec3<f32>, c: RepeatCells, j: u32) -> vec3<f32> {
     let i0 = j % c.n.x;
     let i1 = (j / c.n.x) % c.n.y;
     let i2 = j / (c.n.x * c.n.y);
@@ -680,6 +693,74 @@ fn radial_clamp(p: vec3<f32>, around_y: bool, r: f32) -> vec4<f32> {
         return vec4<f32>(c.x, p.y, c.y, len - r);
     }
     return vec4<f32>(c.x, c.y, p.z, len - r);
+}
+
+// ---------------------------------------------------------------- program operators
+// What the flat program's instructions do with a node (field/eval.rs).
+
+// The point `ni` (transform, elongate, mirror, twist, bend) gives its child
+// (eval.rs map_point).
+fn map_point(ni: u32, p: vec3<f32>) -> vec3<f32> {
+    let n = nodes[ni];
+    if n.op == OP_TRANSFORM {
+        return quat_rotate(n.k0, p - n.k1.xyz) / vec3<f32>(n.k1.w, n.k2.x, n.k2.y);
+    }
+    if n.op == OP_ELONGATE {
+        return elongate(p, n.k0.xyz);
+    }
+    if n.op == OP_MIRROR {
+        return mirror(p, n.k0.xyz);
+    }
+    // Twist and bend: at the point projected onto the warp's cylinder.
+    let twisting = n.op == OP_TWIST;
+    let c = radial_clamp(p, twisting, n.k0.y);
+    if twisting {
+        return twist(c.xyz, n.k0.x);
+    }
+    return bend(c.xyz, n.k0.x);
+}
+
+// The value of `ni` at p from its child's value d (eval.rs finish_point).
+fn finish_point(ni: u32, p: vec3<f32>, d: f32) -> f32 {
+    let n = nodes[ni];
+    if n.op == OP_TRANSFORM {
+        return d * n.k2.z;
+    }
+    if n.op == OP_TWIST || n.op == OP_BEND {
+        // Outside the cylinder, the radial gap is a bound too.
+        let outside = radial_clamp(p, n.op == OP_TWIST, n.k0.y).w;
+        let e = d / n.k0.z;
+        if outside > 0.0 {
+            return max(e, outside);
+        }
+        return e;
+    }
+    return d;
+}
+
+// Child c's value d raised to its box distance when it is only a bound (eval.rs raise).
+fn raise(c: u32, p: vec3<f32>, d: f32) -> f32 {
+    if (nodes[c].flags & FLAG_EXACT) == 0u {
+        let bd = box_distance(nodes[c].bmin.xyz, nodes[c].bmax.xyz, p);
+        if bd > 0.0 {
+            return max(d, bd);
+        }
+    }
+    return d;
+}
+
+// How far beyond the nearest child a child of smooth union `ni` still
+// blends (Blender::reach: support · k).
+fn blend_reach(ni: u32) -> f32 {
+    return select(4.0, 6.0, nodes[ni].k0.y > 0.5) * nodes[ni].k0.x;
+}
+
+// The cells repetition `ni` (OP_REPEAT) visits at p (domain::repeat_cells).
+fn repeat_cells_of(ni: u32, p: vec3<f32>) -> RepeatCells {
+    let n = nodes[ni];
+    let child = indices[n.first];
+    let center = (nodes[child].bmin.xyz + nodes[child].bmax.xyz) * 0.5;
+    return repeat_cells(p, n.k0.xyz, vec3<f32>(n.k0.w, n.k1.x, n.k1.y), center);
 }
 
 // ---------------------------------------------------------------- materials

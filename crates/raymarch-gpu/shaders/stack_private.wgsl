@@ -1,36 +1,48 @@
 // The evaluator's memory in private arrays: one set per invocation, shared
-// by the two evaluators (never active together), zero-initialised once per
-// invocation. Both evaluators are called from one place each in the render
-// kernel, so a driver that inlines everything inlines each once.
+// by the two evaluators (never active together). Both evaluators are called
+// from one place each in the render kernel, so a driver that inlines
+// everything inlines each once.
 
-var<private> frames: array<Frame, MAX_DEPTH>;
-var<private> frames_s: array<Material, MAX_DEPTH>;
-var<private> tstack: array<Entry, TSTACK_SLOTS>;
+var<private> vals: array<f32, VALUES>;
+var<private> vals_s: array<Material, VALUES>;
+var<private> pts: array<vec3<f32>, POINTS>;
+var<private> bheads: array<BlendHead, BLENDS>;
 var<private> blend: array<Entry, BLEND_POOL>;
 var<private> blend_s: array<Material, BLEND_POOL>;
+var<private> reps: array<RepFrame, REPEATS>;
+var<private> reps_s: array<Material, REPEATS>;
+var<private> tstack: array<Entry, TSTACK_SLOTS>;
 
-fn frame_save(i: u32, f: Frame) {
-    frames[i] = f;
+fn val_save(i: u32, d: f32) {
+    vals[i] = d;
 }
 
-fn frame_load(i: u32) -> Frame {
-    return frames[i];
+fn val_load(i: u32) -> f32 {
+    return vals[i];
 }
 
-fn frame_save_s(i: u32, m: Material) {
-    frames_s[i] = m;
+fn val_save_s(i: u32, m: Material) {
+    vals_s[i] = m;
 }
 
-fn frame_load_s(i: u32) -> Material {
-    return frames_s[i];
+fn val_load_s(i: u32) -> Material {
+    return vals_s[i];
 }
 
-fn tstack_save(i: u32, e: Entry) {
-    tstack[i] = e;
+fn pt_save(i: u32, p: vec3<f32>) {
+    pts[i] = p;
 }
 
-fn tstack_load(i: u32) -> Entry {
-    return tstack[i];
+fn pt_load(i: u32) -> vec3<f32> {
+    return pts[i];
+}
+
+fn bhead_save(f: u32, h: BlendHead) {
+    bheads[f] = h;
+}
+
+fn bhead_load(f: u32) -> BlendHead {
+    return bheads[f];
 }
 
 fn blend_save(i: u32, e: Entry) {
@@ -47,6 +59,30 @@ fn blend_save_s(i: u32, m: Material) {
 
 fn blend_load_s(i: u32) -> Material {
     return blend_s[i];
+}
+
+fn rep_save(f: u32, r: RepFrame) {
+    reps[f] = r;
+}
+
+fn rep_load(f: u32) -> RepFrame {
+    return reps[f];
+}
+
+fn rep_save_s(f: u32, m: Material) {
+    reps_s[f] = m;
+}
+
+fn rep_load_s(f: u32) -> Material {
+    return reps_s[f];
+}
+
+fn tstack_save(i: u32, e: Entry) {
+    tstack[i] = e;
+}
+
+fn tstack_load(i: u32) -> Entry {
+    return tstack[i];
 }
 
 // Unused here (stack_scratch.wgsl's slot of the invocation).

@@ -11,44 +11,12 @@ fn sw(w: u32) -> u32 {
     return w * params.slots + slot;
 }
 
-fn frame_save(i: u32, f: Frame) {
-    let w = SCR_FRAMES + i * 14u;
-    scratch[sw(w)] = f.node;
-    scratch[sw(w + 1u)] = f.mat;
-    scratch[sw(w + 2u)] = f.k;
-    scratch[sw(w + 3u)] = f.j;
-    scratch[sw(w + 4u)] = f.i;
-    scratch[sw(w + 5u)] = f.a;
-    scratch[sw(w + 6u)] = f.b;
-    scratch[sw(w + 7u)] = f.t;
-    scratch[sw(w + 8u)] = f.bl;
-    scratch[sw(w + 9u)] = bitcast<u32>(f.d);
-    scratch[sw(w + 10u)] = bitcast<u32>(f.x);
-    scratch[sw(w + 11u)] = bitcast<u32>(f.p.x);
-    scratch[sw(w + 12u)] = bitcast<u32>(f.p.y);
-    scratch[sw(w + 13u)] = bitcast<u32>(f.p.z);
+fn val_save(i: u32, d: f32) {
+    scratch[sw(SCR_VALS + i)] = bitcast<u32>(d);
 }
 
-fn frame_load(i: u32) -> Frame {
-    let w = SCR_FRAMES + i * 14u;
-    var f: Frame;
-    f.node = scratch[sw(w)];
-    f.mat = scratch[sw(w + 1u)];
-    f.k = scratch[sw(w + 2u)];
-    f.j = scratch[sw(w + 3u)];
-    f.i = scratch[sw(w + 4u)];
-    f.a = scratch[sw(w + 5u)];
-    f.b = scratch[sw(w + 6u)];
-    f.t = scratch[sw(w + 7u)];
-    f.bl = scratch[sw(w + 8u)];
-    f.d = bitcast<f32>(scratch[sw(w + 9u)]);
-    f.x = bitcast<f32>(scratch[sw(w + 10u)]);
-    f.p = vec3<f32>(
-        bitcast<f32>(scratch[sw(w + 11u)]),
-        bitcast<f32>(scratch[sw(w + 12u)]),
-        bitcast<f32>(scratch[sw(w + 13u)]),
-    );
-    return f;
+fn val_load(i: u32) -> f32 {
+    return bitcast<f32>(scratch[sw(SCR_VALS + i)]);
 }
 
 fn mat_save(w: u32, m: Material) {
@@ -79,12 +47,41 @@ fn mat_load(w: u32) -> Material {
     return m;
 }
 
-fn frame_save_s(i: u32, m: Material) {
-    mat_save(SCR_FRAMES_S + i * 8u, m);
+fn val_save_s(i: u32, m: Material) {
+    mat_save(SCR_VALS_S + i * 8u, m);
 }
 
-fn frame_load_s(i: u32) -> Material {
-    return mat_load(SCR_FRAMES_S + i * 8u);
+fn val_load_s(i: u32) -> Material {
+    return mat_load(SCR_VALS_S + i * 8u);
+}
+
+fn pt_save(i: u32, p: vec3<f32>) {
+    let w = SCR_PTS + i * 3u;
+    scratch[sw(w)] = bitcast<u32>(p.x);
+    scratch[sw(w + 1u)] = bitcast<u32>(p.y);
+    scratch[sw(w + 2u)] = bitcast<u32>(p.z);
+}
+
+fn pt_load(i: u32) -> vec3<f32> {
+    let w = SCR_PTS + i * 3u;
+    return vec3<f32>(
+        bitcast<f32>(scratch[sw(w)]),
+        bitcast<f32>(scratch[sw(w + 1u)]),
+        bitcast<f32>(scratch[sw(w + 2u)]),
+    );
+}
+
+fn bhead_save(f: u32, h: BlendHead) {
+    let w = SCR_BHEAD + f * 4u;
+    scratch[sw(w)] = h.node;
+    scratch[sw(w + 1u)] = h.mat;
+    scratch[sw(w + 2u)] = h.n;
+    scratch[sw(w + 3u)] = bitcast<u32>(h.min);
+}
+
+fn bhead_load(f: u32) -> BlendHead {
+    let w = SCR_BHEAD + f * 4u;
+    return BlendHead(scratch[sw(w)], scratch[sw(w + 1u)], scratch[sw(w + 2u)], bitcast<f32>(scratch[sw(w + 3u)]));
 }
 
 fn entry_save(w: u32, e: Entry) {
@@ -94,14 +91,6 @@ fn entry_save(w: u32, e: Entry) {
 
 fn entry_load(w: u32) -> Entry {
     return Entry(bitcast<f32>(scratch[sw(w)]), scratch[sw(w + 1u)]);
-}
-
-fn tstack_save(i: u32, e: Entry) {
-    entry_save(SCR_TSTACK + i * 2u, e);
-}
-
-fn tstack_load(i: u32) -> Entry {
-    return entry_load(SCR_TSTACK + i * 2u);
 }
 
 fn blend_save(i: u32, e: Entry) {
@@ -118,6 +107,35 @@ fn blend_save_s(i: u32, m: Material) {
 
 fn blend_load_s(i: u32) -> Material {
     return mat_load(SCR_BLEND_S + i * 8u);
+}
+
+fn rep_save(f: u32, r: RepFrame) {
+    let w = SCR_REP + f * 4u;
+    scratch[sw(w)] = r.j;
+    scratch[sw(w + 1u)] = r.m;
+    scratch[sw(w + 2u)] = bitcast<u32>(r.d);
+    scratch[sw(w + 3u)] = r.i;
+}
+
+fn rep_load(f: u32) -> RepFrame {
+    let w = SCR_REP + f * 4u;
+    return RepFrame(scratch[sw(w)], scratch[sw(w + 1u)], bitcast<f32>(scratch[sw(w + 2u)]), scratch[sw(w + 3u)]);
+}
+
+fn rep_save_s(f: u32, m: Material) {
+    mat_save(SCR_REP_S + f * 8u, m);
+}
+
+fn rep_load_s(f: u32) -> Material {
+    return mat_load(SCR_REP_S + f * 8u);
+}
+
+fn tstack_save(i: u32, e: Entry) {
+    entry_save(SCR_TSTACK + i * 2u, e);
+}
+
+fn tstack_load(i: u32) -> Entry {
+    return entry_load(SCR_TSTACK + i * 2u);
 }
 
 // Resumable dispatches. A CPU driver may stop a long loop (lavapipe's

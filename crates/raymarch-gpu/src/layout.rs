@@ -23,28 +23,38 @@ use raymarch::scene::Scene;
 pub const BLEND_CAP: u32 = 24;
 
 /// The sizes of the evaluator's fixed stacks, compiled into the shader
-/// (WGSL has no recursion and no dynamic allocation). A scene that needs
-/// more is refused before upload with [`GpuError::TooDeep`](crate::GpuError::TooDeep).
+/// (WGSL has no recursion and no dynamic allocation). They bound the stack
+/// depths of the flat program ([`raymarch::compile::program::Depths`]) and
+/// of one BVH walk; a scene that needs more is refused before upload with
+/// [`GpuError::TooDeep`](crate::GpuError::TooDeep).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct StackLimits {
-    /// Most operator nodes (everything but primitives) on one root-to-leaf
-    /// path: the frames of the stack machine.
-    pub depth: u32,
-    /// Most smooth unions on one root-to-leaf path: each holds a buffer of
-    /// [`BLEND_CAP`] children while it is evaluated.
-    pub blend_slots: u32,
-    /// Entries of the BVH traversal stack shared by the accelerated unions
-    /// on one root-to-leaf path (each needs its tree's depth + 1).
+    /// Value stack entries (a distance, and with the material evaluator a
+    /// material): a left chain of binary operators needs two, a right chain
+    /// one more per level.
+    pub values: u32,
+    /// Point stack entries: transforms and domain operators nested in one
+    /// another.
+    pub points: u32,
+    /// Blend frames: n-ary smooth unions (more than two children) nested in
+    /// one another; each holds a sorted buffer of [`BLEND_CAP`] children.
+    pub blends: u32,
+    /// Repetition frames: repetitions nested in one another.
+    pub repeats: u32,
+    /// Entries of the BVH traversal stack of the one accelerated union
+    /// walked at a time (its tree's depth + 1).
     pub traversal: u32,
 }
 
 impl Default for StackLimits {
-    /// 32 levels of nesting, 4 nested smooth unions, 64 traversal entries
-    /// (the core's `accel::STACK`: every BVH it builds fits).
+    /// 64 values, 32 points, 4 blend frames, 8 repetition frames and 64
+    /// traversal entries (the core's `accel::STACK`: every BVH it builds fits).
     fn default() -> Self {
         StackLimits {
-            depth: 32,
-            blend_slots: 4,
+            values: 64,
+            points: 32,
+            blends: 4,
+            repeats: 8,
             traversal: STACK as u32,
         }
     }
@@ -52,16 +62,24 @@ impl Default for StackLimits {
 
 impl StackLimits {
     /// 32-bit words of evaluator memory per invocation in a scratch buffer
-    /// (`shaders/stack_scratch.wgsl`): frames (14 words) and their materials
-    /// (8), the traversal stack (2 per entry, one spare), the blend buffers
-    /// (2 per entry) and their materials (8).
+    /// (`shaders/stack_scratch.wgsl`), in this order: values (1 word) and
+    /// their materials (8), points (3), blend frame heads (4), blend entries
+    /// (2) and their materials (8), repetition frames (4) and their
+    /// materials (8), the traversal stack (2 per entry, one spare).
     pub fn scratch_words(&self) -> u32 {
-        self.depth * (14 + 8) + (self.traversal + 1) * 2 + self.blend_slots * BLEND_CAP * (2 + 8)
+        self.values * (1 + 8)
+            + self.points * 3
+            + self.blends * (4 + BLEND_CAP * (2 + 8))
+            + self.repeats * (4 + 8)
+            + (self.traversal + 1) * 2
     }
 }
 
 /// The binding of the `meshes` buffer (after the scratch buffers' 8..11).
 pub const MESH_BINDING: u32 = 11;
+
+/// The binding of the `program` buffer ([`program_buffer`]).
+pub const PROGRAM_BINDING: u32 = 12;
 
 /// Entries of the mesh BVH traversal stack (`shaders/mesh.wgsl`): a mesh
 /// whose BVH is deeper is refused with [`GpuError::TooDeep`](crate::GpuError::TooDeep).
@@ -95,6 +113,19 @@ pub fn mesh_buffer(sdf: &CompiledSdf) -> Vec<u8> {
     let mut out = bytemuck::cast_slice::<[u32; 4], u8>(&headers).to_vec();
     out.extend_from_slice(&body);
     out
+}
+
+/// Where the program's spans start in the `indices` buffer, after the
+/// links, the union "always" lists and the BVH items.
+pub fn spans_base(sdf: &CompiledSdf) -> u32 {
+    (sdf.links.len() + sdf.accels.always.len() + sdf.accels.bvh.items.len()) as u32
+}
+
+/// The `program` buffer: the scene's flat program
+/// ([`raymarch::compile::program::Instr`], 8 bytes: `vec2<u32>` in WGSL)
+/// byte for byte.
+pub fn program_buffer(sdf: &CompiledSdf) -> Vec<u8> {
+    bytemuck::cast_slice(&sdf.program.code).to_vec()
 }
 
 /// Lights whose BRDF is added after ambient occlusion, as on the CPU
@@ -184,7 +215,7 @@ pub const P_ACCEL: u32 = 8;
 /// Shader flag: refine hits onto the surface (`Marcher::refine`).
 pub const P_REFINE: u32 = 16;
 
-/// The uniform block: camera, settings and environment, 272 bytes (see
+/// The uniform block: camera, settings and environment, 336 bytes (see
 /// `shaders/scene.wgsl` for the meaning of each lane).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
@@ -203,6 +234,8 @@ pub struct Params {
     pub fog_color: [f32; 4],
     pub march: [f32; 4],
     pub misc: [f32; 4],
+    pub cell_origin: [f32; 4],
+    pub cell_size: [f32; 4],
     pub width: u32,
     pub height: u32,
     pub samples: u32,
@@ -218,7 +251,13 @@ pub struct Params {
     pub slots: u32,
     pub round: u32,
     pub budget: i32,
-    pub pad: u32,
+    pub code_len: u32,
+    pub spans_base: u32,
+    pub cell_levels: u32,
+    pub cell_entries: u32,
+    pub cell_programs: u32,
+    pub cell_code: u32,
+    pub pad: [u32; 3],
 }
 
 /// One pixel of the output buffer, 32 bytes.
@@ -289,6 +328,8 @@ pub fn params(
             settings.over_relaxation,
         ],
         misc: [if l > 1.0 { 1.0 / l } else { 1.0 }, 0.0, 0.0, 0.0],
+        cell_origin: [0.0; 4],
+        cell_size: [0.0; 4],
         width: settings.width,
         height: settings.height,
         samples: n,
@@ -304,6 +345,12 @@ pub fn params(
         slots: 0,
         round: 0,
         budget: i32::MAX,
-        pad: 0,
+        code_len: sdf.program.code.len() as u32,
+        spans_base: spans_base(sdf),
+        cell_levels: 0,
+        cell_entries: 0,
+        cell_programs: 0,
+        cell_code: 0,
+        pad: [0; 3],
     }
 }

@@ -2,12 +2,15 @@
 //! check, before upload, that it fits them ([`StackLimits`]). The tree's
 //! structure (indices in range, no cycle) is the core's check
 //! ([`raymarch::compile::CompiledTree::check_structure`]); what is checked
-//! here is what the WGSL reads besides the tree: the union accelerators and
-//! their BVHs, the meshes' BVHs, and the depth of each stack.
+//! here is what the WGSL reads besides the tree: the flat program (every
+//! index it names, its jumps, and the depth of each of its stacks, measured
+//! by running it symbolically), the union accelerators and their BVHs, and
+//! the meshes' BVHs.
 
 use crate::error::GpuError;
 use crate::layout::{StackLimits, MESH_STACK};
 use raymarch::accel::AccelKind;
+use raymarch::compile::program::{kind, Depths, Instr};
 use raymarch::compile::NO_ACCEL;
 use raymarch::field::CompiledSdf;
 use raymarch::mesh::{SignMethod, TriMesh};
@@ -16,11 +19,13 @@ use raymarch::op;
 /// What a compiled scene needs of the shader's stacks.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Needs {
-    /// Operator nodes on the deepest path (frames; [`StackLimits::depth`]).
-    pub depth: u32,
-    /// Smooth unions on one path (blend buffers; [`StackLimits::blend_slots`]).
-    pub blend: u32,
-    /// BVH traversal entries on one path ([`StackLimits::traversal`]).
+    /// The program's stack depths: values, points, blend frames and
+    /// repetition frames ([`StackLimits::values`], [`StackLimits::points`],
+    /// [`StackLimits::blends`], [`StackLimits::repeats`]).
+    pub depths: Depths,
+    /// BVH traversal entries of the deepest accelerated union
+    /// ([`StackLimits::traversal`]; the shader walks one union's BVH at a
+    /// time: unions inside an accelerated union's children run naive).
     pub traversal: u32,
 }
 
@@ -29,11 +34,12 @@ fn invalid(msg: String) -> GpuError {
 }
 
 /// Checks that `sdf` is well formed (the core's structural check, then its
-/// accelerators and meshes as the shader reads them), and measures what it
-/// needs of the shader's stacks; refuses a scene that needs more than
-/// `limits` hold.
+/// program, accelerators and meshes as the shader reads them), and measures
+/// what it needs of the shader's stacks; refuses a scene that needs more
+/// than `limits` hold, e.g. "the scene needs 40 value slots, but the GPU
+/// shader holds at most 32".
 pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError> {
-    let order = sdf.check_structure().map_err(invalid)?;
+    sdf.check_structure().map_err(invalid)?;
     let (nodes, acc) = (&sdf.nodes, &sdf.accels);
     if acc.kind == AccelKind::Kdtree && !acc.unions.is_empty() {
         return Err(GpuError::Unsupported(
@@ -44,8 +50,7 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
         check_mesh(i, m)?;
     }
     let bvh = acc.kind == AccelKind::Bvh;
-    // Per union accelerator: traversal entries its tree needs.
-    let mut tree_need = vec![0u32; acc.unions.len()];
+    let mut traversal = 0;
     for (i, n) in nodes.iter().enumerate() {
         if !bvh || n.accel == NO_ACCEL {
             continue;
@@ -74,49 +79,171 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
             )));
         }
         if u.root != NO_ACCEL {
-            tree_need[n.accel as usize] =
-                bvh_need(sdf, u.root, n.count).map_err(|m| invalid(format!("union {}: {m}", n.accel)))?;
+            let need = bvh_need(sdf, u.root, n.count).map_err(|m| invalid(format!("union {}: {m}", n.accel)))?;
+            traversal = traversal.max(need);
         }
     }
-    // Children before parents: each node's need from its children's.
-    let mut need = vec![Needs::default(); nodes.len()];
-    for &i in &order {
-        let n = &nodes[i as usize];
-        let mut m = sdf.children(n).iter().fold(Needs::default(), |a, &c| {
-            let c = need[c as usize];
-            Needs {
-                depth: a.depth.max(c.depth),
-                blend: a.blend.max(c.blend),
-                traversal: a.traversal.max(c.traversal),
-            }
-        });
-        if !op::is_leaf(n.op) {
-            m.depth += 1;
-        }
-        if n.op == op::SMOOTH_UNION {
-            m.blend += 1;
-        }
-        if bvh && n.accel != NO_ACCEL {
-            m.traversal += tree_need[n.accel as usize];
-        }
-        need[i as usize] = m;
-    }
-    let needs = need[sdf.root as usize];
+    let depths =
+        program_depths(sdf, &sdf.program.code, &sdf.program.spans).map_err(|m| invalid(format!("program: {m}")))?;
+    let needs = Needs { depths, traversal };
     let too_deep = |what, needed, limit| Err(GpuError::TooDeep { what, needed, limit });
-    if needs.depth > limits.depth {
-        return too_deep("levels of operator nesting", needs.depth, limits.depth);
+    let d = needs.depths;
+    if d.values > limits.values {
+        return too_deep("value slots", d.values, limits.values);
     }
-    if needs.blend > limits.blend_slots {
-        return too_deep("smooth unions nested in one another", needs.blend, limits.blend_slots);
+    if d.points > limits.points {
+        return too_deep(
+            "point slots (transforms and domain operators nested in one another)",
+            d.points,
+            limits.points,
+        );
+    }
+    if d.blends > limits.blends {
+        return too_deep(
+            "blend frames (smooth unions of more than two children nested in one another)",
+            d.blends,
+            limits.blends,
+        );
+    }
+    if d.repeats > limits.repeats {
+        return too_deep(
+            "repetition frames (repetitions nested in one another)",
+            d.repeats,
+            limits.repeats,
+        );
     }
     if needs.traversal > limits.traversal {
         return too_deep(
-            "BVH traversal stack entries (nested accelerated unions)",
+            "BVH traversal stack entries (the deepest accelerated union)",
             needs.traversal,
             limits.traversal,
         );
     }
     Ok(needs)
+}
+
+/// Checks a flat program as the shader runs it (every node, material, span
+/// and jump in range) and returns its stack depths, found by running it
+/// symbolically: each instruction's effect on the four stacks, in order
+/// (a repetition's jump back and an accelerated union's jump past its
+/// children return to the depths of their targets, so one pass suffices).
+pub fn program_depths(sdf: &CompiledSdf, code: &[Instr], spans: &[u32]) -> Result<Depths, String> {
+    let (nodes, mats) = (&sdf.nodes, sdf.materials.len() as u32);
+    let len = code.len() as u32;
+    let mut cur = [0i64; 4];
+    let mut max = [0i64; 4];
+    const V: usize = 0;
+    const P: usize = 1;
+    const B: usize = 2;
+    const R: usize = 3;
+    for (pc, ins) in code.iter().enumerate() {
+        let pc = pc as u32;
+        let Some(n) = nodes.get(ins.node as usize) else {
+            return Err(format!(
+                "instruction {pc} names node {}, past the {} nodes",
+                ins.node,
+                nodes.len()
+            ));
+        };
+        let (k, arg) = (ins.kind(), ins.arg());
+        let bad = |what: &str| Err(format!("instruction {pc} (kind {k}, node {}): {what}", ins.node));
+        let material = |m: u32| {
+            if m < mats {
+                Ok(())
+            } else {
+                Err(format!("instruction {pc} uses material {m}, past the {mats}"))
+            }
+        };
+        // (stack, change, entries it needs first)
+        let mut eff: [(usize, i64, i64); 3] = [(V, 0, 0); 3];
+        match k {
+            kind::LEAF | kind::EMPTY => {
+                if k == kind::LEAF && !op::is_leaf(n.op) {
+                    return bad("a leaf instruction on an operator");
+                }
+                material(arg)?;
+                eff[0] = (V, 1, 0);
+            }
+            kind::PUSH => {
+                if !matches!(n.op, op::TRANSFORM | op::ELONGATE | op::MIRROR | op::TWIST | op::BEND) {
+                    return bad("a point map on a node that maps no point");
+                }
+                eff[0] = (P, 1, 0);
+            }
+            kind::POP => eff = [(P, -1, 1), (V, 0, 1), (V, 0, 0)],
+            kind::POST => {
+                if !matches!(n.op, op::ROUND | op::ONION) {
+                    return bad("a round or onion step on another node");
+                }
+                eff[0] = (V, 0, 1);
+            }
+            kind::RAISE => eff[0] = (V, 0, 1),
+            kind::MIN | kind::COMBINE => eff[0] = (V, -1, 2),
+            kind::SMOOTH2 => {
+                material(arg)?;
+                eff[0] = (V, -1, 2);
+            }
+            kind::GROUP => {
+                if !(n.op == op::UNION || n.op == op::SMOOTH_UNION) {
+                    return bad("a group on a node that is not a union");
+                }
+                let s = arg as u64;
+                let end = s + 2 + 2 * n.count as u64;
+                if end > spans.len() as u64 {
+                    return bad("its spans run past the span table");
+                }
+                let sp = &spans[s as usize..end as usize];
+                material(sp[0])?;
+                let after = sp[1];
+                if after <= pc || after > len {
+                    return bad("it jumps outside the program");
+                }
+                if sp[2..].chunks(2).any(|c| c[0] <= pc || c[0] > c[1] || c[1] > after) {
+                    return bad("a child's span lies outside its union");
+                }
+            }
+            kind::BLEND => {
+                material(arg)?;
+                eff[0] = (B, 1, 0);
+            }
+            kind::OFFER => eff = [(V, -1, 1), (B, 0, 1), (V, 0, 0)],
+            kind::BLEND_END => eff = [(B, -1, 1), (V, 1, 0), (V, 0, 0)],
+            kind::REPEAT => {
+                if n.op != op::REPEAT {
+                    return bad("a repetition on another node");
+                }
+                material(arg)?;
+                eff = [(R, 1, 0), (P, 1, 0), (V, 0, 0)];
+            }
+            kind::REPEAT_NEXT => {
+                let start = pc.checked_sub(arg);
+                let ok = start.is_some_and(|s| {
+                    s > 0 && code[s as usize - 1].kind() == kind::REPEAT && code[s as usize - 1].node == ins.node
+                });
+                if !ok {
+                    return bad("it jumps back to no repetition of its node");
+                }
+                eff = [(R, -1, 1), (P, -1, 1), (V, 0, 1)];
+            }
+            _ => return bad("an unknown kind"),
+        }
+        for (stack, change, need) in eff {
+            if cur[stack] < need {
+                return bad("a stack underflows");
+            }
+            cur[stack] += change;
+            max[stack] = max[stack].max(cur[stack]);
+        }
+    }
+    if cur != [1, 0, 0, 0] {
+        return Err(format!("the program ends with stacks {cur:?}, not one value"));
+    }
+    Ok(Depths {
+        values: max[V] as u32,
+        points: max[P] as u32,
+        blends: max[B] as u32,
+        repeats: max[R] as u32,
+    })
 }
 
 /// Checks mesh `m`'s BVH (depth-first layout, indices in range, depth

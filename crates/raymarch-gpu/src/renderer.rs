@@ -35,8 +35,7 @@ pub struct GpuOptions {
     /// Where the evaluator keeps its stacks; by default private arrays on a
     /// GPU and a scratch buffer on a CPU driver (lavapipe, llvmpipe).
     pub stacks: Option<Stacks>,
-    /// The sizes of those stacks (the default holds every scene up to 32
-    /// levels of nesting).
+    /// The sizes of those stacks (see [`StackLimits::default`]).
     pub limits: StackLimits,
 }
 
@@ -524,6 +523,8 @@ impl GpuRenderer {
             params.root = sdf.root;
             params.always_base = always_base;
             params.items_base = items_base;
+            params.code_len = sdf.program.code.len() as u32;
+            params.spans_base = layout::spans_base(sdf);
             params.slots = pts.len() as u32;
             if sdf.accels.kind == AccelKind::Bvh {
                 params.flags |= layout::P_ACCEL;

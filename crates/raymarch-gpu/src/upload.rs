@@ -5,7 +5,7 @@
 
 use crate::device::{block, buffer_entry, Device};
 use crate::error::GpuError;
-use crate::layout::{self, GpuLight, GpuMaterial, GpuPixel, Params, StackLimits, MESH_BINDING};
+use crate::layout::{self, GpuLight, GpuMaterial, GpuPixel, Params, StackLimits, MESH_BINDING, PROGRAM_BINDING};
 use crate::needs;
 use crate::shader::Stacks;
 use raymarch::accel::AccelKind;
@@ -37,9 +37,10 @@ pub(crate) struct Bindings {
 impl Bindings {
     /// The scene's bind-group layout on `device`: the uniform block, six
     /// read-only scene buffers, the pixels, with [`Stacks::Scratch`] the
-    /// scratch, state and status buffers, and the meshes at [`MESH_BINDING`].
+    /// scratch, state and status buffers, the meshes at [`MESH_BINDING`]
+    /// and the program at [`PROGRAM_BINDING`].
     pub fn new(device: &Device, stacks: Stacks, limits: StackLimits, state_size: u64) -> Result<Bindings, GpuError> {
-        let storage_buffers = if stacks == Stacks::Scratch { 11 } else { 8 };
+        let storage_buffers = if stacks == Stacks::Scratch { 12 } else { 9 };
         let max = device.limits().max_storage_buffers_per_shader_stage;
         if max < storage_buffers {
             return Err(GpuError::Device {
@@ -56,6 +57,7 @@ impl Bindings {
             entries.extend((8..11).map(|b| entry(b, storage(false))));
         }
         entries.push(entry(MESH_BINDING, storage(true)));
+        entries.push(entry(PROGRAM_BINDING, storage(true)));
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("raymarch scene"),
             entries: &entries,
@@ -210,7 +212,8 @@ fn pad_to<T: bytemuck::Pod>(v: &[T]) -> Vec<u8> {
     b
 }
 
-/// Where the always lists and the BVH items start in the `indices` buffer.
+/// Where the always lists and the BVH items start in the `indices` buffer
+/// (the spans: [`layout::spans_base`]).
 pub(crate) fn bases(sdf: &CompiledSdf) -> (u32, u32) {
     let l = sdf.links.len() as u32;
     (l, l + sdf.accels.always.len() as u32)
@@ -231,11 +234,14 @@ impl Buffers {
     ) -> Result<Buffers, GpuError> {
         let acc = &sdf.accels;
         let bvh = acc.kind == AccelKind::Bvh;
-        // links ++ always ++ BVH items: three u32 arrays in one binding (offsets in Params).
-        let mut indices: Vec<u32> = Vec::with_capacity(sdf.links.len() + acc.always.len() + acc.bvh.items.len());
+        // links ++ always ++ BVH items ++ program spans: four u32 arrays in one binding (offsets in Params).
+        let spans = &sdf.program.spans;
+        let mut indices: Vec<u32> =
+            Vec::with_capacity(sdf.links.len() + acc.always.len() + acc.bvh.items.len() + spans.len());
         indices.extend_from_slice(&sdf.links);
         indices.extend_from_slice(&acc.always);
         indices.extend_from_slice(&acc.bvh.items);
+        indices.extend_from_slice(spans);
         let materials: Vec<GpuMaterial> = sdf.materials.iter().map(GpuMaterial::from).collect();
         let pixel_bytes = pixels.max(1) * std::mem::size_of::<GpuPixel>() as u64;
         device.check_size("pixels", pixel_bytes)?;
@@ -243,7 +249,11 @@ impl Buffers {
         use wgpu::BufferUsages as U;
         let storage = |name, bytes: &[u8]| device.storage_buffer(name, bytes, U::empty());
         let nodes = device.storage_buffer("nodes", &pad_to(&sdf.nodes), U::COPY_DST)?;
-        let indices_buf = storage("indices (links, union always-lists, BVH items)", &pad_to(&indices))?;
+        let indices_buf = storage(
+            "indices (links, union always-lists, BVH items, program spans)",
+            &pad_to(&indices),
+        )?;
+        let program = storage("program", &pad_to(&layout::program_buffer(sdf)))?;
         let materials_buf = storage("materials", &pad_to(&materials))?;
         let lights_buf = storage("lights", &pad_to(lights))?;
         let unions = storage("unions", &pad_to(if bvh { &acc.unions[..] } else { &[] }))?;
@@ -297,6 +307,10 @@ impl Buffers {
             binding: MESH_BINDING,
             resource: meshes.as_entire_binding(),
         });
+        entries.push(wgpu::BindGroupEntry {
+            binding: PROGRAM_BINDING,
+            resource: program.as_entire_binding(),
+        });
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("raymarch scene"),
             layout: &bindings.layout,
@@ -308,7 +322,7 @@ impl Buffers {
         // Make sure the data is on the device before the clock stops.
         device.queue.submit([]);
         device.wait()?;
-        let bytes = bound[..7].iter().map(|b| b.size()).sum::<u64>() + meshes.size();
+        let bytes = bound[..7].iter().map(|b| b.size()).sum::<u64>() + meshes.size() + program.size();
         Ok(Buffers {
             uniform,
             nodes,

@@ -5,8 +5,13 @@
 mod common;
 
 use common::gpu;
+use glam::Vec3;
 use raymarch::accel::AccelKind;
+use raymarch::compile::CompileLimits;
+use raymarch::field::CompiledSdf;
 use raymarch::generate::{generate, Family};
+use raymarch::material::Material;
+use raymarch::sdf::Sdf;
 use raymarch_gpu::{GpuError, GpuOptions, GpuRenderer};
 use serde_json::json;
 
@@ -42,48 +47,108 @@ fn a_scene_over_the_buffer_limit_names_the_buffer_and_the_limit() {
     }
 }
 
-fn nested(levels: usize, key: &str) -> serde_json::Value {
-    let mut n = json!({"sphere": {"radius": 1.0}});
-    for _ in 0..levels {
-        n = if key == "smooth_union" {
-            json!({"smooth_union": {"k": 0.1, "children": [n, {"sphere": {"radius": 0.5}, "translate": [1, 0, 0]}]}})
-        } else {
-            json!({key: [n]})
-        };
-    }
-    n
-}
-
 fn scene_of(root: serde_json::Value) -> raymarch::scene::Scene {
     raymarch::scene::parse(&json!({"camera": {"position": [0, 1, -4], "look_at": [0, 0, 0]}, "root": root}).to_string())
         .unwrap()
 }
 
+/// `levels` levels of `wrap` around a sphere.
+fn nested(levels: usize, wrap: impl Fn(Sdf, usize) -> Sdf) -> CompiledSdf {
+    let mut n = Sdf::sphere(1.0);
+    for i in 0..levels {
+        n = wrap(n, i);
+    }
+    CompiledSdf::with(
+        &n,
+        vec![Material::default()],
+        AccelKind::Naive,
+        CompileLimits::default(),
+    )
+    .unwrap()
+}
+
+fn small(i: usize) -> Sdf {
+    Sdf::sphere(0.5).translate(Vec3::new(0.1 * i as f32, 0.0, 0.0))
+}
+
 #[test]
 fn a_scene_deeper_than_the_stacks_is_refused_before_upload() {
     let Some(mut g) = gpu() else { return };
-    let limits = g.stack_limits();
+    let l = g.stack_limits();
+    let scene = scene_of(json!({"sphere": {"radius": 1.0}}));
     let mut s = raymarch::render::RenderSettings::default();
     (s.width, s.height) = (8, 8);
-    for (key, levels, what) in [
-        ("union", limits.depth as usize + 2, "operator nesting"),
-        ("smooth_union", limits.blend_slots as usize + 1, "smooth unions"),
-    ] {
-        let scene = scene_of(nested(levels, key));
-        let sdf = scene.compile(AccelKind::Naive);
-        match g.render(&scene, &sdf, &s, false) {
-            Err(e @ GpuError::TooDeep { .. }) => {
-                assert!(e.to_string().contains(what), "{e}");
-                eprintln!("{e}");
+    // A right chain of subtractions holds one more value per level; nested
+    // point maps one point each; nested n-ary smooth unions one blend frame
+    // each; nested repetitions one repetition frame each.
+    let values = |n| nested(n, |acc, i| small(i).subtract(acc));
+    let points = |n| {
+        nested(n, |acc, i| {
+            if i % 2 == 0 {
+                acc.translate(Vec3::X * 0.01)
+            } else {
+                Sdf::Mirror([true, false, false], Box::new(acc))
             }
-            Err(e) => panic!("{key}: expected TooDeep, got {e}"),
-            Ok(_) => panic!("{key}: expected TooDeep, the render succeeded"),
+        })
+    };
+    let blends = |n| nested(n, |acc, i| Sdf::smooth_union(0.1, vec![acc, small(i), small(i + 1)]));
+    let repeats = |n| {
+        nested(n, |acc, i| Sdf::Repeat {
+            spacing: Vec3::X * (3.0 + i as f32),
+            count: Some([2, 1, 1]),
+            child: Box::new(acc),
+        })
+    };
+    let cases: [(&str, u32, CompiledSdf, CompiledSdf, fn(&CompiledSdf) -> u32); 4] = [
+        (
+            "value slots",
+            l.values,
+            values(l.values as usize),
+            values(l.values as usize - 1),
+            |c| c.program.depths.values,
+        ),
+        (
+            "point slots",
+            l.points,
+            points(l.points as usize + 1),
+            points(l.points as usize),
+            |c| c.program.depths.points,
+        ),
+        (
+            "blend frames",
+            l.blends,
+            blends(l.blends as usize + 1),
+            blends(l.blends as usize),
+            |c| c.program.depths.blends,
+        ),
+        (
+            "repetition frames",
+            l.repeats,
+            repeats(l.repeats as usize + 1),
+            repeats(l.repeats as usize),
+            |c| c.program.depths.repeats,
+        ),
+    ];
+    for (what, limit, over, at, depth) in cases {
+        assert_eq!((depth(&over), depth(&at)), (limit + 1, limit), "{what}");
+        match g.render(&scene, &over, &s, false) {
+            Err(e @ GpuError::TooDeep { .. }) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.contains(what)
+                        && msg.contains(&format!("needs {}", limit + 1))
+                        && msg.contains(&format!("at most {limit}")),
+                    "{msg}"
+                );
+                eprintln!("{msg}");
+            }
+            Err(e) => panic!("{what}: expected TooDeep, got {e}"),
+            Ok(_) => panic!("{what}: expected TooDeep, the render succeeded"),
         }
+        // At the limit it renders.
+        g.render(&scene, &at, &s, false)
+            .unwrap_or_else(|e| panic!("{what} at the limit: {e}"));
     }
-    // At the limit it renders.
-    let scene = scene_of(nested(limits.depth as usize, "union"));
-    let sdf = scene.compile(AccelKind::Naive);
-    g.render(&scene, &sdf, &s, false).unwrap();
 }
 
 #[test]
@@ -104,6 +169,24 @@ fn kdtree_corrupt_scenes_and_bad_settings_are_errors() {
     let e = g
         .render(&scene, &bad, &s, false)
         .expect_err("a corrupt link is refused");
+    assert!(matches!(e, GpuError::InvalidScene(_)), "{e}");
+
+    // A program that names a node past the array, or leaves two values.
+    let mut bad = scene.compile(AccelKind::Naive);
+    bad.program.code[0].node = n + 9;
+    let e = g
+        .render(&scene, &bad, &s, false)
+        .expect_err("a corrupt program is refused");
+    assert!(
+        matches!(e, GpuError::InvalidScene(_)) && e.to_string().contains("program"),
+        "{e}"
+    );
+    let mut bad = scene.compile(AccelKind::Naive);
+    let last = *bad.program.code.last().unwrap();
+    bad.program.code.push(last);
+    let e = g
+        .render(&scene, &bad, &s, false)
+        .expect_err("an unbalanced program is refused");
     assert!(matches!(e, GpuError::InvalidScene(_)), "{e}");
 
     let ok = scene.compile(AccelKind::Naive);

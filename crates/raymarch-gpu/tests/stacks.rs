@@ -13,8 +13,10 @@ fn private_stacks_render_the_same_image_as_scratch_stacks() {
     let mut private = GpuRenderer::with_options(&GpuOptions {
         stacks: Some(Stacks::Private),
         limits: StackLimits {
-            depth: 8,
-            blend_slots: 1,
+            values: 4,
+            points: 4,
+            blends: 1,
+            repeats: 1,
             traversal: 16,
         },
         ..Default::default()

@@ -8,6 +8,7 @@
 #![allow(dead_code)]
 
 use raymarch::accel::AccelKind;
+use raymarch::field::CompiledSdf;
 use raymarch::render::film::psnr;
 use raymarch::render::{render, Film, RenderOptions, RenderSettings};
 use raymarch::scene::Scene;
@@ -121,10 +122,21 @@ pub fn at_size(scene: &Scene, w: u32, h: u32) -> RenderSettings {
 /// Renders on the CPU (with AOVs) and on the GPU and compares them.
 pub fn cpu_vs_gpu(gpu: &mut GpuRenderer, name: &str, scene: &Scene, accel: AccelKind, s: &RenderSettings) -> Agreement {
     let sdf = scene.compile(accel);
+    cpu_vs_gpu_sdf(gpu, &format!("{name} ({accel}"), scene, &sdf, s)
+}
+
+/// [`cpu_vs_gpu`] of an already compiled `sdf` (the scene gives the camera, lights and environment).
+pub fn cpu_vs_gpu_sdf(
+    gpu: &mut GpuRenderer,
+    name: &str,
+    scene: &Scene,
+    sdf: &CompiledSdf,
+    s: &RenderSettings,
+) -> Agreement {
     let t = std::time::Instant::now();
     let (cpu, _) = render(
         scene,
-        &sdf,
+        sdf,
         s,
         &RenderOptions {
             aovs: true,
@@ -134,21 +146,23 @@ pub fn cpu_vs_gpu(gpu: &mut GpuRenderer, name: &str, scene: &Scene, accel: Accel
     .unwrap();
     let cpu_s = t.elapsed().as_secs_f64();
     let (film, stats) = gpu
-        .render(scene, &sdf, s, true)
+        .render(scene, sdf, s, true)
         .unwrap_or_else(|e| panic!("{name}: {e}"));
     let a = compare(&cpu, &film);
     eprintln!(
-        "{name} ({accel}, {}x{}, {} spp): {a}; CPU {:.0} ms, GPU frame {:.0} ms (upload {:.1} ms, readback {:.1} ms)",
+        "{name}, {}x{}, {} spp): {a}; CPU {:.0} ms, GPU frame {:.0} ms in {} dispatches (upload {:.1} ms, readback {:.1} ms)",
         s.width,
         s.height,
         s.samples,
         cpu_s * 1e3,
         stats.frame_seconds * 1e3,
+        stats.dispatches,
         stats.upload_seconds * 1e3,
         stats.readback_seconds * 1e3
     );
     if !a.ok() {
-        write_diff(name, &cpu, &film);
+        let file = name.split([' ', '(']).next().unwrap_or(name);
+        write_diff(file, &cpu, &film);
     }
     a
 }
