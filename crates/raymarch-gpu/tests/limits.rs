@@ -94,7 +94,7 @@ fn a_scene_deeper_than_the_stacks_is_refused_before_upload() {
     let blends = |n| nested(n, |acc, i| Sdf::smooth_union(0.1, vec![acc, small(i), small(i + 1)]));
     let repeats = |n| {
         nested(n, |acc, i| Sdf::Repeat {
-            spacing: Vec3::X * (3.0 + i as f32),
+            spacing: Vec3::X * (2.5 * (1u32 << i) as f32),
             count: Some([2, 1, 1]),
             child: Box::new(acc),
         })
