@@ -1,24 +1,32 @@
 // The evaluator of the flat program (compile/program.rs) as field/eval.rs
-// runs it: a loop over the instructions, with explicit stacks, operation
-// for operation the same float ops in the same order. `shader.rs`
-// instantiates this template twice:
-//   eval_begin_d / eval_run_d   the distance (Sample = ())
-//   eval_begin_m / eval_run_m   the distance and the blended material
+// runs it, with explicit stacks, operation for operation the same float
+// ops in the same order. `shader.rs` instantiates this template twice:
+//   eval_begin_d / eval_step_d   the distance (Sample = ())
+//   eval_begin_m / eval_step_m   the distance and the blended material
 // Lines ending in `//@m` exist only in the material variant, lines ending
 // in `//@d` only in the distance variant, and `_V` becomes `_d` or `_m`.
 //
-// `eval_begin` sets up an evaluation at p; `eval_run` runs instructions
-// until the program ends (true: the value is in st.rd, and st.rs) or the
-// dispatch's step budget is spent (false: the registers are in the pixel's
-// State `st`, render.wgsl, the stacks in stack_*.wgsl, and a later dispatch
-// resumes; see stack_scratch.wgsl). On a GPU the budget is unlimited and
-// `eval_run` is one plain loop. The stacks, sized by StackLimits (checked on
-// the CPU before upload, needs.rs):
-//   values       (distance, material)                    VALUES
-//   points       the points of enclosing point maps       POINTS
-//   blend frames n-ary smooth unions (accel::Blender)     BLENDS × BLEND_CAP entries
-//   repetitions  the nearest cell so far (accel::Nearest) REPEATS
-//   traversal    the BVH walk of one accelerated union    TSTACK
+// `eval_begin` sets up an evaluation at p; every `eval_step` does one step
+// and returns true when the value is in st.rd (and st.rs). A step is one
+// instruction (with a point map over a leaf: its PUSH, LEAF and POP), then
+// the folds that follow a value (a RAISE, then a MIN, OFFER, SMOOTH2 or
+// COMBINE); or, in an accelerated union, a few actions of its BVH walk.
+// The render kernel (render.wgsl) is one loop whose every iteration is one
+// integrator transition or one evaluator step of each lane, so that a
+// dispatch's step budget bounds every lane's loop iterations together, and
+// a CPU driver that ends long loops (lavapipe) gets resumable rounds
+// (stack_scratch.wgsl); on a GPU the budget is unlimited. The registers
+// live in the pixel's State `st` (render.wgsl): the program counter and
+// end, the stack depths, the point, the two values on top of the value
+// stack (e_r0 the top, e_r1 below it: a left fold of binary operators never
+// touches memory), and the accelerated union under way. The stacks
+// (stack_*.wgsl), sized by StackLimits and checked on the CPU before upload
+// (needs.rs):
+//   values       (distance, material), below the two on top  VALUES
+//   points       the points of enclosing point maps          POINTS
+//   blend frames n-ary smooth unions (accel::Blender)        BLENDS × BLEND_CAP entries
+//   repetitions  the nearest cell so far (accel::Nearest)    REPEATS
+//   traversal    the BVH walk of one accelerated union       TSTACK
 // An accelerated union (GROUP, with its BVH and P_ACCEL) walks its BVH and
 // runs each candidate child's span of the program (Program::spans) in
 // place, offering the value to its gather; unions inside those spans run
@@ -131,6 +139,30 @@ fn blend2_V(ni: u32, mat: u32, a: Val, b: Val) -> Val {
     return r;
 }
 
+// Pushes a value: the top moves down, the second into memory.
+fn vpush_V(d: f32, s: Material) {
+    if st.e_vsp >= 2u {
+        val_save(st.e_vsp - 2u, st.e_r1);
+        val_save_s(st.e_vsp - 2u, st.e_r1s); //@m
+    }
+    st.e_r1 = st.e_r0;
+    st.e_r1s = st.e_r0s; //@m
+    st.e_r0 = d;
+    st.e_r0s = s; //@m
+    st.e_vsp += 1u;
+}
+
+// Drops the top value (read it first): the second becomes the top.
+fn vdrop_V() {
+    st.e_r0 = st.e_r1;
+    st.e_r0s = st.e_r1s; //@m
+    if st.e_vsp >= 3u {
+        st.e_r1 = val_load(st.e_vsp - 3u);
+        st.e_r1s = val_load_s(st.e_vsp - 3u); //@m
+    }
+    st.e_vsp -= 1u;
+}
+
 // An evaluation of the scene's program at p0.
 fn eval_begin_V(p0: vec3<f32>) {
     st.e_base = 0u;
@@ -144,250 +176,352 @@ fn eval_begin_V(p0: vec3<f32>) {
     st.g_on = 0u;
 }
 
+// Runs steps until the program ends (true: the value is in st.rd, and
+// st.rs) or the dispatch's budget is spent (false).
 fn eval_run_V() -> bool {
-    let use_accel = (params.flags & P_ACCEL) != 0u;
-    let base = st.e_base;
-    var pc = st.e_pc;
-    var end = st.e_end;
-    var vsp = st.e_vsp;
-    var psp = st.e_psp;
-    var bsp = st.e_bsp;
-    var rsp = st.e_rsp;
-    var p = st.e_p;
-    // The accelerated union under way (g_on): its node, spans, the end of
-    // the run it interrupted, the child being run (g_j), progress through
-    // the always list and the walk (g_k), the BVH leaf cursor (g_a..g_b),
-    // the traversal stack depth, and for a hard union the nearest so far
-    // (a smooth union gathers in a blend frame).
-    var g_on = st.g_on;
-    var g_node = st.g_node;
-    var g_span = st.g_span;
-    var g_end = st.g_end;
-    var g_j = st.g_j;
-    var g_k = st.g_k;
-    var g_a = st.g_a;
-    var g_b = st.g_b;
-    var g_tsp = st.g_tsp;
-    var g_d = st.g_d;
-    var g_i = st.g_i;
-    var g_mat = st.g_mat; //@m
-    var done = false;
     loop {
         if budget <= 0 {
-            break;
+            return false;
         }
         budget -= 1;
-        if pc < end {
-            let ins = prog[pc];
-            pc += 1u;
-            let k = ins.x & 0xffu;
-            let arg = ins.x >> 8u;
-            let ni = ins.y;
-            if k == K_LEAF {
-                let n = nodes[ni];
-                val_save(vsp, primitive(n.op, n.k0, n.k1, n.k2, p));
-                val_save_s(vsp, material(arg)); //@m
-                vsp += 1u;
-            } else if k == K_PUSH {
-                pt_save(psp, p);
-                psp += 1u;
-                p = map_point(ni, p);
-            } else if k == K_POP {
-                psp -= 1u;
-                let q = pt_load(psp);
-                val_save(vsp - 1u, finish_point(ni, q, val_load(vsp - 1u)));
-                p = q;
-            } else if k == K_POST {
-                // Round and onion: raise the child, then offset.
-                let n = nodes[ni];
-                let d = raise(indices[n.first], p, val_load(vsp - 1u));
-                if n.op == OP_ONION {
-                    val_save(vsp - 1u, abs(d) - n.k0.x);
-                } else {
-                    // OP_ROUND
-                    val_save(vsp - 1u, d - n.k0.x);
+        if eval_step_V() {
+            return true;
+        }
+    }
+    return false;
+}
+
+// One step. Each function with a loop (primitive for meshes, the blend
+// buffer's insertion and fold, the BVH walk) and each point computation is
+// called from one place: a CPU driver runs every line of a loop body for
+// every lane, masked (lavapipe), so the step's cost is the length of its code.
+fn eval_step_V() -> bool {
+    let use_accel = (params.flags & P_ACCEL) != 0u;
+    // What the step asks of the single sites below.
+    var leaf = NO_INDEX;       // evaluate this leaf at leaf_q (with material leaf_mat)
+    var leaf_q = st.e_p;
+    var leaf_map = NO_INDEX;   // ... inside this point map (finished at st.e_p)
+    var leaf_mat = 0u;
+    var cells = NO_INDEX;      // move st.e_p to cell cells_j of this repetition at cells_q
+    var cells_q = st.e_p;
+    var cells_j = 0u;
+    var finish = NO_INDEX;     // finish this blend frame and push its value
+    var offer = NO_INDEX;      // offer (offer_d, offer_i, offer_s) to this blend frame
+    var offer_d = 0.0;
+    var offer_i = 0u;
+    var offer_s = no_material();
+    var walk = false;          // walk the accelerated union's BVH
+    var folds = false;         // run the folds after the instruction
+    if st.e_pc < st.e_end {
+        folds = true;
+        let ins = prog[st.e_pc];
+        let k = ins.x & 0xffu;
+        let arg = ins.x >> 8u;
+        let ni = ins.y;
+        if k == K_RAISE || k == K_MIN || k == K_OFFER || k == K_SMOOTH2 || k == K_COMBINE {
+            // A fold: below.
+        } else if k == K_LEAF {
+            st.e_pc += 1u;
+            leaf = ni;
+            leaf_mat = arg;
+        } else if k == K_PUSH {
+            let pc = st.e_pc + 1u;
+            let l = prog[min(pc, st.e_end - 1u)];
+            let pop = prog[min(pc + 1u, st.e_end - 1u)];
+            if pc + 1u < st.e_end && (l.x & 0xffu) == K_LEAF && (pop.x & 0xffu) == K_POP && pop.y == ni {
+                // PUSH, LEAF, POP of one point map over a leaf, in place.
+                st.e_pc = pc + 2u;
+                leaf = l.y;
+                leaf_mat = l.x >> 8u;
+                leaf_map = ni;
+                leaf_q = map_point(ni, st.e_p);
+            } else {
+                st.e_pc = pc;
+                pt_save(st.e_psp, st.e_p);
+                st.e_psp += 1u;
+                st.e_p = map_point(ni, st.e_p);
+            }
+        } else if k == K_POP {
+            st.e_pc += 1u;
+            st.e_psp -= 1u;
+            let q = pt_load(st.e_psp);
+            st.e_r0 = finish_point(ni, q, st.e_r0);
+            st.e_p = q;
+        } else if k == K_POST {
+            // Round and onion: raise the child, then offset.
+            st.e_pc += 1u;
+            let n = nodes[ni];
+            let d = raise(indices[n.first], st.e_p, st.e_r0);
+            if n.op == OP_ONION {
+                st.e_r0 = abs(d) - n.k0.x;
+            } else {
+                // OP_ROUND
+                st.e_r0 = d - n.k0.x;
+            }
+        } else if k == K_GROUP {
+            st.e_pc += 1u;
+            if use_accel && st.g_on == 0u && nodes[ni].accel != NO_ACCEL {
+                // Evaluate the union through its BVH: no instruction runs
+                // (end = pc) until a child's span is chosen.
+                st.g_on = 1u;
+                st.g_node = ni;
+                st.g_span = params.spans_base + arg;
+                st.g_end = st.e_end;
+                st.g_j = NO_INDEX;
+                st.g_k = 0u;
+                st.g_a = 0u;
+                st.g_b = 0u;
+                st.g_tsp = 0u;
+                let m = indices[st.g_span];
+                st.g_d = inf();
+                st.g_i = NO_INDEX;
+                st.g_mat = material(m); //@m
+                if nodes[ni].op == OP_SMOOTH_UNION {
+                    bhead_save(st.e_bsp, BlendHead(ni, m, 0u, inf()));
+                    st.e_bsp += 1u;
                 }
-            } else if k == K_RAISE {
-                let bd = box_distance(nodes[ni].bmin.xyz, nodes[ni].bmax.xyz, p);
-                if bd > 0.0 {
-                    val_save(vsp - 1u, max(val_load(vsp - 1u), bd));
-                }
-            } else if k == K_MIN {
-                // Nearest: the first of equal children stays.
-                vsp -= 1u;
-                let b = val_load(vsp);
-                if b < val_load(vsp - 1u) {
-                    val_save(vsp - 1u, b);
-                    val_save_s(vsp - 1u, val_load_s(vsp)); //@m
-                }
-            } else if k == K_COMBINE {
-                vsp -= 1u;
-                let e = val_load(vsp);
-                let d = val_load(vsp - 1u);
-                let n = nodes[ni];
-                let kk = n.k0.x;
-                let cubic = n.k0.y > 0.5;
-                var r: vec2<f32>;
-                if n.op == OP_INTERSECT {
-                    r = op_intersect(d, e);
-                } else if n.op == OP_SUBTRACT {
-                    r = op_intersect(d, -e);
-                } else if n.op == OP_XOR {
-                    r = op_xor(d, e);
-                } else if n.op == OP_SMOOTH_INTERSECT {
-                    r = smax(d, e, kk, cubic);
-                } else {
-                    // OP_SMOOTH_SUBTRACT
-                    r = smax(d, -e, kk, cubic);
-                }
-                val_save(vsp - 1u, r.x);
-                val_save_s(vsp - 1u, mat_mix(val_load_s(vsp - 1u), val_load_s(vsp), r.y)); //@m
-            } else if k == K_SMOOTH2 {
-                vsp -= 1u;
-                var a: Val;
-                var b: Val;
-                a.d = val_load(vsp - 1u);
-                b.d = val_load(vsp);
-                a.s = val_load_s(vsp - 1u); //@m
-                b.s = val_load_s(vsp); //@m
-                let r = blend2_V(ni, arg, a, b);
-                val_save(vsp - 1u, r.d);
-                val_save_s(vsp - 1u, r.s); //@m
-            } else if k == K_GROUP {
-                if use_accel && g_on == 0u && nodes[ni].accel != NO_ACCEL {
-                    // Evaluate the union through its BVH: no instruction runs
-                    // (end = pc) until a child's span is chosen below.
-                    g_on = 1u;
-                    g_node = ni;
-                    g_span = params.spans_base + arg;
-                    g_end = end;
-                    g_j = NO_INDEX;
-                    g_k = 0u;
-                    g_a = 0u;
-                    g_b = 0u;
-                    g_tsp = 0u;
-                    let leaf = indices[g_span];
-                    g_d = inf();
-                    g_i = NO_INDEX;
-                    g_mat = material(leaf); //@m
-                    if nodes[ni].op == OP_SMOOTH_UNION {
-                        bhead_save(bsp, BlendHead(ni, leaf, 0u, inf()));
-                        bsp += 1u;
-                    }
-                    end = pc;
-                }
-            } else if k == K_BLEND {
-                bhead_save(bsp, BlendHead(ni, arg, 0u, inf()));
-                bsp += 1u;
-            } else if k == K_OFFER {
-                vsp -= 1u;
-                blend_offer_V(bsp - 1u, val_load(vsp), arg, val_load_s(vsp)); //@m
-                blend_offer_V(bsp - 1u, val_load(vsp), arg, no_material()); //@d
-            } else if k == K_BLEND_END {
-                bsp -= 1u;
-                let r = blend_finish_V(bsp);
-                val_save(vsp, r.d);
-                val_save_s(vsp, r.s); //@m
-                vsp += 1u;
-            } else if k == K_REPEAT {
-                // The cells at p; the child runs in each (REPEAT_NEXT).
-                let c = repeat_cells_of(ni, p);
-                pt_save(psp, p);
-                psp += 1u;
-                rep_save(rsp, RepFrame(0u, c.n.x * c.n.y * c.n.z, inf(), NO_INDEX));
-                rep_save_s(rsp, material(arg)); //@m
-                rsp += 1u;
-                p = repeat_point(p, nodes[ni].k0.xyz, c, 0u);
-            } else if k == K_REPEAT_NEXT {
-                // Nearest::offer with the cell's index; the next cell, or done.
-                vsp -= 1u;
-                let d = val_load(vsp);
-                var r = rep_load(rsp - 1u);
-                if d < r.d || (d == r.d && r.j < r.i) {
-                    r.d = d;
-                    r.i = r.j;
-                    rep_save_s(rsp - 1u, val_load_s(vsp)); //@m
-                }
-                r.j += 1u;
-                let q = pt_load(psp - 1u);
-                if r.j < r.m {
-                    rep_save(rsp - 1u, r);
-                    p = repeat_point(q, nodes[ni].k0.xyz, repeat_cells_of(ni, q), r.j);
-                    pc = pc - 1u - arg;
-                } else {
-                    rsp -= 1u;
-                    psp -= 1u;
-                    p = q;
-                    val_save(vsp, r.d);
-                    val_save_s(vsp, rep_load_s(rsp)); //@m
-                    vsp += 1u;
+                st.e_end = st.e_pc;
+                folds = false;
+            }
+        } else if k == K_BLEND {
+            st.e_pc += 1u;
+            bhead_save(st.e_bsp, BlendHead(ni, arg, 0u, inf()));
+            st.e_bsp += 1u;
+        } else if k == K_BLEND_END {
+            st.e_pc += 1u;
+            st.e_bsp -= 1u;
+            finish = st.e_bsp;
+        } else if k == K_REPEAT {
+            // The child runs in each cell at p (REPEAT_NEXT); the frame's
+            // cell count is set where the cells are computed.
+            st.e_pc += 1u;
+            pt_save(st.e_psp, st.e_p);
+            st.e_psp += 1u;
+            rep_save(st.e_rsp, RepFrame(0u, 0u, inf(), NO_INDEX));
+            rep_save_s(st.e_rsp, material(arg)); //@m
+            st.e_rsp += 1u;
+            cells = ni;
+        } else if k == K_REPEAT_NEXT {
+            // Nearest::offer with the cell's index; the next cell, or done.
+            let d = st.e_r0;
+            var r = rep_load(st.e_rsp - 1u);
+            if d < r.d || (d == r.d && r.j < r.i) {
+                r.d = d;
+                r.i = r.j;
+                rep_save_s(st.e_rsp - 1u, st.e_r0s); //@m
+            }
+            vdrop_V();
+            r.j += 1u;
+            let q = pt_load(st.e_psp - 1u);
+            if r.j < r.m {
+                rep_save(st.e_rsp - 1u, r);
+                cells = ni;
+                cells_q = q;
+                cells_j = r.j;
+                st.e_pc -= arg;
+                folds = false;
+            } else {
+                st.e_pc += 1u;
+                st.e_rsp -= 1u;
+                st.e_psp -= 1u;
+                st.e_p = q;
+                vpush_V(r.d, rep_load_s(st.e_rsp)); //@m
+                vpush_V(r.d, no_material()); //@d
+            }
+        } else {
+            // K_EMPTY: an empty union.
+            st.e_pc += 1u;
+            vpush_V(inf(), material(arg)); //@m
+            vpush_V(inf(), no_material()); //@d
+        }
+    } else if st.g_on == 1u {
+        // The accelerated union between two children: below.
+    } else if st.g_on == 2u {
+        // Every child that can change the union's value was offered.
+        if nodes[st.g_node].op == OP_UNION {
+            vpush_V(st.g_d, st.g_mat); //@m
+            vpush_V(st.g_d, no_material()); //@d
+        } else {
+            st.e_bsp -= 1u;
+            finish = st.e_bsp;
+        }
+        st.e_pc = st.e_base + indices[st.g_span + 1u];
+        st.e_end = st.g_end;
+        st.g_on = 0u;
+        folds = true;
+    } else {
+        // The program's value (eval.rs run_with: or nothing, +∞).
+        if st.e_vsp > 0u {
+            st.rd = st.e_r0;
+            st.rs = st.e_r0s; //@m
+        } else {
+            st.rd = inf();
+            st.rs = material(0u); //@m
+        }
+        return true;
+    }
+
+    if leaf != NO_INDEX {
+        let n = nodes[leaf];
+        var d = primitive(n.op, n.k0, n.k1, n.k2, leaf_q);
+        if leaf_map != NO_INDEX {
+            d = finish_point(leaf_map, st.e_p, d);
+        }
+        vpush_V(d, material(leaf_mat)); //@m
+        vpush_V(d, no_material()); //@d
+    }
+    if cells != NO_INDEX {
+        let c = repeat_cells_of(cells, cells_q);
+        if cells_j == 0u {
+            var r = rep_load(st.e_rsp - 1u);
+            r.m = c.n.x * c.n.y * c.n.z;
+            rep_save(st.e_rsp - 1u, r);
+        }
+        st.e_p = repeat_point(cells_q, nodes[cells].k0.xyz, c, cells_j);
+    }
+    if finish != NO_INDEX {
+        let r = blend_finish_V(finish);
+        vpush_V(r.d, r.s);
+    }
+
+    // The folds: a value raised to its box distance (a bound), then folded
+    // into its parent.
+    let up = prog[min(st.e_pc, st.e_end - 1u)];
+    if folds && st.e_pc < st.e_end && (up.x & 0xffu) == K_RAISE {
+        st.e_pc += 1u;
+        let bd = box_distance(nodes[up.y].bmin.xyz, nodes[up.y].bmax.xyz, st.e_p);
+        if bd > 0.0 {
+            st.e_r0 = max(st.e_r0, bd);
+        }
+    }
+    let fold = prog[min(st.e_pc, st.e_end - 1u)];
+    let fk = fold.x & 0xffu;
+    let fi = fold.y;
+    if !folds || st.e_pc >= st.e_end {
+        // Nothing follows.
+    } else if fk == K_MIN {
+        // Nearest: the first of equal children stays.
+        st.e_pc += 1u;
+        if st.e_r0 < st.e_r1 {
+            st.e_r1 = st.e_r0;
+            st.e_r1s = st.e_r0s; //@m
+        }
+        vdrop_V();
+    } else if fk == K_OFFER {
+        st.e_pc += 1u;
+        offer = st.e_bsp - 1u;
+        offer_d = st.e_r0;
+        offer_i = fold.x >> 8u;
+        offer_s = st.e_r0s; //@m
+        vdrop_V();
+    } else if fk == K_SMOOTH2 {
+        st.e_pc += 1u;
+        var a: Val;
+        var b: Val;
+        a.d = st.e_r1;
+        b.d = st.e_r0;
+        a.s = st.e_r1s; //@m
+        b.s = st.e_r0s; //@m
+        let r = blend2_V(fi, fold.x >> 8u, a, b);
+        st.e_r1 = r.d;
+        st.e_r1s = r.s; //@m
+        vdrop_V();
+    } else if fk == K_COMBINE {
+        st.e_pc += 1u;
+        let e = st.e_r0;
+        let d = st.e_r1;
+        let n = nodes[fi];
+        let kk = n.k0.x;
+        let cubic = n.k0.y > 0.5;
+        var r: vec2<f32>;
+        if n.op == OP_INTERSECT {
+            r = op_intersect(d, e);
+        } else if n.op == OP_SUBTRACT {
+            r = op_intersect(d, -e);
+        } else if n.op == OP_XOR {
+            r = op_xor(d, e);
+        } else if n.op == OP_SMOOTH_INTERSECT {
+            r = smax(d, e, kk, cubic);
+        } else {
+            // OP_SMOOTH_SUBTRACT
+            r = smax(d, -e, kk, cubic);
+        }
+        st.e_r1 = r.x;
+        st.e_r1s = mat_mix(st.e_r1s, st.e_r0s, r.y); //@m
+        vdrop_V();
+    }
+    if st.g_on == 1u && st.e_pc >= st.e_end && offer == NO_INDEX {
+        // The accelerated union (accel/mod.rs Accels::query, far = ∞): take
+        // the value of the child whose span just ended, then walk to the next.
+        if st.g_j != NO_INDEX {
+            let d = st.e_r0;
+            if nodes[st.g_node].op == OP_UNION {
+                if d < st.g_d || (d == st.g_d && st.g_j < st.g_i) {
+                    st.g_d = d;
+                    st.g_i = st.g_j;
+                    st.g_mat = st.e_r0s; //@m
                 }
             } else {
-                // K_EMPTY: an empty union.
-                val_save(vsp, inf());
-                val_save_s(vsp, material(arg)); //@m
-                vsp += 1u;
+                offer = st.e_bsp - 1u;
+                offer_d = d;
+                offer_i = st.g_j;
+                offer_s = st.e_r0s; //@m
             }
-        } else if g_on != 0u {
-            // The accelerated union (accel/mod.rs Accels::query, far = ∞):
-            // take the value of the child just run, then one action towards
-            // the next child (the always list, then bvh.rs Bvh::query), or
-            // finish the gather and go on after the union.
-            let n = nodes[g_node];
-            let hard = n.op == OP_UNION;
-            if g_j != NO_INDEX {
-                vsp -= 1u;
-                let d = val_load(vsp);
-                if hard {
-                    if d < g_d || (d == g_d && g_j < g_i) {
-                        g_d = d;
-                        g_i = g_j;
-                        g_mat = val_load_s(vsp); //@m
-                    }
-                } else {
-                    blend_offer_V(bsp - 1u, d, g_j, val_load_s(vsp)); //@m
-                    blend_offer_V(bsp - 1u, d, g_j, no_material()); //@d
-                }
-                g_j = NO_INDEX;
+            vdrop_V();
+            st.g_j = NO_INDEX;
+        }
+        walk = true;
+    }
+    if offer != NO_INDEX {
+        blend_offer_V(offer, offer_d, offer_i, offer_s);
+    }
+
+    if walk {
+        // Towards the next child of the accelerated union (the always list,
+        // then bvh.rs Bvh::query): a few actions, each counted.
+        let n = nodes[st.g_node];
+        let u = unions[n.accel];
+        var next = NO_INDEX;
+        for (var action = 0u; action < WALK_ACTIONS; action++) {
+            budget -= 1;
+            var cut = st.g_d;
+            if n.op == OP_SMOOTH_UNION {
+                cut = bhead_load(st.e_bsp - 1u).min + blend_reach(st.g_node);
             }
-            var cut = g_d;
-            if !hard {
-                cut = bhead_load(bsp - 1u).min + blend_reach(g_node);
-            }
-            let u = unions[n.accel];
-            var next = NO_INDEX;
-            if g_k < u.always_count {
-                next = indices[params.always_base + u.always_first + g_k];
-                g_k += 1u;
-            } else if g_k == u.always_count {
+            if st.g_k < u.always_count {
+                next = indices[params.always_base + u.always_first + st.g_k];
+                st.g_k += 1u;
+                break;
+            } else if st.g_k == u.always_count {
                 // Start the walk at the root.
-                g_k += 1u;
+                st.g_k += 1u;
                 if u.root != NO_ACCEL {
                     let r = bvh[u.root];
-                    tstack_save(0u, Entry(box_distance(r.bmin, r.bmax, p), u.root));
-                    g_tsp = 1u;
+                    tstack_save(0u, Entry(box_distance(r.bmin, r.bmax, st.e_p), u.root));
+                    st.g_tsp = 1u;
                 }
-            } else if g_a < g_b {
+            } else if st.g_a < st.g_b {
                 // Query::offer: the leaf's next child, unless its box is too far.
-                let j = indices[params.items_base + g_a];
-                g_a += 1u;
+                let j = indices[params.items_base + st.g_a];
+                st.g_a += 1u;
                 let c = indices[n.first + j];
-                if !beyond(box_distance(nodes[c].bmin.xyz, nodes[c].bmax.xyz, p), cut) {
+                if !beyond(box_distance(nodes[c].bmin.xyz, nodes[c].bmax.xyz, st.e_p), cut) {
                     next = j;
+                    break;
                 }
-            } else if g_tsp > 0u {
-                g_tsp -= 1u;
-                let top = tstack_load(g_tsp);
+            } else if st.g_tsp > 0u {
+                st.g_tsp -= 1u;
+                let top = tstack_load(st.g_tsp);
                 if !beyond(top.d, cut) {
                     let bn = bvh[top.i];
                     if bn.count > 0u {
-                        g_a = bn.offset;
-                        g_b = bn.offset + bn.count;
+                        st.g_a = bn.offset;
+                        st.g_b = bn.offset + bn.count;
                     } else {
                         let l = top.i + 1u;
                         let r = bn.offset;
-                        let dl = box_distance(bvh[l].bmin, bvh[l].bmax, p);
-                        let dr = box_distance(bvh[r].bmin, bvh[r].bmax, p);
+                        let dl = box_distance(bvh[l].bmin, bvh[l].bmax, st.e_p);
+                        let dr = box_distance(bvh[r].bmin, bvh[r].bmax, st.e_p);
                         // The nearer child is visited first (pushed last).
                         var near = Entry(dl, l);
                         var far = Entry(dr, r);
@@ -396,69 +530,26 @@ fn eval_run_V() -> bool {
                             far = Entry(dl, l);
                         }
                         if !beyond(far.d, cut) {
-                            tstack_save(g_tsp, far);
-                            g_tsp = min(g_tsp + 1u, TSTACK);
+                            tstack_save(st.g_tsp, far);
+                            st.g_tsp = min(st.g_tsp + 1u, TSTACK);
                         }
                         if !beyond(near.d, cut) {
-                            tstack_save(g_tsp, near);
-                            g_tsp = min(g_tsp + 1u, TSTACK);
+                            tstack_save(st.g_tsp, near);
+                            st.g_tsp = min(st.g_tsp + 1u, TSTACK);
                         }
                     }
                 }
             } else {
-                // Every child that can change the value was offered.
-                if hard {
-                    val_save(vsp, g_d);
-                    val_save_s(vsp, g_mat); //@m
-                } else {
-                    bsp -= 1u;
-                    let r = blend_finish_V(bsp);
-                    val_save(vsp, r.d);
-                    val_save_s(vsp, r.s); //@m
-                }
-                vsp += 1u;
-                pc = base + indices[g_span + 1u];
-                end = g_end;
-                g_on = 0u;
+                // The walk is over: the next step finishes the gather.
+                st.g_on = 2u;
+                break;
             }
-            if next != NO_INDEX {
-                g_j = next;
-                pc = base + indices[g_span + 2u + 2u * next];
-                end = base + indices[g_span + 3u + 2u * next];
-            }
-        } else {
-            done = true;
-            break;
+        }
+        if next != NO_INDEX {
+            st.g_j = next;
+            st.e_pc = st.e_base + indices[st.g_span + 2u + 2u * next];
+            st.e_end = st.e_base + indices[st.g_span + 3u + 2u * next];
         }
     }
-    st.e_pc = pc;
-    st.e_end = end;
-    st.e_vsp = vsp;
-    st.e_psp = psp;
-    st.e_bsp = bsp;
-    st.e_rsp = rsp;
-    st.e_p = p;
-    st.g_on = g_on;
-    st.g_node = g_node;
-    st.g_span = g_span;
-    st.g_end = g_end;
-    st.g_j = g_j;
-    st.g_k = g_k;
-    st.g_a = g_a;
-    st.g_b = g_b;
-    st.g_tsp = g_tsp;
-    st.g_d = g_d;
-    st.g_i = g_i;
-    st.g_mat = g_mat; //@m
-    if done {
-        // The program's value (eval.rs run_with: or nothing, +∞).
-        if vsp > 0u {
-            st.rd = val_load(vsp - 1u);
-            st.rs = val_load_s(vsp - 1u); //@m
-        } else {
-            st.rd = inf();
-            st.rs = material(0u); //@m
-        }
-    }
-    return done;
+    return false;
 }

@@ -185,7 +185,8 @@ struct State {
     sum: vec3<f32>,
     px: Pixel,
     // The evaluator (eval.wgsl): where it is in the program, the stack
-    // depths, the point, the result, and the accelerated union under way.
+    // depths, the point, the two values on top, the result, and the
+    // accelerated union under way.
     e_base: u32,
     e_pc: u32,
     e_end: u32,
@@ -194,6 +195,10 @@ struct State {
     e_bsp: u32,
     e_rsp: u32,
     e_p: vec3<f32>,
+    e_r0: f32,
+    e_r1: f32,
+    e_r0s: Material,
+    e_r1s: Material,
     rd: f32,
     rs: Material,
     g_on: u32,
@@ -653,9 +658,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     budget = params.budget;
-    // A transition, then the evaluation it asked for (a loop over the
-    // program's instructions). Every iteration of every loop counts in
-    // `budget`.
+    // A transition, then the evaluation it asked for (a loop of evaluator
+    // steps). Every iteration of every loop counts in `budget`.
     loop {
         if st.ph == PH_END || budget <= 0 {
             break;

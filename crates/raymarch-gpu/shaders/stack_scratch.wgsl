@@ -139,12 +139,15 @@ fn tstack_load(i: u32) -> Entry {
 }
 
 // Resumable dispatches. A CPU driver may stop a long loop (lavapipe's
-// gallivm ends every loop after 65535 iterations in all), so the kernel
-// runs at most params.budget steps per dispatch, stores the pixel's State
-// and counts it in status[0]; the host dispatches again (params.round > 0)
-// until none is left. status[1] counts invocations whose loop ended before
-// their budget did: the driver's limit was reached, and the host retries
-// with a smaller budget.
+// gallivm ends the loops of a group of lanes once their back edges reach
+// 65535 in all, and since it runs every loop of a loop body, masked, for
+// every iteration of that body, each evaluator step costs one back edge per
+// loop in the step's code), so the kernel runs at most params.budget steps
+// per dispatch, stores the pixel's State and counts it in status[0]; the
+// host dispatches again (params.round > 0) until none is left. status[1]
+// counts invocations whose loop ended before their budget did: the
+// driver's limit was reached, after status[2] steps at least, and the host
+// retries with a smaller budget.
 @group(0) @binding(9) var<storage, read_write> states: array<State>;
 @group(0) @binding(10) var<storage, read_write> status: array<atomic<u32>>;
 
@@ -167,6 +170,7 @@ fn suspend(out_of_budget: bool) {
         atomicAdd(&status[0], 1u);
     } else {
         atomicAdd(&status[1], 1u);
+        atomicMin(&status[2], u32(params.budget - budget));
     }
 }
 

@@ -17,7 +17,8 @@ use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 /// Steps per invocation and dispatch with [`Stacks::Scratch`] at first;
-/// halved whenever the driver stops a loop early (see `stack_scratch.wgsl`).
+/// lowered whenever the driver stops a loop early, to half of it or three
+/// quarters of the steps the driver allowed (see `stack_scratch.wgsl`).
 pub const STEP_BUDGET: i32 = 24000;
 
 /// How to open the device.
@@ -103,7 +104,7 @@ pub struct GpuRenderer {
     bindings: Bindings,
     pipeline: wgpu::ComputePipeline,
     probe: Option<wgpu::ComputePipeline>,
-    /// Steps per dispatch with [`Stacks::Scratch`]; halved when the driver stops loops early.
+    /// Steps per dispatch with [`Stacks::Scratch`]; lowered when the driver stops loops early.
     budget: i32,
     compile_seconds: f64,
     timestamps: Option<Timestamps>,
@@ -266,7 +267,7 @@ impl GpuRenderer {
 
     /// Runs `pipeline` over `groups` workgroups until every invocation is
     /// done: one dispatch on a GPU; with [`Stacks::Scratch`], rounds of
-    /// `budget` steps until no invocation is left (the budget halves, and
+    /// `budget` steps until no invocation is left (the budget is lowered, and
     /// the band starts over, if the driver stopped a loop early).
     /// `reset` is written again when the rounds start over (the probe's input).
     fn run(
@@ -286,7 +287,10 @@ impl GpuRenderer {
         loop {
             self.device.queue.write_buffer(&b.uniform, 0, bytemuck::bytes_of(&p));
             if let Some(r) = &b.resumable {
-                self.device.queue.write_buffer(&r.status, 0, &[0u8; 16]);
+                // pending, stopped, fewest steps before a stop, unused.
+                self.device
+                    .queue
+                    .write_buffer(&r.status, 0, bytemuck::cast_slice(&[0u32, 0, u32::MAX, 0]));
             }
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
@@ -324,16 +328,24 @@ impl GpuRenderer {
                 return Ok(ran);
             };
             let status: Vec<u32> = bytemuck::pod_collect_to_vec(&self.device.read_buffer(&r.status_read, 16)?);
-            let (pending, stopped) = (status[0], status[1]);
+            let (pending, stopped, steps) = (status[0], status[1], status[2]);
+            if std::env::var_os("RAYMARCH_GPU_ROUNDS").is_some() {
+                eprintln!(
+                    "raymarch-gpu: round {} of {} steps: {pending} pending, {stopped} stopped by the driver (after {steps} steps)",
+                    p.round, p.budget
+                );
+            }
             if stopped > 0 {
-                // The driver ended loops before the budget did: start over with less.
+                // The driver ended loops before the budget did: start over
+                // with less, well below the steps it allowed.
                 if self.budget <= 16 {
                     return Err(GpuError::Gpu(format!(
                         "the driver stops the kernel's loops even after {} steps",
                         self.budget
                     )));
                 }
-                self.budget /= 2;
+                let allowed = i32::try_from(steps).unwrap_or(i32::MAX);
+                self.budget = (self.budget / 2).min(allowed / 4 * 3).max(16);
                 p.budget = self.budget;
                 p.round = 0;
                 if let Some(bytes) = reset {

@@ -91,6 +91,8 @@ fn header(l: &StackLimits) -> String {
         ("INHERIT", INHERIT),
         ("NO_ACCEL", NO_ACCEL),
         ("NO_INDEX", u32::MAX),
+        // BVH actions per evaluator step of an accelerated union.
+        ("WALK_ACTIONS", 8),
         ("FLAG_EXACT", flag::EXACT),
         ("MESH_STACK", MESH_STACK),
         ("PRIM_LAST", op::primitives().len() as u32 + 1),
@@ -196,8 +198,8 @@ mod tests {
         let d = instantiate(EVAL, false);
         let m = instantiate(EVAL, true);
         let marked = |s: &str| s.lines().any(|l| l.ends_with("//@m") || l.ends_with("//@d"));
-        assert!(d.contains("fn eval_run_d(") && !d.contains("g_mat") && !d.contains("_s(") && !marked(&d));
-        assert!(m.contains("fn eval_run_m(") && m.contains("g_mat") && m.contains("blend_save_s(") && !marked(&m));
+        assert!(d.contains("fn eval_step_d(") && !d.contains("g_mat") && !d.contains("_s(") && !marked(&d));
+        assert!(m.contains("fn eval_step_m(") && m.contains("g_mat") && m.contains("blend_save_s(") && !marked(&m));
         let ends = |tag: &str| EVAL.lines().filter(|l| l.trim_end().ends_with(tag)).count();
         assert_eq!(d.lines().count() + ends("//@m"), m.lines().count() + ends("//@d"));
     }
@@ -252,6 +254,8 @@ mod tests {
             assert_eq!(RENDER.matches(f).count(), 1, "{f}");
         }
         assert!(!EVAL.contains("eval_run_d(") && !EVAL.contains("eval_run_m(") && !SCENE.contains("eval_"));
+        // One step function per variant, called from its run loop only.
+        assert_eq!(EVAL.matches("eval_step_V(").count(), 2);
     }
 
     #[test]
