@@ -72,6 +72,9 @@ pub enum AccelKind {
     Bvh,
     /// KD-tree over the children's boxes.
     Kdtree,
+    /// No union structure: the scene's program pruned per cell of a grid
+    /// (`field::cells`).
+    Cells,
 }
 
 impl std::fmt::Display for AccelKind {
@@ -80,6 +83,7 @@ impl std::fmt::Display for AccelKind {
             AccelKind::Naive => "naive",
             AccelKind::Bvh => "bvh",
             AccelKind::Kdtree => "kdtree",
+            AccelKind::Cells => "cells",
         })
     }
 }
@@ -137,7 +141,7 @@ impl Accels {
     /// True unless the kind is naive (no structure is queried).
     #[inline]
     pub fn is_active(&self) -> bool {
-        self.kind != AccelKind::Naive
+        matches!(self.kind, AccelKind::Bvh | AccelKind::Kdtree)
     }
 
     /// No structure yet: [`Accels::add_union`] adds one per union.
@@ -193,7 +197,7 @@ impl Accels {
         c: &mut Counters,
         g: &mut G,
     ) {
-        if accel == NONE || self.kind == AccelKind::Naive {
+        if accel == NONE || !self.is_active() {
             return naive::query(kids, count, c, g);
         }
         let u = &self.unions[accel as usize];

@@ -3,7 +3,7 @@
 
 use super::AccelKind;
 use crate::accel::{Blender, Counters, Gather, Nearest};
-use crate::compile::{CompileLimits, INHERIT};
+use crate::compile::CompileLimits;
 use crate::field::CompiledSdf;
 use crate::material::Material;
 use crate::op;

@@ -4,6 +4,7 @@
 //! its children's spans, at most [`MAX_REENTRY`] deep (deeper unions run
 //! their children in line, with the same result).
 
+use super::cells::Lookup;
 use super::CompiledSdf;
 use crate::accel::{Blender, Children, Counters, Gather, Nearest, Sample};
 use crate::compile::program::{self, kind, Instr, Outline, Program};
@@ -97,12 +98,34 @@ impl CompiledSdf {
     /// Distance at `p`.
     #[inline]
     pub fn distance(&self, p: Vec3, c: &mut Counters) -> f32 {
-        self.run::<()>(&self.program, p, c).0
+        match &self.cells {
+            Some(cells) => self.cell_run::<()>(cells, p, c).0,
+            None => self.run::<()>(&self.program, p, c).0,
+        }
     }
 
     /// Distance and blended material at `p`.
     pub fn surface(&self, p: Vec3, c: &mut Counters) -> (f32, Material) {
-        self.run::<Material>(&self.program, p, c)
+        match &self.cells {
+            Some(cells) => self.cell_run::<Material>(cells, p, c),
+            None => self.run::<Material>(&self.program, p, c),
+        }
+    }
+
+    /// The tracer's query at `p` along `dir`: `(d, 0)` with d the distance,
+    /// or in a cell no surface enters `(b, s)` with b a lower bound of the
+    /// distance and s the distance along `dir` to the cell's exit (a step
+    /// the tracer may take: nothing in the cell can be hit).
+    #[inline]
+    pub fn march_distance(&self, p: Vec3, dir: Vec3, c: &mut Counters) -> (f32, f32) {
+        let Some(cells) = &self.cells else {
+            return (self.run::<()>(&self.program, p, c).0, 0.0);
+        };
+        match cells.lookup(p) {
+            Lookup::Empty(b, cell, _) if cells.empty_steps && b > 0.0 => (b, exit(&cell, p, dir)),
+            Lookup::Program(code) | Lookup::Empty(_, _, code) => (self.run_code::<()>(code, p, c).0, 0.0),
+            Lookup::Outside => (self.run::<()>(&self.program, p, c).0, 0.0),
+        }
     }
 
     /// Distance of node `i`'s subtree alone at `p` (its own program, emitted
@@ -112,16 +135,25 @@ impl CompiledSdf {
         self.run::<()>(&prog, p, c).0
     }
 
-    /// Runs `prog` (the scene's program or a cell's) at `p`.
+    /// Runs `prog` (the scene's program) at `p`.
     #[inline]
     pub fn run<S: Eval>(&self, prog: &Program, p: Vec3, c: &mut Counters) -> (f32, S) {
-        S::with_stacks(|st| self.run_with(prog, p, st, c, &mut ()))
+        S::with_stacks(|st| self.run_with(&prog.code, &prog.spans, p, st, c, &mut ()))
     }
 
-    /// Runs `prog` at `p` on the stacks `st`, with `trace` watching.
+    /// Runs a program with no spans (a cell's) at `p`.
+    #[inline]
+    pub fn run_code<S: Eval>(&self, code: &[Instr], p: Vec3, c: &mut Counters) -> (f32, S) {
+        S::with_stacks(|st| self.run_with(code, &[], p, st, c, &mut ()))
+    }
+
+    /// Runs the program `code` (with its `spans`) at `p` on the stacks `st`,
+    /// with `trace` watching.
+    #[allow(clippy::too_many_arguments)]
     pub fn run_with<S: Sample, T: Trace>(
         &self,
-        prog: &Program,
+        code: &[Instr],
+        spans: &[u32],
         p: Vec3,
         st: &mut Stacks<S>,
         c: &mut Counters,
@@ -131,7 +163,8 @@ impl CompiledSdf {
         st.pts.clear();
         st.blends.clear();
         st.reps.clear();
-        self.exec(prog, 0, prog.code.len() as u32, p, st, c, trace, 0);
+        let prog = Code { code, spans };
+        self.exec(prog, 0, code.len() as u32, p, st, c, trace, 0);
         st.vals.pop().unwrap_or((f32::INFINITY, S::leaf(&self.materials, 0)))
     }
 
@@ -140,7 +173,7 @@ impl CompiledSdf {
     #[allow(clippy::too_many_arguments)]
     fn exec<S: Sample, T: Trace>(
         &self,
-        prog: &Program,
+        prog: Code<'_>,
         start: u32,
         end: u32,
         p: Vec3,
@@ -149,7 +182,7 @@ impl CompiledSdf {
         trace: &mut T,
         reentry: u32,
     ) {
-        let code = &prog.code[..];
+        let code = prog.code;
         let mut p = p;
         let mut pc = start;
         while pc < end {
@@ -318,12 +351,16 @@ impl CompiledSdf {
         let n = &self.nodes[ins.node as usize];
         let s = ins.arg() as usize;
         let spans = &self.program.spans[s..s + 2 + 2 * n.count as usize];
+        let prog = Code {
+            code: &self.program.code,
+            spans: &self.program.spans,
+        };
         S::with_stacks(|st| {
             st.vals.clear();
             let mut none = ();
             let kids = SpanChildren {
                 sdf: self,
-                prog: &self.program,
+                prog,
                 node: n,
                 spans: &spans[2..],
                 p,
@@ -334,6 +371,28 @@ impl CompiledSdf {
             self.accels.query(n.accel, &kids, n.count, p, far, c, g);
         });
     }
+}
+
+/// The distance along `dir` from `p`, inside `cell`, to just past the
+/// cell's boundary (a nudge of 1e-4 of its size lands in the next cell).
+#[inline]
+fn exit(cell: &Aabb, p: Vec3, dir: Vec3) -> f32 {
+    let mut t = f32::INFINITY;
+    for a in 0..3 {
+        if dir[a] > 0.0 {
+            t = t.min((cell.max[a] - p[a]) / dir[a]);
+        } else if dir[a] < 0.0 {
+            t = t.min((cell.min[a] - p[a]) / dir[a]);
+        }
+    }
+    t.max(0.0) + 1e-4 * (cell.max - cell.min).min_element()
+}
+
+/// A program's instructions and spans.
+#[derive(Clone, Copy)]
+struct Code<'a> {
+    code: &'a [Instr],
+    spans: &'a [u32],
 }
 
 /// The point `node` (transform, elongate, mirror, twist, bend) gives its child.
@@ -400,7 +459,7 @@ fn raise(child: &Node, p: Vec3, d: f32) -> f32 {
 /// see them: each child is its span of the program.
 struct SpanChildren<'a, 's, 't, S, T> {
     sdf: &'a CompiledSdf,
-    prog: &'a Program,
+    prog: Code<'a>,
     node: &'a Node,
     spans: &'a [u32],
     p: Vec3,

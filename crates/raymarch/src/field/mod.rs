@@ -6,12 +6,16 @@
 //! children's boxes, and evaluates the tree, asking the structures which
 //! children to visit.
 
+pub mod cells;
 mod eval;
+#[cfg(test)]
+mod tests;
 
 pub use eval::{Eval, Stacks, Trace, MAX_REENTRY};
 
 use crate::accel::{self, AccelKind, Accels, MIN_CHILDREN};
 use crate::compile::program::{self, Outline, Program};
+use cells::Cells;
 use crate::compile::{CompileError, CompileLimits, CompiledTree, NO_ACCEL};
 use crate::material::Material;
 use crate::op;
@@ -31,6 +35,8 @@ pub struct CompiledSdf {
     pub accels: Accels,
     /// The tree as one flat program (every node, in postorder).
     pub program: Program,
+    /// The program pruned per cell of space ([`AccelKind::Cells`]).
+    pub cells: Option<Box<Cells>>,
 }
 
 impl Deref for CompiledSdf {
@@ -75,15 +81,42 @@ impl CompiledSdf {
             tree,
             accels: Accels::new(kind),
             program,
+            cells: None,
         };
         out.build_accels(kind);
         out
+    }
+
+    /// Poses every animated node at time `t` (seconds) and, with cells,
+    /// prunes them again for the new pose.
+    pub fn set_time(&mut self, t: f32) {
+        self.tree.set_time(t);
+        if self.cells.is_some() && self.tree.is_animated() {
+            self.build_cells();
+        }
+    }
+
+    /// (Re)builds the cells ([`AccelKind::Cells`]) with [`cells::LEVELS`] levels.
+    pub fn build_cells(&mut self) {
+        let empty_steps = self.cells.as_ref().is_none_or(|c| c.empty_steps);
+        let mut cells = Cells::build(self, cells::LEVELS);
+        cells.empty_steps = empty_steps;
+        self.cells = Some(Box::new(cells));
     }
 
     /// (Re)builds the accelerators of every union and smooth union with more
     /// than [`MIN_CHILDREN`] children with `kind`.
     pub fn build_accels(&mut self, kind: AccelKind) {
         let mut accels = Accels::new(kind);
+        self.cells = None;
+        if kind == AccelKind::Cells {
+            self.accels = accels;
+            for n in &mut self.tree.nodes {
+                n.accel = NO_ACCEL;
+            }
+            self.build_cells();
+            return;
+        }
         let tree = &mut self.tree;
         for i in 0..tree.nodes.len() {
             let n = tree.nodes[i];

@@ -146,8 +146,19 @@ impl<'a> Marcher<'a> {
         let mut omega = self.omega;
         let mut steps = 0;
         while steps < self.max_steps {
-            let d = self.sdf.distance(ray.at(t), c) * self.step_scale;
+            let (d, skip) = self.sdf.march_distance(ray.at(t), ray.dir, c);
+            let d = d * self.step_scale;
             steps += 1;
+            if skip > 0.0 {
+                // A cell no surface enters: leave it (or step by its bound).
+                if t > t_end {
+                    break;
+                }
+                let s = skip.max(d);
+                (t_prev, d_prev) = (t, s);
+                t += s;
+                continue;
+            }
             // Over-relaxed step overshot: the unbounding spheres no longer
             // overlap. Go back to the last safe step and continue unrelaxed.
             if omega > 1.0 && steps > 1 && d.abs() + d_prev < t - t_prev {

@@ -1,0 +1,565 @@
+//! Cells: the scene's program pruned per region of space (Barbier, Sanchez
+//! et al., "Lipschitz Pruning: Hierarchical Simplification of
+//! Primitive-Based SDFs", Eurographics 2025; Keeter's interval tape
+//! simplification, MPR 2020, is the other reference).
+//!
+//! A hierarchical grid covers the box of the scene's finite children: 4³
+//! cells, each refined 4× per axis where surface can be, down to
+//! `4^levels` per axis. For each cell, the parent's program runs at the
+//! cell's centre `c`, recording every node's value; a child of a union,
+//! smooth union, intersection or subtraction is dropped where it cannot win
+//! or blend anywhere in the cell, |x − c| ≤ R (R the half-diagonal), because
+//! its value stays within `L·R` of its value at `c` (L its Lipschitz bound),
+//! plus a margin for f32 rounding. What is kept computes the full program's
+//! value, bit for bit, everywhere in the cell. A cell no surface can enter
+//! (|f(c)| > L·R) keeps no program, only a lower bound of |f| with f's sign.
+//!
+//! Repetitions, twists and bends are kept as whole units (nothing inside
+//! them is pruned); transforms, elongations, mirrors, rounds and onions are
+//! looked through, with R mapped into their child's frame. Outside the grid
+//! the full program runs.
+
+use super::{CompiledSdf, Trace};
+use crate::accel::Counters;
+use crate::compile::program::{self, kind, Depths, Instr, Item, Marks, Outline, NONE};
+use crate::compile::CompiledTree;
+use crate::geom::Aabb;
+use crate::op;
+use crate::sdf::Blend;
+use glam::{UVec3, Vec3};
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// A cell with no surface: `value` is `f32::to_bits` of a lower bound of |f|
+/// in the cell, with f's sign, which the tracer steps by (or it skips to the
+/// cell's exit); `tag >> 2` is the program exact queries run there (normals,
+/// AO: the parent cell's program, or the full program at level 0).
+pub const EMPTY: u32 = 0;
+/// A cell with a program: `value` indexes [`Cells::programs`].
+pub const PROGRAM: u32 = 1;
+/// A refined cell: `value` is the first entry of its block of 64.
+pub const SPLIT: u32 = 2;
+/// The low bits of [`CellEntry::tag`] that hold the kind.
+pub const TAG_KIND: u32 = 3;
+
+/// Default number of levels: 4³ refined to 64³.
+pub const LEVELS: u32 = 3;
+
+/// Most entries the grid may hold (its memory stays under 32 MiB).
+pub const MAX_ENTRIES: usize = 4 << 20;
+
+/// Relative margin for f32 rounding in the pruning tests.
+const MARGIN: f32 = 1e-4;
+
+/// One cell of the grid: a tag ([`EMPTY`], [`PROGRAM`], [`SPLIT`]) and its
+/// value. 8 bytes; the GPU reads the same records.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct CellEntry {
+    /// What the cell holds.
+    pub tag: u32,
+    /// Its bound, program or block.
+    pub value: u32,
+}
+
+/// The pruned programs of a scene, per cell of a hierarchical grid.
+#[derive(Clone, Debug, Default)]
+pub struct Cells {
+    /// The grid's minimum corner.
+    pub origin: Vec3,
+    /// The grid's extent.
+    pub size: Vec3,
+    /// Levels: the finest grid has `4^levels` cells per axis.
+    pub levels: u32,
+    /// Blocks of 64 entries (4×4×4, x fastest, then y, then z); block 0 is level 0.
+    pub entries: Vec<CellEntry>,
+    /// Every cell program, concatenated (identical programs are stored once).
+    pub code: Vec<Instr>,
+    /// `(start, len)` of each program in [`Cells::code`].
+    pub programs: Vec<[u32; 2]>,
+    /// The largest stack depths of any cell program.
+    pub depths: Depths,
+    /// Whether an empty cell answers with its bound (true) or runs the full
+    /// program (false: the image is then byte-identical to the naive one).
+    pub empty_steps: bool,
+    /// What the build did.
+    pub stats: CellStats,
+}
+
+/// Figures of one build.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct CellStats {
+    /// Wall time of the build, seconds.
+    pub seconds: f64,
+    /// Leaf cells with a program.
+    pub program_cells: u64,
+    /// Leaf cells with no surface.
+    pub empty_cells: u64,
+    /// Distinct programs.
+    pub programs: u64,
+    /// Mean leaf instructions (primitive evaluations) of a program cell.
+    pub mean_leaves: f64,
+    /// Leaves of the full program.
+    pub full_leaves: u64,
+    /// Bytes of the grid, the programs and their table.
+    pub bytes: u64,
+}
+
+/// What a point's cell holds.
+pub enum Lookup<'a> {
+    /// Outside the grid: run the full program.
+    Outside,
+    /// A cell with no surface: a lower bound of |f| with f's sign, the
+    /// cell's box, and the program exact queries run in it.
+    Empty(f32, Aabb, &'a [Instr]),
+    /// The cell's program.
+    Program(&'a [Instr]),
+}
+
+impl Cells {
+    /// The cell of `p`.
+    #[inline]
+    pub fn lookup(&self, p: Vec3) -> Lookup<'_> {
+        let n = 1u32 << (2 * self.levels);
+        let f = (p - self.origin) / self.size * n as f32;
+        if !(f.min_element() >= 0.0 && f.max_element() < n as f32) {
+            return Lookup::Outside;
+        }
+        let u = UVec3::new(f.x as u32, f.y as u32, f.z as u32).min(UVec3::splat(n - 1));
+        let mut block = 0usize;
+        for l in 0..self.levels {
+            let s = 2 * (self.levels - 1 - l);
+            let i = ((u.x >> s) & 3) + 4 * ((u.y >> s) & 3) + 16 * ((u.z >> s) & 3);
+            let e = self.entries[block + i as usize];
+            match e.tag & TAG_KIND {
+                SPLIT => block = e.value as usize,
+                EMPTY => {
+                    let cell = self.size / (1u32 << (2 * (l + 1))) as f32;
+                    let min = self.origin + (u >> s).as_vec3() * cell;
+                    let b = Aabb::new(min, min + cell);
+                    return Lookup::Empty(f32::from_bits(e.value), b, self.program(e.tag >> 2));
+                }
+                _ => return Lookup::Program(self.program(e.value)),
+            }
+        }
+        Lookup::Outside
+    }
+
+    /// Program `i`'s instructions.
+    #[inline]
+    pub fn program(&self, i: u32) -> &[Instr] {
+        let [a, len] = self.programs[i as usize];
+        &self.code[a as usize..(a + len) as usize]
+    }
+
+    /// Builds the cells of `sdf` with `levels` levels (1 to 5).
+    pub fn build(sdf: &CompiledSdf, levels: u32) -> Cells {
+        let start = std::time::Instant::now();
+        let levels = levels.clamp(1, 5);
+        let tree = &sdf.tree;
+        let Some(bounds) = finite_box(tree) else {
+            return Cells {
+                levels: 0,
+                ..Cells::default()
+            };
+        };
+        // Cubic cells are not needed; a little growth keeps the surface off
+        // the grid's faces.
+        let grow = (bounds.max - bounds.min).max_element() * 1e-3 + 1e-4;
+        let (origin, size) = (bounds.min - grow, bounds.max - bounds.min + Vec3::splat(2.0 * grow));
+        let outline = Outline::full(tree);
+        let mut marks = Marks::default();
+        let prog = program::emit(tree, &outline, false, Some(&mut marks));
+        let full_leaves = leaves(&prog.code) as u64;
+        let root = Part {
+            outline,
+            code: prog.code,
+            marks,
+        };
+        let ctx = Ctx {
+            sdf,
+            lip: tree.lipschitz().max(1e-6),
+            scale: size.length(),
+            levels,
+        };
+        // Level 0 in parallel: one task per cell.
+        let tops: Vec<Built> = (0..64u32)
+            .into_par_iter()
+            .map(|i| {
+                let cell = ctx.child_box(origin, size, i);
+                ctx.build_cell(&root, cell, 0)
+            })
+            .collect();
+        let mut out = Cells {
+            origin,
+            size,
+            levels,
+            entries: vec![CellEntry::default(); 64],
+            empty_steps: true,
+            ..Cells::default()
+        };
+        let mut dedup: HashMap<Vec<Instr>, u32> = HashMap::new();
+        let mut intern = |code: Vec<Instr>, depths: Depths, out: &mut Cells| {
+            out.depths = max_depths(out.depths, depths);
+            let n = dedup.len() as u32;
+            *dedup.entry(code).or_insert(n)
+        };
+        let full_id = intern(root.code.clone(), prog.depths, &mut out);
+        let mut leaves_sum = 0u64;
+        let mut pending: Vec<(usize, Built, u32)> = tops.into_iter().enumerate().map(|(i, b)| (i, b, full_id)).collect();
+        while let Some((at, b, parent)) = pending.pop() {
+            out.entries[at] = match b {
+                Built::Empty(bound) => {
+                    out.stats.empty_cells += 1;
+                    CellEntry {
+                        tag: EMPTY | parent << 2,
+                        value: bound.to_bits(),
+                    }
+                }
+                Built::Program(code, depths) => {
+                    out.stats.program_cells += 1;
+                    leaves_sum += leaves(&code) as u64;
+                    let id = intern(code, depths, &mut out);
+                    CellEntry { tag: PROGRAM, value: id }
+                }
+                Built::Split(code, depths, kids) => {
+                    let id = intern(code, depths, &mut out);
+                    let first = out.entries.len();
+                    out.entries.resize(first + 64, CellEntry::default());
+                    pending.extend(kids.into_iter().enumerate().map(|(i, k)| (first + i, k, id)));
+                    CellEntry {
+                        tag: SPLIT,
+                        value: first as u32,
+                    }
+                }
+            };
+        }
+        let mut progs: Vec<(Vec<Instr>, u32)> = dedup.into_iter().collect();
+        progs.sort_by_key(|p| p.1);
+        for (code, _) in progs {
+            out.programs.push([out.code.len() as u32, code.len() as u32]);
+            out.code.extend(code);
+        }
+        out.stats.programs = out.programs.len() as u64;
+        out.stats.full_leaves = full_leaves;
+        out.stats.mean_leaves = leaves_sum as f64 / out.stats.program_cells.max(1) as f64;
+        out.stats.bytes = (out.entries.len() * 8 + out.code.len() * 8 + out.programs.len() * 8) as u64;
+        out.stats.seconds = start.elapsed().as_secs_f64();
+        out
+    }
+}
+
+/// The box of the scene's finite children: the root's box, or for a root
+/// union holding unbounded children (a ground plane), the box of the others.
+fn finite_box(tree: &CompiledTree) -> Option<Aabb> {
+    let b = tree.bounds();
+    if b.is_finite() {
+        return Some(b);
+    }
+    let n = tree.root_node();
+    if !matches!(n.op, op::UNION | op::SMOOTH_UNION) {
+        return None;
+    }
+    let mut out: Option<Aabb> = None;
+    for &c in tree.children(n) {
+        let cb = tree.nodes[c as usize].bounds();
+        if cb.is_finite() {
+            out = Some(match out {
+                Some(o) => o.union(cb),
+                None => cb,
+            });
+        }
+    }
+    out
+}
+
+fn leaves(code: &[Instr]) -> usize {
+    code.iter().filter(|i| i.kind() == kind::LEAF).count()
+}
+
+fn max_depths(a: Depths, b: Depths) -> Depths {
+    Depths {
+        values: a.values.max(b.values),
+        points: a.points.max(b.points),
+        blends: a.blends.max(b.blends),
+        repeats: a.repeats.max(b.repeats),
+    }
+}
+
+/// A cell's pruned tree, its program and where each item's value ends.
+struct Part {
+    outline: Outline,
+    code: Vec<Instr>,
+    marks: Marks,
+}
+
+enum Built {
+    Empty(f32),
+    Program(Vec<Instr>, Depths),
+    /// A refined cell: its own program (what its empty children run for
+    /// exact queries) and its children.
+    Split(Vec<Instr>, Depths, Vec<Built>),
+}
+
+struct Ctx<'a> {
+    sdf: &'a CompiledSdf,
+    lip: f32,
+    scale: f32,
+    levels: u32,
+}
+
+/// Records item values at the marks of a program.
+struct Recorder<'a> {
+    marks: &'a [(u32, u32)],
+    at: usize,
+    vals: &'a mut [f32],
+}
+
+impl Trace for Recorder<'_> {
+    #[inline]
+    fn after(&mut self, pc: u32, top: f32) {
+        while self.at < self.marks.len() && self.marks[self.at].0 == pc {
+            self.vals[self.marks[self.at].1 as usize] = top;
+            self.at += 1;
+        }
+    }
+}
+
+impl Ctx<'_> {
+    /// Child `i` (x fastest) of the 4×4×4 split of the box `(origin, size)`.
+    fn child_box(&self, origin: Vec3, size: Vec3, i: u32) -> (Vec3, Vec3) {
+        let s = size / 4.0;
+        let ix = Vec3::new((i & 3) as f32, ((i >> 2) & 3) as f32, (i >> 4) as f32);
+        (origin + ix * s, s)
+    }
+
+    fn build_cell(&self, parent: &Part, (origin, size): (Vec3, Vec3), level: u32) -> Built {
+        let centre = origin + 0.5 * size;
+        let r = 0.5 * size.length();
+        let mut vals = vec![f32::NAN; parent.outline.items.len()];
+        let mut rec = Recorder {
+            marks: &parent.marks.at,
+            at: 0,
+            vals: &mut vals,
+        };
+        let mut st = super::Stacks::<()>::default();
+        let (v, ()) = self
+            .sdf
+            .run_with(&parent.code, &[], centre, &mut st, &mut Counters::default(), &mut rec);
+        let reach = self.lip * r;
+        let margin = MARGIN * (v.abs() + reach) + 1e-6 * self.scale;
+        if v.abs() > reach + margin {
+            let b = v.abs() - reach - margin;
+            return Built::Empty(if v > 0.0 { b } else { -b });
+        }
+        let outline = collapse(self.sdf, &prune(self.sdf, &parent.outline, &vals, r, self.scale));
+        let mut marks = Marks::default();
+        let p = program::emit(&self.sdf.tree, &outline, false, Some(&mut marks));
+        let n_leaves = leaves(&p.code);
+        if level + 1 >= self.levels || n_leaves <= 1 {
+            return Built::Program(p.code, p.depths);
+        }
+        let part = Part {
+            outline,
+            code: p.code,
+            marks,
+        };
+        let kids = (0..64)
+            .map(|i| self.build_cell(&part, self.child_box(origin, size, i), level + 1))
+            .collect();
+        Built::Split(part.code, p.depths, kids)
+    }
+}
+
+/// The Lipschitz bound of an item's value as its parent sees it (a raised
+/// value is also 1-Lipschitz in its box distance).
+fn lip_of(sdf: &CompiledSdf, it: &Item) -> f32 {
+    let l = sdf.nodes[it.node as usize].lipschitz;
+    if it.raise != NONE {
+        l.max(1.0)
+    } else {
+        l
+    }
+}
+
+/// The radius a child of `node` sees for a ball of radius `r` around the
+/// node's point, or `None` when the node is pruned as a whole unit.
+fn child_radius(sdf: &CompiledSdf, node: u32, r: f32) -> Option<f32> {
+    let n = &sdf.nodes[node as usize];
+    match n.op {
+        op::TRANSFORM => {
+            let k = &n.params;
+            let s = k[7].abs().min(k[8].abs()).min(k[9].abs());
+            (s > 0.0).then(|| r / s)
+        }
+        op::TWIST | op::BEND | op::REPEAT => None,
+        _ => Some(r),
+    }
+}
+
+/// The children of `outline` that can change their parent's value in the
+/// ball of radius `r` around the centre whose values are `vals`.
+fn prune(sdf: &CompiledSdf, outline: &Outline, vals: &[f32], r: f32, scale: f32) -> Outline {
+    let mut out = Outline::default();
+    out.items.push(Item { ..outline.items[0] });
+    // (old item, new item, radius in its frame; None: copy whole)
+    let mut queue: Vec<(u32, u32, Option<f32>)> = vec![(0, 0, Some(r))];
+    let mut keep: Vec<u32> = Vec::new();
+    let mut head = 0;
+    while head < queue.len() {
+        let (old, new, rad) = queue[head];
+        head += 1;
+        let it = outline.items[old as usize];
+        let kids = outline.children(old);
+        keep.clear();
+        let n = &sdf.nodes[it.node as usize];
+        match rad {
+            Some(rad) if program::prunable(n.op) && kids.len() > 1 => {
+                kept(sdf, outline, n.op, &n.params, kids, vals, rad, scale, &mut keep)
+            }
+            _ => keep.extend_from_slice(kids),
+        }
+        let child_rad = rad.and_then(|rad| child_radius(sdf, it.node, rad));
+        let first = out.kids.len() as u32;
+        for &c in &keep {
+            let id = out.items.len() as u32;
+            out.kids.push(id);
+            out.items.push(outline.items[c as usize]);
+            queue.push((c, id, child_rad));
+        }
+        let ni = &mut out.items[new as usize];
+        ni.first = first;
+        ni.count = keep.len() as u32;
+    }
+    out
+}
+
+/// The children of an operator that can change its value in the cell.
+#[allow(clippy::too_many_arguments)]
+fn kept(
+    sdf: &CompiledSdf,
+    outline: &Outline,
+    code: u32,
+    k: &[f32; 12],
+    kids: &[u32],
+    vals: &[f32],
+    r: f32,
+    scale: f32,
+    keep: &mut Vec<u32>,
+) {
+    // The child's value at the centre (negated for a cutter) and how far it
+    // can move in the cell, margin included.
+    let span = |j: usize| {
+        let c = kids[j];
+        let it = &outline.items[c as usize];
+        let v = vals[c as usize];
+        let v = if j > 0 && matches!(code, op::SUBTRACT | op::SMOOTH_SUBTRACT) {
+            -v
+        } else {
+            v
+        };
+        let e = lip_of(sdf, it) * r;
+        (v, e + MARGIN * (v.abs() + e) + 1e-6 * scale)
+    };
+    if kids.iter().any(|&c| !vals[c as usize].is_finite()) {
+        keep.extend_from_slice(kids);
+        return;
+    }
+    let reach = match code {
+        op::SMOOTH_UNION | op::SMOOTH_INTERSECT | op::SMOOTH_SUBTRACT => Blend::from_code(k[1]).support() * k[0],
+        _ => 0.0,
+    };
+    match code {
+        op::UNION | op::SMOOTH_UNION => {
+            let hi = (0..kids.len()).map(|j| span(j)).map(|(v, e)| v + e).fold(f32::INFINITY, f32::min);
+            for j in 0..kids.len() {
+                let (v, e) = span(j);
+                let lo = v - e;
+                let stays = if code == op::UNION { lo <= hi } else { lo < hi + reach };
+                if stays {
+                    keep.push(kids[j]);
+                }
+            }
+        }
+        op::INTERSECT | op::SUBTRACT => {
+            let lo = (0..kids.len()).map(|j| span(j)).map(|(v, e)| v - e).fold(f32::NEG_INFINITY, f32::max);
+            for j in 0..kids.len() {
+                let (v, e) = span(j);
+                if (code == op::SUBTRACT && j == 0) || v + e >= lo {
+                    keep.push(kids[j]);
+                }
+            }
+        }
+        _ => {
+            // Smooth intersection and subtraction fold left: an operand
+            // drops out where it stays below every earlier one by the reach.
+            let mut lo = f32::NEG_INFINITY;
+            for j in 0..kids.len() {
+                let (v, e) = span(j);
+                if j == 0 || v + e >= lo - reach {
+                    keep.push(kids[j]);
+                    lo = lo.max(v - e);
+                }
+            }
+        }
+    }
+}
+
+/// Replaces every union and smooth union left with one child by that child:
+/// the raises along the chain all bound the same value, and the innermost
+/// box lies inside the others, so the innermost raise is the one kept.
+fn collapse(sdf: &CompiledSdf, o: &Outline) -> Outline {
+    let through = |mut i: u32| {
+        let mut raise = o.items[i as usize].raise;
+        loop {
+            let it = &o.items[i as usize];
+            let n = &sdf.nodes[it.node as usize];
+            if !(matches!(n.op, op::UNION | op::SMOOTH_UNION) && it.count == 1) {
+                let mut out = *it;
+                if out.raise == NONE {
+                    out.raise = raise;
+                }
+                return (i, out);
+            }
+            i = o.kids[it.first as usize];
+            let r = o.items[i as usize].raise;
+            if r != NONE {
+                raise = r;
+            }
+        }
+    };
+    let mut out = Outline::default();
+    let (r0, root) = through(0);
+    out.items.push(root);
+    let mut queue = vec![(r0, 0u32)];
+    let mut head = 0;
+    while head < queue.len() {
+        let (old, new) = queue[head];
+        head += 1;
+        let first = out.kids.len() as u32;
+        let kids = o.children(old);
+        for &c in kids {
+            let (oc, item) = through(c);
+            let id = out.items.len() as u32;
+            out.kids.push(id);
+            out.items.push(item);
+            queue.push((oc, id));
+        }
+        let ni = &mut out.items[new as usize];
+        ni.first = first;
+        ni.count = kids.len() as u32;
+    }
+    out
+}
+
+impl CompiledSdf {
+    /// The value at `p` through the cells: the cell's program, or in an
+    /// empty cell the program it keeps for exact queries.
+    #[inline]
+    pub(super) fn cell_run<S: super::Eval>(&self, cells: &Cells, p: Vec3, c: &mut Counters) -> (f32, S) {
+        match cells.lookup(p) {
+            Lookup::Program(code) | Lookup::Empty(_, _, code) => self.run_code::<S>(code, p, c),
+            Lookup::Outside => self.run::<S>(&self.program, p, c),
+        }
+    }
+}

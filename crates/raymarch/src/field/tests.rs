@@ -1,0 +1,238 @@
+//! The cells against the full program: random trees of every operator, the
+//! reference scenes, and animation re-pruning.
+
+use super::cells::{Cells, Lookup};
+use super::CompiledSdf;
+use crate::accel::testing::{config, random_scene, Rng};
+use crate::accel::{AccelKind, Counters};
+use crate::compile::CompileLimits;
+use crate::material::Material;
+use crate::sdf::shape::{Capsule, Shape};
+use crate::sdf::{Blend, Sdf};
+use glam::Vec3;
+use proptest::prelude::*;
+
+/// A random leaf: a primitive under a random transform.
+fn leaf(r: &mut Rng, spread: f32) -> Sdf {
+    let s = match r.below(5) {
+        0 => Sdf::sphere(r.range(0.2, 0.8)),
+        1 => Sdf::cuboid(Vec3::new(r.range(0.1, 0.6), r.range(0.1, 0.6), r.range(0.1, 0.6))),
+        2 => Sdf::torus(r.range(0.3, 0.6), r.range(0.05, 0.2)),
+        3 => Sdf::cylinder(r.range(0.1, 0.4), r.range(0.2, 0.6)),
+        _ => Sdf::Shape(Shape::Capsule(Capsule {
+            a: Vec3::ZERO,
+            b: Vec3::new(r.range(-0.5, 0.5), r.range(-0.5, 0.5), r.range(-0.5, 0.5)),
+            radius: r.range(0.05, 0.3),
+        })),
+    };
+    let s = s.translate(spread * r.in_ball());
+    if r.chance(0.3) {
+        s.rotate(r.rotation())
+    } else if r.chance(0.2) {
+        s.scale(Vec3::splat(r.range(0.5, 2.0)))
+    } else {
+        s
+    }
+}
+
+fn blend(r: &mut Rng) -> Blend {
+    if r.chance(0.5) {
+        Blend::Quadratic
+    } else {
+        Blend::Cubic
+    }
+}
+
+/// Combines a few items with a random operator of every kind the language has.
+fn combine(r: &mut Rng, mut kids: Vec<Sdf>) -> Sdf {
+    let k = r.range(0.02, 0.3);
+    let one = |kids: &mut Vec<Sdf>| kids.pop().unwrap();
+    match r.below(16) {
+        0..=2 => Sdf::Union(kids),
+        3..=5 => Sdf::SmoothUnion {
+            k,
+            blend: blend(r),
+            children: kids,
+        },
+        6 => Sdf::Intersect(kids),
+        7 => Sdf::Subtract(kids),
+        8 => Sdf::Xor(kids),
+        9 => Sdf::SmoothIntersect {
+            k,
+            blend: blend(r),
+            children: kids,
+        },
+        10 => Sdf::SmoothSubtract {
+            k,
+            blend: blend(r),
+            children: kids,
+        },
+        11 => Sdf::Union(kids).round(r.range(0.0, 0.1)).material(1 + r.below(3) as u32),
+        12 => Sdf::Union(kids).onion(r.range(0.02, 0.1)),
+        13 => match r.below(3) {
+            0 => Sdf::Elongate(Vec3::new(r.range(0.0, 0.3), 0.0, r.range(0.0, 0.3)), Box::new(one(&mut kids))),
+            1 => Sdf::Mirror([true, false, r.chance(0.5)], Box::new(one(&mut kids))),
+            _ => Sdf::Union(vec![
+                one(&mut kids),
+                Sdf::Repeat {
+                    spacing: Vec3::new(r.range(1.5, 3.0), 0.0, 0.0),
+                    count: Some([3, 1, 1]),
+                    child: Box::new(Sdf::sphere(r.range(0.2, 0.5)).translate(0.1 * r.in_ball())),
+                }
+                .translate(r.in_ball()),
+            ]),
+        },
+        14 => {
+            if r.chance(0.5) {
+                Sdf::Twist(r.range(-0.5, 0.5), Box::new(one(&mut kids)))
+            } else {
+                Sdf::Bend(r.range(-0.3, 0.3), Box::new(one(&mut kids)))
+            }
+        }
+        _ => Sdf::SmoothUnion {
+            k,
+            blend: blend(r),
+            children: kids,
+        }
+        .translate(0.2 * r.in_ball()),
+    }
+}
+
+/// A random tree of `n` leaves: a balanced-ish binary CSG tree when `chain`
+/// is false, else a left chain (depth about n).
+fn random_tree(seed: u64, n: usize, chain: bool) -> Sdf {
+    let mut r = Rng::new(seed);
+    let spread = 1.0 + (n as f32).cbrt();
+    if chain {
+        let mut acc = leaf(&mut r, spread);
+        for _ in 1..n {
+            let l = leaf(&mut r, spread);
+            acc = if r.chance(0.8) {
+                Sdf::SmoothUnion {
+                    k: r.range(0.02, 0.2),
+                    blend: blend(&mut r),
+                    children: vec![acc, l],
+                }
+            } else {
+                combine(&mut r, vec![acc, l])
+            };
+        }
+        return acc;
+    }
+    let mut pool: Vec<Sdf> = (0..n).map(|_| leaf(&mut r, spread)).collect();
+    while pool.len() > 1 {
+        let take = (2 + r.below(3)).min(pool.len());
+        let at = r.below(pool.len() - take + 1);
+        let kids: Vec<Sdf> = pool.drain(at..at + take).collect();
+        pool.push(combine(&mut r, kids));
+    }
+    pool.pop().unwrap()
+}
+
+fn compile(sdf: &Sdf, kind: AccelKind) -> CompiledSdf {
+    let materials = (0..4)
+        .map(|i| Material {
+            color: Vec3::splat(0.2 * i as f32),
+            ..Material::default()
+        })
+        .collect();
+    CompiledSdf::with(sdf, materials, kind, CompileLimits::default()).unwrap()
+}
+
+/// Every sampled point of the grid: the cell's program gives the full
+/// program's distance and material bit for bit, and an empty cell's bound is
+/// below |f| with f's sign (f itself a bound where twist or bend make it one).
+fn check_cells(naive: &CompiledSdf, cells: &CompiledSdf, seed: u64, points: usize) -> Result<(u64, u64), TestCaseError> {
+    let g: &Cells = cells.cells.as_deref().unwrap();
+    let mut r = Rng::new(seed ^ 0xce11);
+    let (mut cn, mut cc) = (Counters::default(), Counters::default());
+    let (mut in_programs, mut in_empty) = (0, 0);
+    for _ in 0..points {
+        let u = Vec3::new(r.unit(), r.unit(), r.unit());
+        let p = g.origin + u * g.size;
+        let (d, m) = naive.surface(p, &mut cn);
+        let (dc, mc) = cells.surface(p, &mut cc);
+        prop_assert_eq!(d.to_bits(), dc.to_bits(), "at {:?}: full {} vs cells {}", p, d, dc);
+        prop_assert_eq!(m, mc, "material at {:?}", p);
+        match g.lookup(p) {
+            Lookup::Empty(b, cell, _) => {
+                in_empty += 1;
+                prop_assert!(cell.contains(p), "{:?} outside its cell {:?}", p, cell);
+                prop_assert!(b.abs() <= d.abs() && (b > 0.0) == (d > 0.0), "bound {} vs f {} at {:?}", b, d, p);
+            }
+            Lookup::Program(_) => in_programs += 1,
+            Lookup::Outside => {}
+        }
+    }
+    Ok((in_programs, in_empty))
+}
+
+proptest! {
+    #![proptest_config(config(24))]
+
+    #[test]
+    fn pruned_programs_equal_the_full_program(seed in any::<u64>(), n in 2usize..400, chain in any::<bool>()) {
+        let sdf = random_tree(seed, n, chain);
+        let naive = compile(&sdf, AccelKind::Naive);
+        let cells = compile(&sdf, AccelKind::Cells);
+        check_cells(&naive, &cells, seed, 400)?;
+    }
+
+    #[test]
+    fn random_scenes_with_planes_and_repetitions_prune_exactly(seed in any::<u64>(), n in 1usize..300) {
+        let sc = random_scene(seed, n);
+        let with = |k| CompiledSdf::with(&sc.sdf, sc.materials.clone(), k, CompileLimits::default()).unwrap();
+        let (naive, cells) = (with(AccelKind::Naive), with(AccelKind::Cells));
+        check_cells(&naive, &cells, seed, 400)?;
+    }
+}
+
+#[test]
+fn a_deep_chain_prunes_to_a_few_primitives_a_cell() {
+    let sdf = random_tree(7, 300, true);
+    let naive = compile(&sdf, AccelKind::Naive);
+    let cells = compile(&sdf, AccelKind::Cells);
+    let (programs, empty) = check_cells(&naive, &cells, 7, 4000).unwrap();
+    let s = cells.cells.as_ref().unwrap().stats;
+    assert!(programs > 0 && empty > 0, "{programs} program samples, {empty} empty");
+    assert!(
+        s.mean_leaves * 10.0 < s.full_leaves as f64,
+        "mean {} leaves a cell against {} in full",
+        s.mean_leaves,
+        s.full_leaves
+    );
+}
+
+#[test]
+fn thousands_of_nodes_and_depth_a_thousand() {
+    for (seed, n, chain) in [(1, 3000, false), (2, 400, true)] {
+        let sdf = random_tree(seed, n, chain);
+        let naive = compile(&sdf, AccelKind::Naive);
+        let cells = compile(&sdf, AccelKind::Cells);
+        check_cells(&naive, &cells, seed, 2000).unwrap();
+    }
+}
+
+#[test]
+fn animation_prunes_again_every_frame() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/animated.json");
+    let scene = crate::scene::load(std::path::Path::new(path)).unwrap();
+    let mut naive = scene.compile(AccelKind::Naive);
+    let mut cells = scene.compile(AccelKind::Cells);
+    for t in [0.0, 0.7, 1.9, 3.3] {
+        naive.set_time(t);
+        cells.set_time(t);
+        check_cells(&naive, &cells, 11, 2000).unwrap();
+    }
+}
+
+#[test]
+fn every_reference_scene_prunes_exactly() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes");
+    for f in ["showcase.json", "csg.json", "city.json", "blobs.json", "mesh.json"] {
+        let scene = crate::scene::load(&std::path::Path::new(dir).join(f)).unwrap();
+        let naive = scene.compile(AccelKind::Naive);
+        let cells = scene.compile(AccelKind::Cells);
+        check_cells(&naive, &cells, 3, 3000).unwrap_or_else(|e| panic!("{f}: {e}"));
+    }
+}
