@@ -243,9 +243,14 @@ enum BackendArg {
 
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum AccelArg {
+    /// Every child of every union at every step (the baseline)
     Naive,
+    /// A bounding volume hierarchy over each large union's children
     Bvh,
+    /// A KD-tree over each large union's children
     Kdtree,
+    /// The scene's program pruned per cell of a grid (any tree: binary chains, CSG)
+    Cells,
 }
 
 impl From<AccelArg> for AccelKind {
@@ -254,6 +259,7 @@ impl From<AccelArg> for AccelKind {
             AccelArg::Naive => AccelKind::Naive,
             AccelArg::Bvh => AccelKind::Bvh,
             AccelArg::Kdtree => AccelKind::Kdtree,
+            AccelArg::Cells => AccelKind::Cells,
         }
     }
 }

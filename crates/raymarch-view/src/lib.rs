@@ -99,7 +99,7 @@ pub const CONTROLS: &[(&str, &str)] = &[
     ("W A S D", "fly forward, left, back, right (Shift: faster)"),
     ("Q E", "fly down, up"),
     ("R", "reset to the scene's camera"),
-    ("1 2 3", "accelerator: naive, bvh, kdtree (kdtree: CPU only)"),
+    ("1 2 3 4", "accelerator: naive, bvh, kdtree, cells (kdtree: CPU only)"),
     ("L", "soft shadows on/off"),
     ("O", "ambient occlusion on/off"),
     ("H", "step-count heatmap on/off"),

@@ -101,6 +101,7 @@ impl App {
             KeyCode::Digit1 => Some(AccelKind::Naive),
             KeyCode::Digit2 => Some(AccelKind::Bvh),
             KeyCode::Digit3 => Some(AccelKind::Kdtree),
+            KeyCode::Digit4 => Some(AccelKind::Cells),
             _ => None,
         };
         if let Some(a) = accel {

@@ -141,7 +141,7 @@ impl Accels {
     /// True unless the kind is naive (no structure is queried).
     #[inline]
     pub fn is_active(&self) -> bool {
-        matches!(self.kind, AccelKind::Bvh | AccelKind::Kdtree)
+        self.kind != AccelKind::Naive
     }
 
     /// No structure yet: [`Accels::add_union`] adds one per union.
@@ -164,7 +164,7 @@ impl Accels {
         self.always.extend_from_slice(&always);
         let (root, bounds) = if finite.is_empty() {
             (NONE, Aabb::EMPTY)
-        } else if self.kind == AccelKind::Bvh {
+        } else if matches!(self.kind, AccelKind::Bvh | AccelKind::Cells) {
             self.bvh.build(boxes, &finite)
         } else {
             self.kdtree.build(boxes, &finite, reach)
@@ -211,7 +211,8 @@ impl Accels {
         }
         let q = Query { kids, p, far };
         match self.kind {
-            AccelKind::Bvh => self.bvh.query(u, &q, c, g),
+            // Cells keep a BVH over the large unions for points outside the grid.
+            AccelKind::Bvh | AccelKind::Cells => self.bvh.query(u, &q, c, g),
             _ => self.kdtree.query(u, &q, c, g),
         }
     }

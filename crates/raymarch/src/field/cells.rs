@@ -12,7 +12,8 @@
 //! its value stays within `L·R` of its value at `c` (L its Lipschitz bound),
 //! plus a margin for f32 rounding. What is kept computes the full program's
 //! value, bit for bit, everywhere in the cell. A cell no surface can enter
-//! (|f(c)| > L·R) keeps no program, only a lower bound of |f| with f's sign.
+//! (|f(c)| > L·R) also keeps a lower bound of |f| with f's sign, which the
+//! tracer may step by, or skip to the cell's exit ([`Cells::empty_steps`]).
 //!
 //! Repetitions, twists and bends are kept as whole units (nothing inside
 //! them is pruned); transforms, elongations, mirrors, rounds and onions are
@@ -31,9 +32,10 @@ use rayon::prelude::*;
 use std::collections::HashMap;
 
 /// A cell with no surface: `value` is `f32::to_bits` of a lower bound of |f|
-/// in the cell, with f's sign, which the tracer steps by (or it skips to the
-/// cell's exit); `tag >> 2` is the program exact queries run there (normals,
-/// AO: the parent cell's program, or the full program at level 0).
+/// in the cell, with f's sign, which the tracer may step by (or skip to the
+/// cell's exit) when [`Cells::empty_steps`] is on; `tag >> 2` is the cell's
+/// pruned program, which exact queries (normals, AO, shadows) run, and the
+/// tracer too when the steps are off.
 pub const EMPTY: u32 = 0;
 /// A cell with a program: `value` indexes [`Cells::programs`].
 pub const PROGRAM: u32 = 1;
@@ -79,9 +81,21 @@ pub struct Cells {
     pub programs: Vec<[u32; 2]>,
     /// The largest stack depths of any cell program.
     pub depths: Depths,
-    /// Whether an empty cell answers with its bound (true) or runs the full
-    /// program (false: the image is then byte-identical to the naive one).
+    /// Whether an empty cell answers the tracer with its bound (true) or
+    /// runs its program (false, the default: every value is then the full
+    /// program's and the image is byte-identical to the naive one). With the
+    /// bound, the tracer takes other steps, and a ray that passes within the
+    /// footprint of a surface without crossing it may stop elsewhere: on the
+    /// showcase at 320×180 that costs PSNR 36.5 dB against naive.
     pub empty_steps: bool,
+    /// The program of the root's unbounded children alone (a root union
+    /// with a ground plane), for points outside the grid: where its value
+    /// plus [`Cells::outside_reach`] stays below the distance to the grid,
+    /// no finite child can change the value (each is at least its box
+    /// distance away). Empty when the root is not such a union.
+    pub outside: Vec<Instr>,
+    /// The root smooth union's blend reach (0 for a hard union).
+    pub outside_reach: f32,
     /// What the build did.
     pub stats: CellStats,
 }
@@ -168,6 +182,7 @@ impl Cells {
         let grow = (bounds.max - bounds.min).max_element() * 1e-3 + 1e-4;
         let (origin, size) = (bounds.min - grow, bounds.max - bounds.min + Vec3::splat(2.0 * grow));
         let outline = Outline::full(tree);
+        let (outside, outside_reach) = outside_program(sdf, &outline);
         let mut marks = Marks::default();
         let prog = program::emit(tree, &outline, false, Some(&mut marks));
         let full_leaves = leaves(&prog.code) as u64;
@@ -195,7 +210,9 @@ impl Cells {
             size,
             levels,
             entries: vec![CellEntry::default(); 64],
-            empty_steps: true,
+            empty_steps: false,
+            outside,
+            outside_reach,
             ..Cells::default()
         };
         let mut dedup: HashMap<Vec<Instr>, u32> = HashMap::new();
@@ -204,15 +221,15 @@ impl Cells {
             let n = dedup.len() as u32;
             *dedup.entry(code).or_insert(n)
         };
-        let full_id = intern(root.code.clone(), prog.depths, &mut out);
         let mut leaves_sum = 0u64;
-        let mut pending: Vec<(usize, Built, u32)> = tops.into_iter().enumerate().map(|(i, b)| (i, b, full_id)).collect();
-        while let Some((at, b, parent)) = pending.pop() {
+        let mut pending: Vec<(usize, Built)> = tops.into_iter().enumerate().collect();
+        while let Some((at, b)) = pending.pop() {
             out.entries[at] = match b {
-                Built::Empty(bound) => {
+                Built::Empty(bound, code, depths) => {
                     out.stats.empty_cells += 1;
+                    let id = intern(code, depths, &mut out);
                     CellEntry {
-                        tag: EMPTY | parent << 2,
+                        tag: EMPTY | id << 2,
                         value: bound.to_bits(),
                     }
                 }
@@ -220,13 +237,15 @@ impl Cells {
                     out.stats.program_cells += 1;
                     leaves_sum += leaves(&code) as u64;
                     let id = intern(code, depths, &mut out);
-                    CellEntry { tag: PROGRAM, value: id }
+                    CellEntry {
+                        tag: PROGRAM,
+                        value: id,
+                    }
                 }
-                Built::Split(code, depths, kids) => {
-                    let id = intern(code, depths, &mut out);
+                Built::Split(kids) => {
                     let first = out.entries.len();
                     out.entries.resize(first + 64, CellEntry::default());
-                    pending.extend(kids.into_iter().enumerate().map(|(i, k)| (first + i, k, id)));
+                    pending.extend(kids.into_iter().enumerate().map(|(i, k)| (first + i, k)));
                     CellEntry {
                         tag: SPLIT,
                         value: first as u32,
@@ -247,6 +266,34 @@ impl Cells {
         out.stats.seconds = start.elapsed().as_secs_f64();
         out
     }
+}
+
+/// The root union restricted to its unbounded children, and its reach.
+fn outside_program(sdf: &CompiledSdf, full: &Outline) -> (Vec<Instr>, f32) {
+    let root = &sdf.nodes[full.items[0].node as usize];
+    if !matches!(root.op, op::UNION | op::SMOOTH_UNION) {
+        return (Vec::new(), 0.0);
+    }
+    let unbounded: Vec<u32> = full
+        .children(0)
+        .iter()
+        .copied()
+        .filter(|&c| !sdf.nodes[full.items[c as usize].node as usize].bounds().is_finite())
+        .collect();
+    if unbounded.is_empty() || unbounded.len() == full.items[0].count as usize {
+        return (Vec::new(), 0.0);
+    }
+    let mut o = full.clone();
+    o.items[0].first = o.kids.len() as u32;
+    o.items[0].count = unbounded.len() as u32;
+    o.kids.extend(unbounded);
+    let o = collapse(sdf, &o);
+    let reach = if root.op == op::SMOOTH_UNION {
+        Blend::from_code(root.params[1]).support() * root.params[0]
+    } else {
+        0.0
+    };
+    (program::emit(&sdf.tree, &o, false, None).code, reach)
 }
 
 /// The box of the scene's finite children: the root's box, or for a root
@@ -294,11 +341,11 @@ struct Part {
 }
 
 enum Built {
-    Empty(f32),
+    /// No surface: the bound, and the cell's pruned program (exact queries).
+    Empty(f32, Vec<Instr>, Depths),
     Program(Vec<Instr>, Depths),
-    /// A refined cell: its own program (what its empty children run for
-    /// exact queries) and its children.
-    Split(Vec<Instr>, Depths, Vec<Built>),
+    /// A refined cell: its children.
+    Split(Vec<Built>),
 }
 
 struct Ctx<'a> {
@@ -348,11 +395,13 @@ impl Ctx<'_> {
             .run_with(&parent.code, &[], centre, &mut st, &mut Counters::default(), &mut rec);
         let reach = self.lip * r;
         let margin = MARGIN * (v.abs() + reach) + 1e-6 * self.scale;
-        if v.abs() > reach + margin {
-            let b = v.abs() - reach - margin;
-            return Built::Empty(if v > 0.0 { b } else { -b });
-        }
         let outline = collapse(self.sdf, &prune(self.sdf, &parent.outline, &vals, r, self.scale));
+        if v.abs() > reach + margin {
+            // No surface: the bound, and the pruned program for exact queries.
+            let b = v.abs() - reach - margin;
+            let p = program::emit(&self.sdf.tree, &outline, false, None);
+            return Built::Empty(if v > 0.0 { b } else { -b }, p.code, p.depths);
+        }
         let mut marks = Marks::default();
         let p = program::emit(&self.sdf.tree, &outline, false, Some(&mut marks));
         let n_leaves = leaves(&p.code);
@@ -367,7 +416,7 @@ impl Ctx<'_> {
         let kids = (0..64)
             .map(|i| self.build_cell(&part, self.child_box(origin, size, i), level + 1))
             .collect();
-        Built::Split(part.code, p.depths, kids)
+        Built::Split(kids)
     }
 }
 
@@ -471,7 +520,10 @@ fn kept(
     };
     match code {
         op::UNION | op::SMOOTH_UNION => {
-            let hi = (0..kids.len()).map(|j| span(j)).map(|(v, e)| v + e).fold(f32::INFINITY, f32::min);
+            let hi = (0..kids.len())
+                .map(|j| span(j))
+                .map(|(v, e)| v + e)
+                .fold(f32::INFINITY, f32::min);
             for j in 0..kids.len() {
                 let (v, e) = span(j);
                 let lo = v - e;
@@ -482,7 +534,10 @@ fn kept(
             }
         }
         op::INTERSECT | op::SUBTRACT => {
-            let lo = (0..kids.len()).map(|j| span(j)).map(|(v, e)| v - e).fold(f32::NEG_INFINITY, f32::max);
+            let lo = (0..kids.len())
+                .map(|j| span(j))
+                .map(|(v, e)| v - e)
+                .fold(f32::NEG_INFINITY, f32::max);
             for j in 0..kids.len() {
                 let (v, e) = span(j);
                 if (code == op::SUBTRACT && j == 0) || v + e >= lo {
@@ -559,7 +614,22 @@ impl CompiledSdf {
     pub(super) fn cell_run<S: super::Eval>(&self, cells: &Cells, p: Vec3, c: &mut Counters) -> (f32, S) {
         match cells.lookup(p) {
             Lookup::Program(code) | Lookup::Empty(_, _, code) => self.run_code::<S>(code, p, c),
-            Lookup::Outside => self.run::<S>(&self.program, p, c),
+            Lookup::Outside => self.outside_run(cells, p, c),
         }
+    }
+
+    /// The value outside the grid: the unbounded children alone where no
+    /// finite child can reach, else the full program (with its BVH).
+    #[inline]
+    pub(super) fn outside_run<S: super::Eval>(&self, cells: &Cells, p: Vec3, c: &mut Counters) -> (f32, S) {
+        if !cells.outside.is_empty() {
+            let v = self.run_code::<S>(&cells.outside, p, c);
+            let gap = Aabb::new(cells.origin, cells.origin + cells.size).distance(p);
+            let margin = MARGIN * (gap + v.0.abs()) + 1e-6 * cells.size.length();
+            if v.0 + cells.outside_reach < gap - margin {
+                return v;
+            }
+        }
+        self.run::<S>(&self.program, p, c)
     }
 }

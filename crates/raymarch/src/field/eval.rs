@@ -112,19 +112,26 @@ impl CompiledSdf {
         }
     }
 
-    /// The tracer's query at `p` along `dir`: `(d, 0)` with d the distance,
-    /// or in a cell no surface enters `(b, s)` with b a lower bound of the
-    /// distance and s the distance along `dir` to the cell's exit (a step
-    /// the tracer may take: nothing in the cell can be hit).
+    /// The tracer's query at `p` along `dir`: the distance, or in a cell no
+    /// surface enters a lower bound of it and the way out of the cell.
     #[inline]
-    pub fn march_distance(&self, p: Vec3, dir: Vec3, c: &mut Counters) -> (f32, f32) {
+    pub fn march_distance(&self, p: Vec3, dir: Vec3, c: &mut Counters) -> Step {
+        let step = |d| Step {
+            d,
+            exit: 0.0,
+            nudge: 0.0,
+        };
         let Some(cells) = &self.cells else {
-            return (self.run::<()>(&self.program, p, c).0, 0.0);
+            return step(self.run::<()>(&self.program, p, c).0);
         };
         match cells.lookup(p) {
-            Lookup::Empty(b, cell, _) if cells.empty_steps && b > 0.0 => (b, exit(&cell, p, dir)),
-            Lookup::Program(code) | Lookup::Empty(_, _, code) => (self.run_code::<()>(code, p, c).0, 0.0),
-            Lookup::Outside => (self.run::<()>(&self.program, p, c).0, 0.0),
+            Lookup::Empty(b, cell, _) if cells.empty_steps && b > 0.0 => Step {
+                d: b,
+                exit: exit(&cell, p, dir),
+                nudge: 1e-4 * (cell.max - cell.min).min_element(),
+            },
+            Lookup::Program(code) | Lookup::Empty(_, _, code) => step(self.run_code::<()>(code, p, c).0),
+            Lookup::Outside => step(self.outside_run::<()>(cells, p, c).0),
         }
     }
 
@@ -373,8 +380,19 @@ impl CompiledSdf {
     }
 }
 
-/// The distance along `dir` from `p`, inside `cell`, to just past the
-/// cell's boundary (a nudge of 1e-4 of its size lands in the next cell).
+/// What the tracer learns at a point ([`CompiledSdf::march_distance`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Step {
+    /// The distance, or a lower bound of it in an empty cell.
+    pub d: f32,
+    /// In an empty cell, the distance along the ray to the cell's boundary
+    /// (nothing before it can be hit); 0 elsewhere.
+    pub exit: f32,
+    /// How far past the boundary the next sample goes to land in the next cell.
+    pub nudge: f32,
+}
+
+/// The distance along `dir` from `p`, inside `cell`, to the cell's boundary.
 #[inline]
 fn exit(cell: &Aabb, p: Vec3, dir: Vec3) -> f32 {
     let mut t = f32::INFINITY;
@@ -385,7 +403,7 @@ fn exit(cell: &Aabb, p: Vec3, dir: Vec3) -> f32 {
             t = t.min((cell.min[a] - p[a]) / dir[a]);
         }
     }
-    t.max(0.0) + 1e-4 * (cell.max - cell.min).min_element()
+    t.max(0.0)
 }
 
 /// A program's instructions and spans.

@@ -11,15 +11,15 @@ mod eval;
 #[cfg(test)]
 mod tests;
 
-pub use eval::{Eval, Stacks, Trace, MAX_REENTRY};
+pub use eval::{Eval, Stacks, Step, Trace, MAX_REENTRY};
 
 use crate::accel::{self, AccelKind, Accels, MIN_CHILDREN};
 use crate::compile::program::{self, Outline, Program};
-use cells::Cells;
 use crate::compile::{CompileError, CompileLimits, CompiledTree, NO_ACCEL};
 use crate::material::Material;
 use crate::op;
 use crate::sdf::{Blend, Sdf};
+use cells::Cells;
 use std::ops::{Deref, DerefMut};
 
 // The node format's "no accelerator" is the accelerators' "none".
@@ -98,7 +98,7 @@ impl CompiledSdf {
 
     /// (Re)builds the cells ([`AccelKind::Cells`]) with [`cells::LEVELS`] levels.
     pub fn build_cells(&mut self) {
-        let empty_steps = self.cells.as_ref().is_none_or(|c| c.empty_steps);
+        let empty_steps = self.cells.as_ref().is_some_and(|c| c.empty_steps);
         let mut cells = Cells::build(self, cells::LEVELS);
         cells.empty_steps = empty_steps;
         self.cells = Some(Box::new(cells));
@@ -109,14 +109,6 @@ impl CompiledSdf {
     pub fn build_accels(&mut self, kind: AccelKind) {
         let mut accels = Accels::new(kind);
         self.cells = None;
-        if kind == AccelKind::Cells {
-            self.accels = accels;
-            for n in &mut self.tree.nodes {
-                n.accel = NO_ACCEL;
-            }
-            self.build_cells();
-            return;
-        }
         let tree = &mut self.tree;
         for i in 0..tree.nodes.len() {
             let n = tree.nodes[i];
@@ -138,5 +130,8 @@ impl CompiledSdf {
             tree.nodes[i].accel = accels.add_union(&boxes, reach);
         }
         self.accels = accels;
+        if kind == AccelKind::Cells {
+            self.build_cells();
+        }
     }
 }

@@ -67,10 +67,15 @@ fn combine(r: &mut Rng, mut kids: Vec<Sdf>) -> Sdf {
             blend: blend(r),
             children: kids,
         },
-        11 => Sdf::Union(kids).round(r.range(0.0, 0.1)).material(1 + r.below(3) as u32),
+        11 => Sdf::Union(kids)
+            .round(r.range(0.0, 0.1))
+            .material(1 + r.below(3) as u32),
         12 => Sdf::Union(kids).onion(r.range(0.02, 0.1)),
         13 => match r.below(3) {
-            0 => Sdf::Elongate(Vec3::new(r.range(0.0, 0.3), 0.0, r.range(0.0, 0.3)), Box::new(one(&mut kids))),
+            0 => Sdf::Elongate(
+                Vec3::new(r.range(0.0, 0.3), 0.0, r.range(0.0, 0.3)),
+                Box::new(one(&mut kids)),
+            ),
             1 => Sdf::Mirror([true, false, r.chance(0.5)], Box::new(one(&mut kids))),
             _ => Sdf::Union(vec![
                 one(&mut kids),
@@ -142,7 +147,12 @@ fn compile(sdf: &Sdf, kind: AccelKind) -> CompiledSdf {
 /// Every sampled point of the grid: the cell's program gives the full
 /// program's distance and material bit for bit, and an empty cell's bound is
 /// below |f| with f's sign (f itself a bound where twist or bend make it one).
-fn check_cells(naive: &CompiledSdf, cells: &CompiledSdf, seed: u64, points: usize) -> Result<(u64, u64), TestCaseError> {
+fn check_cells(
+    naive: &CompiledSdf,
+    cells: &CompiledSdf,
+    seed: u64,
+    points: usize,
+) -> Result<(u64, u64), TestCaseError> {
     let g: &Cells = cells.cells.as_deref().unwrap();
     let mut r = Rng::new(seed ^ 0xce11);
     let (mut cn, mut cc) = (Counters::default(), Counters::default());
@@ -158,7 +168,13 @@ fn check_cells(naive: &CompiledSdf, cells: &CompiledSdf, seed: u64, points: usiz
             Lookup::Empty(b, cell, _) => {
                 in_empty += 1;
                 prop_assert!(cell.contains(p), "{:?} outside its cell {:?}", p, cell);
-                prop_assert!(b.abs() <= d.abs() && (b > 0.0) == (d > 0.0), "bound {} vs f {} at {:?}", b, d, p);
+                prop_assert!(
+                    b.abs() <= d.abs() && (b > 0.0) == (d > 0.0),
+                    "bound {} vs f {} at {:?}",
+                    b,
+                    d,
+                    p
+                );
             }
             Lookup::Program(_) => in_programs += 1,
             Lookup::Outside => {}

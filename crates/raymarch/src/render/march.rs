@@ -146,18 +146,26 @@ impl<'a> Marcher<'a> {
         let mut omega = self.omega;
         let mut steps = 0;
         while steps < self.max_steps {
-            let (d, skip) = self.sdf.march_distance(ray.at(t), ray.dir, c);
-            let d = d * self.step_scale;
+            let step = self.sdf.march_distance(ray.at(t), ray.dir, c);
+            let mut d = step.d * self.step_scale;
             steps += 1;
-            if skip > 0.0 {
-                // A cell no surface enters: leave it (or step by its bound).
-                if t > t_end {
-                    break;
+            if step.exit > 0.0 || step.nudge > 0.0 {
+                // A cell no surface enters: leave it, or step by its bound
+                // when that goes further, unless the footprint test could
+                // pass somewhere in it (the bound is below the footprint):
+                // then the exact value decides, as without cells.
+                let to = (t + step.exit + step.nudge).max(t + d);
+                if d >= fp.at(to) {
+                    if t > t_end {
+                        break;
+                    }
+                    // The point just before the boundary is outside the
+                    // surface, its value not yet known (NaN).
+                    (t_prev, d_prev) = ((to - 2.0 * step.nudge).max(t), f32::NAN);
+                    t = to;
+                    continue;
                 }
-                let s = skip.max(d);
-                (t_prev, d_prev) = (t, s);
-                t += s;
-                continue;
+                d = self.sdf.distance(ray.at(t), c) * self.step_scale;
             }
             // Over-relaxed step overshot: the unbounding spheres no longer
             // overlap. Go back to the last safe step and continue unrelaxed.
@@ -168,9 +176,16 @@ impl<'a> Marcher<'a> {
             }
             if d < fp.at(t) {
                 let (t, refine) = if self.refine {
-                    // The previous sample, when there is one.
+                    // The previous sample, when there is one; after an empty
+                    // cell, its value is taken now (one more evaluation).
                     let prev = if steps > 1 { (t_prev, d_prev) } else { (t, d) };
-                    self.refine(ray, (t, d), prev, c)
+                    let (prev, extra) = if prev.1.is_nan() && d < 0.0 {
+                        ((prev.0, self.sdf.distance(ray.at(prev.0), c) * self.step_scale), 1)
+                    } else {
+                        (prev, 0)
+                    };
+                    let (t, n) = self.refine(ray, (t, d), prev, c);
+                    (t, n + extra)
                 } else {
                     // The surface is at least d further along the ray: take
                     // that last safe step for free.
