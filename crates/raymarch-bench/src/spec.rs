@@ -32,17 +32,14 @@ pub enum SceneSpec {
 
 /// The name of a generator family as the command line spells it.
 pub fn family_name(f: Family) -> &'static str {
-    match f {
-        Family::Random => "random",
-        Family::City => "city",
-        Family::Blob => "blob",
-    }
+    f.name()
 }
 
 impl std::str::FromStr for SceneSpec {
     type Err = String;
 
-    /// `random:1000`, `city:100:7` (family, count, optional seed), or a file path.
+    /// `random:1000`, `city:100:7`, `chain:500` (family, count, optional seed; any
+    /// [`Family`]), or a file path.
     fn from_str(s: &str) -> Result<SceneSpec, String> {
         if let Some((fam, rest)) = s.split_once(':') {
             if let Ok(family) = fam.parse::<Family>() {
@@ -207,6 +204,18 @@ mod tests {
             "scenes/showcase.json".parse::<SceneSpec>(),
             Ok(SceneSpec::File("scenes/showcase.json".into()))
         );
+        for f in Family::ALL {
+            let spec = format!("{}:30:2", f.name());
+            assert_eq!(
+                spec.parse::<SceneSpec>(),
+                Ok(SceneSpec::Generated {
+                    family: f,
+                    count: 30,
+                    seed: 2
+                })
+            );
+            assert_eq!(spec.parse::<SceneSpec>().unwrap().to_string(), spec);
+        }
         assert!("blob:0".parse::<SceneSpec>().is_err());
         assert!("blob:many".parse::<SceneSpec>().is_err());
         assert!("random:10:x".parse::<SceneSpec>().is_err());

@@ -42,7 +42,9 @@ enum Command {
     /// Generate a scene file with N objects (seeded, reproducible), for the figures
     Gen {
         /// Family: random (spheres and boxes in a fixed volume), city (boxes and cylinders on a grid),
-        /// blob (smooth-unioned spheres)
+        /// blob (smooth-unioned spheres), chain (spheres along a random walk, a left chain of N-1 binary
+        /// smooth unions), forest (trees of trunks and foliage under nested binary smooth unions, on a
+        /// ground), csg (parts made of random binary trees of unions, intersections and subtractions)
         #[arg(long, default_value = "random")]
         family: raymarch::generate::Family,
         /// Number of objects
@@ -133,7 +135,8 @@ impl From<PathArgs> for scene::LoadOptions {
 
 #[derive(clap::Args)]
 struct BenchArgs {
-    /// Scene files, or generated scenes `random:N`, `city:N`, `blob:N` (seed 1; `family:N:SEED` for another).
+    /// Scene files, or generated scenes `random:N`, `city:N`, `blob:N`, `chain:N`, `forest:N`, `csg:N`
+    /// (seed 1; `family:N:SEED` for another; see `raymarch gen --help`).
     /// Default: scenes/*.json, random:10, random:100 and random:1000
     #[arg(long, num_args = 1.., value_name = "SCENE")]
     scenes: Vec<raymarch_bench::SceneSpec>,

@@ -4,6 +4,18 @@
 //! the same parser as any other. The same family, count and seed give the
 //! same bytes on every machine: the generator uses its own small PRNG
 //! (SplitMix64) and formats numbers with a fixed precision.
+//!
+//! `random`, `city` and `blob` are here; the deep families have a file
+//! each: `chain.rs` (a left chain of binary smooth unions), `forest.rs`
+//! (trees of nested binary smooth unions) and `csg.rs` (random binary CSG
+//! trees). `json.rs` writes and drops their deep values without recursion.
+
+mod chain;
+mod csg;
+mod forest;
+mod json;
+#[cfg(test)]
+mod tests;
 
 use serde_json::{json, Value};
 use std::f64::consts::PI;
@@ -18,17 +30,52 @@ pub enum Family {
     City,
     /// A blob of smooth-unioned spheres.
     Blob,
+    /// A molecule: N spheres along a random walk folded into a box, each
+    /// about a radius from the last, joined as a left chain of N − 1 binary
+    /// smooth unions (N − 1 deep).
+    Chain,
+    /// A forest on a square patch: trees of a trunk and boxes and spheres of
+    /// foliage under nested binary smooth unions, joined by a left chain of
+    /// binary unions (about N / 6 trees; 200 primitives nest about 40 deep).
+    Forest,
+    /// CSG parts on a square patch: random binary trees of union, intersect,
+    /// subtract and xor, hard and smooth, over mixed primitives with
+    /// transforms, about 5 primitives a part, the parts joined by a random
+    /// binary tree of unions.
+    Csg,
+}
+
+impl Family {
+    /// Every family, in the order the help lists them.
+    pub const ALL: [Family; 6] = [
+        Family::Random,
+        Family::City,
+        Family::Blob,
+        Family::Chain,
+        Family::Forest,
+        Family::Csg,
+    ];
+
+    /// The family's name, as the command line spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Family::Random => "random",
+            Family::City => "city",
+            Family::Blob => "blob",
+            Family::Chain => "chain",
+            Family::Forest => "forest",
+            Family::Csg => "csg",
+        }
+    }
 }
 
 impl std::str::FromStr for Family {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "random" => Ok(Family::Random),
-            "city" => Ok(Family::City),
-            "blob" => Ok(Family::Blob),
-            _ => Err(format!("unknown family {s:?} (random, city, blob)")),
-        }
+        Family::ALL.into_iter().find(|f| f.name() == s).ok_or_else(|| {
+            let names: Vec<&str> = Family::ALL.iter().map(|f| f.name()).collect();
+            format!("unknown family {s:?} ({})", names.join(", "))
+        })
     }
 }
 
@@ -49,6 +96,34 @@ impl Rng {
     }
     fn range(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.f()
+    }
+    /// Uniform in 0..n (n > 0), by a multiply and a shift (Lemire's method, unbiased enough here).
+    fn below(&mut self, n: usize) -> usize {
+        ((self.next() as u128 * n as u128) >> 64) as usize
+    }
+    /// True with probability `p`.
+    fn chance(&mut self, p: f64) -> bool {
+        self.f() < p
+    }
+    /// A uniformly random unit vector.
+    fn unit(&mut self) -> [f64; 3] {
+        let (z, a) = (self.range(-1.0, 1.0), self.range(0.0, 2.0 * PI));
+        let s = (1.0 - z * z).sqrt();
+        [s * a.cos(), s * a.sin(), z]
+    }
+    /// A random orientation, written as a scene file's `rotate`.
+    fn rotation(&mut self) -> Value {
+        json!({"euler": [r4(self.range(0.0, 360.0)), r4(self.range(0.0, 360.0)), r4(self.range(0.0, 360.0))]})
+    }
+    /// Splits `total` items among `groups` (≥ 1) groups, one each first and
+    /// the rest at random, so the sizes average `total / groups`.
+    fn sizes(&mut self, total: usize, groups: usize) -> Vec<usize> {
+        let mut sizes = vec![1; groups];
+        for _ in groups..total {
+            let g = self.below(groups);
+            sizes[g] += 1;
+        }
+        sizes
     }
 }
 
@@ -74,11 +149,61 @@ fn materials() -> Value {
     })
 }
 
+/// What a family makes: its objects (the ground plane is added after
+/// them), the camera, the render settings and the materials.
+struct Parts {
+    objects: Vec<Value>,
+    camera: Value,
+    render: Value,
+    materials: Value,
+}
+
 /// Generates a scene of `count` objects (plus a ground plane) as JSON text.
+///
+/// A count of 0 is taken as 1. The deep families (`chain`, `forest`) nest
+/// as deep as their count asks: the generator refuses no depth, but a
+/// loader may (see `scene::MAX_DEPTH`).
 pub fn generate(family: Family, count: usize, seed: u64) -> String {
+    let scene = scene_value(family, count, seed);
+    let mut s = String::new();
+    json::write(&scene, &mut s);
+    s.push('\n');
+    json::drop_flat(scene);
+    s
+}
+
+/// The scene [`generate`] writes, as a JSON value. Drop a deep one with
+/// [`json::drop_flat`]: `Value`'s own destructor recurses once per level.
+fn scene_value(family: Family, count: usize, seed: u64) -> Value {
     let mut rng = Rng(seed ^ 0x5EED_0000_0000_0000 ^ (count as u64).wrapping_mul(0x1000_0000_01B3));
+    let count = count.max(1);
+    let Parts {
+        mut objects,
+        camera,
+        render,
+        materials,
+    } = match family {
+        Family::Random | Family::City | Family::Blob => classic(family, count, &mut rng),
+        Family::Chain => chain::chain(count, &mut rng),
+        Family::Forest => forest::forest(count, &mut rng),
+        Family::Csg => csg::csg(count, &mut rng),
+    };
+    objects.push(json!({"plane": {"normal": [0, 1, 0], "offset": 0}, "material": "ground"}));
+    json!({
+        "camera": camera,
+        "lights": [
+            {"type": "directional", "direction": [0.5, -1.0, 0.4], "color": [1.0, 0.96, 0.9], "intensity": 2.0, "softness": 12},
+        ],
+        "materials": materials,
+        "render": render,
+        "root": {"union": objects}
+    })
+}
+
+/// The first three families: flat unions of N objects.
+fn classic(family: Family, count: usize, rng: &mut Rng) -> Parts {
     let mut objects = Vec::with_capacity(count + 1);
-    let n = count.max(1) as f64;
+    let n = count as f64;
     let (camera, render) = match family {
         Family::Random => {
             // Half spheres, half boxes; each object has volume 0.1 · 512 / N.
@@ -147,64 +272,12 @@ pub fn generate(family: Family, count: usize, seed: u64) -> String {
                 json!({"max_distance": 10.0 * e + 10.0}),
             )
         }
+        _ => unreachable!("{family:?} is not a classic family"),
     };
-    objects.push(json!({"plane": {"normal": [0, 1, 0], "offset": 0}, "material": "ground"}));
-    let scene = json!({
-        "camera": camera,
-        "lights": [
-            {"type": "directional", "direction": [0.5, -1.0, 0.4], "color": [1.0, 0.96, 0.9], "intensity": 2.0, "softness": 12},
-        ],
-        "materials": materials(),
-        "render": render,
-        "root": {"union": objects}
-    });
-    let mut s = serde_json::to_string(&scene).expect("generated scene serializes");
-    s.push('\n');
-    s
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn same_seed_same_bytes_other_seed_other_bytes() {
-        for f in [Family::Random, Family::City, Family::Blob] {
-            let a = generate(f, 200, 7);
-            assert_eq!(a, generate(f, 200, 7), "{f:?}");
-            assert_ne!(a, generate(f, 200, 8), "{f:?}");
-        }
-    }
-
-    #[test]
-    fn generated_scenes_parse_with_the_requested_count() {
-        for f in [Family::Random, Family::City, Family::Blob] {
-            for n in [1, 10, 1000] {
-                let scene = crate::scene::parse(&generate(f, n, 1)).unwrap_or_else(|e| panic!("{f:?} {n}: {e}"));
-                let sdf = scene.compile(crate::accel::AccelKind::Naive);
-                let prims = sdf.nodes.iter().filter(|x| crate::op::is_leaf(x.op)).count();
-                assert_eq!(prims, n + 1, "{f:?} {n}: objects plus the ground");
-            }
-        }
-    }
-
-    #[test]
-    fn random_family_keeps_the_filled_fraction() {
-        // Sum of object volumes stays ≈ 10 % of the 512-unit volume for any N.
-        for n in [10, 1000] {
-            let scene = crate::scene::parse(&generate(Family::Random, n, 3)).unwrap();
-            let sdf = scene.compile(crate::accel::AccelKind::Naive);
-            let vol: f64 = sdf
-                .nodes
-                .iter()
-                .map(|x| match x.op {
-                    crate::op::SPHERE => 4.0 / 3.0 * PI * (x.params[0] as f64).powi(3),
-                    crate::op::BOX => 8.0 * (x.params[0] * x.params[1] * x.params[2]) as f64,
-                    _ => 0.0,
-                })
-                .sum();
-            let frac = vol / 512.0;
-            assert!((0.07..0.15).contains(&frac), "N={n}: filled fraction {frac}");
-        }
+    Parts {
+        objects,
+        camera,
+        render,
+        materials: materials(),
     }
 }
