@@ -8,7 +8,7 @@
 //! fills about a tenth of the box, and each step is about a radius, so
 //! neighbours overlap and melt together.
 
-use super::{materials, r4, v3, Parts, Rng, PALETTE};
+use super::{materials, r4, smooth, v3, Parts, Rng, PALETTE};
 use serde_json::{json, Value};
 
 /// Half the side of the box the walk stays in.
@@ -24,7 +24,7 @@ pub(super) fn radius(n: usize) -> f64 {
 
 pub(super) fn chain(count: usize, rng: &mut Rng) -> Parts {
     let r = radius(count);
-    let k = r4(0.3 * r);
+    let k = 0.3 * r;
     let (lo, hi) = ([-HALF, LIFT, -HALF], [HALF, LIFT + 2.0 * HALF, HALF]);
     // Start in the middle half of the box, heading anywhere.
     let mut p = [
@@ -61,7 +61,7 @@ pub(super) fn chain(count: usize, rng: &mut Rng) -> Parts {
         });
         chain = Some(match chain {
             None => sphere,
-            Some(left) => json!({"smooth_union": {"k": k, "children": [left, sphere]}}),
+            Some(left) => smooth("smooth_union", k, false, left, sphere),
         });
     }
     // The camera frames the box's bounding sphere from the front, above.

@@ -20,7 +20,7 @@
 //! placed on a jittered grid, turned and scaled, and joined by a random
 //! binary tree of unions, one in five smooth.
 
-use super::{materials, r4, v3, Parts, Rng, PALETTE};
+use super::{hard, materials, r4, smooth, v3, Parts, Rng, PALETTE};
 use serde_json::{json, Value};
 
 /// Primitives per part, on average.
@@ -82,9 +82,9 @@ fn join(rng: &mut Rng, mut parts: Vec<Value>) -> Value {
     let right = parts.split_off(cut);
     let (l, r) = (join(rng, parts), join(rng, right));
     if rng.chance(0.2) {
-        json!({"smooth_union": {"k": 0.05, "children": [l, r]}})
+        smooth("smooth_union", 0.05, false, l, r)
     } else {
-        json!({"union": [l, r]})
+        hard("union", l, r)
     }
 }
 
@@ -92,14 +92,11 @@ fn join(rng: &mut Rng, mut parts: Vec<Value>) -> Value {
 /// blend radius `k` (in the node's frame) and, one in four, the cubic blend.
 fn binary(rng: &mut Rng, op: &str, l: Value, r: Value) -> Value {
     if op.starts_with("smooth_") {
-        let k = r4(rng.range(0.03, 0.1));
-        if rng.chance(0.25) {
-            json!({op: {"k": k, "blend": "cubic", "children": [l, r]}})
-        } else {
-            json!({op: {"k": k, "children": [l, r]}})
-        }
+        let k = rng.range(0.03, 0.1);
+        let cubic = rng.chance(0.25);
+        smooth(op, k, cubic, l, r)
     } else {
-        json!({op: [l, r]})
+        hard(op, l, r)
     }
 }
 

@@ -11,7 +11,7 @@
 //! binary unions, three in four hard, one in four smooth, so the first tree
 //! is nested ⌈N / 6⌉ − 1 unions deep: 200 primitives nest about 40 deep.
 
-use super::{materials, r4, v3, Parts, Rng};
+use super::{hard, materials, r4, smooth, v3, Parts, Rng};
 use serde_json::{json, Value};
 
 /// Primitives per tree, on average: the trunk and five parts of foliage.
@@ -33,8 +33,8 @@ pub(super) fn forest(count: usize, rng: &mut Rng) -> Parts {
         let tree = tree(rng, x, z, size - 1);
         forest = Some(match forest {
             None => tree,
-            Some(left) if rng.chance(0.75) => json!({"union": [left, tree]}),
-            Some(left) => json!({"smooth_union": {"k": 0.1, "children": [left, tree]}}),
+            Some(left) if rng.chance(0.75) => hard("union", left, tree),
+            Some(left) => smooth("smooth_union", 0.1, false, left, tree),
         });
     }
     let e = off + PITCH;
@@ -83,14 +83,14 @@ fn tree(rng: &mut Rng, x: f64, z: f64, leaves: usize) -> Value {
             }
         })
         .collect();
-    let k = r4(0.08 * s);
+    let k = 0.08 * s;
     let mut foliage = if rng.chance(0.5) {
         balanced(rng, parts, k)
     } else {
         left_chain(parts, k)
     };
     foliage["material"] = json!(CROWNS[rng.below(CROWNS.len())]);
-    json!({"smooth_union": {"k": r4(0.05 * s), "children": [trunk, foliage]}})
+    smooth("smooth_union", 0.05 * s, false, trunk, foliage)
 }
 
 /// `parts` (≥ 1) joined by binary smooth unions, each split between a third
@@ -104,12 +104,12 @@ fn balanced(rng: &mut Rng, mut parts: Vec<Value>, k: f64) -> Value {
     let cut = ((n as f64 * rng.range(0.34, 0.66)).round() as usize).clamp(1, n - 1);
     let right = parts.split_off(cut);
     let (l, r) = (balanced(rng, parts, k), balanced(rng, right, k));
-    json!({"smooth_union": {"k": k, "children": [l, r]}})
+    smooth("smooth_union", k, false, l, r)
 }
 
 /// `parts` (≥ 1) joined by a left chain of binary smooth unions.
 fn left_chain(parts: Vec<Value>, k: f64) -> Value {
     let mut it = parts.into_iter();
     let first = it.next().expect("at least one part");
-    it.fold(first, |left, p| json!({"smooth_union": {"k": k, "children": [left, p]}}))
+    it.fold(first, |left, p| smooth("smooth_union", k, false, left, p))
 }

@@ -17,7 +17,7 @@ mod json;
 #[cfg(test)]
 mod tests;
 
-use serde_json::{json, Value};
+use serde_json::{json, Map, Value};
 use std::f64::consts::PI;
 
 /// A family of generated scenes.
@@ -136,6 +136,32 @@ fn v3(x: f64, y: f64, z: f64) -> Value {
     json!([r4(x), r4(y), r4(z)])
 }
 
+/// `{key: value}`. The deep families build their nodes by hand: `json!`
+/// copies every value it is given, recursively, which for a chain of N
+/// would take O(N²) time and N levels of stack.
+fn single(key: &str, value: Value) -> Value {
+    let mut m = Map::new();
+    m.insert(key.to_owned(), value);
+    Value::Object(m)
+}
+
+/// A hard binary boolean `{op: [l, r]}`.
+fn hard(op: &str, l: Value, r: Value) -> Value {
+    single(op, Value::Array(vec![l, r]))
+}
+
+/// A smooth binary boolean `{op: {"k": k, "children": [l, r]}}`, with
+/// `"blend": "cubic"` when `cubic`.
+fn smooth(op: &str, k: f64, cubic: bool, l: Value, r: Value) -> Value {
+    let mut m = Map::new();
+    m.insert("k".into(), json!(r4(k)));
+    if cubic {
+        m.insert("blend".into(), json!("cubic"));
+    }
+    m.insert("children".into(), Value::Array(vec![l, r]));
+    single(op, Value::Object(m))
+}
+
 const PALETTE: [&str; 5] = ["coral", "amber", "jade", "sky", "violet"];
 
 fn materials() -> Value {
@@ -189,15 +215,17 @@ fn scene_value(family: Family, count: usize, seed: u64) -> Value {
         Family::Csg => csg::csg(count, &mut rng),
     };
     objects.push(json!({"plane": {"normal": [0, 1, 0], "offset": 0}, "material": "ground"}));
-    json!({
+    let mut scene = json!({
         "camera": camera,
         "lights": [
             {"type": "directional", "direction": [0.5, -1.0, 0.4], "color": [1.0, 0.96, 0.9], "intensity": 2.0, "softness": 12},
         ],
         "materials": materials,
         "render": render,
-        "root": {"union": objects}
-    })
+    });
+    // Moved in, not copied by `json!` (see `single`).
+    scene["root"] = single("union", Value::Array(objects));
+    scene
 }
 
 /// The first three families: flat unions of N objects.
