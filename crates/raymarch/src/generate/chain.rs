@@ -24,7 +24,7 @@ pub(super) fn radius(n: usize) -> f64 {
 
 pub(super) fn chain(count: usize, rng: &mut Rng) -> Parts {
     let r = radius(count);
-    let k = 0.3 * r;
+    let k = 0.2 * r;
     let (lo, hi) = ([-HALF, LIFT, -HALF], [HALF, LIFT + 2.0 * HALF, HALF]);
     // Start in the middle half of the box, heading anywhere.
     let mut p = [
@@ -38,7 +38,7 @@ pub(super) fn chain(count: usize, rng: &mut Rng) -> Parts {
         if i > 0 {
             // Turn a little (persistence), step about a radius, reflect off the walls.
             let t = rng.unit();
-            let d = [dir[0] + 0.9 * t[0], dir[1] + 0.9 * t[1], dir[2] + 0.9 * t[2]];
+            let d = [dir[0] + 0.7 * t[0], dir[1] + 0.7 * t[1], dir[2] + 0.7 * t[2]];
             let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt().max(1e-9);
             dir = [d[0] / len, d[1] / len, d[2] / len];
             let step = r * rng.range(0.8, 1.0);
@@ -66,10 +66,10 @@ pub(super) fn chain(count: usize, rng: &mut Rng) -> Parts {
     }
     // The camera frames the box's bounding sphere from the front, above.
     let c = LIFT + HALF;
-    let d = 3.4 * HALF;
+    let d = 3.7 * HALF;
     Parts {
         objects: vec![chain.expect("at least one sphere")],
-        camera: json!({"position": v3(0.45 * d, c + 0.5 * d, -0.85 * d), "look_at": v3(0.0, c - 0.2, 0.0), "fov_y": 40}),
+        camera: json!({"position": v3(0.45 * d, c + 0.5 * d, -0.85 * d), "look_at": v3(0.0, c + 0.2, 0.0), "fov_y": 40}),
         render: json!({"max_distance": r4(2.0 * d + 20.0)}),
         materials: materials(),
     }

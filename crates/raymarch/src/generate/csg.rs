@@ -8,11 +8,12 @@
 //! and mostly non-empty:
 //!
 //! - `union`, `smooth_union`: both children scaled by 3/4 and pushed apart
-//!   by up to 1/4, the second one turned;
+//!   apart by 0.15 to 0.3 each, the second one turned;
 //! - `intersect`, `smooth_intersect`, `xor`: two solids on the same centre,
-//!   the second turned and scaled by 0.9 to 1.15 (a box ∩ a sphere, say);
+//!   the second turned and scaled by 0.8 to 1.05 (a box ∩ a sphere, say);
 //! - `subtract`, `smooth_subtract`: a smaller cutter bites a side (a sphere,
-//!   a box, a sub-tree at half size, half a unit or more from the centre), a
+//!   a box, a sub-tree, at 0.5 to 0.7 of its size, half a unit or more from
+//!   the centre), a
 //!   long thin cylinder drills through, or a torus cuts a groove.
 //!
 //! Intersections and the base of a subtraction only take solids that hold
@@ -27,8 +28,8 @@ use serde_json::{json, Value};
 pub(super) const PER_PART: usize = 5;
 /// Distance between neighbouring parts' cells.
 const PITCH: f64 = 1.0;
-/// Scale of a part's unit frame in the scene: it spans about ±0.4.
-const PART_SCALE: f64 = 0.34;
+/// Scale of a part's unit frame in the scene: it spans about ±0.45.
+const PART_SCALE: f64 = 0.42;
 
 /// What a sub-tree is for, which decides the shapes it may use.
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -54,7 +55,7 @@ pub(super) fn csg(count: usize, rng: &mut Rng) -> Parts {
             let x = (i % cells) as f64 * PITCH - off + rng.range(-0.08, 0.08);
             let z = (i / cells) as f64 * PITCH - off + rng.range(-0.08, 0.08);
             let s = PART_SCALE * rng.range(0.85, 1.1);
-            part["translate"] = v3(x, 1.25 * s, z);
+            part["translate"] = v3(x, 1.05 * s, z);
             part["rotate"] = rng.rotation();
             part["scale"] = json!(r4(s));
             part["material"] = json!(PALETTE[i % PALETTE.len()]);
@@ -64,7 +65,7 @@ pub(super) fn csg(count: usize, rng: &mut Rng) -> Parts {
     let e = off + PITCH;
     Parts {
         objects: vec![join(rng, placed)],
-        camera: json!({"position": v3(0.9 * e, 0.6 * e + 1.5, -1.1 * e), "look_at": v3(0.0, 0.2, 0.0), "fov_y": 45}),
+        camera: json!({"position": v3(1.0 * e, 0.7 * e + 1.2, -1.25 * e), "look_at": v3(0.0, 0.2, 0.0), "fov_y": 45}),
         render: json!({"max_distance": r4(8.0 * e + 20.0)}),
         materials: materials(),
     }
@@ -135,7 +136,7 @@ pub(super) fn node(rng: &mut Rng, m: usize, role: Role) -> Value {
         let second = if role == Role::Solid { Role::Any } else { role };
         let mut l = node(rng, cut, role);
         let mut r = node(rng, m - cut, second);
-        let o = scaled(rng.unit(), rng.range(0.1, 0.25));
+        let o = scaled(rng.unit(), rng.range(0.15, 0.3));
         place(&mut l, 0.75, None, o);
         let rot = rng.rotation();
         place(&mut r, 0.75, Some(rot), scaled(o, -1.0));
@@ -144,7 +145,7 @@ pub(super) fn node(rng: &mut Rng, m: usize, role: Role) -> Value {
         // Two solids on one centre: what both hold.
         let l = node(rng, cut, Role::Solid);
         let mut r = node(rng, m - cut, Role::Solid);
-        let (s, rot) = (rng.range(0.9, 1.15), rng.rotation());
+        let (s, rot) = (rng.range(0.8, 1.05), rng.rotation());
         place(&mut r, s, Some(rot), [0.0; 3]);
         let op = if rng.chance(0.12) {
             "xor"
@@ -169,26 +170,26 @@ fn cutter(rng: &mut Rng, m: usize) -> Value {
     let rot = rng.rotation();
     if m > 1 {
         let mut c = node(rng, m, Role::Cutter);
-        let o = scaled(rng.unit(), rng.range(0.55, 0.8));
-        place(&mut c, rng.range(0.4, 0.6), Some(rot), o);
+        let o = scaled(rng.unit(), rng.range(0.5, 0.75));
+        place(&mut c, rng.range(0.5, 0.7), Some(rot), o);
         return c;
     }
     let pick = rng.f();
     if pick < 0.3 {
         // A drill: a long thin cylinder through the middle, slightly off it.
-        let mut c = json!({"cylinder": {"radius": r4(rng.range(0.12, 0.22)), "half_height": 1.6}});
+        let mut c = json!({"cylinder": {"radius": r4(rng.range(0.16, 0.28)), "half_height": 1.6}});
         place(&mut c, 1.0, Some(rot), scaled(rng.unit(), rng.range(0.0, 0.2)));
         c
     } else if pick < 0.45 {
         // A groove: a torus around the part.
-        let mut c = json!({"torus": {"major": r4(rng.range(0.65, 0.85)), "minor": r4(rng.range(0.08, 0.14))}});
+        let mut c = json!({"torus": {"major": r4(rng.range(0.6, 0.8)), "minor": r4(rng.range(0.12, 0.2))}});
         place(&mut c, 1.0, Some(rot), [0.0; 3]);
         c
     } else {
         // A bite from one side.
         let mut c = primitive(rng, Role::Solid);
-        let o = scaled(rng.unit(), rng.range(0.55, 0.8));
-        place(&mut c, rng.range(0.4, 0.6), Some(rot), o);
+        let o = scaled(rng.unit(), rng.range(0.5, 0.75));
+        place(&mut c, rng.range(0.5, 0.7), Some(rot), o);
         c
     }
 }

@@ -44,7 +44,7 @@ pub(super) fn forest(count: usize, rng: &mut Rng) -> Parts {
     mats["moss"] = json!({"color": [0.36, 0.55, 0.2], "roughness": 0.75});
     Parts {
         objects: vec![forest.expect("at least one tree")],
-        camera: json!({"position": v3(0.9 * e, 0.6 * e + 2.5, -1.1 * e), "look_at": v3(0.0, 0.5, 0.0), "fov_y": 45}),
+        camera: json!({"position": v3(1.0 * e, 0.7 * e + 2.2, -1.25 * e), "look_at": v3(0.0, 0.5, 0.0), "fov_y": 45}),
         render: json!({"max_distance": r4(8.0 * e + 20.0)}),
         materials: mats,
     }
