@@ -121,6 +121,25 @@ fn help_answers_for_every_subcommand() {
 }
 
 #[test]
+fn gen_lists_and_writes_every_family() {
+    use raymarch::generate::{generate, Family};
+    let o = raymarch(&["gen", "--help"]);
+    assert!(o.status.success());
+    // The text of the --family option, as scripts/gpu-bench reads it.
+    let help = String::from_utf8_lossy(&o.stdout);
+    let family = help.split("--family").nth(1).unwrap().split("\n  -").next().unwrap();
+    for f in Family::ALL {
+        assert!(family.contains(f.name()), "{} is not in gen --help: {family}", f.name());
+        let o = raymarch(&["gen", "--family", f.name(), "-n", "25", "--seed", "3"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(o.stdout, generate(f, 25, 3).into_bytes(), "{}", f.name());
+    }
+    let o = raymarch(&["gen", "--family", "tree"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("random, city, blob, chain, forest, csg"), "{}", stderr(&o));
+}
+
+#[test]
 fn info_describes_a_scene() {
     let o = raymarch(&[
         "info",
