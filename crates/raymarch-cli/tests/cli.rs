@@ -136,7 +136,11 @@ fn gen_lists_and_writes_every_family() {
     }
     let o = raymarch(&["gen", "--family", "tree"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("random, city, blob, chain, forest, csg"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("random, city, blob, chain, forest, csg"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

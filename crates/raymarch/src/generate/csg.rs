@@ -157,7 +157,11 @@ pub(super) fn node(rng: &mut Rng, m: usize, role: Role) -> Value {
         binary(rng, op, l, r)
     } else {
         // A solid and a cutter.
-        let base = if role == Role::Cutter { Role::Cutter } else { Role::Solid };
+        let base = if role == Role::Cutter {
+            Role::Cutter
+        } else {
+            Role::Solid
+        };
         let l = node(rng, cut, base);
         let r = cutter(rng, m - cut);
         binary(rng, if smooth { "smooth_subtract" } else { "subtract" }, l, r)

@@ -226,7 +226,10 @@ fn chain_is_a_left_chain_of_overlapping_spheres_in_its_box() {
         );
         for (i, s) in spheres.iter().enumerate() {
             let (c, r) = (at(s), s["sphere"]["radius"].as_f64().unwrap());
-            assert!(c.cmpge(lo - 1e-4).all() && c.cmple(hi + 1e-4).all(), "chain:{n} sphere {i} at {c} left the box");
+            assert!(
+                c.cmpge(lo - 1e-4).all() && c.cmple(hi + 1e-4).all(),
+                "chain:{n} sphere {i} at {c} left the box"
+            );
             assert!((0.75 * r0 - 1e-4..=1.25 * r0 + 1e-4).contains(&r));
             if i > 0 {
                 let (p, rp) = (at(spheres[i - 1]), spheres[i - 1]["sphere"]["radius"].as_f64().unwrap());
@@ -266,7 +269,10 @@ fn forest_nests_about_forty_deep_at_two_hundred() {
                 w.max_depth
             );
             assert!(w.ops.keys().all(|k| k == "union" || k == "smooth_union"), "{:?}", w.ops);
-            assert!(w.leaves.keys().all(|k| ["box", "cylinder", "sphere"].contains(&k.as_str())));
+            assert!(w
+                .leaves
+                .keys()
+                .all(|k| ["box", "cylinder", "sphere"].contains(&k.as_str())));
             assert!(w.ops["union"] > 0 && w.ops["smooth_union"] > 0);
         }
     }
@@ -276,7 +282,12 @@ fn forest_nests_about_forty_deep_at_two_hundred() {
 fn csg_uses_every_boolean_and_many_primitives() {
     let w = walk_family(Family::Csg, 1000, 1);
     for o in op::operators().iter().filter(|o| o.kind == Kind::Boolean) {
-        assert!(w.ops.get(o.key).is_some_and(|&c| c > 0), "csg:1000 never uses {}: {:?}", o.key, w.ops);
+        assert!(
+            w.ops.get(o.key).is_some_and(|&c| c > 0),
+            "csg:1000 never uses {}: {:?}",
+            o.key,
+            w.ops
+        );
     }
     assert!(w.leaves.len() >= 8, "{:?}", w.leaves);
     assert!(w.max_depth < 30, "csg:1000 is {} deep", w.max_depth);
@@ -336,7 +347,10 @@ fn loaded_deep_families_count_and_bound_their_primitives() {
                 // A cutter's centre may lie outside what it cuts (a bite from a side).
                 if !cutter {
                     let p = c.as_vec3();
-                    assert!(bounds.inflate(1e-4).contains(p), "{f:?}:{n}:{seed}: {p} outside {bounds:?}");
+                    assert!(
+                        bounds.inflate(1e-4).contains(p),
+                        "{f:?}:{n}:{seed}: {p} outside {bounds:?}"
+                    );
                     checked += 1;
                 }
             }
@@ -375,7 +389,12 @@ fn deep_families_render_something_above_the_ground() {
             }
         }
         let frac = above as f64 / (w * h) as f64;
-        assert!(frac > 0.05, "{f:?}:{n}: objects cover {:.1} % of the image ({} hits)", 100.0 * frac, stats.hits);
+        assert!(
+            frac > 0.05,
+            "{f:?}:{n}: objects cover {:.1} % of the image ({} hits)",
+            100.0 * frac,
+            stats.hits
+        );
     }
 }
 
