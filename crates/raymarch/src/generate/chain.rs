@@ -8,7 +8,8 @@
 //! fills about a tenth of the box, and each step is about a radius, so
 //! neighbours overlap and melt together.
 
-use super::{materials, r4, smooth, v3, Parts, Rng, PALETTE};
+use super::{dv3, materials, r4, smooth, v3, Parts, Rng, PALETTE};
+use glam::DVec3;
 use serde_json::{json, Value};
 
 /// Half the side of the box the walk stays in.
@@ -25,25 +26,24 @@ pub(super) fn radius(n: usize) -> f64 {
 pub(super) fn chain(count: usize, rng: &mut Rng) -> Parts {
     let r = radius(count);
     let k = 0.2 * r;
-    let (lo, hi) = ([-HALF, LIFT, -HALF], [HALF, LIFT + 2.0 * HALF, HALF]);
+    let (lo, hi) = (
+        DVec3::new(-HALF, LIFT, -HALF),
+        DVec3::new(HALF, LIFT + 2.0 * HALF, HALF),
+    );
     // Start in the middle half of the box, heading anywhere.
-    let mut p = [
+    let mut p = DVec3::new(
         rng.range(-0.5 * HALF, 0.5 * HALF),
         LIFT + HALF + rng.range(-0.5 * HALF, 0.5 * HALF),
         rng.range(-0.5 * HALF, 0.5 * HALF),
-    ];
+    );
     let mut dir = rng.unit();
     let mut chain: Option<Value> = None;
     for i in 0..count {
         if i > 0 {
             // Turn a little (persistence), step about a radius, reflect off the walls.
-            let t = rng.unit();
-            let d = [dir[0] + 0.7 * t[0], dir[1] + 0.7 * t[1], dir[2] + 0.7 * t[2]];
-            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt().max(1e-9);
-            dir = [d[0] / len, d[1] / len, d[2] / len];
-            let step = r * rng.range(0.8, 1.0);
+            dir = (dir + 0.7 * rng.unit()).normalize_or(dir);
+            p += r * rng.range(0.8, 1.0) * dir;
             for a in 0..3 {
-                p[a] += step * dir[a];
                 if p[a] > hi[a] {
                     p[a] = 2.0 * hi[a] - p[a];
                     dir[a] = -dir[a];
@@ -56,7 +56,7 @@ pub(super) fn chain(count: usize, rng: &mut Rng) -> Parts {
         // Bands of eight spheres of one colour show the strand's course.
         let sphere = json!({
             "sphere": {"radius": r4(r * rng.range(0.75, 1.25))},
-            "translate": v3(p[0], p[1], p[2]),
+            "translate": dv3(p),
             "material": PALETTE[(i / 8) % PALETTE.len()]
         });
         chain = Some(match chain {

@@ -21,7 +21,8 @@
 //! placed on a jittered grid, turned and scaled, and joined by a random
 //! binary tree of unions, one in five smooth.
 
-use super::{hard, materials, r4, smooth, v3, Parts, Rng, PALETTE};
+use super::{dv3, hard, materials, r4, smooth, v3, Parts, Rng, PALETTE};
+use glam::DVec3;
 use serde_json::{json, Value};
 
 /// Primitives per part, on average.
@@ -103,20 +104,16 @@ fn binary(rng: &mut Rng, op: &str, l: Value, r: Value) -> Value {
 
 /// Sets a child's transform: scale, turn, then offset (a node from
 /// [`node`] has none of its own).
-fn place(v: &mut Value, scale: f64, rotate: Option<Value>, offset: [f64; 3]) {
+fn place(v: &mut Value, scale: f64, rotate: Option<Value>, offset: DVec3) {
     if scale != 1.0 {
         v["scale"] = json!(r4(scale));
     }
     if let Some(r) = rotate {
         v["rotate"] = r;
     }
-    if offset != [0.0; 3] {
-        v["translate"] = v3(offset[0], offset[1], offset[2]);
+    if offset != DVec3::ZERO {
+        v["translate"] = dv3(offset);
     }
-}
-
-fn scaled(u: [f64; 3], s: f64) -> [f64; 3] {
-    [u[0] * s, u[1] * s, u[2] * s]
 }
 
 /// A sub-tree of `m` (≥ 1) primitives for `role`, in the unit frame, with
@@ -136,17 +133,17 @@ pub(super) fn node(rng: &mut Rng, m: usize, role: Role) -> Value {
         let second = if role == Role::Solid { Role::Any } else { role };
         let mut l = node(rng, cut, role);
         let mut r = node(rng, m - cut, second);
-        let o = scaled(rng.unit(), rng.range(0.15, 0.3));
+        let o = rng.unit() * rng.range(0.15, 0.3);
         place(&mut l, 0.75, None, o);
         let rot = rng.rotation();
-        place(&mut r, 0.75, Some(rot), scaled(o, -1.0));
+        place(&mut r, 0.75, Some(rot), -o);
         binary(rng, if smooth { "smooth_union" } else { "union" }, l, r)
     } else if pick < 0.55 {
         // Two solids on one centre: what both hold.
         let l = node(rng, cut, Role::Solid);
         let mut r = node(rng, m - cut, Role::Solid);
         let (s, rot) = (rng.range(0.8, 1.05), rng.rotation());
-        place(&mut r, s, Some(rot), [0.0; 3]);
+        place(&mut r, s, Some(rot), DVec3::ZERO);
         let op = if rng.chance(0.12) {
             "xor"
         } else if smooth {
@@ -174,7 +171,7 @@ fn cutter(rng: &mut Rng, m: usize) -> Value {
     let rot = rng.rotation();
     if m > 1 {
         let mut c = node(rng, m, Role::Cutter);
-        let o = scaled(rng.unit(), rng.range(0.5, 0.75));
+        let o = rng.unit() * rng.range(0.5, 0.75);
         place(&mut c, rng.range(0.5, 0.7), Some(rot), o);
         return c;
     }
@@ -182,17 +179,17 @@ fn cutter(rng: &mut Rng, m: usize) -> Value {
     if pick < 0.3 {
         // A drill: a long thin cylinder through the middle, slightly off it.
         let mut c = json!({"cylinder": {"radius": r4(rng.range(0.16, 0.28)), "half_height": 1.6}});
-        place(&mut c, 1.0, Some(rot), scaled(rng.unit(), rng.range(0.0, 0.2)));
+        place(&mut c, 1.0, Some(rot), rng.unit() * rng.range(0.0, 0.2));
         c
     } else if pick < 0.45 {
         // A groove: a torus around the part.
         let mut c = json!({"torus": {"major": r4(rng.range(0.6, 0.8)), "minor": r4(rng.range(0.12, 0.2))}});
-        place(&mut c, 1.0, Some(rot), [0.0; 3]);
+        place(&mut c, 1.0, Some(rot), DVec3::ZERO);
         c
     } else {
         // A bite from one side.
         let mut c = primitive(rng, Role::Solid);
-        let o = scaled(rng.unit(), rng.range(0.5, 0.75));
+        let o = rng.unit() * rng.range(0.5, 0.75);
         place(&mut c, rng.range(0.5, 0.7), Some(rot), o);
         c
     }

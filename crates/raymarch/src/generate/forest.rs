@@ -69,8 +69,8 @@ fn tree(rng: &mut Rng, x: f64, z: f64, leaves: usize) -> Value {
     let cy = h + 0.6 * crown;
     let parts: Vec<Value> = (0..leaves)
         .map(|_| {
-            let (u, v) = (rng.unit(), rng.f().cbrt());
-            let c = v3(x + crown * v * u[0], cy + 0.8 * crown * v * u[1], z + crown * v * u[2]);
+            let o = rng.unit() * (crown * rng.f().cbrt());
+            let c = v3(x + o.x, cy + 0.8 * o.y, z + o.z);
             if rng.chance(0.6) {
                 json!({"sphere": {"radius": r4(s * rng.range(0.2, 0.32))}, "translate": c})
             } else {

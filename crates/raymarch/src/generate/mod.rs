@@ -17,6 +17,7 @@ mod json;
 #[cfg(test)]
 mod tests;
 
+use glam::DVec3;
 use serde_json::{json, Map, Value};
 use std::f64::consts::PI;
 
@@ -106,10 +107,10 @@ impl Rng {
         self.f() < p
     }
     /// A uniformly random unit vector.
-    fn unit(&mut self) -> [f64; 3] {
+    fn unit(&mut self) -> DVec3 {
         let (z, a) = (self.range(-1.0, 1.0), self.range(0.0, 2.0 * PI));
         let s = (1.0 - z * z).sqrt();
-        [s * a.cos(), s * a.sin(), z]
+        DVec3::new(s * a.cos(), s * a.sin(), z)
     }
     /// A random orientation, written as a scene file's `rotate`.
     fn rotation(&mut self) -> Value {
@@ -134,6 +135,10 @@ fn r4(x: f64) -> f64 {
 
 fn v3(x: f64, y: f64, z: f64) -> Value {
     json!([r4(x), r4(y), r4(z)])
+}
+
+fn dv3(p: DVec3) -> Value {
+    v3(p.x, p.y, p.z)
 }
 
 /// `{key: value}`. The deep families build their nodes by hand: `json!`
