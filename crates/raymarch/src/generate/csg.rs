@@ -3,18 +3,17 @@
 //!
 //! N primitives make ⌈N / 5⌉ parts (the rest of the primitives spread over
 //! them at random). A part is built in a unit frame: a primitive is centred
-//! on the origin and about a unit across, and an operator places its two
-//! children with transforms, so that the result stays about a unit across
-//! and mostly non-empty:
+//! on the origin, about a unit in radius, and an operator places its two
+//! children with transforms, so that the result stays about that size and
+//! mostly non-empty:
 //!
 //! - `union`, `smooth_union`: both children scaled by 3/4 and pushed apart
-//!   apart by 0.15 to 0.3 each, the second one turned;
+//!   by 0.15 to 0.3 each, the second one turned;
 //! - `intersect`, `smooth_intersect`, `xor`: two solids on the same centre,
 //!   the second turned and scaled by 0.8 to 1.05 (a box ∩ a sphere, say);
-//! - `subtract`, `smooth_subtract`: a smaller cutter bites a side (a sphere,
-//!   a box, a sub-tree, at 0.5 to 0.7 of its size, half a unit or more from
-//!   the centre), a
-//!   long thin cylinder drills through, or a torus cuts a groove.
+//! - `subtract`, `smooth_subtract`: a smaller cutter (a sphere, a box or a
+//!   sub-tree at 0.5 to 0.7 of its size, 0.5 to 0.75 from the centre) bites
+//!   a side, a long thin cylinder drills through, or a torus cuts a groove.
 //!
 //! Intersections and the base of a subtraction only take solids that hold
 //! a ball around their centre (no torus), so they overlap. The parts are
