@@ -194,7 +194,7 @@ fn cutter(rng: &mut Rng, m: usize) -> Value {
     }
 }
 
-/// A primitive on the origin, about a unit across. Solids hold a ball of
+/// A primitive on the origin, about a unit in radius. Solids hold a ball of
 /// radius 0.45 around the origin; `Any` and `Cutter` add the torus and the
 /// capsule across.
 fn primitive(rng: &mut Rng, role: Role) -> Value {
