@@ -27,9 +27,29 @@ fn is_ident(k: &str) -> bool {
             .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'$' || b == b'-')
 }
 
+/// Paths of more steps than this are shortened by [`display`].
+pub const SHOWN_STEPS: usize = 64;
+
+/// Steps [`display`] keeps at each end of a shortened path.
+const END_STEPS: usize = 16;
+
 /// Writes a path in scene-file notation: `root.union[3].sphere.radius`.
 /// Keys that are not plain identifiers are quoted: `materials["my red"]`.
+/// A path of more than [`SHOWN_STEPS`] steps (a node deep in a deep tree)
+/// is shortened to its first and last 16 steps and the count of those
+/// between: `root.union[0]...(29968 steps)...sphere.radius`, so that an
+/// error message stays readable however deep the file nests.
 pub fn display(path: &[Seg]) -> String {
+    if path.len() > SHOWN_STEPS {
+        let mut s = steps(&path[..END_STEPS]);
+        let _ = write!(s, "...({} steps)...", path.len() - 2 * END_STEPS);
+        s.push_str(&steps(&path[path.len() - END_STEPS..]));
+        return s;
+    }
+    steps(path)
+}
+
+fn steps(path: &[Seg]) -> String {
     let mut s = String::new();
     for seg in path {
         match seg {
@@ -49,4 +69,24 @@ pub fn display(path: &[Seg]) -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn long_paths_are_shortened_in_the_middle() {
+        let mut path = vec![Seg::key("root")];
+        for _ in 0..50 {
+            path.extend([Seg::key("union"), Seg::Index(0)]);
+        }
+        path.extend([Seg::key("sphere"), Seg::key("radius")]);
+        let shown = display(&path);
+        let head = "root.union[0].union[0].union[0].union[0].union[0].union[0].union[0].union";
+        let tail = "union[0].union[0].union[0].union[0].union[0].union[0].union[0].sphere.radius";
+        assert_eq!(shown, format!("{head}...(71 steps)...{tail}"));
+        path.truncate(SHOWN_STEPS);
+        assert!(!display(&path).contains("steps"));
+    }
 }

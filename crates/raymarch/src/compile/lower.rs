@@ -24,12 +24,11 @@ pub(super) fn lower(sdf: &Sdf, materials: Vec<Material>, limits: CompileLimits) 
         links: Vec::new(),
         materials: materials.len() as u32,
         limits,
-        depth: 0,
         cells: 1,
         meshes: Vec::new(),
         animated: Vec::new(),
     };
-    let root = c.compile(sdf, &mut vec![Seg::key("root")])?;
+    let root = c.compile(sdf)?;
     Ok(CompiledTree {
         nodes: c.nodes,
         links: c.links,
@@ -46,8 +45,6 @@ struct Compiler {
     links: Vec<u32>,
     materials: u32,
     limits: CompileLimits,
-    /// Levels of the tree above the node being compiled.
-    depth: usize,
     /// Copies of the node being compiled that one query evaluates (the
     /// product of the enclosing repetitions' cells).
     cells: u64,
@@ -57,9 +54,57 @@ struct Compiler {
     animated: Vec<(u32, Arc<Animation>)>,
 }
 
+/// The path of the node being compiled, made only for an error (a deep
+/// tree's path is long).
+type PathFn<'a> = &'a dyn Fn() -> Vec<Seg>;
+
+/// A node of the tree being compiled, on the walk's explicit stack (one per
+/// level, from the root).
+struct Frame<'a> {
+    sdf: &'a Sdf,
+    /// Its node, or [`NO_NODE`] for a material.
+    id: u32,
+    /// Where its children's nodes start in the walk's stack of finished ids.
+    start: usize,
+    /// The repetition cells around it, restored when it is finished.
+    cells: u64,
+}
+
+/// The "node" of a material, which makes none of its own.
+const NO_NODE: u32 = u32::MAX;
+
+/// The path from the root to the node on top of `stack`, at most `limit`
+/// steps of it: each frame's child being compiled is the next one after
+/// those finished.
+fn path(stack: &[Frame], limit: usize) -> Vec<Seg> {
+    let mut out = vec![Seg::key("root")];
+    for w in stack.windows(2) {
+        if out.len() >= limit {
+            break;
+        }
+        let (parent, child) = (w[0].sdf, w[1].start - w[0].start);
+        match parent {
+            Sdf::Union(_) | Sdf::Intersect(_) | Sdf::Subtract(_) | Sdf::Xor(_) => {
+                out.extend([Seg::key(parent.key()), Seg::Index(child)]);
+            }
+            Sdf::SmoothUnion { .. } | Sdf::SmoothIntersect { .. } | Sdf::SmoothSubtract { .. } => {
+                out.extend([Seg::key(parent.key()), Seg::key("children"), Seg::Index(child)]);
+            }
+            Sdf::Elongate(..) | Sdf::Mirror(..) | Sdf::Repeat { .. } | Sdf::Twist(..) | Sdf::Bend(..) => {
+                out.extend([Seg::key(parent.key()), Seg::key("child")]);
+            }
+            // A scene file writes these as keys of the child's own object.
+            Sdf::Transform(..) | Sdf::Animate(..) | Sdf::Round(..) | Sdf::Onion(..) | Sdf::Material(..) => {}
+            Sdf::Shape(_) | Sdf::Mesh(_) => unreachable!("a leaf has no children"),
+        }
+    }
+    out.truncate(limit);
+    out
+}
+
 /// The error at `path` followed by the member keys `tail`.
-fn err(path: &[Seg], tail: &[&str], message: impl Into<String>) -> CompileError {
-    let mut path = path.to_vec();
+fn err(path: PathFn, tail: &[&str], message: impl Into<String>) -> CompileError {
+    let mut path = path();
     path.extend(tail.iter().map(|k| Seg::key(k)));
     CompileError {
         path,
@@ -79,13 +124,13 @@ fn smooth_union_depth(k: f32, blend: crate::sdf::Blend, n: usize) -> f32 {
     -d
 }
 
-/// Checks a transform's channels; `prefix` goes before the field names.
-fn check_transform(t: &Transform, path: &[Seg]) -> Result<(), CompileError> {
+/// Checks a transform's channels: the field that is wrong, and why.
+fn check_transform(t: &Transform) -> Result<(), (&'static str, String)> {
     if !(t.translation.is_finite()) {
-        return Err(err(path, &["translate"], "must be finite"));
+        return Err(("translate", "must be finite".into()));
     }
     if !(t.rotation.is_finite() && (t.rotation.length() - 1.0).abs() < 1e-3) {
-        return Err(err(path, &["rotate"], "must be a finite unit rotation"));
+        return Err(("rotate", "must be a finite unit rotation".into()));
     }
     if !(t.scale.is_finite() && t.scale.min_element() > 0.0) {
         let [x, y, z] = t.scale.to_array();
@@ -95,7 +140,7 @@ fn check_transform(t: &Transform, path: &[Seg]) -> Result<(), CompileError> {
         } else {
             format!("every component must be > 0, got [{x}, {y}, {z}]")
         };
-        return Err(err(path, &["scale"], message));
+        return Err(("scale", message));
     }
     Ok(())
 }
@@ -125,7 +170,7 @@ fn v4(v: Vec3) -> [f32; 4] {
 }
 
 impl Compiler {
-    fn push(&mut self, op: u32, params: [f32; 12], path: &[Seg]) -> Result<u32, CompileError> {
+    fn push(&mut self, op: u32, params: [f32; 12], path: PathFn) -> Result<u32, CompileError> {
         if self.nodes.len() >= self.limits.max_nodes {
             return Err(err(
                 path,
@@ -189,41 +234,62 @@ impl Compiler {
         &self.nodes[id as usize]
     }
 
-    fn compile(&mut self, sdf: &Sdf, path: &mut Vec<Seg>) -> Result<u32, CompileError> {
-        if self.depth >= self.limits.max_depth {
-            // The path is as deep as the tree; its first steps say where.
-            let shown = &path[..path.len().min(SHOWN_STEPS)];
-            return Err(err(
-                shown,
-                &[],
-                format!("the tree is nested deeper than {} levels", self.limits.max_depth),
-            ));
+    /// Compiles the tree under `root` without recursion: an explicit stack
+    /// holds one [`Frame`] per level, so the depth is bounded by
+    /// [`CompileLimits::max_depth`] and memory, never by the thread's stack.
+    /// Nodes are numbered as a recursive walk would number them: a node
+    /// before its children, children in order.
+    fn compile(&mut self, root: &Sdf) -> Result<u32, CompileError> {
+        let mut stack: Vec<Frame> = Vec::new();
+        // The ids of the finished children of every open frame, in order.
+        let mut ids: Vec<u32> = Vec::new();
+        let mut next = Some(root);
+        loop {
+            if let Some(sdf) = next.take() {
+                stack.push(Frame {
+                    sdf,
+                    id: NO_NODE,
+                    start: ids.len(),
+                    cells: self.cells,
+                });
+                if stack.len() > self.limits.max_depth {
+                    // The path is as deep as the tree; its first steps say where.
+                    return Err(err(
+                        &|| path(&stack, SHOWN_STEPS),
+                        &[],
+                        format!("the tree is nested deeper than {} levels", self.limits.max_depth),
+                    ));
+                }
+                let id = self.open(sdf, &|| path(&stack, usize::MAX))?;
+                if let Some(top) = stack.last_mut() {
+                    top.id = id;
+                }
+            }
+            let Some(top) = stack.last() else {
+                unreachable!("the root's frame is popped only to return");
+            };
+            let kids = top.sdf.children();
+            let done = ids.len() - top.start;
+            if done < kids.len() {
+                next = Some(&kids[done]);
+                continue;
+            }
+            let id = self.close(top.sdf, top.id, &ids[top.start..], &|| path(&stack, usize::MAX))?;
+            let (start, cells) = (top.start, top.cells);
+            stack.pop();
+            self.cells = cells;
+            ids.truncate(start);
+            if stack.is_empty() {
+                return Ok(id);
+            }
+            ids.push(id);
         }
-        self.depth += 1;
-        let mark = path.len();
-        let r = self.compile_inner(sdf, path);
-        path.truncate(mark);
-        self.depth -= 1;
-        r
     }
 
-    fn compile_list(&mut self, children: &[Sdf], keys: &[&str], path: &mut Vec<Seg>) -> Result<Vec<u32>, CompileError> {
-        if children.is_empty() {
-            return Err(err(path, keys, "must have at least one child"));
-        }
-        let mark = path.len();
-        path.extend(keys.iter().map(|k| Seg::key(k)));
-        let mut ids = Vec::with_capacity(children.len());
-        for (i, c) in children.iter().enumerate() {
-            path.push(Seg::Index(i));
-            ids.push(self.compile(c, path)?);
-            path.pop();
-        }
-        path.truncate(mark);
-        Ok(ids)
-    }
-
-    fn compile_inner(&mut self, sdf: &Sdf, path: &mut Vec<Seg>) -> Result<u32, CompileError> {
+    /// Checks `sdf`'s own fields and pushes its node, before its children
+    /// are compiled; a leaf is finished here. Returns the node, or
+    /// [`NO_NODE`] for a material (which sets its child's instead).
+    fn open(&mut self, sdf: &Sdf, path: PathFn) -> Result<u32, CompileError> {
         use crate::sdf::ops::Blend;
         let smooth_params = |k: f32, blend: Blend| {
             let mut p = [0.0; 12];
@@ -239,7 +305,6 @@ impl Compiler {
                 Ok(self.finish(id, &[], s.bounds(), 1.0, s.exactness(), s.is_unsigned()))
             }
             Sdf::Union(cs) | Sdf::Intersect(cs) | Sdf::Subtract(cs) | Sdf::Xor(cs) => {
-                let key = sdf.key();
                 let code = match sdf {
                     Sdf::Union(_) => op::UNION,
                     Sdf::Intersect(_) => op::INTERSECT,
@@ -247,17 +312,10 @@ impl Compiler {
                     _ => op::XOR,
                 };
                 let id = self.push(code, [0.0; 12], path)?;
-                let ids = self.compile_list(cs, &[key], path)?;
-                let boxes = ids.iter().map(|&i| self.node(i).bounds());
-                let bounds = match code {
-                    op::UNION | op::XOR => boxes.fold(Aabb::EMPTY, Aabb::union),
-                    op::INTERSECT => boxes.fold(Aabb::INFINITE, Aabb::intersect),
-                    _ => self.node(ids[0]).bounds(),
-                };
-                let (lip, exact) = self.combine(&ids);
-                // A union of one child is that child; anything else is exact only outside.
-                let exact = if ids.len() == 1 { exact } else { Exactness::Bound };
-                Ok(self.finish(id, &ids, bounds, lip, exact, false))
+                if cs.is_empty() {
+                    return Err(err(path, &[sdf.key()], "must have at least one child"));
+                }
+                Ok(id)
             }
             Sdf::SmoothUnion { k, blend, children }
             | Sdf::SmoothIntersect { k, blend, children }
@@ -272,52 +330,27 @@ impl Compiler {
                     _ => op::SMOOTH_SUBTRACT,
                 };
                 let id = self.push(code, smooth_params(*k, *blend), path)?;
-                let ids = self.compile_list(children, &[key, "children"], path)?;
-                // A blend of two lowers the distance by at most k, so the
-                // surface stays within k of the children's boxes. The n-ary
-                // union folds several blends and may go deeper.
-                let boxes = ids.iter().map(|&i| self.node(i).bounds().inflate(*k));
-                let bounds = match code {
-                    op::SMOOTH_UNION => {
-                        let depth = smooth_union_depth(*k, *blend, ids.len());
-                        ids.iter()
-                            .map(|&i| self.node(i).bounds().inflate(depth))
-                            .fold(Aabb::EMPTY, Aabb::union)
-                    }
-                    op::SMOOTH_INTERSECT => boxes.fold(Aabb::INFINITE, Aabb::intersect),
-                    _ => self.node(ids[0]).bounds().inflate(*k),
-                };
-                let (lip, _) = self.combine(&ids);
-                Ok(self.finish(id, &ids, bounds, lip, Exactness::Bound, false))
+                if children.is_empty() {
+                    return Err(err(path, &[key, "children"], "must have at least one child"));
+                }
+                Ok(id)
             }
-            Sdf::Transform(t, child) => {
-                check_transform(t, path)?;
-                let id = self.push(op::TRANSFORM, transform_params(t), path)?;
-                let c = self.compile(child, path)?;
-                let cn = *self.node(c);
-                let exact = if t.is_uniform() {
-                    cn.exactness()
-                } else {
-                    Exactness::Bound
-                };
-                Ok(self.finish(
-                    id,
-                    &[c],
-                    t.bounds(cn.bounds()),
-                    cn.lipschitz,
-                    exact,
-                    cn.flags & flag::UNSIGNED != 0,
-                ))
+            Sdf::Transform(t, _) => {
+                check_transform(t).map_err(|(f, m)| err(path, &[f], m))?;
+                self.push(op::TRANSFORM, transform_params(t), path)
             }
-            Sdf::Animate(a, child) => {
-                check_transform(&a.base, path)?;
+            Sdf::Animate(a, _) => {
+                check_transform(&a.base).map_err(|(f, m)| err(path, &[f], m))?;
                 for (i, k) in a.keys.iter().enumerate() {
-                    let mut at = path.clone();
-                    at.extend([Seg::key("animate"), Seg::key("keyframes"), Seg::Index(i)]);
+                    let at = || {
+                        let mut at = path();
+                        at.extend([Seg::key("animate"), Seg::key("keyframes"), Seg::Index(i)]);
+                        at
+                    };
                     if !k.time.is_finite() || (i > 0 && k.time <= a.keys[i - 1].time) {
                         return Err(err(&at, &["time"], "times must be finite and increasing"));
                     }
-                    check_transform(&a.pose(k), &at)?;
+                    check_transform(&a.pose(k)).map_err(|(f, m)| err(&at, &[f], m))?;
                 }
                 let spin = a.spin.map(|s| (s.period, s.phase));
                 for (key, motion) in [("spin", spin), ("bob", a.bob.map(|b| (b.period, b.phase)))] {
@@ -334,25 +367,9 @@ impl Compiler {
                         ));
                     }
                 }
-                let id = self.push(op::TRANSFORM, transform_params(&a.at(0.0)), path)?;
-                let c = self.compile(child, path)?;
-                let cn = *self.node(c);
-                let exact = if a.is_uniform() {
-                    cn.exactness()
-                } else {
-                    Exactness::Bound
-                };
-                self.animated.push((id, a.clone()));
-                Ok(self.finish(
-                    id,
-                    &[c],
-                    a.sweep(cn.bounds()),
-                    cn.lipschitz,
-                    exact,
-                    cn.flags & flag::UNSIGNED != 0,
-                ))
+                self.push(op::TRANSFORM, transform_params(&a.at(0.0)), path)
             }
-            Sdf::Round(r, child) | Sdf::Onion(r, child) => {
+            Sdf::Round(r, _) | Sdf::Onion(r, _) => {
                 let (key, code) = if matches!(sdf, Sdf::Round(..)) {
                     ("round", op::ROUND)
                 } else {
@@ -363,13 +380,9 @@ impl Compiler {
                 }
                 let mut params = [0.0; 12];
                 params[0] = *r;
-                let id = self.push(code, params, path)?;
-                let c = self.compile(child, path)?;
-                let cn = *self.node(c);
-                let b = cn.bounds().inflate(*r);
-                Ok(self.finish(id, &[c], b, cn.lipschitz, cn.exactness(), false))
+                self.push(code, params, path)
             }
-            Sdf::Elongate(h, child) => {
+            Sdf::Elongate(h, _) => {
                 if !(h.is_finite() && h.min_element() >= 0.0) {
                     let [x, y, z] = h.to_array();
                     return Err(err(
@@ -378,27 +391,17 @@ impl Compiler {
                         format!("every component must be >= 0, got [{x}, {y}, {z}]"),
                     ));
                 }
-                let id = self.push(op::ELONGATE, [h.x, h.y, h.z, 0., 0., 0., 0., 0., 0., 0., 0., 0.], path)?;
-                path.extend([Seg::key("elongate"), Seg::key("child")]);
-                let c = self.compile(child, path)?;
-                let cn = *self.node(c);
-                let b = cn.bounds().inflate_by(*h);
-                Ok(self.finish_domain(id, c, b))
+                self.push(op::ELONGATE, [h.x, h.y, h.z, 0., 0., 0., 0., 0., 0., 0., 0., 0.], path)
             }
-            Sdf::Mirror(axes, child) => {
+            Sdf::Mirror(axes, _) => {
                 let f = |b: bool| if b { 1.0 } else { 0.0 };
-                let id = self.push(
+                self.push(
                     op::MIRROR,
                     [f(axes[0]), f(axes[1]), f(axes[2]), 0., 0., 0., 0., 0., 0., 0., 0., 0.],
                     path,
-                )?;
-                path.extend([Seg::key("mirror"), Seg::key("child")]);
-                let c = self.compile(child, path)?;
-                let cn = *self.node(c);
-                let b = bounds::mirror(cn.bounds(), *axes);
-                Ok(self.finish_domain(id, c, b))
+                )
             }
-            Sdf::Repeat { spacing, count, child } => {
+            Sdf::Repeat { spacing, count, .. } => {
                 if !(spacing.is_finite() && spacing.min_element() >= 0.0 && spacing.max_element() > 0.0) {
                     return Err(err(
                         path,
@@ -443,58 +446,17 @@ impl Compiler {
                         ),
                     ));
                 }
+                // Restored from the frame when the repetition is finished.
                 self.cells = outer * factor;
-                path.extend([Seg::key("repeat"), Seg::key("child")]);
-                let c = self.compile(child, path);
-                self.cells = outer;
-                let c = c?;
-                path.pop();
-                let cn = *self.node(c);
-                let cb = cn.bounds();
-                // The neighbour check sees the two nearest copies per axis, so a
-                // child must stay within its own cell for the result to hold.
-                for a in 0..3 {
-                    let s = spacing[a];
-                    if s > 0.0 && !(cb.min[a] >= -0.5 * s - 1e-6 && cb.max[a] <= 0.5 * s + 1e-6) {
-                        return Err(err(
-                            path,
-                            &["spacing"],
-                            format!(
-                                "the child spans [{}, {}] on axis {}, wider than its cell [{}, {}]",
-                                cb.min[a],
-                                cb.max[a],
-                                ["x", "y", "z"][a],
-                                -0.5 * s,
-                                0.5 * s
-                            ),
-                        ));
-                    }
-                }
-                let b = bounds::repeat(cb, *spacing, *count);
-                Ok(self.finish_domain(id, c, b))
+                Ok(id)
             }
-            Sdf::Twist(k, child) | Sdf::Bend(k, child) => {
+            Sdf::Twist(k, _) | Sdf::Bend(k, _) => {
                 let twist = matches!(sdf, Sdf::Twist(..));
                 let key = if twist { "twist" } else { "bend" };
                 if !k.is_finite() {
                     return Err(err(path, &[key, "rate"], "must be finite"));
                 }
-                let id = self.push(if twist { op::TWIST } else { op::BEND }, [0.0; 12], path)?;
-                path.extend([Seg::key(key), Seg::key("child")]);
-                let c = self.compile(child, path)?;
-                path.pop();
-                let cn = *self.node(c);
-                let cb = cn.bounds();
-                if !cb.is_finite() {
-                    return Err(err(path, &["child"], "must be bounded (a finite bounding box)"));
-                }
-                let (r, b) = bounds::warp(cb, twist);
-                let lip = warp_lipschitz(*k, r);
-                let n = &mut self.nodes[id as usize];
-                n.params[0] = *k;
-                n.params[1] = r;
-                n.params[2] = lip;
-                Ok(self.finish_domain(id, c, b))
+                self.push(if twist { op::TWIST } else { op::BEND }, [0.0; 12], path)
             }
             Sdf::Mesh(m) => {
                 let index = match self.meshes.iter().position(|x| Arc::ptr_eq(x, m)) {
@@ -511,7 +473,7 @@ impl Compiler {
                 // Exact either way: the Euclidean distance, signed when closed.
                 Ok(self.finish(id, &[], m.bounds(), 1.0, Exactness::Exact, !signed))
             }
-            Sdf::Material(m, child) => {
+            Sdf::Material(m, _) => {
                 if *m >= self.materials {
                     return Err(err(
                         path,
@@ -519,7 +481,133 @@ impl Compiler {
                         format!("material {m} is not in the table of {}", self.materials),
                     ));
                 }
-                let c = self.compile(child, path)?;
+                Ok(NO_NODE)
+            }
+        }
+    }
+
+    /// Finishes node `id` of `sdf` once its children are compiled (their
+    /// nodes are `ids`, in order): its links, box, Lipschitz bound and
+    /// exactness. Returns the node that stands for `sdf`.
+    fn close(&mut self, sdf: &Sdf, id: u32, ids: &[u32], path: PathFn) -> Result<u32, CompileError> {
+        match sdf {
+            Sdf::Shape(_) | Sdf::Mesh(_) => Ok(id),
+            Sdf::Union(_) | Sdf::Intersect(_) | Sdf::Subtract(_) | Sdf::Xor(_) => {
+                let boxes = ids.iter().map(|&i| self.node(i).bounds());
+                let bounds = match sdf {
+                    Sdf::Union(_) | Sdf::Xor(_) => boxes.fold(Aabb::EMPTY, Aabb::union),
+                    Sdf::Intersect(_) => boxes.fold(Aabb::INFINITE, Aabb::intersect),
+                    _ => self.node(ids[0]).bounds(),
+                };
+                let (lip, exact) = self.combine(ids);
+                // A union of one child is that child; anything else is exact only outside.
+                let exact = if ids.len() == 1 { exact } else { Exactness::Bound };
+                Ok(self.finish(id, ids, bounds, lip, exact, false))
+            }
+            Sdf::SmoothUnion { k, blend, .. } | Sdf::SmoothIntersect { k, blend, .. } | Sdf::SmoothSubtract { k, blend, .. } => {
+                // A blend of two lowers the distance by at most k, so the
+                // surface stays within k of the children's boxes. The n-ary
+                // union folds several blends and may go deeper.
+                let boxes = ids.iter().map(|&i| self.node(i).bounds().inflate(*k));
+                let bounds = match sdf {
+                    Sdf::SmoothUnion { .. } => {
+                        let depth = smooth_union_depth(*k, *blend, ids.len());
+                        ids.iter()
+                            .map(|&i| self.node(i).bounds().inflate(depth))
+                            .fold(Aabb::EMPTY, Aabb::union)
+                    }
+                    Sdf::SmoothIntersect { .. } => boxes.fold(Aabb::INFINITE, Aabb::intersect),
+                    _ => self.node(ids[0]).bounds().inflate(*k),
+                };
+                let (lip, _) = self.combine(ids);
+                Ok(self.finish(id, ids, bounds, lip, Exactness::Bound, false))
+            }
+            Sdf::Transform(t, _) => {
+                let cn = *self.node(ids[0]);
+                let exact = if t.is_uniform() {
+                    cn.exactness()
+                } else {
+                    Exactness::Bound
+                };
+                Ok(self.finish(
+                    id,
+                    ids,
+                    t.bounds(cn.bounds()),
+                    cn.lipschitz,
+                    exact,
+                    cn.flags & flag::UNSIGNED != 0,
+                ))
+            }
+            Sdf::Animate(a, _) => {
+                let cn = *self.node(ids[0]);
+                let exact = if a.is_uniform() {
+                    cn.exactness()
+                } else {
+                    Exactness::Bound
+                };
+                self.animated.push((id, a.clone()));
+                Ok(self.finish(
+                    id,
+                    ids,
+                    a.sweep(cn.bounds()),
+                    cn.lipschitz,
+                    exact,
+                    cn.flags & flag::UNSIGNED != 0,
+                ))
+            }
+            Sdf::Round(r, _) | Sdf::Onion(r, _) => {
+                let cn = *self.node(ids[0]);
+                let b = cn.bounds().inflate(*r);
+                Ok(self.finish(id, ids, b, cn.lipschitz, cn.exactness(), false))
+            }
+            Sdf::Elongate(h, _) => {
+                let b = self.node(ids[0]).bounds().inflate_by(*h);
+                Ok(self.finish_domain(id, ids[0], b))
+            }
+            Sdf::Mirror(axes, _) => {
+                let b = bounds::mirror(self.node(ids[0]).bounds(), *axes);
+                Ok(self.finish_domain(id, ids[0], b))
+            }
+            Sdf::Repeat { spacing, count, .. } => {
+                let cb = self.node(ids[0]).bounds();
+                // The neighbour check sees the two nearest copies per axis, so a
+                // child must stay within its own cell for the result to hold.
+                for a in 0..3 {
+                    let s = spacing[a];
+                    if s > 0.0 && !(cb.min[a] >= -0.5 * s - 1e-6 && cb.max[a] <= 0.5 * s + 1e-6) {
+                        return Err(err(
+                            path,
+                            &["repeat", "spacing"],
+                            format!(
+                                "the child spans [{}, {}] on axis {}, wider than its cell [{}, {}]",
+                                cb.min[a],
+                                cb.max[a],
+                                ["x", "y", "z"][a],
+                                -0.5 * s,
+                                0.5 * s
+                            ),
+                        ));
+                    }
+                }
+                let b = bounds::repeat(cb, *spacing, *count);
+                Ok(self.finish_domain(id, ids[0], b))
+            }
+            Sdf::Twist(k, _) | Sdf::Bend(k, _) => {
+                let twist = matches!(sdf, Sdf::Twist(..));
+                let cb = self.node(ids[0]).bounds();
+                if !cb.is_finite() {
+                    return Err(err(path, &[sdf.key(), "child"], "must be bounded (a finite bounding box)"));
+                }
+                let (r, b) = bounds::warp(cb, twist);
+                let lip = warp_lipschitz(*k, r);
+                let n = &mut self.nodes[id as usize];
+                n.params[0] = *k;
+                n.params[1] = r;
+                n.params[2] = lip;
+                Ok(self.finish_domain(id, ids[0], b))
+            }
+            Sdf::Material(m, _) => {
+                let c = ids[0];
                 let n = &mut self.nodes[c as usize];
                 if n.material == INHERIT {
                     n.material = *m;

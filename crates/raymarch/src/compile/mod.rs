@@ -139,18 +139,21 @@ impl CompiledTree {
     /// (each repeated axis evaluates its child in two cells). What the fuzz
     /// target and its corpus replay use to skip rendering merely slow scenes.
     pub fn query_cost(&self) -> u64 {
-        fn cost(sdf: &CompiledTree, i: u32, cells: u64) -> u64 {
-            let n = &sdf.nodes[i as usize];
+        // A work list of (node, cells it is evaluated in), not recursion:
+        // the tree may be millions of levels deep.
+        let mut sum = 0u64;
+        let mut work = vec![(self.root, 1u64)];
+        while let Some((i, cells)) = work.pop() {
+            let n = &self.nodes[i as usize];
             let cells = if n.op == op::REPEAT {
                 let repeated = (0..3).filter(|&a| n.params[a] > 0.0 && n.params[3 + a] != 1.0).count();
                 cells.saturating_mul(1 << repeated)
             } else {
                 cells
             };
-            sdf.children(n)
-                .iter()
-                .fold(cells, |sum, &c| sum.saturating_add(cost(sdf, c, cells)))
+            sum = sum.saturating_add(cells);
+            work.extend(self.children(n).iter().map(|&c| (c, cells)));
         }
-        cost(self, self.root, 1)
+        sum
     }
 }

@@ -166,23 +166,43 @@ pub struct Meshed {
 /// else the union of its finite children's boxes through unions (a ground
 /// plane beside objects contributes nothing). Empty when nothing is finite.
 pub fn finite_bounds(tree: &CompiledTree) -> Aabb {
-    fn walk(tree: &CompiledTree, i: u32) -> Aabb {
-        let n = &tree.nodes[i as usize];
+    /// A node's answer when it does not depend on its children's.
+    fn own(n: &crate::compile::Node) -> Option<Aabb> {
         let b = n.bounds();
         if b.is_finite() {
-            return b;
+            Some(b)
+        } else if n.op == op::UNION || n.op == op::SMOOTH_UNION {
+            None
+        } else {
+            Some(Aabb::EMPTY)
         }
-        if n.op == op::UNION || n.op == op::SMOOTH_UNION {
-            let reach = if n.op == op::SMOOTH_UNION { n.params[0] } else { 0.0 };
-            let inner = tree
-                .children(n)
-                .iter()
-                .fold(Aabb::EMPTY, |acc, &c| acc.union(walk(tree, c)));
-            return if inner.is_empty() { inner } else { inner.inflate(reach) };
-        }
-        Aabb::EMPTY
     }
-    walk(tree, tree.root)
+    let root = &tree.nodes[tree.root as usize];
+    if let Some(b) = own(root) {
+        return b;
+    }
+    // An explicit stack of (union, its finite children's box so far, next
+    // child), not recursion: the tree may be millions of levels deep.
+    let mut stack = vec![(tree.root, Aabb::EMPTY, 0usize)];
+    while let Some((i, inner, next)) = stack.last_mut() {
+        let n = &tree.nodes[*i as usize];
+        if let Some(&c) = tree.children(n).get(*next) {
+            *next += 1;
+            match own(&tree.nodes[c as usize]) {
+                Some(b) => *inner = inner.union(b),
+                None => stack.push((c, Aabb::EMPTY, 0)),
+            }
+            continue;
+        }
+        let reach = if n.op == op::SMOOTH_UNION { n.params[0] } else { 0.0 };
+        let b = if inner.is_empty() { *inner } else { inner.inflate(reach) };
+        stack.pop();
+        match stack.last_mut() {
+            Some((_, inner, _)) => *inner = inner.union(b),
+            None => return b,
+        }
+    }
+    Aabb::EMPTY
 }
 
 /// The grid `options` ask for over `sdf`, with any warning.

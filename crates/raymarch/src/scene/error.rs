@@ -148,23 +148,7 @@ pub(crate) fn from_serde(text: &str, mut path: Vec<Seg>, inner: serde_json::Erro
 
     use serde_json::error::Category;
     if !matches!(inner.classify(), Category::Data) {
-        if message == "recursion limit exceeded" {
-            message = format!(
-                "nesting deeper than {} arrays and objects (recursion limit exceeded)",
-                super::MAX_DEPTH
-            );
-            // The path is as deep as the file; its first steps say where.
-            if path.len() > 8 {
-                let more = path.len() - 8;
-                path.truncate(8);
-                let p = locate::display(&path);
-                return SceneError::Syntax(Diagnostic {
-                    path: format!("{p}...({more} more steps)"),
-                    location: serde_at,
-                    message,
-                });
-            }
-        } else if message == "number out of range" {
+        if message == "number out of range" {
             message = super::out_of_range(None);
             // Point at the number, not at where serde gave up on it.
             let f = locate::locate(text, &path);

@@ -275,6 +275,46 @@ impl SceneNode {
     }
 }
 
+/// Moves the children of `kind` into `out`, leaving it childless (a domain
+/// operator keeps an empty union as its child).
+fn take_children(kind: &mut NodeKind, out: &mut Vec<SceneNode>) {
+    let mut one = |c: &mut Box<SceneNode>| {
+        out.push(std::mem::replace(&mut **c, SceneNode::new(NodeKind::Union(Vec::new()))));
+    };
+    match kind {
+        NodeKind::Shape(_) | NodeKind::Mesh(_) => {}
+        NodeKind::Union(c) | NodeKind::Intersect(c) | NodeKind::Subtract(c) | NodeKind::Xor(c) => out.append(c),
+        NodeKind::SmoothUnion(s) | NodeKind::SmoothIntersect(s) | NodeKind::SmoothSubtract(s) => {
+            out.append(&mut s.children)
+        }
+        NodeKind::Elongate(e) => one(&mut e.child),
+        NodeKind::Mirror(m) => one(&mut m.child),
+        NodeKind::Repeat(r) => one(&mut r.child),
+        NodeKind::Twist(w) | NodeKind::Bend(w) => one(&mut w.child),
+    }
+}
+
+/// Dropping a tree takes it apart with a work list instead of recursing
+/// once per level, which would overflow the stack on a file nested
+/// thousands of nodes deep.
+impl Drop for SceneNode {
+    fn drop(&mut self) {
+        let leaf = match &self.kind {
+            NodeKind::Shape(_) | NodeKind::Mesh(_) => true,
+            NodeKind::Union(c) | NodeKind::Intersect(c) | NodeKind::Subtract(c) | NodeKind::Xor(c) => c.is_empty(),
+            _ => false,
+        };
+        if leaf {
+            return;
+        }
+        let mut work = Vec::new();
+        take_children(&mut self.kind, &mut work);
+        while let Some(mut n) = work.pop() {
+            take_children(&mut n.kind, &mut work);
+        }
+    }
+}
+
 impl From<Shape> for SceneNode {
     fn from(s: Shape) -> SceneNode {
         SceneNode::new(NodeKind::Shape(s))
@@ -291,7 +331,21 @@ impl JsonSchema for SceneNode {
 }
 
 impl Serialize for SceneNode {
+    /// Recursive, as serde is, but on a stack that grows on the heap
+    /// (`stacker::maybe_grow` at every node), so a deep tree serializes
+    /// without overflowing the thread's stack.
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        stacker::maybe_grow(RED_ZONE, STACK_SEGMENT, || self.serialize_here(s))
+    }
+}
+
+/// Stack left below which a recursive step continues on a new segment.
+const RED_ZONE: usize = 64 * 1024;
+/// Size of each new stack segment.
+const STACK_SEGMENT: usize = 2 * 1024 * 1024;
+
+impl SceneNode {
+    fn serialize_here<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         let mut m = s.serialize_map(None)?;
         match &self.kind {
             NodeKind::Shape(sh) => serialize_shape(sh, &mut m)?,

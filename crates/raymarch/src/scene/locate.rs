@@ -327,6 +327,36 @@ pub fn path_at(text: &str, off: usize) -> Vec<Seg> {
     stack.into_iter().filter_map(|(seg, _)| seg).collect()
 }
 
+/// The byte offset of the first `[` or `{` in `text` that opens a container
+/// nested deeper than `limit` (the outermost value is at depth 1), if any.
+/// Brackets inside strings do not count; `text` need not be valid JSON. One
+/// forward pass, without recursion.
+pub fn nested_deeper_than(text: &str, limit: usize) -> Option<usize> {
+    let b = text.as_bytes();
+    let mut depth = 0usize;
+    let mut i = 0;
+    while i < b.len() {
+        match b[i] {
+            b'"' => {
+                i += 1;
+                while i < b.len() && b[i] != b'"' {
+                    i += if b[i] == b'\\' { 2 } else { 1 };
+                }
+            }
+            b'[' | b'{' => {
+                depth += 1;
+                if depth > limit {
+                    return Some(i);
+                }
+            }
+            b']' | b'}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+        i += 1;
+    }
+    None
+}
+
 /// The first number in `text` that is a finite `f64` but too large for an
 /// `f32` (it would silently become infinity): its byte offset and spelling.
 /// `text` must be valid JSON.
@@ -404,6 +434,15 @@ mod tests {
         let t = r#"{"a": "1e39", "b": [1e38, -2e39]}"#;
         assert_eq!(find_f32_overflow(t), Some((26, "-2e39")));
         assert_eq!(find_f32_overflow(r#"{"a": 3.4e38}"#), None);
+    }
+
+    #[test]
+    fn finds_the_first_container_past_a_depth() {
+        let t = r#"{"a": "[[[[", "b": [[1], [[2]]]}"#;
+        assert_eq!(nested_deeper_than(t, 4), None);
+        assert_eq!(nested_deeper_than(t, 3), Some(t.find("[2").unwrap()));
+        assert_eq!(nested_deeper_than(t, 0), Some(0));
+        assert_eq!(nested_deeper_than(r#"["\\", [["#, 2), Some(8));
     }
 
     #[test]

@@ -41,6 +41,8 @@ mod schema;
 mod validate;
 
 #[cfg(test)]
+mod deep_tests;
+#[cfg(test)]
 mod tests;
 
 pub use error::{Diagnostic, Location, SceneError};
@@ -203,13 +205,26 @@ fn parse_file(text: &str) -> Result<(&str, SceneFile), SceneError> {
         });
     }
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    // The one limit on nesting, checked on the text before anything is
+    // built (the parser itself has none: its stack grows on the heap).
+    if let Some(off) = locate::nested_deeper_than(text, MAX_DEPTH) {
+        return Err(SceneError::Syntax(Diagnostic {
+            path: locate::display(&locate::path_at(text, off)),
+            location: Some(locate::location(text, off)),
+            message: format!(
+                "nesting deeper than {MAX_DEPTH} arrays and objects (the limit, scene::MAX_DEPTH)"
+            ),
+        }));
+    }
     // Parse at full speed; only a file that fails is read again, tracking
     // the path, to say where.
-    let file: SceneFile = match serde_json::from_str(text) {
+    let file: SceneFile = match from_json(text) {
         Ok(file) => file,
         Err(plain) => {
             let mut de = serde_json::Deserializer::from_str(text);
-            let tracked: Result<SceneFile, _> = serde_path_to_error::deserialize(&mut de);
+            de.disable_recursion_limit();
+            let tracked: Result<SceneFile, _> =
+                serde_path_to_error::deserialize(serde_stacker::Deserializer::new(&mut de));
             return Err(match tracked {
                 Err(e) => error::from_serde_path(text, e),
                 Ok(_) => error::from_serde(text, Vec::new(), de.end().err().unwrap_or(plain)),
@@ -224,6 +239,19 @@ fn parse_file(text: &str) -> Result<(&str, SceneFile), SceneError> {
         }));
     }
     Ok((text, file))
+}
+
+/// Deserializes JSON text without serde_json's recursion limit, on a stack
+/// that grows on the heap as deeply as the text nests ([`serde_stacker`]
+/// checks the room left before each nested value and continues on a new
+/// segment when it runs low): a nesting depth is refused only by
+/// [`MAX_DEPTH`], never by the thread's stack.
+fn from_json<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, serde_json::Error> {
+    let mut de = serde_json::Deserializer::from_str(text);
+    de.disable_recursion_limit();
+    let value = T::deserialize(serde_stacker::Deserializer::new(&mut de))?;
+    de.end()?;
+    Ok(value)
 }
 
 /// The message for a number too large for an `f32`.

@@ -5,7 +5,7 @@
 //! is refused here, with its path.
 
 use super::error::{Problem, SceneError};
-use super::file::{Animate, NodeKind, SceneFile, SceneNode, Smooth};
+use super::file::{Animate, NodeKind, SceneFile, SceneNode};
 use super::locate::Seg;
 use super::Scene;
 use crate::compile::{CompileLimits, CompiledTree};
@@ -80,7 +80,7 @@ pub(crate) fn scene(file: &SceneFile, base: &Path, options: &super::LoadOptions)
         options,
         meshes: RefCell::new(HashMap::new()),
     };
-    let root = lower.node(&file.root, &mut vec![key("root")])?;
+    let root = lower.tree(&file.root)?;
 
     // The compiler checks what lowering leaves to it (shape parameters,
     // blend radii, sizes, repeat cells, twist bounds, node limits), once: its
@@ -239,9 +239,94 @@ struct Lower<'a> {
     meshes: RefCell<HashMap<PathBuf, Arc<TriMesh>>>,
 }
 
+/// A node of the file being lowered, on the walk's explicit stack (one per
+/// level, from the root).
+struct Frame<'n> {
+    node: &'n SceneNode,
+    /// Where its children's trees start in the walk's stack of finished ones.
+    start: usize,
+}
+
+/// A node's children and the keys that lead to them from it: a list's
+/// elements are at `key[i]` (`key.children[i]` for a blend), a domain
+/// operator's child at `key.child`.
+fn children(n: &SceneNode) -> (&[SceneNode], &'static [&'static str], bool) {
+    match &n.kind {
+        NodeKind::Shape(_) | NodeKind::Mesh(_) => (&[], &[], false),
+        NodeKind::Union(c) => (c, &["union"], true),
+        NodeKind::Intersect(c) => (c, &["intersect"], true),
+        NodeKind::Subtract(c) => (c, &["subtract"], true),
+        NodeKind::Xor(c) => (c, &["xor"], true),
+        NodeKind::SmoothUnion(s) => (&s.children, &["smooth_union", "children"], true),
+        NodeKind::SmoothIntersect(s) => (&s.children, &["smooth_intersect", "children"], true),
+        NodeKind::SmoothSubtract(s) => (&s.children, &["smooth_subtract", "children"], true),
+        NodeKind::Elongate(e) => (std::slice::from_ref(&*e.child), &["elongate", "child"], false),
+        NodeKind::Mirror(m) => (std::slice::from_ref(&*m.child), &["mirror", "child"], false),
+        NodeKind::Repeat(r) => (std::slice::from_ref(&*r.child), &["repeat", "child"], false),
+        NodeKind::Twist(w) => (std::slice::from_ref(&*w.child), &["twist", "child"], false),
+        NodeKind::Bend(w) => (std::slice::from_ref(&*w.child), &["bend", "child"], false),
+    }
+}
+
+/// The path from the root to the node on top of `stack`, each frame's child
+/// being lowered being the next one after those finished.
+fn path(stack: &[Frame]) -> Vec<Seg> {
+    let mut out = vec![key("root")];
+    for w in stack.windows(2) {
+        let (_, keys, indexed) = children(w[0].node);
+        out.extend(keys.iter().map(|k| key(k)));
+        if indexed {
+            out.push(Seg::Index(w[1].start - w[0].start));
+        }
+    }
+    out
+}
+
 impl Lower<'_> {
-    fn node(&self, n: &SceneNode, path: &mut Vec<Seg>) -> Result<Sdf, Problem> {
-        let mut sdf = self.core(n, path)?;
+    /// Lowers the tree under `root` without recursion: an explicit stack
+    /// holds one [`Frame`] per level, so a file nested as deep as
+    /// [`super::MAX_DEPTH`] allows never overflows the thread's stack. The
+    /// first error in a depth-first walk is reported, as a recursive walk
+    /// would: a node's own fields after its children's.
+    fn tree(&self, root: &SceneNode) -> Result<Sdf, Problem> {
+        let mut stack: Vec<Frame> = Vec::new();
+        // The finished children of every open frame, in order.
+        let mut built: Vec<Sdf> = Vec::new();
+        let mut next = Some(root);
+        loop {
+            if let Some(node) = next.take() {
+                stack.push(Frame {
+                    node,
+                    start: built.len(),
+                });
+                let (kids, keys, _) = children(node);
+                if kids.is_empty() && !keys.is_empty() {
+                    return Err(Problem::new(at(&path(&stack), keys), "must have at least one child"));
+                }
+            }
+            let Some(top) = stack.last() else {
+                unreachable!("the root's frame is popped only to return");
+            };
+            let (kids, _, _) = children(top.node);
+            let done = built.len() - top.start;
+            if done < kids.len() {
+                next = Some(&kids[done]);
+                continue;
+            }
+            let here = || path(&stack);
+            let core = self.core(top.node, built.drain(top.start..), &here)?;
+            let sdf = self.wrap(top.node, core, &here)?;
+            stack.pop();
+            if stack.is_empty() {
+                return Ok(sdf);
+            }
+            built.push(sdf);
+        }
+    }
+
+    /// The node's modifiers around its shape or operator `sdf`:
+    /// shape → Round → Onion → Material → Transform (outermost).
+    fn wrap(&self, n: &SceneNode, mut sdf: Sdf, path: &dyn Fn() -> Vec<Seg>) -> Result<Sdf, Problem> {
         if let Some(r) = n.round {
             sdf = Sdf::Round(r, Box::new(sdf));
         }
@@ -252,17 +337,26 @@ impl Lower<'_> {
             let Some(&id) = self.ids.get(name.as_str()) else {
                 let known: Vec<String> = self.names.iter().map(|k| format!("`{k}`")).collect();
                 return Err(Problem::new(
-                    at(path, &["material"]),
+                    at(&path(), &["material"]),
                     format!("unknown material `{name}` (the file defines {})", known.join(", ")),
                 ));
             };
             sdf = Sdf::Material(id, Box::new(sdf));
         }
+        // Checked with paths relative to the node, which is made whole only
+        // for an error (a deep node's path is long).
+        let whole = |mut p: Problem| {
+            let mut full = path();
+            full.append(&mut p.path);
+            p.path = full;
+            p
+        };
         if let Some(a) = &n.animate {
-            let base = self.transform(n, path)?;
-            sdf = Sdf::Animate(Arc::new(animation(a, base, n, path)?), Box::new(sdf));
+            let base = self.transform(n, &[]).map_err(whole)?;
+            let a = animation(a, base, n, &[]).map_err(whole)?;
+            sdf = Sdf::Animate(Arc::new(a), Box::new(sdf));
         } else if n.translate.is_some() || n.rotate.is_some() || n.scale.is_some() {
-            sdf = Sdf::Transform(self.transform(n, path)?, Box::new(sdf));
+            sdf = Sdf::Transform(self.transform(n, &[]).map_err(whole)?, Box::new(sdf));
         }
         Ok(sdf)
     }
@@ -281,66 +375,47 @@ impl Lower<'_> {
         Ok(t)
     }
 
-    fn list(&self, children: &[SceneNode], keys: &[&str], path: &mut Vec<Seg>) -> Result<Vec<Sdf>, Problem> {
-        if children.is_empty() {
-            return Err(Problem::new(at(path, keys), "must have at least one child"));
-        }
-        let mark = path.len();
-        let mut out = Vec::with_capacity(children.len());
-        for (i, c) in children.iter().enumerate() {
-            path.extend(keys.iter().map(|k| key(k)));
-            path.push(Seg::Index(i));
-            out.push(self.node(c, path)?);
-            path.truncate(mark);
-        }
-        Ok(out)
-    }
-
-    fn child(&self, c: &SceneNode, op: &str, path: &mut Vec<Seg>) -> Result<Box<Sdf>, Problem> {
-        let mark = path.len();
-        path.push(key(op));
-        path.push(key("child"));
-        let r = self.node(c, path);
-        path.truncate(mark);
-        r.map(Box::new)
-    }
-
-    fn smooth(&self, s: &Smooth, op: &str, path: &mut Vec<Seg>) -> Result<(f32, crate::sdf::Blend, Vec<Sdf>), Problem> {
-        Ok((s.k, s.blend, self.list(&s.children, &[op, "children"], path)?))
-    }
-
-    /// The node's shape or operator.
-    fn core(&self, n: &SceneNode, path: &mut Vec<Seg>) -> Result<Sdf, Problem> {
+    /// The node's shape or operator over its lowered `children`.
+    fn core(
+        &self,
+        n: &SceneNode,
+        mut children: impl Iterator<Item = Sdf>,
+        path: &dyn Fn() -> Vec<Seg>,
+    ) -> Result<Sdf, Problem> {
         let key = n.kind.key();
+        let mut one = || Box::new(children.next().expect("a domain operator has its child"));
         Ok(match &n.kind {
             NodeKind::Shape(s) => Sdf::Shape(*s),
-            NodeKind::Union(c) => Sdf::Union(self.list(c, &[key], path)?),
-            NodeKind::Intersect(c) => Sdf::Intersect(self.list(c, &[key], path)?),
-            NodeKind::Subtract(c) => Sdf::Subtract(self.list(c, &[key], path)?),
-            NodeKind::Xor(c) => Sdf::Xor(self.list(c, &[key], path)?),
-            NodeKind::SmoothUnion(s) => {
-                let (k, blend, children) = self.smooth(s, key, path)?;
-                Sdf::SmoothUnion { k, blend, children }
-            }
-            NodeKind::SmoothIntersect(s) => {
-                let (k, blend, children) = self.smooth(s, key, path)?;
-                Sdf::SmoothIntersect { k, blend, children }
-            }
-            NodeKind::SmoothSubtract(s) => {
-                let (k, blend, children) = self.smooth(s, key, path)?;
-                Sdf::SmoothSubtract { k, blend, children }
-            }
-            NodeKind::Elongate(e) => Sdf::Elongate(Vec3::from_array(e.size), self.child(&e.child, key, path)?),
-            NodeKind::Mirror(m) => Sdf::Mirror(m.axes.flags(), self.child(&m.child, key, path)?),
+            NodeKind::Union(_) => Sdf::Union(children.collect()),
+            NodeKind::Intersect(_) => Sdf::Intersect(children.collect()),
+            NodeKind::Subtract(_) => Sdf::Subtract(children.collect()),
+            NodeKind::Xor(_) => Sdf::Xor(children.collect()),
+            NodeKind::SmoothUnion(s) => Sdf::SmoothUnion {
+                k: s.k,
+                blend: s.blend,
+                children: children.collect(),
+            },
+            NodeKind::SmoothIntersect(s) => Sdf::SmoothIntersect {
+                k: s.k,
+                blend: s.blend,
+                children: children.collect(),
+            },
+            NodeKind::SmoothSubtract(s) => Sdf::SmoothSubtract {
+                k: s.k,
+                blend: s.blend,
+                children: children.collect(),
+            },
+            NodeKind::Elongate(e) => Sdf::Elongate(Vec3::from_array(e.size), one()),
+            NodeKind::Mirror(m) => Sdf::Mirror(m.axes.flags(), one()),
             NodeKind::Repeat(r) => Sdf::Repeat {
                 spacing: Vec3::from_array(r.spacing),
                 count: r.count,
-                child: self.child(&r.child, key, path)?,
+                child: one(),
             },
-            NodeKind::Twist(w) => Sdf::Twist(w.rate, self.child(&w.child, key, path)?),
-            NodeKind::Bend(w) => Sdf::Bend(w.rate, self.child(&w.child, key, path)?),
+            NodeKind::Twist(w) => Sdf::Twist(w.rate, one()),
+            NodeKind::Bend(w) => Sdf::Bend(w.rate, one()),
             NodeKind::Mesh(m) => {
-                let here = || at(path, &[key, "path"]);
+                let here = || at(&path(), &[key, "path"]);
                 let file = if self.options.allow_outside_paths {
                     self.base.join(&m.path)
                 } else {

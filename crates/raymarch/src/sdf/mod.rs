@@ -213,6 +213,79 @@ impl Sdf {
             Sdf::Mesh(..) => "mesh",
         }
     }
+
+    /// The node's children, in order: a boolean's or blend's list, a
+    /// wrapper's or domain operator's one child, none for a leaf.
+    pub fn children(&self) -> &[Sdf] {
+        match self {
+            Sdf::Union(cs) | Sdf::Intersect(cs) | Sdf::Subtract(cs) | Sdf::Xor(cs) => cs,
+            Sdf::SmoothUnion { children, .. }
+            | Sdf::SmoothIntersect { children, .. }
+            | Sdf::SmoothSubtract { children, .. } => children,
+            Sdf::Transform(_, c)
+            | Sdf::Animate(_, c)
+            | Sdf::Round(_, c)
+            | Sdf::Onion(_, c)
+            | Sdf::Elongate(_, c)
+            | Sdf::Mirror(_, c)
+            | Sdf::Repeat { child: c, .. }
+            | Sdf::Twist(_, c)
+            | Sdf::Bend(_, c)
+            | Sdf::Material(_, c) => std::slice::from_ref(&**c),
+            Sdf::Shape(_) | Sdf::Mesh(_) => &[],
+        }
+    }
+
+    /// Moves the node's children into `out`, leaving it a leaf-like shell
+    /// (a one-child node keeps an empty union in its box).
+    fn take_children(&mut self, out: &mut Vec<Sdf>) {
+        match self {
+            Sdf::Union(cs) | Sdf::Intersect(cs) | Sdf::Subtract(cs) | Sdf::Xor(cs) => out.append(cs),
+            Sdf::SmoothUnion { children, .. }
+            | Sdf::SmoothIntersect { children, .. }
+            | Sdf::SmoothSubtract { children, .. } => out.append(children),
+            Sdf::Transform(_, c)
+            | Sdf::Animate(_, c)
+            | Sdf::Round(_, c)
+            | Sdf::Onion(_, c)
+            | Sdf::Elongate(_, c)
+            | Sdf::Mirror(_, c)
+            | Sdf::Repeat { child: c, .. }
+            | Sdf::Twist(_, c)
+            | Sdf::Bend(_, c)
+            | Sdf::Material(_, c) => {
+                if !c.is_leaf_shell() {
+                    out.push(std::mem::replace(&mut **c, Sdf::Union(Vec::new())));
+                }
+            }
+            Sdf::Shape(_) | Sdf::Mesh(_) => {}
+        }
+    }
+
+    /// A node whose drop cannot recurse: a leaf, or an empty list.
+    fn is_leaf_shell(&self) -> bool {
+        match self {
+            Sdf::Shape(_) | Sdf::Mesh(_) => true,
+            _ => self.children().is_empty(),
+        }
+    }
+}
+
+/// Dropping a tree takes it apart with a work list instead of recursing
+/// once per level (the derived drop would overflow the stack on a tree
+/// thousands of levels deep): each node's children are moved to the list
+/// before the node itself is dropped, childless.
+impl Drop for Sdf {
+    fn drop(&mut self) {
+        if self.is_leaf_shell() {
+            return;
+        }
+        let mut work = Vec::new();
+        self.take_children(&mut work);
+        while let Some(mut n) = work.pop() {
+            n.take_children(&mut work);
+        }
+    }
 }
 
 #[cfg(test)]
