@@ -4,7 +4,7 @@
 //! Every test runs in well under a few seconds.
 
 use raymarch::accel::AccelKind;
-use raymarch::compile::{CompileLimits, MAX_DEPTH};
+use raymarch::compile::CompileLimits;
 use raymarch::field::CompiledSdf;
 use raymarch::material::Material;
 use raymarch::render::film::{write_atomic, write_bytes_atomic};
@@ -30,21 +30,6 @@ fn nested_unions(depth: usize) -> String {
     }
     s.push('}');
     s
-}
-
-/// Drops a tree without recursion (the derived drop recurses once per level).
-fn dismantle(root: Sdf) {
-    let mut stack = vec![root];
-    while let Some(n) = stack.pop() {
-        match n {
-            Sdf::Union(cs) | Sdf::Intersect(cs) | Sdf::Subtract(cs) | Sdf::Xor(cs) => stack.extend(cs),
-            Sdf::SmoothUnion { children, .. }
-            | Sdf::SmoothIntersect { children, .. }
-            | Sdf::SmoothSubtract { children, .. } => stack.extend(children),
-            Sdf::Transform(_, c) | Sdf::Round(_, c) | Sdf::Onion(_, c) | Sdf::Material(_, c) => stack.push(*c),
-            _ => {}
-        }
-    }
 }
 
 fn small(scene: &Scene) -> RenderSettings {
@@ -77,13 +62,15 @@ fn assert_finite(film: &Film) {
 // ---- nesting depth -------------------------------------------------------
 
 #[test]
-fn a_file_of_100k_nested_unions_is_refused_without_overflowing_the_stack() {
-    let text = nested_unions(100_000);
+fn a_file_nested_past_the_limit_is_refused_without_overflowing_the_stack() {
+    // 2 levels a union: 500 000 levels, twice the limit.
+    let text = nested_unions(scene::MAX_DEPTH);
     let start = Instant::now();
     let e = scene::parse(&text).unwrap_err();
     assert!(matches!(e, SceneError::Syntax(_)), "{e}");
     let m = e.to_string();
-    assert!(m.contains("nesting deeper than 128 arrays and objects"), "{m}");
+    let limit = scene::MAX_DEPTH;
+    assert!(m.contains(&format!("nesting deeper than {limit} arrays and objects")), "{m}");
     assert!(m.starts_with("line 1, column "), "{m}");
     assert!(m.contains("root.union[0].union[0]"), "{m}");
     assert!(m.len() < 400, "the message should not be as long as the path: {m}");
@@ -96,42 +83,61 @@ fn a_file_of_100k_nested_unions_is_refused_without_overflowing_the_stack() {
 }
 
 #[test]
-fn a_file_just_inside_the_nesting_limit_loads() {
-    // The root object, the root node and two levels per union: 62 unions
-    // and the sphere's parameters fill the 128 levels exactly.
+fn a_file_at_the_nesting_limit_loads_and_a_shallow_one_renders() {
+    // The root object, the root node, two levels per union and the
+    // sphere's parameters: 3 + 2n levels.
+    let deepest = (scene::MAX_DEPTH - 3) / 2;
+    let s = scene::parse(&nested_unions(deepest)).expect("at the limit");
+    assert_eq!(s.tree.nodes.len(), deepest + 1);
+    let e = scene::parse(&nested_unions(deepest + 1)).unwrap_err().to_string();
+    assert!(e.contains("nesting deeper than"), "{e}");
+    // Rendering evaluates the field, whose evaluator is not yet free of
+    // recursion (docs/robustness.md): a shallow nest renders.
     let s = scene::parse(&nested_unions(62)).expect("62 nested unions load");
     let film = render_small(&s, AccelKind::Bvh);
     assert_finite(&film);
-    let e = scene::parse(&nested_unions(63)).unwrap_err().to_string();
-    assert!(e.contains("nesting deeper than 128"), "{e}");
 }
 
 #[test]
-fn a_code_built_tree_of_100k_nested_unions_is_a_compile_error() {
+fn a_code_built_tree_of_100k_nested_unions_compiles_and_drops() {
     let mut tree = Sdf::sphere(1.0);
     for _ in 0..100_000 {
         tree = Sdf::Union(vec![tree]);
     }
-    let e = CompiledSdf::new(&tree).unwrap_err();
-    assert_eq!(e.message, format!("the tree is nested deeper than {MAX_DEPTH} levels"));
+    let sdf = CompiledSdf::new(&tree).expect("compiles: the compiler's stack is on the heap");
+    assert_eq!(sdf.nodes.len(), 100_001);
+    assert_eq!(sdf.bounds().max, glam::Vec3::ONE);
+    // A lower limit is refused with the first steps of the path.
+    let limits = CompileLimits {
+        max_depth: 1000,
+        ..CompileLimits::default()
+    };
+    let e = CompiledSdf::with(&tree, vec![Material::default()], AccelKind::Naive, limits).unwrap_err();
+    assert_eq!(e.message, "the tree is nested deeper than 1000 levels");
     let path = raymarch::node_path::display(&e.path);
     assert!(path.starts_with("root.union[0].union[0].union[0]"), "{path}");
     assert!(e.path.len() <= 40, "{path}");
-    dismantle(tree);
+    // Dropped without recursion (Sdf's Drop takes the tree apart).
+    drop(tree);
 }
 
 #[test]
-fn a_code_built_tree_at_the_depth_limit_compiles_and_renders() {
+fn a_code_built_tree_at_a_depth_limit_compiles_and_renders() {
     // The heaviest frames: smooth unions blending materials, under transforms.
+    let depth = 512;
+    let limits = CompileLimits {
+        max_depth: depth,
+        ..CompileLimits::default()
+    };
     let mut tree = Sdf::sphere(0.5).material(1);
     let mut levels = 2;
-    while levels + 2 <= MAX_DEPTH {
+    while levels + 2 <= depth {
         tree = Sdf::smooth_union(0.05, vec![tree, Sdf::sphere(0.01)]).translate(glam::Vec3::new(0.0, 1e-4, 0.0));
         levels += 2;
     }
     let materials = vec![Material::default(), Material::default()];
     for accel in [AccelKind::Naive, AccelKind::Bvh] {
-        let sdf = CompiledSdf::with(&tree, materials.clone(), accel, CompileLimits::default()).expect("at the limit");
+        let sdf = CompiledSdf::with(&tree, materials.clone(), accel, limits).expect("at the limit");
         let scene = scene::parse(&format!(r#"{{{CAMERA}, "root": {{"sphere": {{"radius": 1}}}}}}"#)).unwrap();
         let settings = small(&scene);
         let (film, _) = render::render(&scene, &sdf, &settings, &RenderOptions::default()).expect("renders");
@@ -140,9 +146,8 @@ fn a_code_built_tree_at_the_depth_limit_compiles_and_renders() {
     }
     // One level more is refused.
     let deeper = Sdf::Union(vec![tree]);
-    let e = CompiledSdf::with(&deeper, materials, AccelKind::Naive, CompileLimits::default()).unwrap_err();
-    assert!(e.message.contains("nested deeper than"), "{e}");
-    dismantle(deeper);
+    let e = CompiledSdf::with(&deeper, materials, AccelKind::Naive, limits).unwrap_err();
+    assert!(e.message.contains("nested deeper than 512"), "{e}");
 }
 
 // ---- node count, repetition ----------------------------------------------

@@ -383,10 +383,7 @@ pub(crate) fn check_march(kind: AccelKind, seed: u64, n: usize, rays: usize) -> 
 /// With a finite `far`, a query returns the exact value below `far` and a
 /// value in `[far, exact]` above it, skipping the work far from the objects.
 pub(crate) fn check_far_bound(kind: AccelKind) {
-    let spheres = |n: usize| match grid(n) {
-        Sdf::Union(v) => v,
-        _ => unreachable!(),
-    };
+    let spheres = |n: usize| grid(n).into_children();
     let scenes = [
         Sdf::union(spheres(12)),
         Sdf::SmoothUnion {

@@ -37,14 +37,16 @@ pub struct CompileError {
 }
 
 /// Deepest tree [`CompiledTree::new`] accepts by default, counted in
-/// [`Sdf`] nodes from the root to a leaf (every wrapper counts: transform,
-/// material, round...). Compilation and evaluation recurse once per level,
-/// so the depth is bounded to keep them far from the end of the stack; a
-/// scene file cannot nest deeper than about 63 nodes of 5 levels each
-/// (`scene::MAX_DEPTH`), well inside it.
-pub const MAX_DEPTH: usize = 512;
+/// [`Sdf`] levels from the root to a leaf (every wrapper counts: transform,
+/// material, round...): as deep as the default node limit lets a tree be
+/// (every level but a material makes a node). Compilation walks the tree
+/// with an explicit stack on the heap (tens of bytes a level), never
+/// recursing on the thread's, so the depth costs memory, not stack. A scene
+/// file is stopped long before by its nesting limit (`scene::MAX_DEPTH`,
+/// 250 000 JSON levels: at most 5 `Sdf` levels for every 2 of them).
+pub const MAX_DEPTH: usize = 4_000_000;
 
-/// CompileLimits on what a tree may hold.
+/// Limits on what a tree may hold.
 #[derive(Clone, Copy, Debug)]
 pub struct CompileLimits {
     /// Most nodes in the compiled tree.

@@ -243,3 +243,35 @@ fn a_deep_scene_file_serializes_and_reads_back() {
     });
     assert!(same);
 }
+
+/// Times and peak memory of loading deep files, for docs/robustness.md:
+/// `N=10000 KIND=chain cargo test --profile test -p raymarch --lib
+/// scene::deep_tests::measure -- --ignored --nocapture` (KIND: `chain` or
+/// `unions`; the peak is the process's, so run one at a time).
+#[test]
+#[ignore]
+fn measure() {
+    let n: usize = std::env::var("N").map_or(10_000, |v| v.parse().expect("N"));
+    let text = match std::env::var("KIND").as_deref() {
+        Ok("unions") => nested_unions(n),
+        _ => chain(n, None),
+    };
+    let peak = || {
+        let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+        s.lines().find(|l| l.starts_with("VmHWM")).unwrap_or("").split_whitespace().skip(1).collect::<Vec<_>>().join(" ")
+    };
+    eprintln!("text {:.1} MB, peak {}", text.len() as f64 / 1e6, peak());
+    let t = std::time::Instant::now();
+    let file: super::SceneFile = text.parse().expect("parses");
+    eprintln!("parse {:?}, peak {}", t.elapsed(), peak());
+    let t = std::time::Instant::now();
+    let s = file.to_scene().expect("loads");
+    eprintln!("validate + compile {:?}, {} nodes, peak {}", t.elapsed(), s.tree.nodes.len(), peak());
+    let t = std::time::Instant::now();
+    drop((s, file));
+    eprintln!("drop {:?}", t.elapsed());
+    let t = std::time::Instant::now();
+    let s = parse(&text).expect("loads");
+    eprintln!("scene::parse (all checks) {:?}, peak {}", t.elapsed(), peak());
+    drop(s);
+}

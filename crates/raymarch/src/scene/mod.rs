@@ -25,10 +25,11 @@
 //! syntax and types only, and [`SceneFile::to_scene`] checks the values.
 //!
 //! Every error names the place: the JSON path and the line and column (see
-//! [`SceneError`]). CompileLimits: files up to [`MAX_FILE_BYTES`], arrays and
-//! objects nested at most [`MAX_DEPTH`] deep (serde_json's recursion limit;
-//! a deeper file is refused with an error, never a stack overflow), and
-//! numbers within the range of `f32` (`1e39` is refused rather than read as
+//! [`SceneError`]). Limits: files up to [`MAX_FILE_BYTES`], arrays and
+//! objects nested at most [`MAX_DEPTH`] (250 000) deep (a deeper file is
+//! refused with an error, never a stack overflow: no walk over the file or
+//! its tree recurses on the thread's stack), and numbers within the range of
+//! `f32` (`1e39` is refused rather than read as
 //! infinity; JSON cannot spell NaN or infinity). Every number is at most
 //! [`MAX_MAGNITUDE`] (1e6) in magnitude, and a size that is not 0 at least
 //! [`MIN_SIZE`] (1e-6); see `docs/robustness.md`.
@@ -65,10 +66,21 @@ use std::path::Path;
 /// Largest scene file accepted, in bytes (256 MiB).
 pub const MAX_FILE_BYTES: u64 = 256 << 20;
 
-/// Deepest nesting of JSON arrays and objects accepted: serde_json's
-/// recursion limit. A node inside a `union` takes two levels (the array and
-/// the node's object), so trees can be about 60 nodes deep.
-pub const MAX_DEPTH: usize = 128;
+/// Deepest nesting of JSON arrays and objects accepted (the file's own
+/// object is level 1), checked on the text before parsing; a deeper file is
+/// refused with an error naming the line, column and path of the first
+/// container past it.
+///
+/// A node inside a `union` takes two levels (the array and the node's
+/// object), a link of a chain of binary smooth unions three (the node, the
+/// blend's object, its `children` array): files of about 125 000 nested
+/// unions or 83 000 chained smooth unions load. Nothing in loading or
+/// compiling recurses on the thread's stack; the limit bounds the parser's
+/// memory instead: serde's recursive descent runs on a stack that grows on
+/// the heap (`serde_stacker`), about 1.2 KB a level, so about 300 MB at the
+/// limit (a chain of a million smooth unions, 3 million levels, would take
+/// 3 GB and 10 s to parse).
+pub const MAX_DEPTH: usize = 250_000;
 
 /// A loaded, validated scene.
 #[derive(Clone, Debug)]

@@ -354,13 +354,14 @@ fn nesting_to_the_limit_works_and_beyond_it_is_an_error() {
     // Levels: the file, root, and two per union; the sphere takes two more.
     let deepest = (MAX_DEPTH - 4) / 2;
     let s = parse(&nest(deepest)).unwrap();
+    assert_eq!(s.tree.nodes.len(), deepest + 1);
     s.compile(AccelKind::Bvh);
     let e = parse(&nest(deepest + 1)).unwrap_err();
     assert!(matches!(e, SceneError::Syntax(_)), "{e}");
-    assert!(e.to_string().contains("recursion limit exceeded"), "{e}");
-    // Far deeper input is refused the same way, without overflowing the stack.
+    assert!(e.to_string().contains(&format!("nesting deeper than {MAX_DEPTH} arrays and objects")), "{e}");
+    // Far deeper input is refused the same way, on the text, before parsing.
     let e = parse(&nest(1_000_000)).unwrap_err();
-    assert!(e.to_string().contains("recursion limit exceeded"));
+    assert!(e.to_string().contains("(the limit, scene::MAX_DEPTH)"), "{e}");
     assert!(e.location().is_some());
 }
 

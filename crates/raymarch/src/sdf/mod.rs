@@ -236,8 +236,16 @@ impl Sdf {
         }
     }
 
-    /// Moves the node's children into `out`, leaving it a leaf-like shell
-    /// (a one-child node keeps an empty union in its box).
+    /// The node's children, moved out of it (a pattern cannot move them:
+    /// `Sdf` implements `Drop`). A leaf has none.
+    pub fn into_children(mut self) -> Vec<Sdf> {
+        let mut out = Vec::new();
+        self.take_children(&mut out);
+        out
+    }
+
+    /// Moves the node's children into `out`, leaving it childless (a
+    /// one-child node keeps an empty union in its box).
     fn take_children(&mut self, out: &mut Vec<Sdf>) {
         match self {
             Sdf::Union(cs) | Sdf::Intersect(cs) | Sdf::Subtract(cs) | Sdf::Xor(cs) => out.append(cs),
@@ -253,11 +261,7 @@ impl Sdf {
             | Sdf::Repeat { child: c, .. }
             | Sdf::Twist(_, c)
             | Sdf::Bend(_, c)
-            | Sdf::Material(_, c) => {
-                if !c.is_leaf_shell() {
-                    out.push(std::mem::replace(&mut **c, Sdf::Union(Vec::new())));
-                }
-            }
+            | Sdf::Material(_, c) => out.push(std::mem::replace(&mut **c, Sdf::Union(Vec::new()))),
             Sdf::Shape(_) | Sdf::Mesh(_) => {}
         }
     }
