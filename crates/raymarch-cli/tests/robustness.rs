@@ -488,3 +488,45 @@ fn mesh_paths_outside_the_scene_directory_need_the_flag() {
         assert!(png.is_file(), "{name}: the allowed render wrote no PNG");
     }
 }
+
+/// A left chain of `n` binary smooth unions of spheres (radius 0.5, at
+/// x = 0..=n, blend radius 1/128), as modelling tools write them.
+fn smooth_union_chain(n: usize) -> String {
+    let sphere = |i: usize| format!(r#"{{"sphere": {{"radius": 0.5}}, "translate": [{i}, 0, 0]}}"#);
+    let mut s = String::from(r#"{"camera": {"position": [0, 0, -5], "look_at": [0, 0, 0]}, "root": "#);
+    s.push_str(&r#"{"smooth_union": {"k": 0.0078125, "children": ["#.repeat(n));
+    s.push_str(&sphere(0));
+    for i in 1..=n {
+        s.push_str(&format!(",\n{}]}}}}", sphere(i)));
+    }
+    s.push('}');
+    s
+}
+
+#[test]
+fn info_describes_a_chain_of_10k_smooth_unions_and_refuses_one_past_the_nesting_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let deep = dir.path().join("chain.json");
+    std::fs::write(&deep, smooth_union_chain(10_000)).unwrap();
+    let o = raymarch(&["info", s(&deep)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    // A smooth union a link, a transform and a sphere a sphere.
+    assert!(out.contains("nodes: 30002 (10001 primitives)"), "{out}");
+    assert!(out.contains("smooth_union          10000"), "{out}");
+    // Each link grows its children's boxes by k = 1/128: sphere 0, inside
+    // all 10 000, reaches 0.5 + 78.125; sphere 10 000 sets the right end.
+    assert!(
+        out.contains("bounds: [-78.625, -78.625, -78.625] .. [10000.508, 78.625, 78.625]"),
+        "{out}"
+    );
+    // 83 334 links are 250 002 levels of nesting, past scene::MAX_DEPTH.
+    let too_deep = dir.path().join("too_deep.json");
+    std::fs::write(&too_deep, smooth_union_chain(83_334)).unwrap();
+    let o = raymarch(&["info", s(&too_deep)]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("line 1, column "), "{e}");
+    assert!(e.contains(": root.smooth_union.children[0].smooth_union"), "{e}");
+    assert!(e.contains("nesting deeper than 250000 arrays and objects (the limit, scene::MAX_DEPTH)"), "{e}");
+}
