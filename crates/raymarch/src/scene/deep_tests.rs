@@ -262,7 +262,13 @@ fn measure() {
     };
     eprintln!("text {:.1} MB, peak {}", text.len() as f64 / 1e6, peak());
     let t = std::time::Instant::now();
-    let file: super::SceneFile = text.parse().expect("parses");
+    let file: super::SceneFile = match text.parse() {
+        Ok(f) => f,
+        Err(e) => {
+            let e = e.to_string();
+            return eprintln!("refused in {:?}, peak {}: {}", t.elapsed(), peak(), &e[e.len().saturating_sub(120)..]);
+        }
+    };
     eprintln!("parse {:?}, peak {}", t.elapsed(), peak());
     let t = std::time::Instant::now();
     let s = file.to_scene().expect("loads");
