@@ -528,5 +528,8 @@ fn info_describes_a_chain_of_10k_smooth_unions_and_refuses_one_past_the_nesting_
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains("line 1, column "), "{e}");
     assert!(e.contains(": root.smooth_union.children[0].smooth_union"), "{e}");
-    assert!(e.contains("nesting deeper than 250000 arrays and objects (the limit, scene::MAX_DEPTH)"), "{e}");
+    assert!(
+        e.contains("nesting deeper than 250000 arrays and objects (the limit, scene::MAX_DEPTH)"),
+        "{e}"
+    );
 }

@@ -70,7 +70,10 @@ fn a_file_nested_past_the_limit_is_refused_without_overflowing_the_stack() {
     assert!(matches!(e, SceneError::Syntax(_)), "{e}");
     let m = e.to_string();
     let limit = scene::MAX_DEPTH;
-    assert!(m.contains(&format!("nesting deeper than {limit} arrays and objects")), "{m}");
+    assert!(
+        m.contains(&format!("nesting deeper than {limit} arrays and objects")),
+        "{m}"
+    );
     assert!(m.starts_with("line 1, column "), "{m}");
     assert!(m.contains("root.union[0].union[0]"), "{m}");
     assert!(m.len() < 400, "the message should not be as long as the path: {m}");

@@ -1,5 +1,7 @@
 //! Lowering: an [`Sdf`] tree checked and flattened into [`Node`]s, with
-//! each node's box, Lipschitz bound and exactness.
+//! each node's box, Lipschitz bound and exactness. The walk keeps its own stack
+//! of frames on the heap (see `Compiler::compile`), so any depth up to
+//! [`CompileLimits::max_depth`] compiles on any thread.
 
 use super::bounds;
 use super::{flag, CompileError, CompileLimits, CompiledTree, Node, INHERIT, NO_ACCEL};
@@ -504,7 +506,9 @@ impl Compiler {
                 let exact = if ids.len() == 1 { exact } else { Exactness::Bound };
                 Ok(self.finish(id, ids, bounds, lip, exact, false))
             }
-            Sdf::SmoothUnion { k, blend, .. } | Sdf::SmoothIntersect { k, blend, .. } | Sdf::SmoothSubtract { k, blend, .. } => {
+            Sdf::SmoothUnion { k, blend, .. }
+            | Sdf::SmoothIntersect { k, blend, .. }
+            | Sdf::SmoothSubtract { k, blend, .. } => {
                 // A blend of two lowers the distance by at most k, so the
                 // surface stays within k of the children's boxes. The n-ary
                 // union folds several blends and may go deeper.
@@ -596,7 +600,11 @@ impl Compiler {
                 let twist = matches!(sdf, Sdf::Twist(..));
                 let cb = self.node(ids[0]).bounds();
                 if !cb.is_finite() {
-                    return Err(err(path, &[sdf.key(), "child"], "must be bounded (a finite bounding box)"));
+                    return Err(err(
+                        path,
+                        &[sdf.key(), "child"],
+                        "must be bounded (a finite bounding box)",
+                    ));
                 }
                 let (r, b) = bounds::warp(cb, twist);
                 let lip = warp_lipschitz(*k, r);

@@ -121,7 +121,11 @@ fn a_chain_of_10k_smooth_unions_loads_and_compiles_with_its_exact_box() {
     let nk = n as f32 * K;
     let want_min = Vec3::splat(-RADIUS - nk);
     let want_max = Vec3::new(n as f32 + RADIUS + K, RADIUS + nk, RADIUS + nk);
-    assert_eq!((bounds.min, bounds.max), (want_min, want_max), "the box is exact in f32");
+    assert_eq!(
+        (bounds.min, bounds.max),
+        (want_min, want_max),
+        "the box is exact in f32"
+    );
 }
 
 #[test]
@@ -131,7 +135,12 @@ fn a_file_of_100k_nested_unions_loads_and_compiles() {
         let s = parse(&nested_unions(n)).expect("100k nested unions load");
         let t = &s.tree;
         let unions = t.nodes.iter().filter(|x| x.op == op::UNION).count();
-        (t.nodes.len(), unions, t.bounds(), t.root_node().flags & flag::EXACT != 0)
+        (
+            t.nodes.len(),
+            unions,
+            t.bounds(),
+            t.root_node().flags & flag::EXACT != 0,
+        )
     });
     assert_eq!((nodes, unions), (n + 1, n));
     assert_eq!((bounds.min, bounds.max), (Vec3::splat(-1.0), Vec3::splat(1.0)));
@@ -192,7 +201,11 @@ fn a_chain_of_1m_smooth_unions_is_refused_at_the_depth_limit() {
     }
     path.extend([Seg::key("smooth_union"), Seg::key("children")].into_iter().take(m));
     assert_eq!(e.path(), Some(display(&path).as_str()));
-    assert!(e.to_string().contains(&format!("nesting deeper than {MAX_DEPTH} arrays and objects")), "{e}");
+    assert!(
+        e.to_string()
+            .contains(&format!("nesting deeper than {MAX_DEPTH} arrays and objects")),
+        "{e}"
+    );
     assert!(e.to_string().len() < 1000, "{e}");
     assert!(took.as_secs() < 20, "refused in {took:?}");
 }
@@ -212,7 +225,12 @@ fn errors_deep_in_a_chain_name_their_line_column_and_path() {
             "unknown material `nope` (the file defines `default`)",
         ),
         // A type error: serde's path, from the re-read that tracks it.
-        (sphere(j, "\"big\""), vec!["sphere", "radius"], "\"big\"", "invalid type: string"),
+        (
+            sphere(j, "\"big\""),
+            vec!["sphere", "radius"],
+            "\"big\"",
+            "invalid type: string",
+        ),
     ];
     for (bad, tail, token, message) in cases {
         let text = chain(n, Some((j, bad.clone())));
@@ -221,7 +239,11 @@ fn errors_deep_in_a_chain_name_their_line_column_and_path() {
         let d = e.diagnostic().expect("a located error");
         assert!(d.message.starts_with(message), "{e}");
         assert_eq!(e.path(), Some(display(&sphere_path(n, j, &tail)).as_str()), "{e}");
-        assert!(d.path.ends_with(&format!("smooth_union.children[1].{}", tail.join("."))), "{e}");
+        assert!(
+            d.path
+                .ends_with(&format!("smooth_union.children[1].{}", tail.join("."))),
+            "{e}"
+        );
         // Sphere j is on line j + 1; the column is the offending value's.
         let line = text.lines().nth(j).unwrap();
         assert!(line.starts_with(&bad), "{line}");
@@ -258,7 +280,13 @@ fn measure() {
     };
     let peak = || {
         let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-        s.lines().find(|l| l.starts_with("VmHWM")).unwrap_or("").split_whitespace().skip(1).collect::<Vec<_>>().join(" ")
+        s.lines()
+            .find(|l| l.starts_with("VmHWM"))
+            .unwrap_or("")
+            .split_whitespace()
+            .skip(1)
+            .collect::<Vec<_>>()
+            .join(" ")
     };
     eprintln!("text {:.1} MB, peak {}", text.len() as f64 / 1e6, peak());
     let t = std::time::Instant::now();
@@ -266,13 +294,23 @@ fn measure() {
         Ok(f) => f,
         Err(e) => {
             let e = e.to_string();
-            return eprintln!("refused in {:?}, peak {}: {}", t.elapsed(), peak(), &e[e.len().saturating_sub(120)..]);
+            return eprintln!(
+                "refused in {:?}, peak {}: {}",
+                t.elapsed(),
+                peak(),
+                &e[e.len().saturating_sub(120)..]
+            );
         }
     };
     eprintln!("parse {:?}, peak {}", t.elapsed(), peak());
     let t = std::time::Instant::now();
     let s = file.to_scene().expect("loads");
-    eprintln!("validate + compile {:?}, {} nodes, peak {}", t.elapsed(), s.tree.nodes.len(), peak());
+    eprintln!(
+        "validate + compile {:?}, {} nodes, peak {}",
+        t.elapsed(),
+        s.tree.nodes.len(),
+        peak()
+    );
     let t = std::time::Instant::now();
     drop((s, file));
     eprintln!("drop {:?}", t.elapsed());

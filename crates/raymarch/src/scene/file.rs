@@ -184,6 +184,11 @@ pub static NODE_KEYS: LazyLock<Vec<&'static str>> =
 /// A node of the SDF tree: exactly one shape or operator ([`NodeKind`]),
 /// plus optional modifiers. In the file it is one object:
 /// `{"sphere": {"radius": 1}, "translate": [0, 1, 0], "material": "red"}`.
+///
+/// Deserializing, serializing and dropping a tree are safe at any depth the
+/// nesting limit allows (see `scene::MAX_DEPTH`); the derived `Clone`,
+/// `PartialEq` and `Debug` recurse once per level, and loading calls none
+/// of them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SceneNode {
     /// The shape or operator.

@@ -223,9 +223,7 @@ fn parse_file(text: &str) -> Result<(&str, SceneFile), SceneError> {
         return Err(SceneError::Syntax(Diagnostic {
             path: locate::display(&locate::path_at(text, off)),
             location: Some(locate::location(text, off)),
-            message: format!(
-                "nesting deeper than {MAX_DEPTH} arrays and objects (the limit, scene::MAX_DEPTH)"
-            ),
+            message: format!("nesting deeper than {MAX_DEPTH} arrays and objects (the limit, scene::MAX_DEPTH)"),
         }));
     }
     // Parse at full speed; only a file that fails is read again, tracking

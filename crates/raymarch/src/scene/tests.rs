@@ -358,7 +358,11 @@ fn nesting_to_the_limit_works_and_beyond_it_is_an_error() {
     s.compile(AccelKind::Bvh);
     let e = parse(&nest(deepest + 1)).unwrap_err();
     assert!(matches!(e, SceneError::Syntax(_)), "{e}");
-    assert!(e.to_string().contains(&format!("nesting deeper than {MAX_DEPTH} arrays and objects")), "{e}");
+    assert!(
+        e.to_string()
+            .contains(&format!("nesting deeper than {MAX_DEPTH} arrays and objects")),
+        "{e}"
+    );
     // Far deeper input is refused the same way, on the text, before parsing.
     let e = parse(&nest(1_000_000)).unwrap_err();
     assert!(e.to_string().contains("(the limit, scene::MAX_DEPTH)"), "{e}");

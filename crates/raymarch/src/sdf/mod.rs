@@ -32,6 +32,14 @@ use glam::{Quat, Vec3};
 pub type MaterialId = u32;
 
 /// A node of the SDF tree.
+///
+/// A tree may be millions of levels deep: dropping one is iterative (see
+/// the `Drop` impl), and so is every walk that loading and compiling make
+/// ([`Sdf::children`] lists a node's children for such walks;
+/// [`Sdf::into_children`] moves them out, since a pattern cannot move out of
+/// a type with `Drop`). The derived `Clone`, `PartialEq` and `Debug` still
+/// recurse once per level: loading, compiling and rendering call none of
+/// them, so keep them for trees of ordinary depth.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Sdf {
     /// A primitive.
