@@ -358,11 +358,12 @@ fn exit_codes_name_the_kind_of_failure() {
         "{}",
         stderr(&o)
     );
+    // 250 000 nested unions: 500 000 levels, past scene::MAX_DEPTH.
     let deep = dir.path().join("deep.json");
     let nested = format!(
         "{}{{\"sphere\": {{\"radius\": 1}}}}{}",
-        "{\"union\": [".repeat(100_000),
-        "]}".repeat(100_000)
+        "{\"union\": [".repeat(250_000),
+        "]}".repeat(250_000)
     );
     std::fs::write(
         &deep,
@@ -371,7 +372,7 @@ fn exit_codes_name_the_kind_of_failure() {
     .unwrap();
     let o = raymarch(&["render", s(&deep), "-o", s(&png), "--quiet"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("nesting deeper than 128"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nesting deeper than 250000"), "{}", stderr(&o));
     let o = raymarch(&["render", s(&dir.path().join("missing.json")), "-o", s(&png), "--quiet"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     // 1: the render ran but its output could not be written (the path is a
