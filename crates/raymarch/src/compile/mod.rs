@@ -38,14 +38,16 @@ pub struct CompileError {
 }
 
 /// Deepest tree [`CompiledTree::new`] accepts by default, counted in
-/// [`Sdf`] nodes from the root to a leaf (every wrapper counts: transform,
-/// material, round...). Compilation and evaluation recurse once per level,
-/// so the depth is bounded to keep them far from the end of the stack; a
-/// scene file cannot nest deeper than about 63 nodes of 5 levels each
-/// (`scene::MAX_DEPTH`), well inside it.
-pub const MAX_DEPTH: usize = 512;
+/// [`Sdf`] levels from the root to a leaf (every wrapper counts: transform,
+/// material, round...): as deep as the default node limit lets a tree be
+/// (every level but a material makes a node). Compilation walks the tree
+/// with an explicit stack on the heap (tens of bytes a level), never
+/// recursing on the thread's, so the depth costs memory, not stack. A scene
+/// file is stopped long before by its nesting limit (`scene::MAX_DEPTH`,
+/// 250 000 JSON levels: at most 5 `Sdf` levels for every 2 of them).
+pub const MAX_DEPTH: usize = 4_000_000;
 
-/// CompileLimits on what a tree may hold.
+/// Limits on what a tree may hold.
 #[derive(Clone, Copy, Debug)]
 pub struct CompileLimits {
     /// Most nodes in the compiled tree.
@@ -140,18 +142,21 @@ impl CompiledTree {
     /// (each repeated axis evaluates its child in two cells). What the fuzz
     /// target and its corpus replay use to skip rendering merely slow scenes.
     pub fn query_cost(&self) -> u64 {
-        fn cost(sdf: &CompiledTree, i: u32, cells: u64) -> u64 {
-            let n = &sdf.nodes[i as usize];
+        // A work list of (node, cells it is evaluated in), not recursion:
+        // the tree may be millions of levels deep.
+        let mut sum = 0u64;
+        let mut work = vec![(self.root, 1u64)];
+        while let Some((i, cells)) = work.pop() {
+            let n = &self.nodes[i as usize];
             let cells = if n.op == op::REPEAT {
                 let repeated = (0..3).filter(|&a| n.params[a] > 0.0 && n.params[3 + a] != 1.0).count();
                 cells.saturating_mul(1 << repeated)
             } else {
                 cells
             };
-            sdf.children(n)
-                .iter()
-                .fold(cells, |sum, &c| sum.saturating_add(cost(sdf, c, cells)))
+            sum = sum.saturating_add(cells);
+            work.extend(self.children(n).iter().map(|&c| (c, cells)));
         }
-        cost(self, self.root, 1)
+        sum
     }
 }

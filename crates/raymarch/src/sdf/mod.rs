@@ -32,6 +32,14 @@ use glam::{Quat, Vec3};
 pub type MaterialId = u32;
 
 /// A node of the SDF tree.
+///
+/// A tree may be millions of levels deep: dropping one is iterative (see
+/// the `Drop` impl), and so is every walk that loading and compiling make
+/// ([`Sdf::children`] lists a node's children for such walks;
+/// [`Sdf::into_children`] moves them out, since a pattern cannot move out of
+/// a type with `Drop`). The derived `Clone`, `PartialEq` and `Debug` still
+/// recurse once per level: loading, compiling and rendering call none of
+/// them, so keep them for trees of ordinary depth.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Sdf {
     /// A primitive.
@@ -211,6 +219,83 @@ impl Sdf {
             Sdf::Bend(..) => "bend",
             Sdf::Material(..) => "material",
             Sdf::Mesh(..) => "mesh",
+        }
+    }
+
+    /// The node's children, in order: a boolean's or blend's list, a
+    /// wrapper's or domain operator's one child, none for a leaf.
+    pub fn children(&self) -> &[Sdf] {
+        match self {
+            Sdf::Union(cs) | Sdf::Intersect(cs) | Sdf::Subtract(cs) | Sdf::Xor(cs) => cs,
+            Sdf::SmoothUnion { children, .. }
+            | Sdf::SmoothIntersect { children, .. }
+            | Sdf::SmoothSubtract { children, .. } => children,
+            Sdf::Transform(_, c)
+            | Sdf::Animate(_, c)
+            | Sdf::Round(_, c)
+            | Sdf::Onion(_, c)
+            | Sdf::Elongate(_, c)
+            | Sdf::Mirror(_, c)
+            | Sdf::Repeat { child: c, .. }
+            | Sdf::Twist(_, c)
+            | Sdf::Bend(_, c)
+            | Sdf::Material(_, c) => std::slice::from_ref(&**c),
+            Sdf::Shape(_) | Sdf::Mesh(_) => &[],
+        }
+    }
+
+    /// The node's children, moved out of it (a pattern cannot move them:
+    /// `Sdf` implements `Drop`). A leaf has none.
+    pub fn into_children(mut self) -> Vec<Sdf> {
+        let mut out = Vec::new();
+        self.take_children(&mut out);
+        out
+    }
+
+    /// Moves the node's children into `out`, leaving it childless (a
+    /// one-child node keeps an empty union in its box).
+    fn take_children(&mut self, out: &mut Vec<Sdf>) {
+        match self {
+            Sdf::Union(cs) | Sdf::Intersect(cs) | Sdf::Subtract(cs) | Sdf::Xor(cs) => out.append(cs),
+            Sdf::SmoothUnion { children, .. }
+            | Sdf::SmoothIntersect { children, .. }
+            | Sdf::SmoothSubtract { children, .. } => out.append(children),
+            Sdf::Transform(_, c)
+            | Sdf::Animate(_, c)
+            | Sdf::Round(_, c)
+            | Sdf::Onion(_, c)
+            | Sdf::Elongate(_, c)
+            | Sdf::Mirror(_, c)
+            | Sdf::Repeat { child: c, .. }
+            | Sdf::Twist(_, c)
+            | Sdf::Bend(_, c)
+            | Sdf::Material(_, c) => out.push(std::mem::replace(&mut **c, Sdf::Union(Vec::new()))),
+            Sdf::Shape(_) | Sdf::Mesh(_) => {}
+        }
+    }
+
+    /// A node whose drop cannot recurse: a leaf, or an empty list.
+    fn is_leaf_shell(&self) -> bool {
+        match self {
+            Sdf::Shape(_) | Sdf::Mesh(_) => true,
+            _ => self.children().is_empty(),
+        }
+    }
+}
+
+/// Dropping a tree takes it apart with a work list instead of recursing
+/// once per level (the derived drop would overflow the stack on a tree
+/// thousands of levels deep): each node's children are moved to the list
+/// before the node itself is dropped, childless.
+impl Drop for Sdf {
+    fn drop(&mut self) {
+        if self.is_leaf_shell() {
+            return;
+        }
+        let mut work = Vec::new();
+        self.take_children(&mut work);
+        while let Some(mut n) = work.pop() {
+            n.take_children(&mut work);
         }
     }
 }
