@@ -13,6 +13,13 @@ pub struct Aabb {
     pub max: Vec3,
 }
 
+impl Default for Aabb {
+    /// The empty box.
+    fn default() -> Self {
+        Aabb::EMPTY
+    }
+}
+
 impl Aabb {
     /// Contains nothing; the identity of [`Aabb::union`].
     pub const EMPTY: Aabb = Aabb {

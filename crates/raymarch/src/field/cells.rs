@@ -44,8 +44,13 @@ pub const SPLIT: u32 = 2;
 /// The low bits of [`CellEntry::tag`] that hold the kind.
 pub const TAG_KIND: u32 = 3;
 
-/// Default number of levels: 4³ refined to 64³.
+/// Default number of levels: 4³ refined ×4 a level to at most 64³ (a
+/// fourth level, 256³, costs 5-10× the build time for a few per cent fewer
+/// evaluations on the forest).
 pub const LEVELS: u32 = 3;
+
+/// A cell is refined while its program evaluates more primitives than this.
+pub const SPLIT_LEAVES: usize = 4;
 
 /// Most entries the grid may hold (its memory stays under 32 MiB).
 pub const MAX_ENTRIES: usize = 4 << 20;
@@ -96,6 +101,9 @@ pub struct Cells {
     pub outside: Vec<Instr>,
     /// The root smooth union's blend reach (0 for a hard union).
     pub outside_reach: f32,
+    /// The box of the root's finite children (every one of them is at least
+    /// its distance away): what [`Cells::outside`] is tested against.
+    pub finite: Aabb,
     /// What the build did.
     pub stats: CellStats,
 }
@@ -171,7 +179,7 @@ impl Cells {
         let start = std::time::Instant::now();
         let levels = levels.clamp(1, 5);
         let tree = &sdf.tree;
-        let Some(bounds) = finite_box(tree) else {
+        let (Some(finite), Some(bounds)) = (finite_box(tree), grid_box(tree)) else {
             return Cells {
                 levels: 0,
                 ..Cells::default()
@@ -213,6 +221,7 @@ impl Cells {
             empty_steps: false,
             outside,
             outside_reach,
+            finite,
             ..Cells::default()
         };
         let mut dedup: HashMap<Vec<Instr>, u32> = HashMap::new();
@@ -294,6 +303,34 @@ fn outside_program(sdf: &CompiledSdf, full: &Outline) -> (Vec<Instr>, f32) {
         0.0
     };
     (program::emit(&sdf.tree, &o, false, None).code, reach)
+}
+
+/// The box the grid covers: the world-space boxes of the primitives and of
+/// the transformed and warped subtrees, found through the booleans (whose
+/// own boxes grow with every smooth blend above them: a chain of 1,000
+/// smooth unions has a box many times the size of its spheres'), grown by
+/// twice the largest blend reach. Outside it the full program runs, so it
+/// need not hold every bulge of a blend.
+fn grid_box(tree: &CompiledTree) -> Option<Aabb> {
+    let mut out: Option<Aabb> = None;
+    let mut reach = 0.0f32;
+    let mut stack = vec![tree.root];
+    while let Some(i) = stack.pop() {
+        let n = &tree.nodes[i as usize];
+        if matches!(n.op, op::SMOOTH_UNION | op::SMOOTH_INTERSECT | op::SMOOTH_SUBTRACT) {
+            reach = reach.max(Blend::from_code(n.params[1]).support() * n.params[0]);
+        }
+        let through = program::prunable(n.op) || n.op == op::XOR;
+        if through && n.count > 0 {
+            stack.extend_from_slice(tree.children(n));
+            continue;
+        }
+        let b = n.bounds();
+        if b.is_finite() && !b.is_empty() {
+            out = Some(out.map_or(b, |o| o.union(b)));
+        }
+    }
+    out.map(|b| b.inflate(2.0 * reach))
 }
 
 /// The box of the scene's finite children: the root's box, or for a root
@@ -405,7 +442,7 @@ impl Ctx<'_> {
         let mut marks = Marks::default();
         let p = program::emit(&self.sdf.tree, &outline, false, Some(&mut marks));
         let n_leaves = leaves(&p.code);
-        if level + 1 >= self.levels || n_leaves <= 1 {
+        if level + 1 >= self.levels || n_leaves <= SPLIT_LEAVES {
             return Built::Program(p.code, p.depths);
         }
         let part = Part {
@@ -624,7 +661,7 @@ impl CompiledSdf {
     pub(super) fn outside_run<S: super::Eval>(&self, cells: &Cells, p: Vec3, c: &mut Counters) -> (f32, S) {
         if !cells.outside.is_empty() {
             let v = self.run_code::<S>(&cells.outside, p, c);
-            let gap = Aabb::new(cells.origin, cells.origin + cells.size).distance(p);
+            let gap = cells.finite.distance(p);
             let margin = MARGIN * (gap + v.0.abs()) + 1e-6 * cells.size.length();
             if v.0 + cells.outside_reach < gap - margin {
                 return v;
