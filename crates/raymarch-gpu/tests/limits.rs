@@ -99,6 +99,7 @@ fn a_scene_deeper_than_the_stacks_is_refused_before_upload() {
             child: Box::new(acc),
         })
     };
+    #[allow(clippy::type_complexity)]
     let cases: [(&str, u32, CompiledSdf, CompiledSdf, fn(&CompiledSdf) -> u32); 4] = [
         (
             "value slots",

@@ -558,27 +558,27 @@ fn kept(
     match code {
         op::UNION | op::SMOOTH_UNION => {
             let hi = (0..kids.len())
-                .map(|j| span(j))
+                .map(&span)
                 .map(|(v, e)| v + e)
                 .fold(f32::INFINITY, f32::min);
-            for j in 0..kids.len() {
+            for (j, &kid) in kids.iter().enumerate() {
                 let (v, e) = span(j);
                 let lo = v - e;
                 let stays = if code == op::UNION { lo <= hi } else { lo < hi + reach };
                 if stays {
-                    keep.push(kids[j]);
+                    keep.push(kid);
                 }
             }
         }
         op::INTERSECT | op::SUBTRACT => {
             let lo = (0..kids.len())
-                .map(|j| span(j))
+                .map(&span)
                 .map(|(v, e)| v - e)
                 .fold(f32::NEG_INFINITY, f32::max);
-            for j in 0..kids.len() {
+            for (j, &kid) in kids.iter().enumerate() {
                 let (v, e) = span(j);
                 if (code == op::SUBTRACT && j == 0) || v + e >= lo {
-                    keep.push(kids[j]);
+                    keep.push(kid);
                 }
             }
         }
@@ -586,10 +586,10 @@ fn kept(
             // Smooth intersection and subtraction fold left: an operand
             // drops out where it stays below every earlier one by the reach.
             let mut lo = f32::NEG_INFINITY;
-            for j in 0..kids.len() {
+            for (j, &kid) in kids.iter().enumerate() {
                 let (v, e) = span(j);
                 if j == 0 || v + e >= lo - reach {
-                    keep.push(kids[j]);
+                    keep.push(kid);
                     lo = lo.max(v - e);
                 }
             }

@@ -284,7 +284,6 @@ impl CompiledSdf {
                             self.accels.query(n.accel, &kids, n.count, p, f32::INFINITY, c, &mut g);
                             g.finish()
                         };
-                        drop(kids);
                         st.vals.push(v);
                         pc = spans[1];
                         trace.after(pc, v.0);
