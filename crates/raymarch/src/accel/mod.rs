@@ -72,6 +72,9 @@ pub enum AccelKind {
     Bvh,
     /// KD-tree over the children's boxes.
     Kdtree,
+    /// No union structure: the scene's program pruned per cell of a grid
+    /// (`field::cells`).
+    Cells,
 }
 
 impl std::fmt::Display for AccelKind {
@@ -80,6 +83,7 @@ impl std::fmt::Display for AccelKind {
             AccelKind::Naive => "naive",
             AccelKind::Bvh => "bvh",
             AccelKind::Kdtree => "kdtree",
+            AccelKind::Cells => "cells",
         })
     }
 }
@@ -160,7 +164,7 @@ impl Accels {
         self.always.extend_from_slice(&always);
         let (root, bounds) = if finite.is_empty() {
             (NONE, Aabb::EMPTY)
-        } else if self.kind == AccelKind::Bvh {
+        } else if matches!(self.kind, AccelKind::Bvh | AccelKind::Cells) {
             self.bvh.build(boxes, &finite)
         } else {
             self.kdtree.build(boxes, &finite, reach)
@@ -193,7 +197,7 @@ impl Accels {
         c: &mut Counters,
         g: &mut G,
     ) {
-        if accel == NONE || self.kind == AccelKind::Naive {
+        if accel == NONE || !self.is_active() {
             return naive::query(kids, count, c, g);
         }
         let u = &self.unions[accel as usize];
@@ -207,7 +211,8 @@ impl Accels {
         }
         let q = Query { kids, p, far };
         match self.kind {
-            AccelKind::Bvh => self.bvh.query(u, &q, c, g),
+            // Cells keep a BVH over the large unions for points outside the grid.
+            AccelKind::Bvh | AccelKind::Cells => self.bvh.query(u, &q, c, g),
             _ => self.kdtree.query(u, &q, c, g),
         }
     }

@@ -4,6 +4,7 @@
 //! its children's spans, at most [`MAX_REENTRY`] deep (deeper unions run
 //! their children in line, with the same result).
 
+use super::cells::Lookup;
 use super::CompiledSdf;
 use crate::accel::{Blender, Children, Counters, Gather, Nearest, Sample};
 use crate::compile::program::{self, kind, Instr, Outline, Program};
@@ -97,12 +98,41 @@ impl CompiledSdf {
     /// Distance at `p`.
     #[inline]
     pub fn distance(&self, p: Vec3, c: &mut Counters) -> f32 {
-        self.run::<()>(&self.program, p, c).0
+        match &self.cells {
+            Some(cells) => self.cell_run::<()>(cells, p, c).0,
+            None => self.run::<()>(&self.program, p, c).0,
+        }
     }
 
     /// Distance and blended material at `p`.
     pub fn surface(&self, p: Vec3, c: &mut Counters) -> (f32, Material) {
-        self.run::<Material>(&self.program, p, c)
+        match &self.cells {
+            Some(cells) => self.cell_run::<Material>(cells, p, c),
+            None => self.run::<Material>(&self.program, p, c),
+        }
+    }
+
+    /// The tracer's query at `p` along `dir`: the distance, or in a cell no
+    /// surface enters a lower bound of it and the way out of the cell.
+    #[inline]
+    pub fn march_distance(&self, p: Vec3, dir: Vec3, c: &mut Counters) -> Step {
+        let step = |d| Step {
+            d,
+            exit: 0.0,
+            nudge: 0.0,
+        };
+        let Some(cells) = &self.cells else {
+            return step(self.run::<()>(&self.program, p, c).0);
+        };
+        match cells.lookup(p) {
+            Lookup::Empty(b, cell, _) if cells.empty_steps && b > 0.0 => Step {
+                d: b,
+                exit: exit(&cell, p, dir),
+                nudge: 1e-4 * (cell.max - cell.min).min_element(),
+            },
+            Lookup::Program(code) | Lookup::Empty(_, _, code) => step(self.run_code::<()>(code, p, c).0),
+            Lookup::Outside => step(self.outside_run::<()>(cells, p, c).0),
+        }
     }
 
     /// Distance of node `i`'s subtree alone at `p` (its own program, emitted
@@ -112,16 +142,25 @@ impl CompiledSdf {
         self.run::<()>(&prog, p, c).0
     }
 
-    /// Runs `prog` (the scene's program or a cell's) at `p`.
+    /// Runs `prog` (the scene's program) at `p`.
     #[inline]
     pub fn run<S: Eval>(&self, prog: &Program, p: Vec3, c: &mut Counters) -> (f32, S) {
-        S::with_stacks(|st| self.run_with(prog, p, st, c, &mut ()))
+        S::with_stacks(|st| self.run_with(&prog.code, &prog.spans, p, st, c, &mut ()))
     }
 
-    /// Runs `prog` at `p` on the stacks `st`, with `trace` watching.
+    /// Runs a program with no spans (a cell's) at `p`.
+    #[inline]
+    pub fn run_code<S: Eval>(&self, code: &[Instr], p: Vec3, c: &mut Counters) -> (f32, S) {
+        S::with_stacks(|st| self.run_with(code, &[], p, st, c, &mut ()))
+    }
+
+    /// Runs the program `code` (with its `spans`) at `p` on the stacks `st`,
+    /// with `trace` watching.
+    #[allow(clippy::too_many_arguments)]
     pub fn run_with<S: Sample, T: Trace>(
         &self,
-        prog: &Program,
+        code: &[Instr],
+        spans: &[u32],
         p: Vec3,
         st: &mut Stacks<S>,
         c: &mut Counters,
@@ -131,7 +170,8 @@ impl CompiledSdf {
         st.pts.clear();
         st.blends.clear();
         st.reps.clear();
-        self.exec(prog, 0, prog.code.len() as u32, p, st, c, trace, 0);
+        let prog = Code { code, spans };
+        self.exec(prog, 0, code.len() as u32, p, st, c, trace, 0);
         st.vals.pop().unwrap_or((f32::INFINITY, S::leaf(&self.materials, 0)))
     }
 
@@ -140,7 +180,7 @@ impl CompiledSdf {
     #[allow(clippy::too_many_arguments)]
     fn exec<S: Sample, T: Trace>(
         &self,
-        prog: &Program,
+        prog: Code<'_>,
         start: u32,
         end: u32,
         p: Vec3,
@@ -149,7 +189,7 @@ impl CompiledSdf {
         trace: &mut T,
         reentry: u32,
     ) {
-        let code = &prog.code[..];
+        let code = prog.code;
         let mut p = p;
         let mut pc = start;
         while pc < end {
@@ -244,7 +284,6 @@ impl CompiledSdf {
                             self.accels.query(n.accel, &kids, n.count, p, f32::INFINITY, c, &mut g);
                             g.finish()
                         };
-                        drop(kids);
                         st.vals.push(v);
                         pc = spans[1];
                         trace.after(pc, v.0);
@@ -318,12 +357,16 @@ impl CompiledSdf {
         let n = &self.nodes[ins.node as usize];
         let s = ins.arg() as usize;
         let spans = &self.program.spans[s..s + 2 + 2 * n.count as usize];
+        let prog = Code {
+            code: &self.program.code,
+            spans: &self.program.spans,
+        };
         S::with_stacks(|st| {
             st.vals.clear();
             let mut none = ();
             let kids = SpanChildren {
                 sdf: self,
-                prog: &self.program,
+                prog,
                 node: n,
                 spans: &spans[2..],
                 p,
@@ -334,6 +377,39 @@ impl CompiledSdf {
             self.accels.query(n.accel, &kids, n.count, p, far, c, g);
         });
     }
+}
+
+/// What the tracer learns at a point ([`CompiledSdf::march_distance`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Step {
+    /// The distance, or a lower bound of it in an empty cell.
+    pub d: f32,
+    /// In an empty cell, the distance along the ray to the cell's boundary
+    /// (nothing before it can be hit); 0 elsewhere.
+    pub exit: f32,
+    /// How far past the boundary the next sample goes to land in the next cell.
+    pub nudge: f32,
+}
+
+/// The distance along `dir` from `p`, inside `cell`, to the cell's boundary.
+#[inline]
+fn exit(cell: &Aabb, p: Vec3, dir: Vec3) -> f32 {
+    let mut t = f32::INFINITY;
+    for a in 0..3 {
+        if dir[a] > 0.0 {
+            t = t.min((cell.max[a] - p[a]) / dir[a]);
+        } else if dir[a] < 0.0 {
+            t = t.min((cell.min[a] - p[a]) / dir[a]);
+        }
+    }
+    t.max(0.0)
+}
+
+/// A program's instructions and spans.
+#[derive(Clone, Copy)]
+struct Code<'a> {
+    code: &'a [Instr],
+    spans: &'a [u32],
 }
 
 /// The point `node` (transform, elongate, mirror, twist, bend) gives its child.
@@ -400,7 +476,7 @@ fn raise(child: &Node, p: Vec3, d: f32) -> f32 {
 /// see them: each child is its span of the program.
 struct SpanChildren<'a, 's, 't, S, T> {
     sdf: &'a CompiledSdf,
-    prog: &'a Program,
+    prog: Code<'a>,
     node: &'a Node,
     spans: &'a [u32],
     p: Vec3,

@@ -25,10 +25,11 @@
 //! syntax and types only, and [`SceneFile::to_scene`] checks the values.
 //!
 //! Every error names the place: the JSON path and the line and column (see
-//! [`SceneError`]). CompileLimits: files up to [`MAX_FILE_BYTES`], arrays and
-//! objects nested at most [`MAX_DEPTH`] deep (serde_json's recursion limit;
-//! a deeper file is refused with an error, never a stack overflow), and
-//! numbers within the range of `f32` (`1e39` is refused rather than read as
+//! [`SceneError`]). Limits: files up to [`MAX_FILE_BYTES`], arrays and
+//! objects nested at most [`MAX_DEPTH`] (250 000) deep (a deeper file is
+//! refused with an error, never a stack overflow: no walk over the file or
+//! its tree recurses on the thread's stack), and numbers within the range of
+//! `f32` (`1e39` is refused rather than read as
 //! infinity; JSON cannot spell NaN or infinity). Every number is at most
 //! [`MAX_MAGNITUDE`] (1e6) in magnitude, and a size that is not 0 at least
 //! [`MIN_SIZE`] (1e-6); see `docs/robustness.md`.
@@ -40,6 +41,8 @@ mod numbers;
 mod schema;
 mod validate;
 
+#[cfg(test)]
+mod deep_tests;
 #[cfg(test)]
 mod tests;
 
@@ -63,10 +66,21 @@ use std::path::Path;
 /// Largest scene file accepted, in bytes (256 MiB).
 pub const MAX_FILE_BYTES: u64 = 256 << 20;
 
-/// Deepest nesting of JSON arrays and objects accepted: serde_json's
-/// recursion limit. A node inside a `union` takes two levels (the array and
-/// the node's object), so trees can be about 60 nodes deep.
-pub const MAX_DEPTH: usize = 128;
+/// Deepest nesting of JSON arrays and objects accepted (the file's own
+/// object is level 1), checked on the text before parsing; a deeper file is
+/// refused with an error naming the line, column and path of the first
+/// container past it.
+///
+/// A node inside a `union` takes two levels (the array and the node's
+/// object), a link of a chain of binary smooth unions three (the node, the
+/// blend's object, its `children` array): files of about 125 000 nested
+/// unions or 83 000 chained smooth unions load. Nothing in loading or
+/// compiling recurses on the thread's stack; the limit bounds the parser's
+/// memory instead: serde's recursive descent runs on a stack that grows on
+/// the heap (`serde_stacker`), about 1.2 KB a level, so about 300 MB at the
+/// limit (a chain of a million smooth unions, 3 million levels, would take
+/// 3 GB and 10 s to parse).
+pub const MAX_DEPTH: usize = 250_000;
 
 /// A loaded, validated scene.
 #[derive(Clone, Debug)]
@@ -203,13 +217,24 @@ fn parse_file(text: &str) -> Result<(&str, SceneFile), SceneError> {
         });
     }
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    // The one limit on nesting, checked on the text before anything is
+    // built (the parser itself has none: its stack grows on the heap).
+    if let Some(off) = locate::nested_deeper_than(text, MAX_DEPTH) {
+        return Err(SceneError::Syntax(Diagnostic {
+            path: locate::display(&locate::path_at(text, off)),
+            location: Some(locate::location(text, off)),
+            message: format!("nesting deeper than {MAX_DEPTH} arrays and objects (the limit, scene::MAX_DEPTH)"),
+        }));
+    }
     // Parse at full speed; only a file that fails is read again, tracking
     // the path, to say where.
-    let file: SceneFile = match serde_json::from_str(text) {
+    let file: SceneFile = match from_json(text) {
         Ok(file) => file,
         Err(plain) => {
             let mut de = serde_json::Deserializer::from_str(text);
-            let tracked: Result<SceneFile, _> = serde_path_to_error::deserialize(&mut de);
+            de.disable_recursion_limit();
+            let tracked: Result<SceneFile, _> =
+                serde_path_to_error::deserialize(serde_stacker::Deserializer::new(&mut de));
             return Err(match tracked {
                 Err(e) => error::from_serde_path(text, e),
                 Ok(_) => error::from_serde(text, Vec::new(), de.end().err().unwrap_or(plain)),
@@ -224,6 +249,19 @@ fn parse_file(text: &str) -> Result<(&str, SceneFile), SceneError> {
         }));
     }
     Ok((text, file))
+}
+
+/// Deserializes JSON text without serde_json's recursion limit, on a stack
+/// that grows on the heap as deeply as the text nests ([`serde_stacker`]
+/// checks the room left before each nested value and continues on a new
+/// segment when it runs low): a nesting depth is refused only by
+/// [`MAX_DEPTH`], never by the thread's stack.
+fn from_json<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, serde_json::Error> {
+    let mut de = serde_json::Deserializer::from_str(text);
+    de.disable_recursion_limit();
+    let value = T::deserialize(serde_stacker::Deserializer::new(&mut de))?;
+    de.end()?;
+    Ok(value)
 }
 
 /// The message for a number too large for an `f32`.
