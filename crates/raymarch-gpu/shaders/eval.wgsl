@@ -163,17 +163,29 @@ fn vdrop_V() {
     st.e_vsp -= 1u;
 }
 
-// An evaluation of the scene's program at p0.
+// An evaluation at p0: of the scene's program, or with cells of p0's
+// cell's program, or outside the grid of the outside program first.
 fn eval_begin_V(p0: vec3<f32>) {
-    st.e_base = 0u;
     st.e_pc = 0u;
     st.e_end = params.code_len;
+    st.e_out = 0u;
     st.e_vsp = 0u;
     st.e_psp = 0u;
     st.e_bsp = 0u;
     st.e_rsp = 0u;
     st.e_p = p0;
     st.g_on = 0u;
+    if params.cell_levels > 0u {
+        let c = cell_program(p0);
+        if c.x == 1u {
+            st.e_pc = c.y;
+            st.e_end = c.y + c.z;
+        } else if params.cell_outside_len > 0u {
+            st.e_pc = params.cell_outside;
+            st.e_end = params.cell_outside + params.cell_outside_len;
+            st.e_out = 1u;
+        }
+    }
 }
 
 // Runs steps until the program ends (true: the value is in st.rd, and
@@ -345,11 +357,26 @@ fn eval_step_V() -> bool {
             st.e_bsp -= 1u;
             finish = st.e_bsp;
         }
-        st.e_pc = st.e_base + indices[st.g_span + 1u];
+        st.e_pc = indices[st.g_span + 1u];
         st.e_end = st.g_end;
         st.g_on = 0u;
         folds = true;
     } else {
+        if st.e_out == 1u {
+            // Outside the grid (field/cells.rs outside_run): the root's
+            // unbounded children alone answer where no finite child can
+            // reach; else the full program runs.
+            st.e_out = 0u;
+            let v = st.e_r0;
+            let gap = box_distance(params.cell_finite_min.xyz, params.cell_finite_max.xyz, st.e_p);
+            let margin = CELL_MARGIN * (gap + abs(v)) + params.cell_size.w;
+            if !(v + params.cell_origin.w < gap - margin) {
+                st.e_pc = 0u;
+                st.e_end = params.code_len;
+                st.e_vsp = 0u;
+                return false;
+            }
+        }
         // The program's value (eval.rs run_with: or nothing, +∞).
         if st.e_vsp > 0u {
             st.rd = st.e_r0;
@@ -547,8 +574,8 @@ fn eval_step_V() -> bool {
         }
         if next != NO_INDEX {
             st.g_j = next;
-            st.e_pc = st.e_base + indices[st.g_span + 2u + 2u * next];
-            st.e_end = st.e_base + indices[st.g_span + 3u + 2u * next];
+            st.e_pc = indices[st.g_span + 2u + 2u * next];
+            st.e_end = indices[st.g_span + 3u + 2u * next];
         }
     }
     return false;

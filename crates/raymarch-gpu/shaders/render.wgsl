@@ -187,9 +187,9 @@ struct State {
     // The evaluator (eval.wgsl): where it is in the program, the stack
     // depths, the point, the two values on top, the result, and the
     // accelerated union under way.
-    e_base: u32,
     e_pc: u32,
     e_end: u32,
+    e_out: u32,
     e_vsp: u32,
     e_psp: u32,
     e_bsp: u32,

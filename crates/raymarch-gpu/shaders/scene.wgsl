@@ -75,8 +75,10 @@ struct Params {
     fog_color: vec4<f32>,   // w: exposure
     march: vec4<f32>,       // footprint angle, footprint size, max distance, omega
     misc: vec4<f32>,        // step scale, -, -, -
-    cell_origin: vec4<f32>, // cells: the grid's corner
-    cell_size: vec4<f32>,   // cells: the grid's extent
+    cell_origin: vec4<f32>, // cells: the grid's corner; w: the root smooth union's reach
+    cell_size: vec4<f32>,   // cells: the grid's extent; w: 1e-6 · its length
+    cell_finite_min: vec4<f32>, // cells: the box of the root's finite children
+    cell_finite_max: vec4<f32>,
     width: u32,
     height: u32,
     samples: u32,
@@ -98,9 +100,9 @@ struct Params {
     cell_entries: u32,      // cells: offset of the cell entries in `prog`
     cell_programs: u32,     // cells: offset of the (start, len) of each cell program in `prog`
     cell_code: u32,         // cells: offset of the cell programs' code in `prog`
+    cell_outside: u32,      // cells: offset of the outside program in `prog`
+    cell_outside_len: u32,  // cells: its length (0: none)
     pad0: u32,
-    pad1: u32,
-    pad2: u32,
 }
 
 struct Pixel {
@@ -761,6 +763,37 @@ fn repeat_cells_of(ni: u32, p: vec3<f32>) -> RepeatCells {
     let child = indices[n.first];
     let center = (nodes[child].bmin.xyz + nodes[child].bmax.xyz) * 0.5;
     return repeat_cells(p, n.k0.xyz, vec3<f32>(n.k0.w, n.k1.x, n.k1.y), center);
+}
+
+// The program of p's cell (field/cells.rs Cells::lookup): (1, start, len)
+// in `prog`, or (0, 0, 0) outside the grid. An empty cell runs the
+// program it keeps for exact queries (Cells::empty_steps is off).
+fn cell_program(p: vec3<f32>) -> vec3<u32> {
+    let levels = params.cell_levels;
+    let n = 1u << (2u * levels);
+    let f = (p - params.cell_origin.xyz) / params.cell_size.xyz * f32(n);
+    if !(min3(f) >= 0.0 && max3(f) < f32(n)) {
+        return vec3<u32>(0u);
+    }
+    let u = min(vec3<u32>(f), vec3<u32>(n - 1u));
+    var block = 0u;
+    for (var l = 0u; l < levels; l++) {
+        let s = 2u * (levels - 1u - l);
+        let c = (u >> vec3<u32>(s)) & vec3<u32>(3u);
+        let e = prog[params.cell_entries + block + c.x + 4u * c.y + 16u * c.z];
+        let tag = e.x & CELL_TAG_KIND;
+        if tag == CELL_SPLIT {
+            block = e.y;
+            continue;
+        }
+        var id = e.y;
+        if tag == CELL_EMPTY {
+            id = e.x >> 2u;
+        }
+        let r = prog[params.cell_programs + id];
+        return vec3<u32>(1u, params.cell_code + r.x, r.y);
+    }
+    return vec3<u32>(0u);
 }
 
 // ---------------------------------------------------------------- materials

@@ -13,6 +13,7 @@
 
 use bytemuck::{Pod, Zeroable};
 use raymarch::accel::{AccelKind, STACK};
+use raymarch::field::cells::Cells;
 use raymarch::field::CompiledSdf;
 use raymarch::material::Material;
 use raymarch::render::{Light, Projection, RenderSettings};
@@ -121,11 +122,71 @@ pub fn spans_base(sdf: &CompiledSdf) -> u32 {
     (sdf.links.len() + sdf.accels.always.len() + sdf.accels.bvh.items.len()) as u32
 }
 
-/// The `program` buffer: the scene's flat program
-/// ([`raymarch::compile::program::Instr`], 8 bytes: `vec2<u32>` in WGSL)
-/// byte for byte.
+/// Whether the shader walks the union accelerators: they are BVHs (built
+/// for the cells too, whose fallback is the full program).
+pub fn walks_bvh(sdf: &CompiledSdf) -> bool {
+    matches!(sdf.accels.kind, AccelKind::Bvh | AccelKind::Cells)
+}
+
+/// Where each part of the `program` buffer starts, in 8-byte records.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ProgramLayout {
+    /// The cells' programs, concatenated ([`Cells::code`]).
+    pub cell_code: u32,
+    /// The program of the root's unbounded children ([`Cells::outside`]).
+    pub outside: u32,
+    /// Its length.
+    pub outside_len: u32,
+    /// Each cell program's `(start, len)` in the cells' code ([`Cells::programs`]).
+    pub programs: u32,
+    /// The grid ([`Cells::entries`]).
+    pub entries: u32,
+}
+
+/// The cells the shader reads: the scene's, when it has a grid.
+pub fn cells(sdf: &CompiledSdf) -> Option<&Cells> {
+    sdf.cells.as_deref().filter(|c| c.levels > 0)
+}
+
+/// The layout of [`program_buffer`].
+pub fn program_layout(sdf: &CompiledSdf) -> ProgramLayout {
+    let main = sdf.program.code.len() as u32;
+    match cells(sdf) {
+        None => ProgramLayout {
+            cell_code: main,
+            outside: main,
+            outside_len: 0,
+            programs: main,
+            entries: main,
+        },
+        Some(c) => {
+            let outside = main + c.code.len() as u32;
+            let programs = outside + c.outside.len() as u32;
+            ProgramLayout {
+                cell_code: main,
+                outside,
+                outside_len: c.outside.len() as u32,
+                programs,
+                entries: programs + c.programs.len() as u32,
+            }
+        }
+    }
+}
+
+/// The `program` buffer, 8-byte records (`vec2<u32>` in WGSL) byte for
+/// byte: the scene's flat program ([`raymarch::compile::program::Instr`]),
+/// then with cells ([`raymarch::field::cells`]) every cell program, the
+/// outside program, the programs' `(start, len)` and the grid's
+/// [`CellEntry`](raymarch::field::cells::CellEntry)s.
 pub fn program_buffer(sdf: &CompiledSdf) -> Vec<u8> {
-    bytemuck::cast_slice(&sdf.program.code).to_vec()
+    let mut out: Vec<u8> = bytemuck::cast_slice(&sdf.program.code).to_vec();
+    if let Some(c) = cells(sdf) {
+        out.extend_from_slice(bytemuck::cast_slice(&c.code));
+        out.extend_from_slice(bytemuck::cast_slice(&c.outside));
+        out.extend_from_slice(bytemuck::cast_slice(&c.programs));
+        out.extend_from_slice(bytemuck::cast_slice(&c.entries));
+    }
+    out
 }
 
 /// Lights whose BRDF is added after ambient occlusion, as on the CPU
@@ -215,7 +276,7 @@ pub const P_ACCEL: u32 = 8;
 /// Shader flag: refine hits onto the surface (`Marcher::refine`).
 pub const P_REFINE: u32 = 16;
 
-/// The uniform block: camera, settings and environment, 336 bytes (see
+/// The uniform block: camera, settings and environment, 368 bytes (see
 /// `shaders/scene.wgsl` for the meaning of each lane).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
@@ -236,6 +297,8 @@ pub struct Params {
     pub misc: [f32; 4],
     pub cell_origin: [f32; 4],
     pub cell_size: [f32; 4],
+    pub cell_finite_min: [f32; 4],
+    pub cell_finite_max: [f32; 4],
     pub width: u32,
     pub height: u32,
     pub samples: u32,
@@ -257,7 +320,9 @@ pub struct Params {
     pub cell_entries: u32,
     pub cell_programs: u32,
     pub cell_code: u32,
-    pub pad: [u32; 3],
+    pub cell_outside: u32,
+    pub cell_outside_len: u32,
+    pub pad: u32,
 }
 
 /// One pixel of the output buffer, 32 bytes.
@@ -279,13 +344,7 @@ fn v4(v: glam::Vec3, w: f32) -> [f32; 4] {
 }
 
 /// The uniform block for rendering `scene` (compiled as `sdf`) with `settings`.
-pub fn params(
-    scene: &Scene,
-    sdf: &CompiledSdf,
-    settings: &RenderSettings,
-    always_base: u32,
-    items_base: u32,
-) -> Params {
+pub fn params(scene: &Scene, sdf: &CompiledSdf, settings: &RenderSettings) -> Params {
     let cam = &scene.camera;
     let f = cam.frame();
     let (angle, size) = cam.pixel_footprint(settings.height);
@@ -302,14 +361,12 @@ pub fn params(
     if settings.ao {
         flags |= P_AO;
     }
-    if sdf.accels.kind == AccelKind::Bvh {
-        flags |= P_ACCEL;
-    }
+
     if settings.refine {
         flags |= P_REFINE;
     }
     let ortho = cam.projection == Projection::Orthographic;
-    Params {
+    let mut p = Params {
         cam_pos: v4(cam.position, if ortho { 1.0 } else { 0.0 }),
         cam_fwd: v4(f.forward, (cam.fov_y.to_radians() * 0.5).tan()),
         cam_right: v4(f.right, settings.width as f32 / settings.height as f32),
@@ -330,6 +387,8 @@ pub fn params(
         misc: [if l > 1.0 { 1.0 / l } else { 1.0 }, 0.0, 0.0, 0.0],
         cell_origin: [0.0; 4],
         cell_size: [0.0; 4],
+        cell_finite_min: [0.0; 4],
+        cell_finite_max: [0.0; 4],
         width: settings.width,
         height: settings.height,
         samples: n,
@@ -337,20 +396,55 @@ pub fn params(
         rows: n.div_ceil(cols),
         max_steps: settings.max_steps,
         flags,
-        root: sdf.root,
+        root: 0,
         n_lights: scene.lights.len() as u32,
         row_offset: 0,
-        always_base,
-        items_base,
+        always_base: 0,
+        items_base: 0,
         slots: 0,
         round: 0,
         budget: i32::MAX,
-        code_len: sdf.program.code.len() as u32,
-        spans_base: spans_base(sdf),
+        code_len: 0,
+        spans_base: 0,
         cell_levels: 0,
         cell_entries: 0,
         cell_programs: 0,
         cell_code: 0,
-        pad: [0; 3],
+        cell_outside: 0,
+        cell_outside_len: 0,
+        pad: 0,
+    };
+    set_program(&mut p, sdf);
+    p
+}
+
+/// Sets the fields of `p` that say where the compiled scene's parts lie in
+/// the buffers (the root, the always lists, BVH items and spans in
+/// `indices`, the program and the cells in `program`) and whether the
+/// shader walks the BVHs.
+pub fn set_program(p: &mut Params, sdf: &CompiledSdf) {
+    p.root = sdf.root;
+    p.always_base = sdf.links.len() as u32;
+    p.items_base = (sdf.links.len() + sdf.accels.always.len()) as u32;
+    p.spans_base = spans_base(sdf);
+    p.code_len = sdf.program.code.len() as u32;
+    if walks_bvh(sdf) {
+        p.flags |= P_ACCEL;
+    } else {
+        p.flags &= !P_ACCEL;
     }
+    let pl = program_layout(sdf);
+    let none = Cells::default();
+    let c = cells(sdf).unwrap_or(&none);
+    p.cell_origin = v4(c.origin, c.outside_reach);
+    // The constant term of the outside test's margin (field/cells.rs outside_run).
+    p.cell_size = v4(c.size, 1e-6 * c.size.length());
+    p.cell_finite_min = v4(c.finite.min, 0.0);
+    p.cell_finite_max = v4(c.finite.max, 0.0);
+    p.cell_levels = if cells(sdf).is_some() { c.levels } else { 0 };
+    p.cell_entries = pl.entries;
+    p.cell_programs = pl.programs;
+    p.cell_code = pl.cell_code;
+    p.cell_outside = pl.outside;
+    p.cell_outside_len = pl.outside_len;
 }

@@ -12,6 +12,7 @@ use crate::layout::{StackLimits, MESH_STACK};
 use raymarch::accel::AccelKind;
 use raymarch::compile::program::{kind, Depths, Instr};
 use raymarch::compile::NO_ACCEL;
+use raymarch::field::cells::{self, Cells};
 use raymarch::field::CompiledSdf;
 use raymarch::mesh::{SignMethod, TriMesh};
 use raymarch::op;
@@ -49,7 +50,7 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
     for (i, m) in sdf.meshes.iter().enumerate() {
         check_mesh(i, m)?;
     }
-    let bvh = acc.kind == AccelKind::Bvh;
+    let bvh = crate::layout::walks_bvh(sdf);
     let mut traversal = 0;
     for (i, n) in nodes.iter().enumerate() {
         if !bvh || n.accel == NO_ACCEL {
@@ -83,8 +84,17 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
             traversal = traversal.max(need);
         }
     }
-    let depths =
+    let mut depths =
         program_depths(sdf, &sdf.program.code, &sdf.program.spans).map_err(|m| invalid(format!("program: {m}")))?;
+    if let Some(c) = sdf.cells.as_deref() {
+        let d = check_cells(sdf, c)?;
+        depths = Depths {
+            values: depths.values.max(d.values),
+            points: depths.points.max(d.points),
+            blends: depths.blends.max(d.blends),
+            repeats: depths.repeats.max(d.repeats),
+        };
+    }
     let needs = Needs { depths, traversal };
     let too_deep = |what, needed, limit| Err(GpuError::TooDeep { what, needed, limit });
     let d = needs.depths;
@@ -244,6 +254,51 @@ pub fn program_depths(sdf: &CompiledSdf, code: &[Instr], spans: &[u32]) -> Resul
         blends: max[B] as u32,
         repeats: max[R] as u32,
     })
+}
+
+/// Checks the cells as the shader reads them (every entry's program or
+/// block in range, blocks after their parents, every program well formed)
+/// and returns the largest stack depths of their programs.
+fn check_cells(sdf: &CompiledSdf, c: &Cells) -> Result<Depths, GpuError> {
+    if c.empty_steps {
+        return Err(GpuError::Unsupported(
+            "cells whose empty cells answer with their bound (Cells::empty_steps)".into(),
+        ));
+    }
+    let bad = |m: String| invalid(format!("cells: {m}"));
+    if c.levels > 5 || c.entries.len() % 64 != 0 || (c.levels > 0 && c.entries.is_empty()) {
+        return Err(bad(format!("{} levels over {} entries", c.levels, c.entries.len())));
+    }
+    let programs = c.programs.len() as u32;
+    for (i, e) in c.entries.iter().enumerate() {
+        let ok = match e.tag & cells::TAG_KIND {
+            cells::SPLIT => e.value as usize > i && e.value % 64 == 0 && e.value as usize + 64 <= c.entries.len(),
+            cells::PROGRAM => e.value < programs,
+            cells::EMPTY => e.tag >> 2 < programs,
+            _ => false,
+        };
+        if !ok {
+            return Err(bad(format!("entry {i} ({e:?}) names no program or later block")));
+        }
+    }
+    let mut depths = Depths::default();
+    let mut all = vec![&c.outside[..]];
+    for (i, &[start, len]) in c.programs.iter().enumerate() {
+        let Some(code) = c.code.get(start as usize..start as usize + len as usize) else {
+            return Err(bad(format!("program {i} runs past the {} instructions", c.code.len())));
+        };
+        all.push(code);
+    }
+    for code in all.into_iter().filter(|code| !code.is_empty()) {
+        let d = program_depths(sdf, code, &[]).map_err(|m| bad(format!("a program: {m}")))?;
+        depths = Depths {
+            values: depths.values.max(d.values),
+            points: depths.points.max(d.points),
+            blends: depths.blends.max(d.blends),
+            repeats: depths.repeats.max(d.repeats),
+        };
+    }
+    Ok(depths)
 }
 
 /// Checks mesh `m`'s BVH (depth-first layout, indices in range, depth

@@ -6,9 +6,8 @@ use crate::error::GpuError;
 use crate::layout::{self, GpuPixel, Params, StackLimits};
 use crate::needs;
 use crate::shader::{self, Stacks};
-use crate::upload::{bases, Bindings, Buffers, GpuScene, MAX_SCRATCH_SLOTS};
+use crate::upload::{Bindings, Buffers, GpuScene, MAX_SCRATCH_SLOTS};
 use bytemuck::Zeroable;
-use raymarch::accel::AccelKind;
 use raymarch::field::CompiledSdf;
 use raymarch::render::{Film, RenderError, RenderOptions, RenderSettings};
 use raymarch::scene::Scene;
@@ -528,19 +527,11 @@ impl GpuRenderer {
         };
         let mut out = Vec::with_capacity(points.len());
         for pts in points.chunks(chunk) {
-            let (always_base, items_base) = bases(sdf);
             let mut params = Params::zeroed();
             params.width = pts.len() as u32;
             params.height = 1;
-            params.root = sdf.root;
-            params.always_base = always_base;
-            params.items_base = items_base;
-            params.code_len = sdf.program.code.len() as u32;
-            params.spans_base = layout::spans_base(sdf);
             params.slots = pts.len() as u32;
-            if sdf.accels.kind == AccelKind::Bvh {
-                params.flags |= layout::P_ACCEL;
-            }
+            layout::set_program(&mut params, sdf);
             let input: Vec<GpuPixel> = pts
                 .iter()
                 .map(|p| GpuPixel {

@@ -7,6 +7,7 @@ use crate::error::GpuError;
 use crate::layout::{StackLimits, BLEND_CAP, MAX_LIT, MESH_STACK, WORKGROUP};
 use raymarch::compile::program::kind;
 use raymarch::compile::{flag, INHERIT, NO_ACCEL};
+use raymarch::field::cells;
 use raymarch::op;
 use raymarch::render::march;
 use std::fmt::Write;
@@ -93,6 +94,10 @@ fn header(l: &StackLimits) -> String {
         ("NO_INDEX", u32::MAX),
         // BVH actions per evaluator step of an accelerated union.
         ("WALK_ACTIONS", 8),
+        ("CELL_EMPTY", cells::EMPTY),
+        ("CELL_PROGRAM", cells::PROGRAM),
+        ("CELL_SPLIT", cells::SPLIT),
+        ("CELL_TAG_KIND", cells::TAG_KIND),
         ("FLAG_EXACT", flag::EXACT),
         ("MESH_STACK", MESH_STACK),
         ("PRIM_LAST", op::primitives().len() as u32 + 1),
@@ -112,6 +117,8 @@ fn header(l: &StackLimits) -> String {
     let _ = writeln!(h, "const REFINE_STRETCH: f32 = {:?};", march::REFINE_STRETCH);
     let _ = writeln!(h, "const REFINE_TOLERANCE: f32 = {:e};", march::REFINE_TOLERANCE);
     let _ = writeln!(h, "const REFINE_FALL: f32 = {:?};", march::REFINE_FALL);
+    // The outside test's relative margin (raymarch::field::cells).
+    let _ = writeln!(h, "const CELL_MARGIN: f32 = {:e};", cells::MARGIN);
     h.push_str("const PI: f32 = 3.14159265358979;\n\n");
     h
 }

@@ -8,7 +8,6 @@ use crate::error::GpuError;
 use crate::layout::{self, GpuLight, GpuMaterial, GpuPixel, Params, StackLimits, MESH_BINDING, PROGRAM_BINDING};
 use crate::needs;
 use crate::shader::Stacks;
-use raymarch::accel::AccelKind;
 use raymarch::field::CompiledSdf;
 use raymarch::render::{RenderError, RenderSettings};
 use raymarch::scene::Scene;
@@ -113,8 +112,7 @@ impl GpuScene {
         scene.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
         needs::check(sdf, &bindings.limits)?;
         let lights: Vec<GpuLight> = scene.lights.iter().map(GpuLight::from).collect();
-        let (always_base, items_base) = bases(sdf);
-        let mut params = layout::params(scene, sdf, settings, always_base, items_base);
+        let mut params = layout::params(scene, sdf, settings);
 
         // Bands of rows: each fits the pixel buffer's limits (and the scratch slots).
         let w = settings.width as u64;
@@ -142,12 +140,7 @@ impl GpuScene {
             params,
             buffers,
             band_rows,
-            accel: if sdf.accels.kind == AccelKind::Bvh {
-                "bvh"
-            } else {
-                "naive"
-            }
-            .into(),
+            accel: sdf.accels.kind.to_string(),
             upload_seconds: start.elapsed().as_secs_f64(),
         })
     }
@@ -167,12 +160,12 @@ impl GpuScene {
         if settings.width != self.params.width
             || settings.height != self.params.height
             || bytes.len() as u64 != self.buffers.nodes.size()
-            || (sdf.accels.kind == AccelKind::Bvh) != (self.accel == "bvh")
+            || sdf.accels.kind.to_string() != self.accel
+            || (sdf.cells.is_some() && sdf.is_animated())
         {
             return Ok(false);
         }
-        let (always_base, items_base) = bases(sdf);
-        let mut params = layout::params(scene, sdf, settings, always_base, items_base);
+        let mut params = layout::params(scene, sdf, settings);
         params.slots = self.params.slots;
         self.params = params;
         if sdf.is_animated() {
@@ -212,13 +205,6 @@ fn pad_to<T: bytemuck::Pod>(v: &[T]) -> Vec<u8> {
     b
 }
 
-/// Where the always lists and the BVH items start in the `indices` buffer
-/// (the spans: [`layout::spans_base`]).
-pub(crate) fn bases(sdf: &CompiledSdf) -> (u32, u32) {
-    let l = sdf.links.len() as u32;
-    (l, l + sdf.accels.always.len() as u32)
-}
-
 impl Buffers {
     /// Creates the scene's buffers (the compiled scene byte for byte), the
     /// pixel buffer for `pixels` pixels (or probe points), the scratch
@@ -233,7 +219,7 @@ impl Buffers {
         pixels: u64,
     ) -> Result<Buffers, GpuError> {
         let acc = &sdf.accels;
-        let bvh = acc.kind == AccelKind::Bvh;
+        let bvh = layout::walks_bvh(sdf);
         // links ++ always ++ BVH items ++ program spans: four u32 arrays in one binding (offsets in Params).
         let spans = &sdf.program.spans;
         let mut indices: Vec<u32> =

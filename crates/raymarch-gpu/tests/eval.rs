@@ -87,7 +87,7 @@ fn check(name: &str, sdf: &CompiledSdf, pts: &[Vec3]) {
 #[test]
 fn showcase_distances_and_materials_match_the_cpu() {
     let scene = raymarch::scene::parse(raymarch::scenes::SHOWCASE).unwrap();
-    for accel in [AccelKind::Naive, AccelKind::Bvh] {
+    for accel in [AccelKind::Naive, AccelKind::Bvh, AccelKind::Cells] {
         let sdf = scene.compile(accel);
         check(&format!("showcase {accel}"), &sdf, &points(&sdf, 300, 7));
     }
@@ -136,7 +136,7 @@ fn generated_scenes_match_the_cpu() {
         (raymarch::generate::Family::Random, 300),
     ] {
         let scene = raymarch::scene::parse(&raymarch::generate::generate(family, n, 4)).unwrap();
-        for accel in [AccelKind::Naive, AccelKind::Bvh] {
+        for accel in [AccelKind::Naive, AccelKind::Bvh, AccelKind::Cells] {
             let sdf = scene.compile(accel);
             check(&format!("{family:?} {n} {accel}"), &sdf, &points(&sdf, 4, 9));
         }

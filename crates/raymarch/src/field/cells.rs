@@ -56,7 +56,7 @@ pub const SPLIT_LEAVES: usize = 4;
 pub const MAX_ENTRIES: usize = 4 << 20;
 
 /// Relative margin for f32 rounding in the pruning tests.
-const MARGIN: f32 = 1e-4;
+pub const MARGIN: f32 = 1e-4;
 
 /// One cell of the grid: a tag ([`EMPTY`], [`PROGRAM`], [`SPLIT`]) and its
 /// value. 8 bytes; the GPU reads the same records.
