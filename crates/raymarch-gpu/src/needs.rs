@@ -266,13 +266,15 @@ fn check_cells(sdf: &CompiledSdf, c: &Cells) -> Result<Depths, GpuError> {
         ));
     }
     let bad = |m: String| invalid(format!("cells: {m}"));
-    if c.levels > 5 || c.entries.len() % 64 != 0 || (c.levels > 0 && c.entries.is_empty()) {
+    if c.levels > 5 || !c.entries.len().is_multiple_of(64) || (c.levels > 0 && c.entries.is_empty()) {
         return Err(bad(format!("{} levels over {} entries", c.levels, c.entries.len())));
     }
     let programs = c.programs.len() as u32;
     for (i, e) in c.entries.iter().enumerate() {
         let ok = match e.tag & cells::TAG_KIND {
-            cells::SPLIT => e.value as usize > i && e.value % 64 == 0 && e.value as usize + 64 <= c.entries.len(),
+            cells::SPLIT => {
+                e.value as usize > i && e.value.is_multiple_of(64) && e.value as usize + 64 <= c.entries.len()
+            }
             cells::PROGRAM => e.value < programs,
             cells::EMPTY => e.tag >> 2 < programs,
             _ => false,
