@@ -61,29 +61,24 @@ fn chain(n: usize) -> Sdf {
 #[test]
 fn a_10000_deep_chain_of_binary_smooth_unions_matches_the_cpu() {
     let Some(mut g) = gpu() else { return };
-    // Building, compiling and dropping a 10,000-deep `Sdf` recurses: a big stack.
-    let sdf = std::thread::Builder::new()
-        .stack_size(512 << 20)
-        .spawn(|| {
-            let tree = chain(10_000);
-            let limits = CompileLimits {
-                max_depth: 20_000,
-                ..CompileLimits::default()
-            };
-            CompiledSdf::with(&tree, vec![Material::default()], AccelKind::Naive, limits).unwrap()
-        })
-        .unwrap()
-        .join()
-        .unwrap();
+    let sdf = CompiledSdf::with(
+        &chain(10_000),
+        vec![Material::default()],
+        AccelKind::Naive,
+        CompileLimits::default(),
+    )
+    .unwrap();
     let d = sdf.program.depths;
     assert!(
         sdf.program.code.len() > 30_000 && d.values == 2 && d.points == 1,
         "{d:?}"
     );
     let scene = scene_with_camera();
-    // Each evaluation runs 40,000 instructions: a few pixels, no AO.
-    let mut s = at_size(&scene, 12, 8);
+    // An evaluation is 10,000 steps (SMOOTH2 and the next transformed
+    // sphere in one): a few pixels, no AO and no shadows (lavapipe is slow).
+    let mut s = at_size(&scene, 10, 6);
     s.ao = false;
+    s.shadows = false;
     let a = cpu_vs_gpu_sdf(&mut g, "smooth-chain-10000 (naive", &scene, &sdf, &s);
     assert!(a.ok(), "{a}");
 }
