@@ -1,7 +1,7 @@
 //! # raymarch-gpu
 //!
 //! The GPU backend of raymarch: the [`CompiledSdf`](raymarch::field::CompiledSdf) is uploaded as it is
-//! (nodes, links, accelerators, BVH), and one WGSL compute kernel sphere
+//! (nodes, links, accelerators, BVH, the flat program, cells), and one WGSL compute kernel sphere
 //! traces every pixel with the same camera, marching, shading and AOVs as
 //! the CPU renderer ([`raymarch::render::render`]). The result is the same
 //! [`Film`](raymarch::render::Film), linear colour included, so PNG and EXR output are shared.
@@ -44,21 +44,25 @@
 //!
 //! - `error`: [`GpuError`], what can go wrong, for every layer.
 //! - [`layout`]: the records uploaded (the node array, links, union
-//!   accelerators, BVH nodes and items byte for byte; materials, lights and
-//!   a uniform block packed, mirrored in WGSL) and the sizes of the shader's
+//!   accelerators, BVH nodes and items, the flat program and, with cells,
+//!   the cells' grid and programs byte for byte; materials, lights and a
+//!   uniform block packed, mirrored in WGSL) and the sizes of the shader's
 //!   fixed stacks ([`StackLimits`]).
 //! - [`needs`]: whether a compiled scene fits those stacks. The tree's
 //!   structure is checked by the core
 //!   ([`CompiledTree::check_structure`](raymarch::compile::CompiledTree::check_structure));
-//!   the accelerators and meshes, as the shader reads them, and the depth
-//!   of each stack are checked here ([`needs::check`]).
+//!   the program and the cells (run symbolically: every index, jump and
+//!   stack depth), the accelerators and meshes, as the shader reads them,
+//!   are checked here ([`needs::check`]).
 //! - [`shader`]: the WGSL source, assembled from `shaders/*.wgsl` with the
-//!   Rust constants (op codes, limits) prepended. WGSL has no recursion:
-//!   `shaders/eval.wgsl` evaluates the tree with an explicit stack machine,
-//!   as a coroutine that does one step per call, so that the render kernel
-//!   (`shaders/render.wgsl`) is a single loop of steps (one evaluator step
-//!   or one integrator transition), and a CPU driver's dispatches can be
-//!   split into resumable rounds ([`Stacks::Scratch`]).
+//!   Rust constants (op codes, instruction kinds, cell tags, limits)
+//!   prepended. `shaders/eval.wgsl` runs the scene's flat program
+//!   ([`raymarch::compile::program`]) as `field/eval.rs` does, on explicit
+//!   stacks (WGSL has no recursion), in steps (an instruction and the folds
+//!   after it), so that a CPU driver's dispatches can be split into
+//!   resumable rounds of a step budget ([`Stacks::Scratch`]); on a GPU the
+//!   budget is unlimited. The render kernel (`shaders/render.wgsl`) asks it
+//!   for distances and materials between its integrator's transitions.
 //! - `device`: the adapter, device and queue, buffers sized against the
 //!   device's limits, the driver's errors, and read-back. It knows nothing
 //!   of scenes or kernels.

@@ -44,7 +44,7 @@ pub struct GpuOptions {
 pub struct GpuStats {
     /// The adapter ([`GpuRenderer::adapter_info`]).
     pub adapter: String,
-    /// Accelerator used by the shader: `naive` or `bvh`.
+    /// Accelerator used by the shader: `naive`, `bvh` or `cells`.
     pub accel: String,
     /// Image width.
     pub width: u32,
