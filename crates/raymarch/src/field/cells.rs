@@ -179,12 +179,17 @@ impl Cells {
         let start = std::time::Instant::now();
         let levels = levels.clamp(1, 5);
         let tree = &sdf.tree;
-        let (Some(finite), Some(bounds)) = (finite_box(tree), grid_box(tree)) else {
+        let (Some(finite), Some((leaves_box, bulge, exact))) = (finite_box(tree), leaf_box(tree)) else {
             return Cells {
                 levels: 0,
                 ..Cells::default()
             };
         };
+        // What the outside shortcut tests against: the tighter provable box.
+        let finite = if exact { leaves_box.inflate(bulge) } else { finite };
+        // The grid: the primitives' box with room for the blends and for
+        // what lies just around the objects (a ground beneath them).
+        let bounds = leaves_box.inflate(bulge + 0.1 * (leaves_box.max - leaves_box.min).max_element());
         // Cubic cells are not needed; a little growth keeps the surface off
         // the grid's faces.
         let grow = (bounds.max - bounds.min).max_element() * 1e-3 + 1e-4;
@@ -305,20 +310,23 @@ fn outside_program(sdf: &CompiledSdf, full: &Outline) -> (Vec<Instr>, f32) {
     (program::emit(&sdf.tree, &o, false, None).code, reach)
 }
 
-/// The box the grid covers: the world-space boxes of the primitives and of
-/// the transformed and warped subtrees, found through the booleans (whose
-/// own boxes grow with every smooth blend above them: a chain of 1,000
-/// smooth unions has a box many times the size of its spheres'), grown by
-/// twice the largest blend reach. Outside it the full program runs, so it
-/// need not hold every bulge of a blend.
-fn grid_box(tree: &CompiledTree) -> Option<Aabb> {
+/// The world-space boxes of the primitives and of the transformed and warped
+/// subtrees, found through the booleans (whose own boxes grow with every
+/// smooth blend above them: a chain of 1,000 smooth unions has a box many
+/// times the size of its spheres'); the most any chain of blends moves the
+/// surface out of them (`(support + 1)·k`: a smooth minimum is never more
+/// than its reach plus k below the smallest of what it blends, however deep
+/// the chain, since past the reach it is the plain minimum); and whether
+/// every one of those subtrees is exact (its value then at least its box
+/// distance).
+fn leaf_box(tree: &CompiledTree) -> Option<(Aabb, f32, bool)> {
     let mut out: Option<Aabb> = None;
-    let mut reach = 0.0f32;
+    let (mut bulge, mut exact) = (0.0f32, true);
     let mut stack = vec![tree.root];
     while let Some(i) = stack.pop() {
         let n = &tree.nodes[i as usize];
         if matches!(n.op, op::SMOOTH_UNION | op::SMOOTH_INTERSECT | op::SMOOTH_SUBTRACT) {
-            reach = reach.max(Blend::from_code(n.params[1]).support() * n.params[0]);
+            bulge = bulge.max((Blend::from_code(n.params[1]).support() + 1.0) * n.params[0]);
         }
         let through = program::prunable(n.op) || n.op == op::XOR;
         if through && n.count > 0 {
@@ -327,10 +335,11 @@ fn grid_box(tree: &CompiledTree) -> Option<Aabb> {
         }
         let b = n.bounds();
         if b.is_finite() && !b.is_empty() {
+            exact &= n.flags & crate::compile::flag::EXACT != 0;
             out = Some(out.map_or(b, |o| o.union(b)));
         }
     }
-    out.map(|b| b.inflate(2.0 * reach))
+    out.map(|b| (b, bulge, exact))
 }
 
 /// The box of the scene's finite children: the root's box, or for a root

@@ -252,3 +252,34 @@ fn every_reference_scene_prunes_exactly() {
         check_cells(&naive, &cells, 3, 3000).unwrap_or_else(|e| panic!("{f}: {e}"));
     }
 }
+
+/// A 10,000-deep chain (binary smooth unions and every other operator)
+/// compiles, prunes exactly and renders: nothing recurses on the tree's depth.
+#[test]
+fn a_ten_thousand_deep_chain_renders() {
+    let sdf = random_tree(10, 10_000, true);
+    let naive = compile(&sdf, AccelKind::Naive);
+    let cells = compile(&sdf, AccelKind::Cells);
+    drop(sdf);
+    check_cells(&naive, &cells, 10, 300).unwrap();
+    let b = cells.bounds();
+    let centre = if b.is_finite() { b.center() } else { Vec3::ZERO };
+    let camera = crate::render::camera::Camera {
+        position: centre + Vec3::new(0.0, 5.0, -60.0),
+        look_at: centre,
+        ..Default::default()
+    };
+    let settings = crate::render::settings::RenderSettings {
+        width: 32,
+        height: 18,
+        ..Default::default()
+    };
+    let stage = crate::render::Stage {
+        camera: &camera,
+        lights: &[],
+        environment: &Default::default(),
+    };
+    let (film, stats) = crate::render::render(stage, &cells, &settings, &Default::default()).unwrap();
+    assert!(stats.hits > 0, "no pixel of the chain hit");
+    assert!(film.depth.iter().any(|d| d.is_finite()));
+}
