@@ -118,6 +118,10 @@ pub struct RenderStats {
     pub phases: Phases,
     /// Wall-clock time of the render, in seconds.
     pub wall_seconds: f64,
+    /// The pruning phase, with `--accel cells`: the build's wall time (done
+    /// before the render, and again for every frame of an animation), its
+    /// cells, programs and bytes.
+    pub cells: Option<crate::field::cells::CellStats>,
 }
 
 impl RenderStats {
@@ -360,6 +364,7 @@ pub fn render<'a>(
     stats.threads = threads;
     stats.accel = sdf.accels.kind.to_string();
     stats.wall_seconds = start.elapsed().as_secs_f64();
+    stats.cells = sdf.cells.as_ref().map(|c| c.stats);
     Ok((film, stats))
 }
 
