@@ -148,8 +148,8 @@ fn accelerators_give_the_naive_image() {
 /// a surface it does not cross stops where another sample falls): depth
 /// must agree within the hit threshold (the footprint at that depth) on
 /// 98 % of the pixels and the image within 28 dB. The issue asked for
-/// 99.9 % and 45 dB; at 160×90 the showcase measures 99.56 % and 33.6 dB,
-/// the city 98.61 % and 35.1 dB, random-300 99.42 % and 29.9 dB, which is
+/// 99.9 % and 45 dB; at 160×90 the showcase measures 99.47 % and 33.3 dB,
+/// the city 98.67 % and 35.8 dB, random-300 99.38 % and 28.7 dB, which is
 /// why the steps are off by default.
 #[test]
 fn cells_give_the_naive_image() {
