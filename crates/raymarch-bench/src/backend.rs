@@ -52,6 +52,12 @@ pub trait Backend {
     fn prepare(&mut self, job: &Job) -> Result<f64, BenchError>;
     /// Renders one frame of the prepared scene.
     fn frame(&mut self, job: &Job) -> Result<BenchFrame, BenchError>;
+    /// Whether an animated scene is posed again (and its cells re-pruned)
+    /// before each timed frame; a backend that uploads the scene once in
+    /// [`Backend::prepare`] keeps one pose.
+    fn poses_each_frame(&self) -> bool {
+        false
+    }
 }
 
 /// Starts the backend `kind` names, and for [`BackendKind::Auto`] says in
@@ -116,6 +122,10 @@ impl Backend for CpuBackend {
 
     fn prepare(&mut self, _job: &Job) -> Result<f64, BenchError> {
         Ok(0.0)
+    }
+
+    fn poses_each_frame(&self) -> bool {
+        true
     }
 
     fn frame(&mut self, job: &Job) -> Result<BenchFrame, BenchError> {

@@ -27,10 +27,11 @@ pub const MAIN_COLUMNS: [&str; 17] = [
 ];
 
 /// Columns of the phase table, in order.
-pub const PHASE_COLUMNS: [&str; 8] = [
+pub const PHASE_COLUMNS: [&str; 9] = [
     "scene",
     "accel",
     "threads",
+    "pruning ms",
     "primary ms",
     "normals ms",
     "shadows ms",
@@ -146,7 +147,10 @@ pub fn render(r: &Results) -> String {
     }
     let _ = writeln!(
         out,
-        "\nThread-milliseconds per frame, summed over the worker threads and averaged over the runs: {}.",
+        "\nThread-milliseconds per frame, summed over the worker threads and averaged over the runs: {}. \
+         Pruning is the wall-clock time of re-pruning the cells for the frame's pose (an animated scene \
+         with the cells accelerator on the CPU; it counts in the frame time); a static scene's cells are \
+         built once, in the accel build time.",
         PhasesMs::NAMES.join(", ")
     );
     let svgs: Vec<&String> = r.charts.iter().filter(|c| c.ends_with(".svg")).collect();

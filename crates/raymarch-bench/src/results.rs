@@ -91,6 +91,11 @@ impl Summary {
 /// Time by phase, in thread-milliseconds per frame (mean over the runs).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PhasesMs {
+    /// Re-pruning the cells for the frame's pose (`--accel cells` on an
+    /// animated scene, CPU backend), wall-clock ms; 0 for a static scene,
+    /// whose cells are built once ([`Case::accel_build_ms`]).
+    #[serde(default)]
+    pub pruning: f64,
     /// Marching primary rays.
     pub primary: f64,
     /// Normals and the material at the hit.
@@ -105,11 +110,18 @@ pub struct PhasesMs {
 
 impl PhasesMs {
     /// The phase names, in the order of [`PhasesMs::values`].
-    pub const NAMES: [&'static str; 5] = ["primary", "normals", "shadows", "ao", "shading"];
+    pub const NAMES: [&'static str; 6] = ["pruning", "primary", "normals", "shadows", "ao", "shading"];
 
     /// The phase times in the order of [`PhasesMs::NAMES`].
-    pub fn values(&self) -> [f64; 5] {
-        [self.primary, self.normals, self.shadows, self.ao, self.shading]
+    pub fn values(&self) -> [f64; 6] {
+        [
+            self.pruning,
+            self.primary,
+            self.normals,
+            self.shadows,
+            self.ao,
+            self.shading,
+        ]
     }
 
     /// Sum of the phases.

@@ -198,12 +198,35 @@ pub fn run_on(
                 for _ in 0..config.warmup {
                     backend.frame(&job)?;
                 }
+                // An animation re-prunes its cells every frame: each timed
+                // frame poses the scene 1/24 s later, and that is its
+                // pruning phase, part of its frame time.
+                let repose = backend.poses_each_frame() && sdf.tree.is_animated() && sdf.cells.is_some();
                 let mut frames: Vec<RenderStats> = Vec::with_capacity(config.runs);
                 let mut device_ms = Vec::new();
-                for _ in 0..config.runs {
-                    let f = backend.frame(&job)?;
+                let mut pruning = 0.0;
+                for i in 0..config.runs {
+                    let posed = if repose {
+                        let t = Instant::now();
+                        sdf.set_time(settings.time + (i + 1) as f32 / 24.0);
+                        t.elapsed().as_secs_f64()
+                    } else {
+                        0.0
+                    };
+                    let job = Job {
+                        scene: &loaded.scene,
+                        sdf: &sdf,
+                        settings: &settings,
+                        threads,
+                    };
+                    let mut f = backend.frame(&job)?;
+                    f.stats.wall_seconds += posed;
+                    pruning += posed;
                     device_ms.extend(f.device_seconds.map(ms));
                     frames.push(f.stats);
+                }
+                if repose {
+                    sdf.set_time(settings.time);
                 }
                 let runs_ms: Vec<f64> = frames.iter().map(|f| ms(f.wall_seconds)).collect();
                 let mut phases = Phases::default();
@@ -241,6 +264,7 @@ pub fn run_on(
                     device_ms: (device_ms.len() == runs_ms.len()).then(|| Summary::of(&device_ms)),
                     runs_ms,
                     phases_ms: PhasesMs {
+                        pruning: pruning * k,
                         primary: phases.primary * k,
                         normals: phases.normals * k,
                         shadows: phases.shadows * k,

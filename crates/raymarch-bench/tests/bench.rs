@@ -214,3 +214,26 @@ fn a_missing_scene_file_is_an_error_naming_it() {
     let e = run(&config, &mut |_: Progress| {}).unwrap_err().to_string();
     assert!(e.contains("no/such/scene.json"), "{e}");
 }
+
+#[test]
+fn an_animated_scene_with_cells_re_prunes_every_frame_and_a_static_one_does_not() {
+    let scenes = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+    let spec = |name: &str| SceneSpec::File(scenes.join(name));
+    let config = BenchConfig {
+        scenes: vec![spec("animated.json"), spec("csg.json")],
+        accels: vec![AccelKind::Naive, AccelKind::Cells],
+        threads: vec![1],
+        size: Some((16, 9)),
+        warmup: 0,
+        runs: 2,
+        ..Default::default()
+    };
+    let r = run(&config, &mut |_| {}).unwrap();
+    assert_eq!(r.cases.len(), 4);
+    for c in &r.cases {
+        let repruned = c.scene.contains("animated") && c.accel == "cells";
+        assert_eq!(c.phases_ms.pruning > 0.0, repruned, "{} {}", c.scene, c.accel);
+        // The re-pruning is part of each frame's time.
+        assert!(c.frame_ms.max >= c.phases_ms.pruning, "{} {}", c.scene, c.accel);
+    }
+}

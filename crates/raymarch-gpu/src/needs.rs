@@ -96,38 +96,32 @@ pub fn check(sdf: &CompiledSdf, limits: &StackLimits) -> Result<Needs, GpuError>
         };
     }
     let needs = Needs { depths, traversal };
-    let too_deep = |what, needed, limit| Err(GpuError::TooDeep { what, needed, limit });
     let d = needs.depths;
-    if d.values > limits.values {
-        return too_deep("value slots", d.values, limits.values);
-    }
-    if d.points > limits.points {
-        return too_deep(
+    let checks = [
+        ("value slots", d.values, limits.values),
+        (
             "point slots (transforms and domain operators nested in one another)",
             d.points,
             limits.points,
-        );
-    }
-    if d.blends > limits.blends {
-        return too_deep(
+        ),
+        (
             "blend frames (smooth unions of more than two children nested in one another)",
             d.blends,
             limits.blends,
-        );
-    }
-    if d.repeats > limits.repeats {
-        return too_deep(
+        ),
+        (
             "repetition frames (repetitions nested in one another)",
             d.repeats,
             limits.repeats,
-        );
-    }
-    if needs.traversal > limits.traversal {
-        return too_deep(
+        ),
+        (
             "BVH traversal stack entries (the deepest accelerated union)",
             needs.traversal,
             limits.traversal,
-        );
+        ),
+    ];
+    if let Some(&(what, needed, limit)) = checks.iter().find(|(_, needed, limit)| needed > limit) {
+        return Err(GpuError::TooDeep { what, needed, limit });
     }
     Ok(needs)
 }

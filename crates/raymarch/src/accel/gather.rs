@@ -151,6 +151,24 @@ impl<S: Sample> Blender<S> {
     }
 }
 
+/// What a [`Blender`] gives for exactly two children, `a` offered first
+/// (index 0) and `b` (index 1), bit for bit, without its buffer: the
+/// evaluator's binary smooth union. `empty` is the sample of no child
+/// (both infinitely far).
+#[inline]
+pub fn blend_pair<S: Sample>(a: (f32, S), b: (f32, S), k: f32, blend: Blend, empty: S) -> (f32, S) {
+    let (lo, hi) = if b.0 < a.0 { (b, a) } else { (a, b) };
+    if lo.0 == f32::INFINITY {
+        return (f32::INFINITY, empty);
+    }
+    if hi.0 < lo.0 + blend.support() * k {
+        let (d, m) = smin(lo.0, hi.0, k, blend);
+        (d, lo.1.mix(hi.1, m))
+    } else {
+        lo
+    }
+}
+
 #[inline]
 fn before(a: (f32, u32), b: (f32, u32)) -> bool {
     a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
@@ -209,5 +227,41 @@ impl<S: Sample> Gather<S> for Blender<S> {
             s = s.mix(si, m);
         }
         (d.min(floor), s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+    use proptest::prelude::*;
+
+    fn material(r: f32) -> Material {
+        Material {
+            color: Vec3::new(r, 0.5, 1.0 - r),
+            roughness: r,
+            metallic: 0.0,
+            emission: Vec3::ZERO,
+        }
+    }
+
+    /// A value that is sometimes infinite, sometimes tied with the other.
+    fn value() -> impl Strategy<Value = f32> {
+        prop_oneof![-2.0f32..2.0, Just(f32::INFINITY), Just(0.25f32)]
+    }
+
+    proptest! {
+        #[test]
+        fn blend_pair_is_the_blender_of_two(a in value(), b in value(), k in 0.0f32..0.5, cubic: bool) {
+            let blend = if cubic { Blend::Cubic } else { Blend::Quadratic };
+            let (ma, mb, empty) = (material(0.1), material(0.9), material(0.5));
+            let mut g = Blender::new(k, blend, empty);
+            g.offer(a, 0, ma);
+            g.offer(b, 1, mb);
+            let want = g.finish();
+            let got = blend_pair((a, ma), (b, mb), k, blend, empty);
+            prop_assert_eq!(got.0.to_bits(), want.0.to_bits());
+            prop_assert_eq!(got.1, want.1);
+        }
     }
 }

@@ -44,7 +44,7 @@ mod kdtree;
 mod naive;
 
 pub use bvh::{Bvh, BvhNode};
-pub use gather::{Blender, Counters, Gather, Nearest, Sample, BLEND_CAPACITY};
+pub use gather::{blend_pair, Blender, Counters, Gather, Nearest, Sample, BLEND_CAPACITY};
 pub use kdtree::{KdNode, KdTree};
 
 use crate::geom::Aabb;

@@ -13,7 +13,7 @@ use crate::op::{self, Exactness};
 use crate::sdf::domain::warp_lipschitz;
 use crate::sdf::ops::{smin, BLEND_CAPACITY};
 use crate::sdf::{Animation, Sdf, Transform};
-use glam::Vec3;
+use glam::{Quat, Vec3};
 use std::sync::Arc;
 
 /// Steps of the path a too-deep error shows (its first ones: they say where).
@@ -221,15 +221,16 @@ impl Compiler {
     /// Finishes a domain operator over child `c` with box `b`: its value is
     /// a bound, with the child's Lipschitz bound and sign convention.
     fn finish_domain(&mut self, id: u32, c: u32, b: Aabb) -> u32 {
+        self.finish_one(id, c, b, false)
+    }
+
+    /// Finishes a one-child node over `c` with box `b`, with the child's
+    /// Lipschitz bound and sign convention; its value is exact where the
+    /// child's is if `keeps_exact` (a uniform transform), else a bound.
+    fn finish_one(&mut self, id: u32, c: u32, b: Aabb, keeps_exact: bool) -> u32 {
         let cn = *self.node(c);
-        self.finish(
-            id,
-            &[c],
-            b,
-            cn.lipschitz,
-            Exactness::Bound,
-            cn.flags & flag::UNSIGNED != 0,
-        )
+        let exact = if keeps_exact { cn.exactness() } else { Exactness::Bound };
+        self.finish(id, &[c], b, cn.lipschitz, exact, cn.flags & flag::UNSIGNED != 0)
     }
 
     fn node(&self, id: u32) -> &Node {
@@ -527,37 +528,17 @@ impl Compiler {
                 Ok(self.finish(id, ids, bounds, lip, Exactness::Bound, false))
             }
             Sdf::Transform(t, _) => {
-                let cn = *self.node(ids[0]);
-                let exact = if t.is_uniform() {
-                    cn.exactness()
-                } else {
-                    Exactness::Bound
-                };
-                Ok(self.finish(
-                    id,
-                    ids,
-                    t.bounds(cn.bounds()),
-                    cn.lipschitz,
-                    exact,
-                    cn.flags & flag::UNSIGNED != 0,
-                ))
+                let b = t.bounds(self.node(ids[0]).bounds());
+                let id = self.finish_one(id, ids[0], b, t.is_uniform());
+                if t.rotation == Quat::IDENTITY && t.scale == Vec3::ONE {
+                    self.nodes[id as usize].flags |= flag::TRANSLATE;
+                }
+                Ok(id)
             }
             Sdf::Animate(a, _) => {
-                let cn = *self.node(ids[0]);
-                let exact = if a.is_uniform() {
-                    cn.exactness()
-                } else {
-                    Exactness::Bound
-                };
+                let b = a.sweep(self.node(ids[0]).bounds());
                 self.animated.push((id, a.clone()));
-                Ok(self.finish(
-                    id,
-                    ids,
-                    a.sweep(cn.bounds()),
-                    cn.lipschitz,
-                    exact,
-                    cn.flags & flag::UNSIGNED != 0,
-                ))
+                Ok(self.finish_one(id, ids[0], b, a.is_uniform()))
             }
             Sdf::Round(r, _) | Sdf::Onion(r, _) => {
                 let cn = *self.node(ids[0]);

@@ -17,6 +17,9 @@ pub mod flag {
     pub const EXACT: u32 = 1;
     /// The node's distance is unsigned (no inside).
     pub const UNSIGNED: u32 = 2;
+    /// A transform that only translates: the evaluator subtracts the
+    /// translation and skips the rotation and scale (same value).
+    pub const TRANSLATE: u32 = 4;
 }
 
 /// One node of the compiled tree: 112 bytes, GPU-uploadable.

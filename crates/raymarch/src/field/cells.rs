@@ -50,7 +50,7 @@ pub const TAG_KIND: u32 = 3;
 pub const LEVELS: u32 = 3;
 
 /// A cell is refined while its program evaluates more primitives than this.
-pub const SPLIT_LEAVES: usize = 4;
+pub const SPLIT_LEAVES: usize = 1;
 
 /// Most entries the grid may hold (its memory stays under 32 MiB).
 pub const MAX_ENTRIES: usize = 4 << 20;
@@ -76,6 +76,8 @@ pub struct Cells {
     pub origin: Vec3,
     /// The grid's extent.
     pub size: Vec3,
+    /// Finest cells per unit length along each axis: `4^levels / size`.
+    pub per_unit: Vec3,
     /// Levels: the finest grid has `4^levels` cells per axis.
     pub levels: u32,
     /// Blocks of 64 entries (4×4×4, x fastest, then y, then z); block 0 is level 0.
@@ -143,7 +145,7 @@ impl Cells {
     #[inline]
     pub fn lookup(&self, p: Vec3) -> Lookup<'_> {
         let n = 1u32 << (2 * self.levels);
-        let f = (p - self.origin) / self.size * n as f32;
+        let f = (p - self.origin) * self.per_unit;
         if !(f.min_element() >= 0.0 && f.max_element() < n as f32) {
             return Lookup::Outside;
         }
@@ -221,6 +223,7 @@ impl Cells {
         let mut out = Cells {
             origin,
             size,
+            per_unit: (1u32 << (2 * levels)) as f32 / size,
             levels,
             entries: vec![CellEntry::default(); 64],
             empty_steps: false,

@@ -6,7 +6,7 @@
 
 use super::cells::Lookup;
 use super::CompiledSdf;
-use crate::accel::{Blender, Children, Counters, Gather, Nearest, Sample};
+use crate::accel::{blend_pair, Blender, Children, Counters, Gather, Nearest, Sample};
 use crate::compile::program::{self, kind, Instr, Outline, Program};
 use crate::compile::{flag, Node};
 use crate::geom::Aabb;
@@ -32,12 +32,7 @@ pub struct Stacks<S> {
 
 impl<S> Default for Stacks<S> {
     fn default() -> Self {
-        Stacks {
-            vals: Vec::new(),
-            pts: Vec::new(),
-            blends: Vec::new(),
-            reps: Vec::new(),
-        }
+        Stacks::EMPTY
     }
 }
 
@@ -55,9 +50,19 @@ pub trait Eval: Sample + 'static {
     fn with_stacks<R>(f: impl FnOnce(&mut Stacks<Self>) -> R) -> R;
 }
 
+impl<S> Stacks<S> {
+    const EMPTY: Stacks<S> = Stacks {
+        vals: Vec::new(),
+        pts: Vec::new(),
+        blends: Vec::new(),
+        reps: Vec::new(),
+    };
+}
+
 thread_local! {
-    static STACKS_D: RefCell<Stacks<()>> = RefCell::new(Stacks::default());
-    static STACKS_M: RefCell<Stacks<Material>> = RefCell::new(Stacks::default());
+    // Constant-initialised: no lazy-initialisation check on each access.
+    static STACKS_D: RefCell<Stacks<()>> = const { RefCell::new(Stacks::EMPTY) };
+    static STACKS_M: RefCell<Stacks<Material>> = const { RefCell::new(Stacks::EMPTY) };
 }
 
 impl Eval for () {
@@ -241,10 +246,8 @@ impl CompiledSdf {
                 kind::SMOOTH2 => {
                     let b = st.vals.pop().expect("a fold has two values");
                     let a = st.vals.pop().expect("a fold has two values");
-                    let mut g = Blender::new(k[0], Blend::from_code(k[1]), S::leaf(&self.materials, ins.arg()));
-                    g.offer(a.0, 0, a.1);
-                    g.offer(b.0, 1, b.1);
-                    st.vals.push(g.finish());
+                    let empty = S::leaf(&self.materials, ins.arg());
+                    st.vals.push(blend_pair(a, b, k[0], Blend::from_code(k[1]), empty));
                 }
                 kind::COMBINE => {
                     let (e, t) = st.vals.pop().expect("a fold has two values");
@@ -417,6 +420,7 @@ struct Code<'a> {
 fn map_point(n: &Node, p: Vec3) -> Vec3 {
     let k = &n.params;
     match n.op {
+        op::TRANSFORM if n.flags & flag::TRANSLATE != 0 => p - Vec3::new(k[4], k[5], k[6]),
         op::TRANSFORM => {
             let inv = Quat::from_xyzw(k[0], k[1], k[2], k[3]);
             (inv * (p - Vec3::new(k[4], k[5], k[6]))) / Vec3::new(k[7], k[8], k[9])

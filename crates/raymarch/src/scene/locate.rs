@@ -338,10 +338,7 @@ pub fn nested_deeper_than(text: &str, limit: usize) -> Option<usize> {
     while i < b.len() {
         match b[i] {
             b'"' => {
-                i += 1;
-                while i < b.len() && b[i] != b'"' {
-                    i += if b[i] == b'\\' { 2 } else { 1 };
-                }
+                i = string_end(b, i);
             }
             b'[' | b'{' => {
                 depth += 1;
@@ -357,6 +354,16 @@ pub fn nested_deeper_than(text: &str, limit: usize) -> Option<usize> {
     None
 }
 
+/// The index of the `"` that closes the string opened at `b[open]` (or
+/// `b.len()` if it never closes), stepping over escapes.
+fn string_end(b: &[u8], open: usize) -> usize {
+    let mut i = open + 1;
+    while i < b.len() && b[i] != b'"' {
+        i += if b[i] == b'\\' { 2 } else { 1 };
+    }
+    i
+}
+
 /// The first number in `text` that is a finite `f64` but too large for an
 /// `f32` (it would silently become infinity): its byte offset and spelling.
 /// `text` must be valid JSON.
@@ -366,10 +373,7 @@ pub fn find_f32_overflow(text: &str) -> Option<(usize, &str)> {
     while i < b.len() {
         match b[i] {
             b'"' => {
-                i += 1;
-                while i < b.len() && b[i] != b'"' {
-                    i += if b[i] == b'\\' { 2 } else { 1 };
-                }
+                i = string_end(b, i);
                 i += 1;
             }
             b'-' | b'0'..=b'9' => {
