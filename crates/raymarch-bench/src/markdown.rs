@@ -147,7 +147,7 @@ pub fn render(r: &Results) -> String {
     }
     let _ = writeln!(
         out,
-        "\nThread-milliseconds per frame, summed over the worker threads and averaged over the runs: {}. \
+        "\nThread-milliseconds per frame, summed over the worker threads and averaged over the runs (sampled: one primary ray in eight is timed phase by phase): {}. \
          Pruning is the wall-clock time of re-pruning the cells for the frame's pose (an animated scene \
          with the cells accelerator on the CPU; it counts in the frame time); a static scene's cells are \
          built once, in the accel build time.",

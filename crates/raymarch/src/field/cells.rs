@@ -52,6 +52,12 @@ pub const LEVELS: u32 = 3;
 /// A cell is refined while its program evaluates more primitives than this.
 pub const SPLIT_LEAVES: usize = 1;
 
+/// Scenes with more primitives than this get no grid: every point runs the
+/// full program with its BVH. Measured (release, 2 threads, 640×360): at
+/// `random:10000` the grid takes 1.2 s and 47 MB to build for a frame 23 %
+/// faster than the BVH's; at 30,000 the frame is 55 % slower than the BVH's.
+pub const MAX_GRID_LEAVES: usize = 10_000;
+
 /// Most entries the grid may hold (its memory stays under 32 MiB).
 pub const MAX_ENTRIES: usize = 4 << 20;
 
@@ -201,6 +207,20 @@ impl Cells {
         let mut marks = Marks::default();
         let prog = program::emit(tree, &outline, false, Some(&mut marks));
         let full_leaves = leaves(&prog.code) as u64;
+        if full_leaves > MAX_GRID_LEAVES as u64 {
+            // A large flat union: the grid would cost seconds and hundreds
+            // of megabytes for slower steps than the BVH's (docs/performance.md);
+            // every point runs the full program, with its BVH.
+            return Cells {
+                levels: 0,
+                stats: CellStats {
+                    seconds: start.elapsed().as_secs_f64(),
+                    full_leaves,
+                    ..CellStats::default()
+                },
+                ..Cells::default()
+            };
+        }
         let root = Part {
             outline,
             code: prog.code,

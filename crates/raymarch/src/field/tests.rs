@@ -283,3 +283,30 @@ fn a_ten_thousand_deep_chain_renders() {
     assert!(stats.hits > 0, "no pixel of the chain hit");
     assert!(film.depth.iter().any(|d| d.is_finite()));
 }
+
+#[test]
+fn a_union_larger_than_the_grid_limit_runs_its_bvh_everywhere() {
+    let mut r = Rng::new(7);
+    let n = super::cells::MAX_GRID_LEAVES + 1;
+    let spheres: Vec<Sdf> = (0..n)
+        .map(|_| Sdf::sphere(r.range(0.05, 0.2)).translate(20.0 * r.in_ball()))
+        .collect();
+    let sdf = Sdf::Union(spheres);
+    let cells = compile(&sdf, AccelKind::Cells);
+    let naive = compile(&sdf, AccelKind::Naive);
+    let grid = cells.cells.as_ref().expect("cells");
+    assert_eq!((grid.levels, grid.stats.full_leaves), (0, n as u64));
+    let mut c = Counters::default();
+    for _ in 0..2000 {
+        let p = 25.0 * r.in_ball();
+        assert!(matches!(grid.lookup(p), Lookup::Outside));
+        let (a, b) = (cells.surface(p, &mut c), naive.surface(p, &mut c));
+        assert_eq!((a.0.to_bits(), a.1), (b.0.to_bits(), b.1), "at {p}");
+    }
+    // The BVH answered: far fewer evaluations than the naive loop's.
+    let (mut cb, mut cn) = (Counters::default(), Counters::default());
+    let p = Vec3::new(1.0, 2.0, 3.0);
+    cells.distance(p, &mut cb);
+    naive.distance(p, &mut cn);
+    assert!(cb.evals * 100 < cn.evals, "{} against {}", cb.evals, cn.evals);
+}

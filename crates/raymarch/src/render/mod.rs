@@ -59,7 +59,8 @@ pub enum RenderError {
     Threads(usize, String),
 }
 
-/// Time by phase, in seconds summed over the worker threads.
+/// Time by phase, in seconds summed over the worker threads (sampled: one
+/// primary ray in eight is timed and counted eight times).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Phases {
     /// Marching primary rays.
@@ -150,18 +151,23 @@ pub(crate) struct TileStats {
     phases: Phases,
 }
 
-/// Reads the clock between phases when timing is on.
+/// With timing on, one primary ray in this many is timed phase by phase and
+/// counted this many times: reading the clock six times a ray cost about a
+/// tenth of a small scene's frame.
+const TIMED_EVERY: u64 = 8;
+
+/// Reads the clock between phases when timing is on and this ray is sampled.
 struct Clock(Option<Instant>);
 
 impl Clock {
-    fn new(on: bool) -> Clock {
-        Clock(on.then(Instant::now))
+    fn new(on: bool, ray: u64) -> Clock {
+        Clock((on && ray % TIMED_EVERY == 0).then(Instant::now))
     }
     #[inline]
     fn lap(&mut self, into: &mut f64) {
         if let Some(t) = self.0 {
             let now = Instant::now();
-            *into += (now - t).as_secs_f64();
+            *into += (now - t).as_secs_f64() * TIMED_EVERY as f64;
             self.0 = Some(now);
         }
     }
@@ -272,7 +278,7 @@ impl<'a> Integrator<'a> {
 
     /// Radiance along one primary ray; also the hit and its normal.
     fn radiance(&self, ray: &Ray, st: &mut TileStats) -> (Vec3, Hit, Option<Vec3>) {
-        let mut clock = Clock::new(self.timing);
+        let mut clock = Clock::new(self.timing, st.primary_rays);
         let c = &mut st.counters;
         let hit = self.marcher.march(ray, &self.footprint, c);
         st.primary_rays += 1;

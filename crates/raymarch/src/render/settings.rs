@@ -74,7 +74,8 @@ pub struct RenderSettings {
     /// Exposure multiplier applied before tone mapping.
     #[serde(default = "one")]
     pub exposure: f32,
-    /// Accelerator over large unions.
+    /// How a step finds what can matter: cells (the default, fastest on
+    /// every reference scene), naive, or a BVH or KD-tree over large unions.
     #[serde(default = "default_accel")]
     pub accel: AccelKind,
     /// The instant rendered, in seconds: where animated nodes are (see `animate`).
@@ -83,7 +84,7 @@ pub struct RenderSettings {
 }
 
 fn default_accel() -> AccelKind {
-    AccelKind::Bvh
+    AccelKind::Cells
 }
 
 impl Default for RenderSettings {
