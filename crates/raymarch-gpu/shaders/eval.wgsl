@@ -34,7 +34,7 @@
 
 // Blender::offer on blend frame f: insertion into the sorted buffer; when
 // full, the farthest is dropped.
-fn blend_offer_V(f: u32, d: f32, i: u32, s: Material) {
+fn blend_offer_V(f: u32, d: f32, i: u32, s: Sample) {
     var h = bhead_load(f);
     if d >= h.min + blend_reach(h.node) {
         return;
@@ -140,7 +140,7 @@ fn blend2_V(ni: u32, mat: u32, a: Val, b: Val) -> Val {
 }
 
 // Pushes a value: the top moves down, the second into memory.
-fn vpush_V(d: f32, s: Material) {
+fn vpush_V(d: f32, s: Sample) {
     if st.e_vsp >= 2u {
         val_save(st.e_vsp - 2u, st.e_r1);
         val_save_s(st.e_vsp - 2u, st.e_r1s); //@m
@@ -258,6 +258,7 @@ fn eval_step_V() -> bool {
             st.e_psp -= 1u;
             let q = pt_load(st.e_psp);
             st.e_r0 = finish_point(ni, q, st.e_r0);
+            st.e_r0s = map_sample(st.e_r0s, map_normal(ni, q, st.e_r0s.n.xyz)); //@m
             st.e_p = q;
         } else if k == K_POST {
             // Round and onion: raise the child, then offset.
@@ -266,6 +267,10 @@ fn eval_step_V() -> bool {
             let d = raise(indices[n.first], st.e_p, st.e_r0);
             if n.op == OP_ONION {
                 st.e_r0 = abs(d) - n.k0.x;
+                if d < 0.0 { //@m
+                    // The shell's inner side faces inwards. //@m
+                    st.e_r0s = map_sample(st.e_r0s, vec4<f32>(-st.e_r0s.n.xyz, 1.0)); //@m
+                } //@m
             } else {
                 // OP_ROUND
                 st.e_r0 = d - n.k0.x;
@@ -391,10 +396,16 @@ fn eval_step_V() -> bool {
     if leaf != NO_INDEX {
         let n = nodes[leaf];
         var d = primitive(n.op, n.k0, n.k1, n.k2, leaf_q);
+        var s = material(leaf_mat); //@m
+        if n.op == OP_MESH && n.k0.y > 0.5 { //@m
+            // Smooth shading: the normal at the closest point. //@m
+            s.n = vec4<f32>(mesh_shading_normal(u32(n.k0.x), leaf_q), 1.0); //@m
+        } //@m
         if leaf_map != NO_INDEX {
             d = finish_point(leaf_map, st.e_p, d);
+            s = map_sample(s, map_normal(leaf_map, st.e_p, s.n.xyz)); //@m
         }
-        vpush_V(d, material(leaf_mat)); //@m
+        vpush_V(d, s); //@m
         vpush_V(d, no_material()); //@d
     }
     if cells != NO_INDEX {
@@ -474,7 +485,16 @@ fn eval_step_V() -> bool {
             r = smax(d, -e, kk, cubic);
         }
         st.e_r1 = r.x;
-        st.e_r1s = mat_mix(st.e_r1s, st.e_r0s, r.y); //@m
+        // The subtracted child's surface faces into it; xor's sides are //@m
+        // not tracked (the gradient shades them). //@m
+        var t = st.e_r0s; //@m
+        if n.op == OP_SUBTRACT || n.op == OP_SMOOTH_SUBTRACT { //@m
+            t = map_sample(t, vec4<f32>(-t.n.xyz, 1.0)); //@m
+        } //@m
+        st.e_r1s = mat_mix(st.e_r1s, t, r.y); //@m
+        if n.op == OP_XOR { //@m
+            st.e_r1s = map_sample(st.e_r1s, vec4<f32>(0.0)); //@m
+        } //@m
         vdrop_V();
     }
     if st.g_on == 1u && st.e_pc >= st.e_end && offer == NO_INDEX {

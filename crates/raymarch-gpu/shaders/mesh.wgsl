@@ -3,14 +3,20 @@
 // traversal walks the binary BVH (bvh.rs) where the CPU walks its four-wide
 // collapse (wide.rs); both prune exactly, so they find the same triangle.
 //
-// `mesh_data` is raymarch_gpu::layout::mesh_buffer: one header vec4 per mesh
+// `mesh_data` is raymarch_gpu::layout::mesh_buffer: two header vec4 per mesh
 // (bitcast u32: first BVH node, first triangle, first pseudo-normal record,
-// 1 when signed), then each mesh's records byte for byte, in vec4 units:
+// 1 when signed; first corner-normal record), then each mesh's records byte
+// for byte, in vec4 units:
 //   BvhNode        raymarch::mesh::BvhNode         32 bytes (2 vec4)
 //   Triangle       raymarch::mesh::Triangle        64 bytes (4 vec4)
 //   PseudoNormals  raymarch::mesh::PseudoNormals   96 bytes (6 vec4)
+//   CornerNormals  raymarch::mesh::CornerNormals   48 bytes (3 vec4)
 
 @group(0) @binding(11) var<storage, read> mesh_data: array<vec4<f32>>;
+
+// The nearest triangle of the last sd_mesh (its index in the mesh), for
+// the shading normal after it (mesh_shading_normal).
+var<private> mesh_best: u32;
 
 // Squared distance from q to the segment from the origin to e (inv = 1 / |e|²).
 fn mesh_seg_dist2(e: vec3<f32>, q: vec3<f32>, inv: f32) -> f32 {
@@ -103,7 +109,7 @@ fn mesh_closest_point(p: vec3<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) ->
 // against the best squared distance, a fixed stack), then the sign of the closest
 // feature's angle-weighted pseudo-normal (Bærentzen and Aanæs 2005).
 fn sd_mesh(mesh: u32, p: vec3<f32>) -> f32 {
-    let h = bitcast<vec4<u32>>(mesh_data[mesh]);
+    let h = bitcast<vec4<u32>>(mesh_data[2u * mesh]);
     let nb = h.x;
     let tb = h.y;
     var stack_node: array<u32, MESH_STACK>;
@@ -167,6 +173,7 @@ fn sd_mesh(mesh: u32, p: vec3<f32>) -> f32 {
             }
         }
     }
+    mesh_best = best;
     let d = sqrt(best2);
     if h.w == 0u {
         return d;
@@ -180,4 +187,41 @@ fn sd_mesh(mesh: u32, p: vec3<f32>) -> f32 {
         n = mesh_data[pn + c.feature].xyz;
     }
     return select(d, -d, dot(p - c.q, n) < 0.0);
+}
+
+// TriMesh::distance_and_normal's normal, at p after sd_mesh(mesh, p): the
+// corner normals of the nearest triangle interpolated at the closest point
+// (CornerNormals::at: Ericson's barycentric coordinates, clamped), turned
+// to p's side for an open mesh.
+fn mesh_shading_normal(mesh: u32, p: vec3<f32>) -> vec3<f32> {
+    let h = bitcast<vec4<u32>>(mesh_data[2u * mesh]);
+    let t = h.y + 4u * mesh_best;
+    let a = mesh_data[t].xyz;
+    let b = mesh_data[t + 1u].xyz;
+    let c = mesh_data[t + 2u].xyz;
+    let fn_ = mesh_data[t + 3u].xyz;
+    let q = mesh_closest_point(p, a, b, c).q;
+    let v0 = b - a;
+    let v1 = c - a;
+    let v2 = q - a;
+    let d00 = dot(v0, v0);
+    let d01 = dot(v0, v1);
+    let d11 = dot(v1, v1);
+    let d20 = dot(v2, v0);
+    let d21 = dot(v2, v1);
+    let inv = 1.0 / (d00 * d11 - d01 * d01);
+    let v = clamp((d11 * d20 - d01 * d21) * inv, 0.0, 1.0);
+    let w = clamp((d00 * d21 - d01 * d20) * inv, 0.0, 1.0);
+    let u = max(1.0 - v - w, 0.0);
+    let cn = bitcast<u32>(mesh_data[2u * mesh + 1u].x) + 3u * mesh_best;
+    let s = mesh_data[cn].xyz * u + mesh_data[cn + 1u].xyz * v + mesh_data[cn + 2u].xyz * w;
+    let len = length(s);
+    var n = fn_;
+    if len > 1e-6 && len < inf() {
+        n = s / len;
+    }
+    if h.w == 0u && dot(p - q, fn_) < 0.0 {
+        n = -n;
+    }
+    return n;
 }

@@ -74,7 +74,7 @@ fn pow5(x: f32) -> f32 {
 }
 
 // shade::brdf: Lambert + GGX (Trowbridge–Reitz D, Smith–Schlick G, Schlick F), times π.
-fn brdf(m: Material, n: vec3<f32>, v: vec3<f32>, l: vec3<f32>) -> vec3<f32> {
+fn brdf(m: Sample, n: vec3<f32>, v: vec3<f32>, l: vec3<f32>) -> vec3<f32> {
     let color = m.a.xyz;
     let roughness = m.a.w;
     let metallic = m.b.x;
@@ -164,7 +164,7 @@ struct State {
     h: f32,
     tap: u32,
     nrm: vec3<f32>,
-    m: Material,
+    m: Sample,
     origin: vec3<f32>,
     li: u32,
     l: vec3<f32>,
@@ -197,10 +197,10 @@ struct State {
     e_p: vec3<f32>,
     e_r0: f32,
     e_r1: f32,
-    e_r0s: Material,
-    e_r1s: Material,
+    e_r0s: Sample,
+    e_r1s: Sample,
     rd: f32,
-    rs: Material,
+    rs: Sample,
     g_on: u32,
     g_node: u32,
     g_span: u32,
@@ -212,7 +212,7 @@ struct State {
     g_tsp: u32,
     g_d: f32,
     g_i: u32,
-    g_mat: Material,
+    g_mat: Sample,
 }
 
 var<private> st: State;
@@ -226,7 +226,7 @@ var<private> budget: i32;
 //   REFINE  Marcher::refine: the hit moved onto the surface
 //   HIT     after the march: sky, or start the normal
 //   NORMAL  shade::normal (four taps)
-//   MATERIAL the blended material at the hit (eval_m)
+//   MATERIAL the blended material and the shading normal at the hit (eval_m)
 //   LIGHT   the next light of Integrator::radiance
 //   SHADOW  shade::soft_shadow towards it
 //   AO      shade::ambient_occlusion (five taps)
@@ -494,6 +494,12 @@ fn advance(i: u32, j: u32) {
         } else {
             st.nrm = vec3<f32>(0.0, 1.0, 0.0);
         }
+        st.ph = PH_MATERIAL;
+        eval_begin_m(st.p);
+        st.ev = EV_M;
+    } else if ph == PH_MATERIAL {
+        // Integrator::surface_at: smooth meshes' normals where they make the surface.
+        st.nrm = shading_normal(st.rs, st.nrm);
         let k = st.k;
         if k == n_samples || (k == 0u && n_samples == 1u) {
             st.px.normal = st.nrm;
@@ -504,10 +510,6 @@ fn advance(i: u32, j: u32) {
             st.ph = PH_SAMPLE;
             return;
         }
-        st.ph = PH_MATERIAL;
-        eval_begin_m(st.p);
-        st.ev = EV_M;
-    } else if ph == PH_MATERIAL {
         st.m = st.rs;
         st.origin = st.p + st.nrm * max(2.0 * footprint(st.t), 2e-3);
         st.direct = vec3<f32>(0.0);

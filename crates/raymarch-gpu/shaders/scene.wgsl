@@ -7,6 +7,7 @@
 //   UnionAccel  raymarch::accel::UnionAccel      48 bytes
 //   BvhNode     raymarch::accel::BvhNode         32 bytes
 //   Material    raymarch_gpu::layout::GpuMaterial 32 bytes (color, roughness, metallic, emission)
+//   (Sample, the evaluator's value beside a distance, is no buffer record: SAMPLE_WORDS words)
 //   Light       raymarch_gpu::layout::GpuLight    48 bytes
 //   Params      raymarch_gpu::layout::Params (uniform)
 //   Pixel       raymarch_gpu::layout::GpuPixel    32 bytes
@@ -49,6 +50,15 @@ struct BvhNode {
 struct Material {
     a: vec4<f32>,
     b: vec4<f32>,
+}
+
+// What the material evaluator carries (raymarch::material::Surface): the
+// material (a, b as in Material) and in n the smooth meshes' shading normal
+// times its weight (xyz) and the weight (w).
+struct Sample {
+    a: vec4<f32>,
+    b: vec4<f32>,
+    n: vec4<f32>,
 }
 
 // Light: kind (0 directional, 1 point) in v.w; v.xyz is the unit direction
@@ -722,6 +732,25 @@ fn map_point(ni: u32, p: vec3<f32>) -> vec3<f32> {
     return bend(c.xyz, n.k0.x);
 }
 
+// A child's shading normal v in the frame of `ni` at p, the point it maps
+// (eval.rs map_normal): xyz, with w = 1; w = 0 through a twist or bend.
+fn map_normal(ni: u32, p: vec3<f32>, v: vec3<f32>) -> vec4<f32> {
+    let n = nodes[ni];
+    if n.op == OP_TRANSFORM {
+        // local = R⁻¹(p - t) / s, so the normal is R (v / s).
+        let r = vec4<f32>(-n.k0.xyz, n.k0.w);
+        return vec4<f32>(quat_rotate(r, v / vec3<f32>(n.k1.w, n.k2.x, n.k2.y)), 1.0);
+    }
+    if n.op == OP_ELONGATE {
+        return vec4<f32>(select(vec3<f32>(0.0), v, abs(p) > n.k0.xyz), 1.0);
+    }
+    if n.op == OP_MIRROR {
+        let flip = n.k0.xyz > vec3<f32>(0.5) && p < vec3<f32>(0.0);
+        return vec4<f32>(select(v, -v, flip), 1.0);
+    }
+    return vec4<f32>(0.0);
+}
+
 // The value of `ni` at p from its child's value d (eval.rs finish_point).
 fn finish_point(ni: u32, p: vec3<f32>, d: f32) -> f32 {
     let n = nodes[ni];
@@ -798,20 +827,51 @@ fn cell_program(p: vec3<f32>) -> vec3<u32> {
 
 // ---------------------------------------------------------------- materials
 
-fn material(i: u32) -> Material {
-    return materials[i];
+fn material(i: u32) -> Sample {
+    let m = materials[i];
+    return Sample(m.a, m.b, vec4<f32>(0.0));
 }
 
-// Material::mix, with the shortcuts of the `Sample` impl.
-fn mat_mix(a: Material, b: Material, t: f32) -> Material {
+// Surface::mix, with the shortcuts of the `Sample` impl.
+fn mat_mix(a: Sample, b: Sample, t: f32) -> Sample {
     if t <= 0.0 {
         return a;
     }
     if t >= 1.0 {
         return b;
     }
-    var m: Material;
+    var m: Sample;
     m.a = vec4<f32>(a.a.xyz * (1.0 - t) + b.a.xyz * t, a.a.w + (b.a.w - a.a.w) * t);
     m.b = vec4<f32>(a.b.x + (b.b.x - a.b.x) * t, a.b.yzw * (1.0 - t) + b.b.yzw * t);
+    m.n = vec4<f32>(a.n.xyz * (1.0 - t) + b.n.xyz * t, a.n.w + (b.n.w - a.n.w) * t);
     return m;
+}
+
+// Surface::map_normal: the shading normal as map_sample_normal gives it
+// (its length kept), or dropped (weight 0) where that gives none (w = 0).
+fn map_sample(s: Sample, v: vec4<f32>) -> Sample {
+    if s.n.w <= 0.0 {
+        return s;
+    }
+    var r = s;
+    if v.w == 0.0 {
+        r.n = vec4<f32>(0.0);
+    } else {
+        r.n = vec4<f32>(normalize_or_zero(v.xyz) * length(s.n.xyz), s.n.w);
+    }
+    return r;
+}
+
+// Surface::shading_normal: the gradient normal g where no smooth mesh
+// makes the surface, else blended with the meshes' normal.
+fn shading_normal(s: Sample, g: vec3<f32>) -> vec3<f32> {
+    if s.n.w <= 0.0 {
+        return g;
+    }
+    let v = g * (1.0 - s.n.w) + s.n.xyz;
+    let rcp = 1.0 / length(v);
+    if rcp > 0.0 && rcp < inf() {
+        return v * rcp;
+    }
+    return g;
 }

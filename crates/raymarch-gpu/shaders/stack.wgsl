@@ -35,10 +35,10 @@ struct RepFrame {
 // material (no_material() in the distance evaluator).
 struct Val {
     d: f32,
-    s: Material,
+    s: Sample,
 }
 
-fn no_material() -> Material {
-    return Material(vec4<f32>(0.0), vec4<f32>(0.0));
+fn no_material() -> Sample {
+    return Sample(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
 }
 

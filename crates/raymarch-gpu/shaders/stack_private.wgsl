@@ -4,13 +4,13 @@
 // everything inlines each once.
 
 var<private> vals: array<f32, VALUES>;
-var<private> vals_s: array<Material, VALUES>;
+var<private> vals_s: array<Sample, VALUES>;
 var<private> pts: array<vec3<f32>, POINTS>;
 var<private> bheads: array<BlendHead, BLENDS>;
 var<private> blend: array<Entry, BLEND_POOL>;
-var<private> blend_s: array<Material, BLEND_POOL>;
+var<private> blend_s: array<Sample, BLEND_POOL>;
 var<private> reps: array<RepFrame, REPEATS>;
-var<private> reps_s: array<Material, REPEATS>;
+var<private> reps_s: array<Sample, REPEATS>;
 var<private> tstack: array<Entry, TSTACK_SLOTS>;
 
 fn val_save(i: u32, d: f32) {
@@ -21,11 +21,11 @@ fn val_load(i: u32) -> f32 {
     return vals[i];
 }
 
-fn val_save_s(i: u32, m: Material) {
+fn val_save_s(i: u32, m: Sample) {
     vals_s[i] = m;
 }
 
-fn val_load_s(i: u32) -> Material {
+fn val_load_s(i: u32) -> Sample {
     return vals_s[i];
 }
 
@@ -53,11 +53,11 @@ fn blend_load(i: u32) -> Entry {
     return blend[i];
 }
 
-fn blend_save_s(i: u32, m: Material) {
+fn blend_save_s(i: u32, m: Sample) {
     blend_s[i] = m;
 }
 
-fn blend_load_s(i: u32) -> Material {
+fn blend_load_s(i: u32) -> Sample {
     return blend_s[i];
 }
 
@@ -69,11 +69,11 @@ fn rep_load(f: u32) -> RepFrame {
     return reps[f];
 }
 
-fn rep_save_s(f: u32, m: Material) {
+fn rep_save_s(f: u32, m: Sample) {
     reps_s[f] = m;
 }
 
-fn rep_load_s(f: u32) -> Material {
+fn rep_load_s(f: u32) -> Sample {
     return reps_s[f];
 }
 

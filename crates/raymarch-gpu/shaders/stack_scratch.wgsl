@@ -19,7 +19,9 @@ fn val_load(i: u32) -> f32 {
     return bitcast<f32>(scratch[sw(SCR_VALS + i)]);
 }
 
-fn mat_save(w: u32, m: Material) {
+// Straight-line code: a loop here would count towards a CPU driver's
+// limit on loop iterations.
+fn mat_save(w: u32, m: Sample) {
     scratch[sw(w)] = bitcast<u32>(m.a.x);
     scratch[sw(w + 1u)] = bitcast<u32>(m.a.y);
     scratch[sw(w + 2u)] = bitcast<u32>(m.a.z);
@@ -28,10 +30,14 @@ fn mat_save(w: u32, m: Material) {
     scratch[sw(w + 5u)] = bitcast<u32>(m.b.y);
     scratch[sw(w + 6u)] = bitcast<u32>(m.b.z);
     scratch[sw(w + 7u)] = bitcast<u32>(m.b.w);
+    scratch[sw(w + 8u)] = bitcast<u32>(m.n.x);
+    scratch[sw(w + 9u)] = bitcast<u32>(m.n.y);
+    scratch[sw(w + 10u)] = bitcast<u32>(m.n.z);
+    scratch[sw(w + 11u)] = bitcast<u32>(m.n.w);
 }
 
-fn mat_load(w: u32) -> Material {
-    var m: Material;
+fn mat_load(w: u32) -> Sample {
+    var m: Sample;
     m.a = vec4<f32>(
         bitcast<f32>(scratch[sw(w)]),
         bitcast<f32>(scratch[sw(w + 1u)]),
@@ -44,15 +50,21 @@ fn mat_load(w: u32) -> Material {
         bitcast<f32>(scratch[sw(w + 6u)]),
         bitcast<f32>(scratch[sw(w + 7u)]),
     );
+    m.n = vec4<f32>(
+        bitcast<f32>(scratch[sw(w + 8u)]),
+        bitcast<f32>(scratch[sw(w + 9u)]),
+        bitcast<f32>(scratch[sw(w + 10u)]),
+        bitcast<f32>(scratch[sw(w + 11u)]),
+    );
     return m;
 }
 
-fn val_save_s(i: u32, m: Material) {
-    mat_save(SCR_VALS_S + i * 8u, m);
+fn val_save_s(i: u32, m: Sample) {
+    mat_save(SCR_VALS_S + i * SAMPLE_WORDS, m);
 }
 
-fn val_load_s(i: u32) -> Material {
-    return mat_load(SCR_VALS_S + i * 8u);
+fn val_load_s(i: u32) -> Sample {
+    return mat_load(SCR_VALS_S + i * SAMPLE_WORDS);
 }
 
 fn pt_save(i: u32, p: vec3<f32>) {
@@ -101,12 +113,12 @@ fn blend_load(i: u32) -> Entry {
     return entry_load(SCR_BLEND + i * 2u);
 }
 
-fn blend_save_s(i: u32, m: Material) {
-    mat_save(SCR_BLEND_S + i * 8u, m);
+fn blend_save_s(i: u32, m: Sample) {
+    mat_save(SCR_BLEND_S + i * SAMPLE_WORDS, m);
 }
 
-fn blend_load_s(i: u32) -> Material {
-    return mat_load(SCR_BLEND_S + i * 8u);
+fn blend_load_s(i: u32) -> Sample {
+    return mat_load(SCR_BLEND_S + i * SAMPLE_WORDS);
 }
 
 fn rep_save(f: u32, r: RepFrame) {
@@ -122,12 +134,12 @@ fn rep_load(f: u32) -> RepFrame {
     return RepFrame(scratch[sw(w)], scratch[sw(w + 1u)], bitcast<f32>(scratch[sw(w + 2u)]), scratch[sw(w + 3u)]);
 }
 
-fn rep_save_s(f: u32, m: Material) {
-    mat_save(SCR_REP_S + f * 8u, m);
+fn rep_save_s(f: u32, m: Sample) {
+    mat_save(SCR_REP_S + f * SAMPLE_WORDS, m);
 }
 
-fn rep_load_s(f: u32) -> Material {
-    return mat_load(SCR_REP_S + f * 8u);
+fn rep_load_s(f: u32) -> Sample {
+    return mat_load(SCR_REP_S + f * SAMPLE_WORDS);
 }
 
 fn tstack_save(i: u32, e: Entry) {

@@ -19,6 +19,11 @@ use raymarch::material::Material;
 use raymarch::render::{Light, Projection, RenderSettings};
 use raymarch::scene::Scene;
 
+/// 32-bit words of one evaluator sample in the shader (its `Material`, the
+/// core's [`raymarch::material::Surface`]): the material's 8 and the smooth
+/// meshes' weighted shading normal and weight.
+pub const SAMPLE_WORDS: u32 = 12;
+
 /// Entries of one blend buffer: `BLEND_CAPACITY` of the core's smooth-union
 /// gather (`compile/gather.rs`).
 pub const BLEND_CAP: u32 = 24;
@@ -64,14 +69,14 @@ impl Default for StackLimits {
 impl StackLimits {
     /// 32-bit words of evaluator memory per invocation in a scratch buffer
     /// (`shaders/stack_scratch.wgsl`), in this order: values (1 word) and
-    /// their materials (8), points (3), blend frame heads (4), blend entries
-    /// (2) and their materials (8), repetition frames (4) and their
-    /// materials (8), the traversal stack (2 per entry, one spare).
+    /// their samples ([`SAMPLE_WORDS`]), points (3), blend frame heads (4),
+    /// blend entries (2) and their samples, repetition frames (4) and their
+    /// samples, the traversal stack (2 per entry, one spare).
     pub fn scratch_words(&self) -> u32 {
-        self.values * (1 + 8)
+        self.values * (1 + SAMPLE_WORDS)
             + self.points * 3
-            + self.blends * (4 + BLEND_CAP * (2 + 8))
-            + self.repeats * (4 + 8)
+            + self.blends * (4 + BLEND_CAP * (2 + SAMPLE_WORDS))
+            + self.repeats * (4 + SAMPLE_WORDS)
             + (self.traversal + 1) * 2
     }
 }
@@ -86,19 +91,22 @@ pub const PROGRAM_BINDING: u32 = 12;
 /// whose BVH is deeper is refused with [`GpuError::TooDeep`](crate::GpuError::TooDeep).
 pub const MESH_STACK: u32 = 32;
 
-/// The `meshes` buffer, in 16-byte units: one header per mesh (first BVH
-/// node, first triangle, first pseudo-normal record, 1 when signed), then
-/// each mesh's [`raymarch::mesh::MeshBvhNode`]s, [`raymarch::mesh::Triangle`]s
-/// and [`raymarch::mesh::PseudoNormals`] byte for byte.
+/// The `meshes` buffer, in 16-byte units: two header units per mesh (first
+/// BVH node, first triangle, first pseudo-normal record, 1 when signed;
+/// first corner-normal record, three zeros), then each mesh's
+/// [`raymarch::mesh::MeshBvhNode`]s, [`raymarch::mesh::Triangle`]s,
+/// [`raymarch::mesh::PseudoNormals`] and [`raymarch::mesh::CornerNormals`]
+/// byte for byte.
 pub fn mesh_buffer(sdf: &CompiledSdf) -> Vec<u8> {
     let unit = |bytes: usize| (bytes / 16) as u32;
-    let mut headers: Vec<[u32; 4]> = Vec::with_capacity(sdf.meshes.len());
+    let mut headers: Vec<[u32; 4]> = Vec::with_capacity(2 * sdf.meshes.len());
     let mut body: Vec<u8> = Vec::new();
-    let base = sdf.meshes.len() as u32;
+    let base = 2 * sdf.meshes.len() as u32;
     for m in &sdf.meshes {
         let nodes: &[u8] = bytemuck::cast_slice(&m.bvh().nodes);
         let tris: &[u8] = bytemuck::cast_slice(m.triangles());
         let pseudo: &[u8] = bytemuck::cast_slice(&m.topology().normals);
+        let corners: &[u8] = bytemuck::cast_slice(m.corner_normals());
         let first = base + unit(body.len());
         let signed = m.sign_method() == raymarch::mesh::SignMethod::PseudoNormal;
         headers.push([
@@ -107,9 +115,11 @@ pub fn mesh_buffer(sdf: &CompiledSdf) -> Vec<u8> {
             first + unit(nodes.len() + tris.len()),
             signed as u32,
         ]);
+        headers.push([first + unit(nodes.len() + tris.len() + pseudo.len()), 0, 0, 0]);
         body.extend_from_slice(nodes);
         body.extend_from_slice(tris);
         body.extend_from_slice(pseudo);
+        body.extend_from_slice(corners);
     }
     let mut out = bytemuck::cast_slice::<[u32; 4], u8>(&headers).to_vec();
     out.extend_from_slice(&body);

@@ -4,7 +4,7 @@
 //! distance with material), and the render kernel.
 
 use crate::error::GpuError;
-use crate::layout::{StackLimits, BLEND_CAP, MAX_LIT, MESH_STACK, WORKGROUP};
+use crate::layout::{StackLimits, BLEND_CAP, MAX_LIT, MESH_STACK, SAMPLE_WORDS, WORKGROUP};
 use raymarch::compile::program::kind;
 use raymarch::compile::{flag, INHERIT, NO_ACCEL};
 use raymarch::field::cells;
@@ -55,13 +55,13 @@ const KINDS: &[(&str, u32)] = &[
 fn scratch_layout(l: &StackLimits) -> Vec<(&'static str, u32)> {
     let sizes = [
         ("SCR_VALS", l.values),
-        ("SCR_VALS_S", l.values * 8),
+        ("SCR_VALS_S", l.values * SAMPLE_WORDS),
         ("SCR_PTS", l.points * 3),
         ("SCR_BHEAD", l.blends * 4),
         ("SCR_BLEND", l.blends * BLEND_CAP * 2),
-        ("SCR_BLEND_S", l.blends * BLEND_CAP * 8),
+        ("SCR_BLEND_S", l.blends * BLEND_CAP * SAMPLE_WORDS),
         ("SCR_REP", l.repeats * 4),
-        ("SCR_REP_S", l.repeats * 8),
+        ("SCR_REP_S", l.repeats * SAMPLE_WORDS),
         ("SCR_TSTACK", (l.traversal + 1) * 2),
     ];
     let mut at = 0;
@@ -100,6 +100,7 @@ fn header(l: &StackLimits) -> String {
         ("CELL_TAG_KIND", cells::TAG_KIND),
         ("FLAG_EXACT", flag::EXACT),
         ("MESH_STACK", MESH_STACK),
+        ("SAMPLE_WORDS", SAMPLE_WORDS),
         ("PRIM_LAST", op::primitives().len() as u32 + 1),
     ];
     consts.extend(scratch_layout(l));
@@ -295,6 +296,7 @@ mod tests {
             ("UnionAccel", size_of::<raymarch::accel::UnionAccel>()),
             ("BvhNode", size_of::<raymarch::accel::BvhNode>()),
             ("Material", size_of::<GpuMaterial>()),
+            ("Sample", 4 * crate::layout::SAMPLE_WORDS as usize),
             ("Light", size_of::<GpuLight>()),
             ("Pixel", size_of::<GpuPixel>()),
         ] {

@@ -53,7 +53,8 @@ fn check(name: &str, sdf: &CompiledSdf, pts: &[Vec3]) {
     for (p, o) in pts.iter().zip(&got) {
         let mut c = Counters::default();
         let d = sdf.distance(*p, &mut c);
-        let (ds, m) = sdf.surface(*p, &mut c);
+        let (ds, s) = sdf.surface(*p, &mut c);
+        let m = s.material;
         let tol = 2e-4 * (1.0 + d.abs());
         let err = (o.distance - d).abs().max((o.surface_distance - ds).abs());
         let same = |a: f32, b: f32| (a == b) || (a - b).abs() <= tol;

@@ -63,3 +63,88 @@ impl Material {
         }
     }
 }
+
+/// What the evaluator carries to a hit ([`crate::accel::Sample`]): the
+/// blended material, and the shading normal of smooth-shaded meshes with
+/// the share of the surface they make there.
+///
+/// A smooth mesh leaf gives its interpolated normal with weight 1, every
+/// other leaf weight 0; unions take their winner's, smooth blends mix the
+/// normal (premultiplied by its weight) and the weight with the blend
+/// factor, as they mix materials; transforms and mirrors map the normal into
+/// their parent's frame, and warps (twist, bend) and `xor` drop it. The
+/// shading normal at the hit is then `normalize((1 - w) · gradient + w · n)`
+/// ([`Surface::shading_normal`]): the mesh's own where it alone makes the
+/// surface, the field's gradient where no smooth mesh does, and between the
+/// two inside a blend.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Surface {
+    /// The blended material.
+    pub material: Material,
+    /// The smooth meshes' shading normal times `weight` (zero when none).
+    pub normal: Vec3,
+    /// The share of the surface made by smooth meshes, in [0, 1].
+    pub weight: f32,
+}
+
+impl Surface {
+    /// A surface of material `m` with no shading normal.
+    #[inline]
+    pub fn of(m: Material) -> Surface {
+        Surface {
+            material: m,
+            normal: Vec3::ZERO,
+            weight: 0.0,
+        }
+    }
+
+    /// With the unit shading normal `n`, weight 1.
+    #[inline]
+    pub fn with_normal(self, n: Vec3) -> Surface {
+        Surface {
+            normal: n,
+            weight: 1.0,
+            ..self
+        }
+    }
+
+    /// Linear blend of everything: `t = 0` gives `self`, `t = 1` gives `o`.
+    #[inline]
+    pub fn mix(&self, o: &Surface, t: f32) -> Surface {
+        Surface {
+            material: self.material.mix(&o.material, t),
+            normal: self.normal.lerp(o.normal, t),
+            weight: self.weight + (o.weight - self.weight) * t,
+        }
+    }
+
+    /// The shading normal mapped by `f` (a direction, its length kept), or
+    /// dropped (weight 0) where `f` gives none.
+    #[inline]
+    pub fn map_normal(self, f: impl FnOnce(Vec3) -> Option<Vec3>) -> Surface {
+        if self.weight <= 0.0 {
+            return self;
+        }
+        match f(self.normal) {
+            Some(n) => Surface {
+                normal: n.normalize_or_zero() * self.normal.length(),
+                ..self
+            },
+            None => Surface {
+                normal: Vec3::ZERO,
+                weight: 0.0,
+                ..self
+            },
+        }
+    }
+
+    /// The normal to shade with, from the field's `gradient` normal (unit):
+    /// `gradient` itself where no smooth mesh makes the surface.
+    #[inline]
+    pub fn shading_normal(&self, gradient: Vec3) -> Vec3 {
+        if self.weight <= 0.0 {
+            return gradient;
+        }
+        (gradient * (1.0 - self.weight) + self.normal).normalize_or(gradient)
+    }
+}

@@ -8,6 +8,10 @@
 
 #[path = "common/exact.rs"]
 mod exact;
+#[path = "common/icosphere.rs"]
+mod icosphere;
+
+use icosphere::icosphere;
 
 use raymarch::accel::AccelKind;
 use raymarch::render::{render, RenderOptions};
@@ -68,87 +72,12 @@ fn unrefined_depth_is_not_exact() {
     assert!(rep.depth_fraction() < 0.9, "{rep:?}");
 }
 
-/// An icosphere of radius 1 (vertices on the sphere), `levels` times
-/// subdivided: 20·4^levels triangles, as OBJ text; and the distance from
-/// the centre to its nearest face plane (the mesh lies between that sphere
-/// and the unit sphere).
-fn icosphere(levels: u32) -> (String, f64) {
-    use glam::DVec3;
-    let g = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut v: Vec<DVec3> = [
-        (-1.0, g, 0.0),
-        (1.0, g, 0.0),
-        (-1.0, -g, 0.0),
-        (1.0, -g, 0.0),
-        (0.0, -1.0, g),
-        (0.0, 1.0, g),
-        (0.0, -1.0, -g),
-        (0.0, 1.0, -g),
-        (g, 0.0, -1.0),
-        (g, 0.0, 1.0),
-        (-g, 0.0, -1.0),
-        (-g, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| DVec3::new(x, y, z).normalize())
-    .collect();
-    let mut f: Vec<[usize; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut mid = std::collections::HashMap::new();
-        let mut midpoint = |a: usize, b: usize, v: &mut Vec<DVec3>| {
-            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                v.push(((v[a] + v[b]) * 0.5).normalize());
-                v.len() - 1
-            })
-        };
-        let mut next = Vec::with_capacity(f.len() * 4);
-        for [a, b, c] in f {
-            let (ab, bc, ca) = (midpoint(a, b, &mut v), midpoint(b, c, &mut v), midpoint(c, a, &mut v));
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        f = next;
-    }
-    let inner = f
-        .iter()
-        .map(|&[a, b, c]| (v[b] - v[a]).cross(v[c] - v[a]).normalize().dot(v[a]).abs())
-        .fold(f64::INFINITY, f64::min);
-    let mut obj = String::new();
-    for p in &v {
-        obj += &format!("v {:.9} {:.9} {:.9}\n", p.x, p.y, p.z);
-    }
-    for t in &f {
-        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
-    }
-    (obj, inner)
-}
-
 /// A tessellated sphere (5,120 triangles, OBJ) at 160×120: every interior
 /// pixel's depth puts its hit between the mesh's inner sphere and the unit
 /// sphere (the tessellation bound), on ≥ 99 % of them. fb0f015 managed 45 %.
 #[test]
 fn tessellated_sphere_depth_within_the_tessellation_bound() {
-    let (obj, inner) = icosphere(4);
+    let (obj, inner) = icosphere(4, false);
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("ico.obj"), obj).unwrap();
     let (w, h) = (160, 120);

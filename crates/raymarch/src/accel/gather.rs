@@ -8,17 +8,33 @@
 //! than the exact value. A bound at or above [`Gather::cutoff`] changes
 //! nothing, so exact pruning is the special case of a bound that is too far.
 
-use crate::material::Material;
+use crate::material::{Material, Surface};
+use glam::Vec3;
 pub use crate::sdf::ops::BLEND_CAPACITY;
 use crate::sdf::ops::{smin, Blend};
 
 /// What an evaluation carries besides the distance. `()` for the marching
-/// loop (distance only, no cost), [`Material`] at the hit point.
+/// loop (distance only, no cost), [`Surface`] (the material and the smooth
+/// meshes' shading normal) at the hit point.
 pub trait Sample: Copy {
     /// The sample of a primitive with material `id` of the table `materials`.
     fn leaf(materials: &[Material], id: u32) -> Self;
     /// Blend: `t = 0` keeps `self`, `t = 1` gives `o`.
     fn mix(self, o: Self, t: f32) -> Self;
+    /// Whether the sample carries a shading normal: then a smooth mesh
+    /// leaf computes its normal ([`Sample::with_normal`]).
+    const NORMAL: bool = false;
+    /// The sample of a smooth mesh leaf whose unit shading normal is `n`.
+    #[inline(always)]
+    fn with_normal(self, _n: Vec3) -> Self {
+        self
+    }
+    /// The shading normal mapped by `f` into the frame above a point map,
+    /// or dropped where `f` gives none ([`Surface::map_normal`]).
+    #[inline(always)]
+    fn map_normal(self, _f: impl FnOnce(Vec3) -> Option<Vec3>) -> Self {
+        self
+    }
 }
 
 impl Sample for () {
@@ -42,6 +58,32 @@ impl Sample for Material {
         } else {
             Material::mix(&self, &o, t)
         }
+    }
+}
+
+impl Sample for Surface {
+    #[inline]
+    fn leaf(materials: &[Material], id: u32) -> Self {
+        Surface::of(materials[id as usize])
+    }
+    #[inline]
+    fn mix(self, o: Self, t: f32) -> Self {
+        if t <= 0.0 {
+            self
+        } else if t >= 1.0 {
+            o
+        } else {
+            Surface::mix(&self, &o, t)
+        }
+    }
+    const NORMAL: bool = true;
+    #[inline]
+    fn with_normal(self, n: Vec3) -> Self {
+        Surface::with_normal(self, n)
+    }
+    #[inline]
+    fn map_normal(self, f: impl FnOnce(Vec3) -> Option<Vec3>) -> Self {
+        Surface::map_normal(self, f)
     }
 }
 

@@ -7,7 +7,7 @@ use super::bounds;
 use super::{flag, CompileError, CompileLimits, CompiledTree, Node, INHERIT, NO_ACCEL};
 use crate::geom::Aabb;
 use crate::material::Material;
-use crate::mesh::{SignMethod, TriMesh};
+use crate::mesh::{Shading, SignMethod, TriMesh};
 use crate::node_path::Seg;
 use crate::op::{self, Exactness};
 use crate::sdf::domain::warp_lipschitz;
@@ -97,7 +97,7 @@ fn path(stack: &[Frame], limit: usize) -> Vec<Seg> {
             }
             // A scene file writes these as keys of the child's own object.
             Sdf::Transform(..) | Sdf::Animate(..) | Sdf::Round(..) | Sdf::Onion(..) | Sdf::Material(..) => {}
-            Sdf::Shape(_) | Sdf::Mesh(_) => unreachable!("a leaf has no children"),
+            Sdf::Shape(_) | Sdf::Mesh(..) => unreachable!("a leaf has no children"),
         }
     }
     out.truncate(limit);
@@ -460,7 +460,7 @@ impl Compiler {
                 }
                 self.push(if twist { op::TWIST } else { op::BEND }, [0.0; 12], path)
             }
-            Sdf::Mesh(m) => {
+            Sdf::Mesh(m, shading) => {
                 let index = match self.meshes.iter().position(|x| Arc::ptr_eq(x, m)) {
                     Some(i) => i,
                     None => {
@@ -470,6 +470,7 @@ impl Compiler {
                 };
                 let mut params = [0.0; 12];
                 params[0] = index as f32;
+                params[1] = (*shading == Shading::Smooth) as u32 as f32;
                 let id = self.push(op::MESH, params, path)?;
                 let signed = m.sign_method() == SignMethod::PseudoNormal;
                 // Exact either way: the Euclidean distance, signed when closed.
@@ -493,7 +494,7 @@ impl Compiler {
     /// exactness. Returns the node that stands for `sdf`.
     fn close(&mut self, sdf: &Sdf, id: u32, ids: &[u32], path: PathFn) -> Result<u32, CompileError> {
         match sdf {
-            Sdf::Shape(_) | Sdf::Mesh(_) => Ok(id),
+            Sdf::Shape(_) | Sdf::Mesh(..) => Ok(id),
             Sdf::Union(_) | Sdf::Intersect(_) | Sdf::Subtract(_) | Sdf::Xor(_) => {
                 let boxes = ids.iter().map(|&i| self.node(i).bounds());
                 let bounds = match sdf {

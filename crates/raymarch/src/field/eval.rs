@@ -10,7 +10,7 @@ use crate::accel::{Blender, Children, Counters, Gather, Nearest, Sample};
 use crate::compile::program::{self, kind, Instr, Outline, Program};
 use crate::compile::{flag, Node};
 use crate::geom::Aabb;
-use crate::material::Material;
+use crate::material::Surface;
 use crate::op;
 use crate::sdf::domain;
 use crate::sdf::ops::{self, Blend};
@@ -57,7 +57,7 @@ pub trait Eval: Sample + 'static {
 
 thread_local! {
     static STACKS_D: RefCell<Stacks<()>> = RefCell::new(Stacks::default());
-    static STACKS_M: RefCell<Stacks<Material>> = RefCell::new(Stacks::default());
+    static STACKS_M: RefCell<Stacks<Surface>> = RefCell::new(Stacks::default());
 }
 
 impl Eval for () {
@@ -71,9 +71,9 @@ impl Eval for () {
     }
 }
 
-impl Eval for Material {
+impl Eval for Surface {
     #[inline]
-    fn with_stacks<R>(f: impl FnOnce(&mut Stacks<Material>) -> R) -> R {
+    fn with_stacks<R>(f: impl FnOnce(&mut Stacks<Surface>) -> R) -> R {
         STACKS_M.with(|s| match s.try_borrow_mut() {
             Ok(mut s) => f(&mut s),
             Err(_) => f(&mut Stacks::default()),
@@ -104,11 +104,12 @@ impl CompiledSdf {
         }
     }
 
-    /// Distance and blended material at `p`.
-    pub fn surface(&self, p: Vec3, c: &mut Counters) -> (f32, Material) {
+    /// Distance, blended material and smooth meshes' shading normal at `p`
+    /// (see [`Surface`]).
+    pub fn surface(&self, p: Vec3, c: &mut Counters) -> (f32, Surface) {
         match &self.cells {
-            Some(cells) => self.cell_run::<Material>(cells, p, c),
-            None => self.run::<Material>(&self.program, p, c),
+            Some(cells) => self.cell_run::<Surface>(cells, p, c),
+            None => self.run::<Surface>(&self.program, p, c),
         }
     }
 
@@ -200,12 +201,17 @@ impl CompiledSdf {
             match ins.kind() {
                 kind::LEAF => {
                     c.evals += 1;
-                    let d = if n.op == op::MESH {
-                        self.meshes[k[0] as usize].distance(p)
+                    let s = S::leaf(&self.materials, ins.arg());
+                    let v = if n.op != op::MESH {
+                        (shape::eval(n.op, k, p), s)
+                    } else if S::NORMAL && k[1] > 0.5 {
+                        // Smooth shading: the normal at the closest point.
+                        let (d, nrm) = self.meshes[k[0] as usize].distance_and_normal(p);
+                        (d, s.with_normal(nrm))
                     } else {
-                        shape::eval(n.op, k, p)
+                        (self.meshes[k[0] as usize].distance(p), s)
                     };
-                    st.vals.push((d, S::leaf(&self.materials, ins.arg())));
+                    st.vals.push(v);
                 }
                 kind::PUSH => {
                     st.pts.push(p);
@@ -215,6 +221,7 @@ impl CompiledSdf {
                     let q = st.pts.pop().expect("a POP follows its PUSH");
                     let top = st.vals.last_mut().expect("a POP follows a value");
                     top.0 = finish_point(n, q, top.0);
+                    top.1 = top.1.map_normal(|v| map_normal(n, q, v));
                     p = q;
                 }
                 kind::POST => {
@@ -222,6 +229,10 @@ impl CompiledSdf {
                     let top = st.vals.last_mut().expect("a POST follows a value");
                     let d = raise(child, p, top.0);
                     top.0 = if n.op == op::ROUND { d - k[0] } else { d.abs() - k[0] };
+                    if n.op == op::ONION && d < 0.0 {
+                        // The shell's inner side faces inwards.
+                        top.1 = top.1.map_normal(|v| Some(-v));
+                    }
                 }
                 kind::RAISE => {
                     let top = st.vals.last_mut().expect("a RAISE follows a value");
@@ -258,7 +269,14 @@ impl CompiledSdf {
                         op::SMOOTH_INTERSECT => ops::smax(d, e, kk, blend),
                         _ => ops::smax(d, -e, kk, blend),
                     };
-                    *top = (nd, top.1.mix(t, m));
+                    // The subtracted child's surface faces into it; xor's
+                    // sides are not tracked (the gradient shades them).
+                    let t = match n.op {
+                        op::SUBTRACT | op::SMOOTH_SUBTRACT => t.map_normal(|v| Some(-v)),
+                        _ => t,
+                    };
+                    let s = top.1.mix(t, m);
+                    *top = (nd, if n.op == op::XOR { s.map_normal(|_| None) } else { s });
                 }
                 kind::GROUP => {
                     if n.accel != crate::accel::NONE && reentry < MAX_REENTRY && self.accels.is_active() {
@@ -434,6 +452,31 @@ fn map_point(n: &Node, p: Vec3) -> Vec3 {
                 domain::bend(q, k[0])
             }
         }
+    }
+}
+
+/// A child's shading normal `v` in the frame of `node` at `p` (the point
+/// the node maps): the inverse transpose of the map's Jacobian applied to
+/// it, up to length; none through a twist or bend.
+#[inline]
+fn map_normal(n: &Node, p: Vec3, v: Vec3) -> Option<Vec3> {
+    let k = &n.params;
+    match n.op {
+        op::TRANSFORM => {
+            // local = R⁻¹(p - t) / s, so the normal is R (v / s).
+            let inv = Quat::from_xyzw(k[0], k[1], k[2], k[3]);
+            Some(inv.conjugate() * (v / Vec3::new(k[7], k[8], k[9])))
+        }
+        op::ELONGATE => {
+            // p - clamp(p, -h, h): constant along an axis inside the core.
+            let h = Vec3::new(k[0], k[1], k[2]);
+            Some(Vec3::select(p.abs().cmpgt(h), v, Vec3::ZERO))
+        }
+        op::MIRROR => {
+            let flip = |on: f32, x: f32| if on > 0.5 && x < 0.0 { -1.0 } else { 1.0 };
+            Some(v * Vec3::new(flip(k[0], p.x), flip(k[1], p.y), flip(k[2], p.z)))
+        }
+        _ => None,
     }
 }
 

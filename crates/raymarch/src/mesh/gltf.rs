@@ -13,14 +13,16 @@
 //! a small file cannot instance itself exponentially) and the running
 //! vertex and triangle counts against the limits.
 
-use super::{MeshError, MeshLimits};
+use super::{MeshError, MeshLimits, Soup};
 use base64::Engine;
 use glam::{Mat4, Vec3};
 use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::Mode;
 use std::path::{Path, PathBuf};
 
-type Out = (Vec<Vec3>, Vec<[u32; 3]>);
+/// Positions, triangles, and a normal per position (zero where its
+/// primitive has no `NORMAL`).
+type Out = (Vec<Vec3>, Vec<[u32; 3]>, Vec<Vec3>);
 
 /// Where a glTF's external buffers (`"uri": "spot.bin"`) may come from.
 pub(super) enum External<'a> {
@@ -105,11 +107,11 @@ impl Reader<'_> {
         let bad = |m: String| self.err(format!("accessor {} ({what}): {m}", a.index()));
         let (dt, dims) = (a.data_type(), a.dimensions());
         let ok = match what {
-            "POSITION" => dt == DataType::F32 && dims == Dimensions::Vec3,
+            "POSITION" | "NORMAL" => dt == DataType::F32 && dims == Dimensions::Vec3,
             _ => matches!(dt, DataType::U8 | DataType::U16 | DataType::U32) && dims == Dimensions::Scalar,
         };
         if !ok {
-            let want = if what == "POSITION" {
+            let want = if what != "indices" {
                 "VEC3 of 32-bit floats"
             } else {
                 "SCALAR of unsigned 8, 16 or 32-bit integers"
@@ -195,6 +197,25 @@ impl Reader<'_> {
             let base = out.0.len() as u32;
             out.0.extend(pos.map(|p| m.transform_point3(Vec3::from_array(p))));
             let n = out.0.len() as u32 - base;
+            // Normals transform by the inverse transpose (zero where it is singular).
+            let normal_matrix = glam::Mat3::from_mat4(m).inverse().transpose();
+            match prim.get(&gltf::Semantic::Normals) {
+                Some(a) if self.accessor(&a, "NORMAL", buffers)? == n as usize => {
+                    let normals = reader.read_normals().into_iter().flatten();
+                    out.2.extend(normals.map(|v| (normal_matrix * Vec3::from_array(v)).normalize_or_zero()));
+                }
+                Some(a) => {
+                    return Err(self.err(format!(
+                        "mesh {} primitive {}: NORMAL (accessor {}) has {} elements but POSITION has {n}",
+                        mesh.index(),
+                        prim.index(),
+                        a.index(),
+                        a.count()
+                    )))
+                }
+                None => {}
+            }
+            out.2.resize(out.0.len(), Vec3::ZERO);
             let idx: Vec<u32> = match (indices, reader.read_indices()) {
                 (None, _) => (0..n).collect(),
                 (Some(_), Some(i)) => i.into_u32().collect(),
@@ -307,13 +328,15 @@ fn document(bytes: &[u8], r: &Reader) -> Result<gltf::Gltf, MeshError> {
     Ok(gltf::Gltf { document, blob })
 }
 
-/// Reads positions and triangles from the bytes of a `.gltf` or `.glb`
-/// file; errors are about `file`, and external buffers come from `ext`.
-pub(super) fn parse(bytes: &[u8], file: &Path, ext: &External, limits: &MeshLimits) -> Result<Out, MeshError> {
+/// Reads positions, triangles and corner normals from the bytes of a
+/// `.gltf` or `.glb` file; errors are about `file`, and external buffers come from `ext`.
+/// The corner normals are the vertices' `NORMAL`s (zero where a primitive
+/// has none; empty when none has).
+pub(super) fn parse(bytes: &[u8], file: &Path, ext: &External, limits: &MeshLimits) -> Result<Soup, MeshError> {
     let r = Reader { file, limits };
     let gltf = document(bytes, &r)?;
     let buffers = r.buffers(&gltf, ext)?;
-    let mut out = (Vec::new(), Vec::new());
+    let mut out = (Vec::new(), Vec::new(), Vec::new());
     match gltf.default_scene().or_else(|| gltf.scenes().next()) {
         Some(scene) => {
             let mut seen = vec![false; gltf.nodes().len()];
@@ -327,5 +350,11 @@ pub(super) fn parse(bytes: &[u8], file: &Path, ext: &External, limits: &MeshLimi
             }
         }
     }
-    Ok(out)
+    let (positions, tris, vertex_normals) = out;
+    let normals = if vertex_normals.iter().any(|n| *n != Vec3::ZERO) {
+        tris.iter().map(|t| t.map(|i| vertex_normals[i as usize])).collect()
+    } else {
+        Vec::new()
+    };
+    Ok((positions, tris, normals))
 }

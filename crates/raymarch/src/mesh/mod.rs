@@ -20,6 +20,7 @@
 
 mod bvh;
 mod gltf;
+mod normals;
 mod obj;
 mod paths;
 mod sign;
@@ -30,6 +31,7 @@ mod wide;
 mod tests;
 
 pub use bvh::{MeshBvh, MeshBvhNode};
+pub use normals::{CornerNormals, Shading, CREASE_DEGREES};
 pub use paths::{resolve, Escape};
 pub use sign::{PseudoNormals, Topology};
 pub use triangle::{closest_point_triangle, Triangle};
@@ -38,6 +40,10 @@ pub use wide::WideBvh;
 use crate::geom::Aabb;
 use glam::{Vec3, Vec3A};
 use std::path::{Path, PathBuf};
+
+/// What a reader gives: positions, triangles, and per triangle the file's
+/// corner normals (zero where a face has none; empty when the file has none).
+type Soup = (Vec<Vec3>, Vec<[u32; 3]>, Vec<[Vec3; 3]>);
 
 /// Most triangles a mesh may have.
 pub const MAX_TRIANGLES: usize = 10_000_000;
@@ -195,6 +201,10 @@ pub struct TriMesh {
     /// Its four-wide collapse, which the CPU queries.
     wide: WideBvh,
     topology: Topology,
+    /// The triangles' corner normals for smooth shading, in BVH leaf order.
+    corners: Vec<CornerNormals>,
+    /// Whether some of them came from the file.
+    file_normals: bool,
     bounds: Aabb,
     degenerate: usize,
 }
@@ -212,7 +222,7 @@ impl std::fmt::Debug for TriMesh {
 
 impl PartialEq for TriMesh {
     fn eq(&self, o: &TriMesh) -> bool {
-        std::ptr::eq(self, o) || (self.positions == o.positions && self.tris == o.tris)
+        std::ptr::eq(self, o) || (self.positions == o.positions && self.tris == o.tris && self.corners == o.corners)
     }
 }
 
@@ -239,17 +249,33 @@ impl TriMesh {
     /// Builds a mesh from positions and triangles (counter-clockwise seen
     /// from outside). Welds identical positions, drops degenerate
     /// (zero or tiny area) triangles, builds the BVH and the pseudo-normals.
+    /// Its corner normals for smooth shading are area-weighted with a crease
+    /// angle ([`CREASE_DEGREES`]).
     pub fn new(positions: Vec<Vec3>, tris: Vec<[u32; 3]>, name: impl Into<String>) -> Result<TriMesh, MeshError> {
-        TriMesh::new_limited(positions, tris, name.into(), &MeshLimits::default())
+        TriMesh::new_limited((positions, tris, Vec::new()), name.into(), &MeshLimits::default())
+    }
+
+    /// [`TriMesh::new`] with the normals at each triangle's corners, as a
+    /// file gives them (`normals[i]` for `tris[i]`; a triangle with a zero
+    /// or non-finite one gets computed normals instead).
+    pub fn with_normals(
+        positions: Vec<Vec3>,
+        tris: Vec<[u32; 3]>,
+        normals: Vec<[Vec3; 3]>,
+        name: impl Into<String>,
+    ) -> Result<TriMesh, MeshError> {
+        if normals.len() != tris.len() {
+            return Err(MeshError::Invalid {
+                name: name.into(),
+                message: format!("{} triangles but {} triangles' normals", tris.len(), normals.len()),
+            });
+        }
+        TriMesh::new_limited((positions, tris, normals), name.into(), &MeshLimits::default())
     }
 
     /// [`TriMesh::new`] under `limits`.
-    fn new_limited(
-        positions: Vec<Vec3>,
-        tris: Vec<[u32; 3]>,
-        name: String,
-        limits: &MeshLimits,
-    ) -> Result<TriMesh, MeshError> {
+    fn new_limited(soup: Soup, name: String, limits: &MeshLimits) -> Result<TriMesh, MeshError> {
+        let (positions, tris, normals) = soup;
         let invalid = |message: String| MeshError::Invalid {
             name: name.clone(),
             message,
@@ -300,9 +326,10 @@ impl TriMesh {
             let [a, b, c] = t.map(|i| positions[i as usize]);
             Triangle::new(a, b, c)
         };
-        let tris: Vec<[u32; 3]> = tris
-            .into_iter()
-            .filter(|t| {
+        let file = (normals.len() == tris.len()).then_some(normals);
+        let kept: Vec<usize> = (0..tris.len())
+            .filter(|&i| {
+                let t = &tris[i];
                 // Degenerate in f32: an edge or the area squares to 0 (e.g.
                 // denormal coordinates), so the closest-point formulas
                 // would divide by 0.
@@ -314,19 +341,22 @@ impl TriMesh {
                     && record(t).is_some()
             })
             .collect();
-        let degenerate = before - tris.len();
-        if tris.is_empty() {
+        let degenerate = before - kept.len();
+        if kept.is_empty() {
             return Err(invalid(format!("all {before} triangles are degenerate (zero area)")));
         }
-        let boxes: Vec<Aabb> = tris
+        let boxes: Vec<Aabb> = kept
             .iter()
-            .map(|t| Aabb::from_points(t.map(|i| positions[i as usize])))
+            .map(|&i| Aabb::from_points(tris[i].map(|i| positions[i as usize])))
             .collect();
         let (bvh, order) = MeshBvh::build(&boxes);
-        let tris: Vec<[u32; 3]> = order.iter().map(|&i| tris[i as usize]).collect();
+        let order: Vec<usize> = order.iter().map(|&i| kept[i as usize]).collect();
+        let file: Option<Vec<[Vec3; 3]>> = file.map(|f| order.iter().map(|&i| f[i]).collect());
+        let tris: Vec<[u32; 3]> = order.iter().map(|&i| tris[i]).collect();
         let triangles: Vec<Triangle> = tris.iter().filter_map(record).collect();
         let wide = WideBvh::new(&bvh, &triangles);
         let topology = Topology::build(&positions, &tris);
+        let (corners, file_normals) = normals::corner_normals(&positions, &tris, file.as_deref());
         let bounds = Aabb::from_points(positions.iter().copied());
         Ok(TriMesh {
             name,
@@ -336,6 +366,8 @@ impl TriMesh {
             bvh,
             wide,
             topology,
+            corners,
+            file_normals,
             bounds,
             degenerate,
         })
@@ -364,16 +396,16 @@ impl TriMesh {
 
     /// An OBJ file's bytes as a mesh named `name`, under `limits`.
     pub fn from_obj_bytes(bytes: &[u8], name: &str, limits: &MeshLimits) -> Result<TriMesh, MeshError> {
-        let (positions, tris) = obj::parse(bytes, Path::new(name), limits)?;
-        TriMesh::new_limited(positions, tris, name.to_string(), limits)
+        let soup = obj::parse(bytes, Path::new(name), limits)?;
+        TriMesh::new_limited(soup, name.to_string(), limits)
     }
 
     /// A glTF (JSON) or GLB file's bytes as a mesh named `name`, under
     /// `limits`. Its buffers must be embedded (base64 or the GLB binary
     /// chunk): a buffer in another file is an error.
     pub fn from_gltf_bytes(bytes: &[u8], name: &str, limits: &MeshLimits) -> Result<TriMesh, MeshError> {
-        let (positions, tris) = gltf::parse(bytes, Path::new(name), &gltf::External::None, limits)?;
-        TriMesh::new_limited(positions, tris, name.to_string(), limits)
+        let soup = gltf::parse(bytes, Path::new(name), &gltf::External::None, limits)?;
+        TriMesh::new_limited(soup, name.to_string(), limits)
     }
 
     fn load_from(path: &Path, external: &gltf::External, limits: &MeshLimits) -> Result<TriMesh, MeshError> {
@@ -383,7 +415,7 @@ impl TriMesh {
             .map(|e| e.to_ascii_lowercase())
             .unwrap_or_default();
         let read = || read_limited(path, limits.file_bytes);
-        let (positions, tris) = match ext.as_str() {
+        let soup = match ext.as_str() {
             "obj" => obj::parse(&read()?, path, limits)?,
             "gltf" | "glb" => gltf::parse(&read()?, path, external, limits)?,
             _ => {
@@ -393,7 +425,7 @@ impl TriMesh {
                 })
             }
         };
-        TriMesh::new_limited(positions, tris, path.display().to_string(), limits)
+        TriMesh::new_limited(soup, path.display().to_string(), limits)
     }
 
     /// The mesh's name (its file, when loaded).
@@ -441,6 +473,27 @@ impl TriMesh {
         &self.triangles
     }
 
+    /// The triangles' corner normals for smooth shading, in BVH order.
+    pub fn corner_normals(&self) -> &[CornerNormals] {
+        &self.corners
+    }
+
+    /// Whether the file gave normals (for some triangles at least; the
+    /// others' are computed).
+    pub fn has_file_normals(&self) -> bool {
+        self.file_normals
+    }
+
+    /// The shading a mesh node gets unless it says: smooth when the file
+    /// carries normals, flat otherwise.
+    pub fn default_shading(&self) -> Shading {
+        if self.file_normals {
+            Shading::Smooth
+        } else {
+            Shading::Flat
+        }
+    }
+
     /// Load-time warnings: degenerate triangles, open or non-manifold edges.
     pub fn warnings(&self) -> Vec<String> {
         let mut w = Vec::new();
@@ -473,6 +526,7 @@ impl TriMesh {
             + size_of_val(&self.tris[..])
             + size_of_val(&self.triangles[..])
             + size_of_val(&self.topology.normals[..])
+            + size_of_val(&self.corners[..])
             + size_of_val(&self.bvh.nodes[..])
             + self.wide.bytes()
     }
@@ -539,7 +593,28 @@ impl TriMesh {
     /// Signed distance (negative inside) for closed meshes, unsigned otherwise.
     #[inline]
     pub fn distance(&self, p: Vec3) -> f32 {
+        self.signed(p, &self.closest(p))
+    }
+
+    /// The distance, as [`TriMesh::distance`], and the smooth shading
+    /// normal: the corner normals interpolated at the closest point
+    /// ([`CornerNormals::at`]). An open mesh's is turned to `p`'s side.
+    pub fn distance_and_normal(&self, p: Vec3) -> (f32, Vec3) {
         let c = self.closest(p);
+        let t = &self.triangles[c.tri as usize];
+        let n = self.corners[c.tri as usize].at(t, c.point.into());
+        let n = if self.topology.sign == SignMethod::Unsigned && (p - c.point).dot(t.normal().into()) < 0.0 {
+            -n
+        } else {
+            n
+        };
+        (self.signed(p, &c), n.into())
+    }
+
+    /// The distance from `p` to its closest point `c`, signed by the
+    /// pseudo-normal of `c`'s feature for a closed mesh.
+    #[inline]
+    fn signed(&self, p: Vec3, c: &Closest) -> f32 {
         let d = c.dist2.sqrt();
         match self.topology.sign {
             SignMethod::Unsigned => d,

@@ -4,7 +4,7 @@
 //! face indices (in range), and the vertex and triangle counts (within the
 //! limits, before tobj allocates anything for them).
 
-use super::{clip, MeshError, MeshLimits, MAX_COORDINATE};
+use super::{clip, MeshError, MeshLimits, Soup, MAX_COORDINATE};
 use glam::Vec3;
 use std::path::Path;
 
@@ -115,8 +115,10 @@ fn check(text: &str, limits: &MeshLimits) -> Result<(), String> {
     Ok(())
 }
 
-/// Reads positions and triangles from OBJ text; errors are about `file`.
-pub(super) fn parse(bytes: &[u8], file: &Path, limits: &MeshLimits) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), MeshError> {
+/// Reads positions, triangles and the triangles' corner normals (`vn`, as
+/// tobj gives them; zero where a face has none, empty when the file has
+/// none) from OBJ text; errors are about `file`.
+pub(super) fn parse(bytes: &[u8], file: &Path, limits: &MeshLimits) -> Result<Soup, MeshError> {
     let format = |message: String| MeshError::Format {
         file: file.to_path_buf(),
         message,
@@ -136,6 +138,8 @@ pub(super) fn parse(bytes: &[u8], file: &Path, limits: &MeshLimits) -> Result<(V
         .map_err(|e| format(format!("not a valid OBJ file: {e}")))?;
     let mut positions = Vec::new();
     let mut tris = Vec::new();
+    let mut normals = Vec::new();
+    let any_normals = models.iter().any(|m| !m.mesh.normal_indices.is_empty());
     for m in &models {
         let base = positions.len() as u32;
         positions.extend(m.mesh.positions.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])));
@@ -145,8 +149,24 @@ pub(super) fn parse(bytes: &[u8], file: &Path, limits: &MeshLimits) -> Result<(V
                 .chunks_exact(3)
                 .map(|c| [base + c[0], base + c[1], base + c[2]]),
         );
+        if !any_normals {
+            continue;
+        }
+        let vn = |i: &u32| {
+            let k = 3 * *i as usize;
+            m.mesh
+                .normals
+                .get(k..k + 3)
+                .map_or(Vec3::ZERO, |c| Vec3::new(c[0], c[1], c[2]))
+        };
+        let idx = &m.mesh.normal_indices;
+        if idx.len() == m.mesh.indices.len() {
+            normals.extend(idx.chunks_exact(3).map(|c| [vn(&c[0]), vn(&c[1]), vn(&c[2])]));
+        } else {
+            normals.extend(std::iter::repeat_n([Vec3::ZERO; 3], m.mesh.indices.len() / 3));
+        }
     }
-    Ok((positions, tris))
+    Ok((positions, tris, normals))
 }
 
 #[cfg(test)]

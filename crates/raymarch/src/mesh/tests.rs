@@ -356,13 +356,13 @@ fn tessellated_sphere_and_torus_render_like_the_primitives() {
     // plus the marcher's hit tolerance (hit_scale 0.0005 x depth ~4).
     let hit = 0.0005 * 5.0;
     let sphere_err = 1.0 - (std::f32::consts::PI / 64.0).cos() + hit;
-    let s = depth(Sdf::Mesh(Arc::new(uv_sphere(1.0, 64))));
+    let s = depth(Sdf::mesh(Arc::new(uv_sphere(1.0, 64))));
     let e = depth(Sdf::sphere(1.0));
     compare_depth(&s, &e, |p| p.length() - 1.0, sphere_err, 64, "sphere");
 
     let torus_err =
         1.3 * (1.0 - (std::f32::consts::PI / 96.0).cos()) + 0.3 * (1.0 - (std::f32::consts::PI / 48.0).cos()) + hit;
-    let t = depth(Sdf::Mesh(Arc::new(torus(1.0, 0.3, 96, 48))));
+    let t = depth(Sdf::mesh(Arc::new(torus(1.0, 0.3, 96, 48))));
     let e = depth(Sdf::torus(1.0, 0.3));
     let torus_sdf = |p: Vec3| glam::Vec2::new(glam::Vec2::new(p.x, p.z).length() - 1.0, p.y).length() - 0.3;
     compare_depth(&t, &e, torus_sdf, torus_err, 96, "torus");

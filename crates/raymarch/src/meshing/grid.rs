@@ -105,6 +105,6 @@ impl<'a> Field<'a> {
 
     /// The colour of the material at `p`.
     pub fn color(&self, p: Vec3, c: &mut Counters) -> Vec3 {
-        self.sdf.surface(p, c).1.color
+        self.sdf.surface(p, c).1.material.color
     }
 }

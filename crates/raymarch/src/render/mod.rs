@@ -250,7 +250,7 @@ impl<'a> Integrator<'a> {
             let ray = self.camera.ray(&self.frame, i as f32 + 0.5, j as f32 + 0.5, w, h);
             let mut c = Counters::default();
             let hit = self.marcher.march(&ray, &self.footprint, &mut c);
-            let nrm = hit.hit.then(|| self.normal_at(&ray, &hit, &mut c));
+            let nrm = hit.hit.then(|| self.surface_at(&ray, &hit, &mut c).0);
             self.fill_aov(&mut out, &ray, hit, nrm);
         }
         out.color = sum * (self.settings.exposure / n as f32);
@@ -265,9 +265,14 @@ impl<'a> Integrator<'a> {
         }
     }
 
-    fn normal_at(&self, ray: &Ray, hit: &Hit, c: &mut Counters) -> Vec3 {
+    /// The shading normal and the material at a hit: the tetrahedron normal
+    /// of the field, replaced or blended by smooth meshes' interpolated
+    /// normals where they make the surface ([`crate::material::Surface`]).
+    fn surface_at(&self, ray: &Ray, hit: &Hit, c: &mut Counters) -> (Vec3, Material) {
         let p = ray.at(hit.t);
-        shade::normal(self.sdf, p, (0.5 * self.footprint.at(hit.t)).max(1e-4), c)
+        let gradient = shade::normal(self.sdf, p, (0.5 * self.footprint.at(hit.t)).max(1e-4), c);
+        let (_, s) = self.sdf.surface(p, c);
+        (s.shading_normal(gradient), s.material)
     }
 
     /// Radiance along one primary ray; also the hit and its normal.
@@ -287,8 +292,7 @@ impl<'a> Integrator<'a> {
         st.hits += 1;
         let p = ray.at(hit.t);
         let eps = self.footprint.at(hit.t);
-        let n = self.normal_at(ray, &hit, c);
-        let (_, m): (f32, Material) = self.sdf.surface(p, c);
+        let (n, m) = self.surface_at(ray, &hit, c);
         clock.lap(&mut st.phases.normals);
 
         let origin = p + n * (2.0 * eps).max(2e-3);

@@ -534,6 +534,11 @@ pub struct MeshRef {
     /// The mesh file, relative to the scene file's directory and inside it (`..` out of it, absolute paths
     /// and links to elsewhere need `--allow-outside-paths`).
     pub path: String,
+    /// `smooth` (the corner normals interpolated at the closest point: the file's, or area-weighted with a
+    /// 30° crease angle) or `flat` (each triangle's plane). Default: smooth when the file carries vertex
+    /// normals, flat otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shading: Option<crate::mesh::Shading>,
 }
 
 /// A smooth boolean: `{"k": 0.2, "blend": "quadratic", "children": [...]}`.

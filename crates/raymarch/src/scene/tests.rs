@@ -174,9 +174,9 @@ fn materials_are_inherited_and_children_keep_their_own() {
     let compiled = s.compile(AccelKind::Naive);
     let mut counters = Counters::default();
     let (_, near_sphere) = compiled.surface(Vec3::new(0.0, 1.01, 0.0), &mut counters);
-    assert_eq!(near_sphere.color, Vec3::Z);
+    assert_eq!(near_sphere.material.color, Vec3::Z);
     let (_, near_box) = compiled.surface(Vec3::new(4.0, 1.01, 0.0), &mut counters);
-    assert_eq!(near_box.color, Vec3::X);
+    assert_eq!(near_box.material.color, Vec3::X);
 }
 
 #[test]

@@ -422,8 +422,9 @@ impl Lower<'_> {
                     mesh::resolve(self.base, Path::new(""), &m.path)
                         .map_err(|e| Problem::new(here(), e.message(&m.path)))?
                 };
+                let shading = |mesh: &TriMesh| m.shading.unwrap_or_else(|| mesh.default_shading());
                 if let Some(mesh) = self.meshes.borrow().get(&file) {
-                    return Ok(Sdf::Mesh(mesh.clone()));
+                    return Ok(Sdf::Mesh(mesh.clone(), shading(mesh)));
                 }
                 let mesh = if self.options.allow_outside_paths {
                     TriMesh::load(&file)
@@ -432,7 +433,7 @@ impl Lower<'_> {
                 };
                 let mesh = mesh.map(Arc::new).map_err(|e| Problem::new(here(), e.to_string()))?;
                 self.meshes.borrow_mut().insert(file, mesh.clone());
-                Sdf::Mesh(mesh)
+                Sdf::Mesh(mesh.clone(), shading(&mesh))
             }
         })
     }

@@ -108,8 +108,9 @@ pub enum Sdf {
     Bend(f32, Box<Sdf>),
     /// Sets the material of the subtree (children with their own keep theirs).
     Material(MaterialId, Box<Sdf>),
-    /// A triangle mesh: exact signed distance when closed, unsigned otherwise.
-    Mesh(std::sync::Arc<crate::mesh::TriMesh>),
+    /// A triangle mesh: exact signed distance when closed, unsigned
+    /// otherwise; shaded smooth (its corner normals interpolated) or flat.
+    Mesh(std::sync::Arc<crate::mesh::TriMesh>, crate::mesh::Shading),
 }
 
 impl Sdf {
@@ -187,9 +188,11 @@ impl Sdf {
         Sdf::Onion(t, Box::new(self))
     }
 
-    /// A triangle mesh.
+    /// A triangle mesh, with its default shading
+    /// ([`crate::mesh::TriMesh::default_shading`]).
     pub fn mesh(m: std::sync::Arc<crate::mesh::TriMesh>) -> Sdf {
-        Sdf::Mesh(m)
+        let shading = m.default_shading();
+        Sdf::Mesh(m, shading)
     }
 
     /// With material `m`.
@@ -240,7 +243,7 @@ impl Sdf {
             | Sdf::Twist(_, c)
             | Sdf::Bend(_, c)
             | Sdf::Material(_, c) => std::slice::from_ref(&**c),
-            Sdf::Shape(_) | Sdf::Mesh(_) => &[],
+            Sdf::Shape(_) | Sdf::Mesh(..) => &[],
         }
     }
 
@@ -270,14 +273,14 @@ impl Sdf {
             | Sdf::Twist(_, c)
             | Sdf::Bend(_, c)
             | Sdf::Material(_, c) => out.push(std::mem::replace(&mut **c, Sdf::Union(Vec::new()))),
-            Sdf::Shape(_) | Sdf::Mesh(_) => {}
+            Sdf::Shape(_) | Sdf::Mesh(..) => {}
         }
     }
 
     /// A node whose drop cannot recurse: a leaf, or an empty list.
     fn is_leaf_shell(&self) -> bool {
         match self {
-            Sdf::Shape(_) | Sdf::Mesh(_) => true,
+            Sdf::Shape(_) | Sdf::Mesh(..) => true,
             _ => self.children().is_empty(),
         }
     }
