@@ -745,7 +745,9 @@ fn map_normal(ni: u32, p: vec3<f32>, v: vec3<f32>) -> vec4<f32> {
         return vec4<f32>(select(vec3<f32>(0.0), v, abs(p) > n.k0.xyz), 1.0);
     }
     if n.op == OP_MIRROR {
-        let flip = n.k0.xyz > vec3<f32>(0.5) && p < vec3<f32>(0.0);
+        let on = n.k0.xyz > vec3<f32>(0.5);
+        let below = p < vec3<f32>(0.0);
+        let flip = vec3<bool>(on.x && below.x, on.y && below.y, on.z && below.z);
         return vec4<f32>(select(v, -v, flip), 1.0);
     }
     return vec4<f32>(0.0);

@@ -4,8 +4,10 @@
 //! of pixels, steps within ±2 on ≥ 99 % of pixels.
 
 mod common;
+#[path = "../../raymarch/tests/common/icosphere.rs"]
+mod icosphere;
 
-use common::{at_size, cpu_vs_gpu, gpu};
+use common::{at_size, compare, cpu_vs_gpu, gpu, write_diff};
 use raymarch::accel::AccelKind;
 use raymarch::generate::Family;
 use serde_json::json;
@@ -134,4 +136,105 @@ fn built_scenes_match_the_cpu() {
         }
     }
     assert!(bad.is_empty(), "{bad:#?}");
+}
+
+/// Smooth-shaded meshes (`"shading": "smooth"`): an icosphere with file
+/// normals under a rotation and a non-uniform scale, the same subtracted from
+/// a box (its normals turned inwards), mirrored, and a cube without normals
+/// (crease-angle normals) in a smooth union with a sphere (the normals
+/// blended). Colour, depth and steps within the agreement tolerances, and
+/// the normal AOVs within 1e-3 (length of the difference) on ≥ 99 % of the
+/// pixels both hit; the scene shaded flat differs (so the case tests the
+/// smooth normals).
+#[test]
+fn smooth_meshes_match_the_cpu() {
+    let Some(mut g) = gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("ico.obj"), icosphere::icosphere(3, true).0).unwrap();
+    let mut cube = String::new();
+    for i in 0..8 {
+        let c = |b: u32| if i & b != 0 { 0.3 } else { -0.3 };
+        cube += &format!("v {} {} {}\n", c(1), c(2), c(4));
+    }
+    cube += "f 1 5 7 3\nf 2 4 8 6\nf 1 2 6 5\nf 3 7 8 4\nf 1 3 4 2\nf 5 6 8 7\n";
+    std::fs::write(dir.path().join("cube.obj"), cube).unwrap();
+    let scene_text = |shading: &str| {
+        let mesh = |path: &str| json!({"path": path, "shading": shading});
+        json!({
+            "camera": {"position": [0.6, 2.2, -4.2], "look_at": [0, 0.5, 0], "fov_y": 50},
+            "lights": [{"type": "directional", "direction": [-0.5, -1.0, 0.4], "intensity": 1.5, "softness": 12}],
+            "render": {"samples": 1},
+            "root": {"union": [
+                {"mesh": mesh("ico.obj"), "scale": [0.8, 0.5, 0.6], "rotate": {"axis": [1, 2, 0.5], "degrees": 40}, "translate": [-1.2, 0.6, 0]},
+                {"subtract": [
+                    {"box": {"half_size": [0.5, 0.4, 0.5]}, "translate": [1.1, 0.4, 0]},
+                    {"mesh": mesh("ico.obj"), "scale": 0.45, "translate": [1.1, 0.8, -0.2]}
+                ]},
+                {"mirror": {"axes": "x", "child": {"mesh": mesh("ico.obj"), "scale": 0.2, "translate": [0.5, 0.2, -1.2]}}},
+                {"smooth_union": {"k": 0.15, "children": [
+                    {"mesh": mesh("cube.obj"), "rotate": {"axis": [0, 1, 0], "degrees": 30}, "translate": [0, 0.3, 0.9]},
+                    {"sphere": {"radius": 0.25}, "translate": [0.25, 0.6, 0.9]}
+                ]}},
+                {"plane": {"normal": [0, 1, 0], "offset": 0}}
+            ]}
+        })
+        .to_string()
+    };
+    let smooth = raymarch::scene::parse_in(&scene_text("smooth"), dir.path()).unwrap();
+    let flat = raymarch::scene::parse_in(&scene_text("flat"), dir.path()).unwrap();
+    let s = at_size(&smooth, 64, 36);
+    let mut bad = Vec::new();
+    for accel in [AccelKind::Naive, AccelKind::Bvh] {
+        let sdf = smooth.compile(accel);
+        let (cpu, _) = raymarch::render::render(
+            &smooth,
+            &sdf,
+            &s,
+            &raymarch::render::RenderOptions {
+                aovs: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let (gpu_film, _) = g.render(&smooth, &sdf, &s, true).unwrap();
+        let a = compare(&cpu, &gpu_film);
+        let both: Vec<usize> = (0..cpu.depth.len())
+            .filter(|&k| cpu.depth[k].is_finite() && gpu_film.depth[k].is_finite())
+            .collect();
+        let close = both
+            .iter()
+            .filter(|&&k| (cpu.normal[k] - gpu_film.normal[k]).length() <= 1e-3)
+            .count();
+        let frac = close as f64 / both.len() as f64;
+        eprintln!(
+            "smooth meshes ({accel}): {a}; normals within 1e-3 on {:.2} % of {} pixels",
+            100.0 * frac,
+            both.len()
+        );
+        if !a.ok() || frac < 0.99 {
+            write_diff(&format!("smooth-meshes-{accel}"), &cpu, &gpu_film);
+            bad.push(format!("{accel}: {a}, normals {frac}"));
+        }
+    }
+    assert!(bad.is_empty(), "{bad:#?}");
+    // The flat scene's normals differ from the smooth one's on the meshes.
+    let render_cpu = |scene: &raymarch::scene::Scene| {
+        let sdf = scene.compile(AccelKind::Bvh);
+        raymarch::render::render(
+            scene,
+            &sdf,
+            &s,
+            &raymarch::render::RenderOptions {
+                aovs: true,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+        .0
+    };
+    let (a, b) = (render_cpu(&smooth), render_cpu(&flat));
+    let differ = (0..a.normal.len())
+        .filter(|&k| (a.normal[k] - b.normal[k]).length() > 1e-2)
+        .count();
+    assert!(differ >= 100, "smooth and flat differ on only {differ} pixels");
 }

@@ -142,10 +142,23 @@ fn cube(vn: Option<Vec3>) -> String {
         s += &format!("vn {} {} {}\n", n.x, n.y, n.z);
     }
     // Faces counter-clockwise seen from outside (vertex i = x | 2y | 4z).
-    for q in [[0, 4, 6, 2], [1, 3, 7, 5], [0, 1, 5, 4], [2, 6, 7, 3], [0, 2, 3, 1], [4, 5, 7, 6]] {
+    for q in [
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+    ] {
         let v: Vec<String> = q
             .iter()
-            .map(|i| if vn.is_some() { format!("{}//1", i + 1) } else { format!("{}", i + 1) })
+            .map(|i| {
+                if vn.is_some() {
+                    format!("{}//1", i + 1)
+                } else {
+                    format!("{}", i + 1)
+                }
+            })
             .collect();
         s += &format!("f {}\n", v.join(" "));
     }
@@ -173,11 +186,19 @@ fn the_crease_angle_keeps_a_cube_sharp_and_a_sphere_round() {
         for (p, n) in t.corners().into_iter().zip(c.corners()) {
             let radial = p.normalize();
             assert!(n.angle_between(radial) <= 1.0f32.to_radians(), "{n} vs radial {radial}");
-            assert!(n.angle_between(t.normal()) >= 0.5f32.to_radians(), "{n} is its face's normal");
+            assert!(
+                n.angle_between(t.normal()) >= 0.5f32.to_radians(),
+                "{n} is its face's normal"
+            );
         }
     }
     let text = cube(None);
-    let (scene, film) = render_root(&[("cube.obj", &text)], r#"{"mesh": {"path": "cube.obj", "shading": "smooth"}}"#, 96, 96);
+    let (scene, film) = render_root(
+        &[("cube.obj", &text)],
+        r#"{"mesh": {"path": "cube.obj", "shading": "smooth"}}"#,
+        96,
+        96,
+    );
     let axis = |p: DVec3| {
         let a = p.abs();
         let k = if a.x >= a.y && a.x >= a.z {
@@ -193,7 +214,11 @@ fn the_crease_angle_keeps_a_cube_sharp_and_a_sphere_round() {
     };
     let e = normal_errors(&scene, &film, axis);
     let (f, _) = summary(&e, 1e-4);
-    eprintln!("cube: {} pixels, {:.2} % within 1e-4 rad of their face's normal", e.len(), 100.0 * f);
+    eprintln!(
+        "cube: {} pixels, {:.2} % within 1e-4 rad of their face's normal",
+        e.len(),
+        100.0 * f
+    );
     assert!(e.len() > 1000 && f >= 0.99, "{} pixels, {f}", e.len());
 }
 
@@ -226,7 +251,10 @@ fn file_normals_show_up() {
     let tilted_px = (0..flat.depth.len())
         .filter(|&k| flat.depth[k].is_finite() && flat.normal[k].angle_between(want) <= 0.1)
         .count();
-    assert!(tilted_px * 100 <= flat_hits, "flat shading shows the file's normals on {tilted_px} of {flat_hits} pixels");
+    assert!(
+        tilted_px * 100 <= flat_hits,
+        "flat shading shows the file's normals on {tilted_px} of {flat_hits} pixels"
+    );
 }
 
 /// A transformed mesh: the icosphere with exact file normals, scaled by
@@ -240,7 +268,8 @@ fn file_normals_show_up() {
 fn transformed_mesh_normals_use_the_inverse_transpose() {
     let (with, _) = icosphere(4, true);
     let files = [("n.obj", with.as_str())];
-    let root = r#"{"mesh": {"path": "n.obj"}, "scale": [1.6, 0.7, 1.1], "rotate": {"axis": [1, 2, 0.5], "degrees": 40}}"#;
+    let root =
+        r#"{"mesh": {"path": "n.obj"}, "scale": [1.6, 0.7, 1.1], "rotate": {"axis": [1, 2, 0.5], "degrees": 40}}"#;
     let (scene, film) = render_root(&files, root, 128, 128);
     let r = Quat::from_axis_angle(Vec3::new(1.0, 2.0, 0.5).normalize(), 40f32.to_radians()).as_dquat();
     let s = DVec3::new(1.6, 0.7, 1.1);

@@ -9,9 +9,9 @@
 //! nothing, so exact pruning is the special case of a bound that is too far.
 
 use crate::material::{Material, Surface};
-use glam::Vec3;
 pub use crate::sdf::ops::BLEND_CAPACITY;
 use crate::sdf::ops::{smin, Blend};
+use glam::Vec3;
 
 /// What an evaluation carries besides the distance. `()` for the marching
 /// loop (distance only, no cost), [`Surface`] (the material and the smooth

@@ -202,7 +202,8 @@ impl Reader<'_> {
             match prim.get(&gltf::Semantic::Normals) {
                 Some(a) if self.accessor(&a, "NORMAL", buffers)? == n as usize => {
                     let normals = reader.read_normals().into_iter().flatten();
-                    out.2.extend(normals.map(|v| (normal_matrix * Vec3::from_array(v)).normalize_or_zero()));
+                    out.2
+                        .extend(normals.map(|v| (normal_matrix * Vec3::from_array(v)).normalize_or_zero()));
                 }
                 Some(a) => {
                     return Err(self.err(format!(

@@ -629,3 +629,60 @@ fn nearest_query_speed() {
         );
     }
 }
+
+#[test]
+fn the_evaluator_carries_smooth_normals_through_transforms_and_blends() {
+    // What `CompiledSdf::surface` carries at a point (material::Surface):
+    // a smooth mesh gives its interpolated normal with weight 1 (within
+    // 1e-5 of the exact one, the same point of the same triangle), rotated
+    // and scaled by the inverse transpose of its transform; a sphere beside
+    // it gives weight 0; in the smooth union's blend the weight is between;
+    // a flat mesh gives weight 0; a subtracted mesh's normal faces inwards.
+    use crate::mesh::Shading;
+    use crate::sdf::Sdf;
+    use glam::Quat;
+    let ball = Arc::new(uv_sphere(1.0, 48));
+    let q = Quat::from_axis_angle(Vec3::new(1.0, 2.0, 0.5).normalize(), 0.7);
+    let s = Vec3::new(1.5, 0.8, 1.2);
+    let at = Vec3::new(5.0, 0.0, 0.0);
+    let smooth = Sdf::Mesh(ball.clone(), Shading::Smooth)
+        .scale(s)
+        .rotate(q)
+        .translate(at);
+    let sphere = Sdf::sphere(0.5).translate(at + Vec3::new(0.0, 2.0, 0.0));
+    let root = Sdf::union(vec![
+        Sdf::smooth_union(0.3, vec![smooth, sphere]),
+        Sdf::Mesh(ball.clone(), Shading::Flat).translate(Vec3::new(-5.0, 0.0, 0.0)),
+        Sdf::cuboid(Vec3::splat(1.0))
+            .subtract(Sdf::Mesh(ball.clone(), Shading::Smooth).scale(Vec3::splat(0.5)))
+            .translate(Vec3::new(0.0, 0.0, 5.0)),
+    ]);
+    let sdf = crate::field::CompiledSdf::new(&root).unwrap();
+    let mut c = crate::accel::Counters::default();
+    // On the ellipsoid, far from the sphere: the mesh's normal, mapped.
+    let local = Vec3::new(0.6, -0.7, 0.3).normalize();
+    let p = at + q * (s * local);
+    let (_, surf) = sdf.surface(p, &mut c);
+    let (_, n_local) = ball.distance_and_normal(local);
+    let want = (q * (n_local / s)).normalize();
+    assert_eq!(surf.weight, 1.0);
+    assert!(surf.normal.angle_between(want) < 1e-5, "{} vs {want}", surf.normal);
+    // The interpolated normal is close to the exact ellipsoid normal too.
+    assert!(want.angle_between((q * (local / s)).normalize()) < 0.02);
+    // On the sphere, far from the mesh: none.
+    let (_, surf) = sdf.surface(at + Vec3::new(0.0, 2.5, 0.0), &mut c);
+    assert_eq!(surf.weight, 0.0);
+    // Where the two blend, somewhere between them: between.
+    let blended = (0..100).any(|i| {
+        let w = sdf.surface(at + Vec3::new(0.0, 0.016 * i as f32, 0.0), &mut c).1.weight;
+        w > 0.1 && w < 0.9
+    });
+    assert!(blended, "no blend between the mesh and the sphere");
+    // Flat: none.
+    let (_, surf) = sdf.surface(Vec3::new(-5.0, 1.0, 0.0), &mut c);
+    assert_eq!(surf.weight, 0.0);
+    // The cavity of the box minus the mesh: the mesh's normal, inwards.
+    let (_, surf) = sdf.surface(Vec3::new(0.0, 0.0, 5.0) + Vec3::new(0.0, 0.45, 0.0), &mut c);
+    assert_eq!(surf.weight, 1.0);
+    assert!(surf.normal.angle_between(-Vec3::Y) < 0.05, "{}", surf.normal);
+}

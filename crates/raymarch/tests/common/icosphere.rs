@@ -85,4 +85,3 @@ pub fn icosphere(levels: u32, normals: bool) -> (String, f64) {
     }
     (obj, inner)
 }
-
