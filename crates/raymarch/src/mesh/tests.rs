@@ -686,3 +686,64 @@ fn the_evaluator_carries_smooth_normals_through_transforms_and_blends() {
     assert_eq!(surf.weight, 1.0);
     assert!(surf.normal.angle_between(-Vec3::Y) < 0.05, "{}", surf.normal);
 }
+
+#[test]
+fn gltf_normals_are_corner_normals_through_the_node_transform() {
+    // A glTF sphere whose NORMAL is its radial direction, under a node
+    // scale of (2, 1, 1): the corner normals are the normals by the inverse
+    // transpose, normalize(n / s), within 1e-5 (length of the difference), and the mesh defaults
+    // to smooth shading. Without NORMAL it has no file normals.
+    use base64::Engine;
+    let m = uv_sphere(1.0, 16);
+    let mut buf = Vec::new();
+    for p in m.positions.iter().chain(m.positions.iter()) {
+        for c in p.normalize().to_array() {
+            buf.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    let vec_len = 12 * m.positions.len();
+    for t in &m.tris {
+        for i in t {
+            buf.extend_from_slice(&i.to_le_bytes());
+        }
+    }
+    let b64 = base64::engine::general_purpose::STANDARD.encode(&buf);
+    let gltf = |normal: bool| {
+        let attrs = if normal {
+            r#""POSITION": 0, "NORMAL": 1"#
+        } else {
+            r#""POSITION": 0"#
+        };
+        format!(
+            r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}],
+ "nodes": [{{"mesh": 0, "scale": [2, 1, 1]}}],
+ "meshes": [{{"primitives": [{{"attributes": {{{attrs}}}, "indices": 2}}]}}],
+ "buffers": [{{"uri": "data:application/octet-stream;base64,{b64}", "byteLength": {total}}}],
+ "bufferViews": [{{"buffer": 0, "byteOffset": 0, "byteLength": {vec_len}}},
+                 {{"buffer": 0, "byteOffset": {vec_len}, "byteLength": {vec_len}}},
+                 {{"buffer": 0, "byteOffset": {idx_at}, "byteLength": {idx_len}}}],
+ "accessors": [{{"bufferView": 0, "componentType": 5126, "count": {nv}, "type": "VEC3", "min": [-1, -1, -1], "max": [1, 1, 1]}},
+               {{"bufferView": 1, "componentType": 5126, "count": {nv}, "type": "VEC3"}},
+               {{"bufferView": 2, "componentType": 5125, "count": {ni}, "type": "SCALAR"}}]}}"#,
+            total = buf.len(),
+            idx_at = 2 * vec_len,
+            idx_len = buf.len() - 2 * vec_len,
+            nv = m.positions.len(),
+            ni = 3 * m.tris.len(),
+        )
+    };
+    let limits = MeshLimits::default();
+    let g = TriMesh::from_gltf_bytes(gltf(true).as_bytes(), "n.gltf", &limits).unwrap();
+    assert!(g.has_file_normals());
+    assert_eq!(g.default_shading(), Shading::Smooth);
+    let s = Vec3A::new(2.0, 1.0, 1.0);
+    for (t, c) in g.triangles().iter().zip(g.corner_normals()) {
+        for (p, n) in t.corners().into_iter().zip(c.corners()) {
+            let want = (p / s / s).normalize();
+            assert!((n - want).length() < 1e-5, "{n} vs {want} at {p}");
+        }
+    }
+    let plain = TriMesh::from_gltf_bytes(gltf(false).as_bytes(), "plain.gltf", &limits).unwrap();
+    assert!(!plain.has_file_normals());
+    assert_eq!(plain.default_shading(), Shading::Flat);
+}
