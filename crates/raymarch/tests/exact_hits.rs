@@ -78,21 +78,13 @@ fn unrefined_depth_is_not_exact() {
 #[test]
 fn tessellated_sphere_depth_within_the_tessellation_bound() {
     let (obj, inner) = icosphere(4, false);
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("ico.obj"), obj).unwrap();
     let (w, h) = (160, 120);
     let text = format!(
         r#"{{"camera": {{"position": [0.4, 0.9, -3.2], "look_at": [0, 0, 0], "fov_y": 45}},
             "render": {{"width": {w}, "height": {h}, "shadows": false, "ao": false}},
             "root": {{"mesh": {{"path": "ico.obj"}}}}}}"#
     );
-    let scene = raymarch::scene::parse_in(&text, dir.path()).unwrap();
-    let sdf = scene.compile(AccelKind::Bvh);
-    let opts = RenderOptions {
-        aovs: true,
-        ..Default::default()
-    };
-    let (film, _) = render(&scene, &sdf, &scene.render, &opts).unwrap();
+    let (scene, film) = icosphere::render_in_dir(&[("ico.obj", &obj)], &text);
     let cam = &scene.camera;
     let frame = cam.frame();
     // Where the ray of pixel (i, j) meets the sphere of radius r.

@@ -8,30 +8,18 @@ mod icosphere;
 
 use glam::{DVec3, Quat, Vec3};
 use icosphere::icosphere;
-use raymarch::accel::AccelKind;
-use raymarch::render::{render, Film, RenderOptions};
+use raymarch::render::Film;
 use raymarch::scene::Scene;
 
 /// Loads `root` (a scene node, JSON) over the files `files` written into a
 /// temporary directory, and renders its AOVs at `w`×`h` without shadows or AO.
 fn render_root(files: &[(&str, &str)], root: &str, w: u32, h: u32) -> (Scene, Film) {
-    let dir = tempfile::tempdir().unwrap();
-    for (name, text) in files {
-        std::fs::write(dir.path().join(name), text).unwrap();
-    }
     let text = format!(
         r#"{{"camera": {{"position": [0.7, 1.1, -3.4], "look_at": [0, 0, 0], "fov_y": 45}},
             "render": {{"width": {w}, "height": {h}, "shadows": false, "ao": false}},
             "root": {root}}}"#
     );
-    let scene = raymarch::scene::parse_in(&text, dir.path()).unwrap();
-    let sdf = scene.compile(AccelKind::Bvh);
-    let opts = RenderOptions {
-        aovs: true,
-        ..Default::default()
-    };
-    let (film, _) = render(&scene, &sdf, &scene.render, &opts).unwrap();
-    (scene, film)
+    icosphere::render_in_dir(files, &text)
 }
 
 /// The world point of pixel k from its depth AOV.

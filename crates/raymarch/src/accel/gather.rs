@@ -44,23 +44,6 @@ impl Sample for () {
     fn mix(self, _: Self, _: f32) -> Self {}
 }
 
-impl Sample for Material {
-    #[inline]
-    fn leaf(materials: &[Material], id: u32) -> Self {
-        materials[id as usize]
-    }
-    #[inline]
-    fn mix(self, o: Self, t: f32) -> Self {
-        if t <= 0.0 {
-            self
-        } else if t >= 1.0 {
-            o
-        } else {
-            Material::mix(&self, &o, t)
-        }
-    }
-}
-
 impl Sample for Surface {
     #[inline]
     fn leaf(materials: &[Material], id: u32) -> Self {

@@ -1,6 +1,24 @@
 //! A unit icosphere as OBJ text, for the tests of meshes against the
 //! analytic sphere (tests/exact_hits.rs, tests/smooth_shading.rs, and the
-//! GPU's agreement tests).
+//! GPU's agreement tests), and a render of a scene over such files.
+
+/// Writes `files` (name, text) into a temporary directory, loads the scene
+/// `text` there, and renders it on the CPU with its AOVs.
+#[allow(dead_code)]
+pub fn render_in_dir(files: &[(&str, &str)], text: &str) -> (raymarch::scene::Scene, raymarch::render::Film) {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, body) in files {
+        std::fs::write(dir.path().join(name), body).unwrap();
+    }
+    let scene = raymarch::scene::parse_in(text, dir.path()).unwrap();
+    let sdf = scene.compile(raymarch::accel::AccelKind::Bvh);
+    let opts = raymarch::render::RenderOptions {
+        aovs: true,
+        ..Default::default()
+    };
+    let (film, _) = raymarch::render::render(&scene, &sdf, &scene.render, &opts).unwrap();
+    (scene, film)
+}
 
 /// A unit icosphere: the icosahedron subdivided `levels` times (20 · 4^levels
 /// triangles, counter-clockwise seen from outside), its vertices on the unit
