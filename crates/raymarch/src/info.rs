@@ -79,7 +79,7 @@ pub fn describe(scene: &Scene, sdf: &CompiledSdf) -> String {
         let t = m.topology();
         let _ = writeln!(
             s,
-            "mesh {i}: {}: {} triangles, {} vertices, BVH {} nodes (depth {}), four-wide {} nodes and {} packets, {:.1} MiB; sign: {}{}",
+            "mesh {i}: {}: {} triangles, {} vertices, BVH {} nodes (depth {}), four-wide {} nodes and {} packets, {:.1} MiB; sign: {}{}; normals: {}",
             m.name(),
             m.triangle_count(),
             m.vertex_count(),
@@ -96,6 +96,11 @@ pub fn describe(scene: &Scene, sdf: &CompiledSdf) -> String {
                 )
             } else {
                 String::new()
+            },
+            if m.has_file_normals() {
+                "from the file (shaded smooth unless the node says flat)"
+            } else {
+                "computed, 30° crease angle (shaded flat unless the node says smooth)"
             }
         );
     }
