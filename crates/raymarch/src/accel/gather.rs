@@ -8,17 +8,33 @@
 //! than the exact value. A bound at or above [`Gather::cutoff`] changes
 //! nothing, so exact pruning is the special case of a bound that is too far.
 
-use crate::material::Material;
+use crate::material::{Material, Surface};
 pub use crate::sdf::ops::BLEND_CAPACITY;
 use crate::sdf::ops::{smin, Blend};
+use glam::Vec3;
 
 /// What an evaluation carries besides the distance. `()` for the marching
-/// loop (distance only, no cost), [`Material`] at the hit point.
+/// loop (distance only, no cost), [`Surface`] (the material and the smooth
+/// meshes' shading normal) at the hit point.
 pub trait Sample: Copy {
     /// The sample of a primitive with material `id` of the table `materials`.
     fn leaf(materials: &[Material], id: u32) -> Self;
     /// Blend: `t = 0` keeps `self`, `t = 1` gives `o`.
     fn mix(self, o: Self, t: f32) -> Self;
+    /// Whether the sample carries a shading normal: then a smooth mesh
+    /// leaf computes its normal ([`Sample::with_normal`]).
+    const NORMAL: bool = false;
+    /// The sample of a smooth mesh leaf whose unit shading normal is `n`.
+    #[inline(always)]
+    fn with_normal(self, _n: Vec3) -> Self {
+        self
+    }
+    /// The shading normal mapped by `f` into the frame above a point map,
+    /// or dropped where `f` gives none ([`Surface::map_normal`]).
+    #[inline(always)]
+    fn map_normal(self, _f: impl FnOnce(Vec3) -> Option<Vec3>) -> Self {
+        self
+    }
 }
 
 impl Sample for () {
@@ -28,10 +44,10 @@ impl Sample for () {
     fn mix(self, _: Self, _: f32) -> Self {}
 }
 
-impl Sample for Material {
+impl Sample for Surface {
     #[inline]
     fn leaf(materials: &[Material], id: u32) -> Self {
-        materials[id as usize]
+        Surface::of(materials[id as usize])
     }
     #[inline]
     fn mix(self, o: Self, t: f32) -> Self {
@@ -40,8 +56,17 @@ impl Sample for Material {
         } else if t >= 1.0 {
             o
         } else {
-            Material::mix(&self, &o, t)
+            Surface::mix(&self, &o, t)
         }
+    }
+    const NORMAL: bool = true;
+    #[inline]
+    fn with_normal(self, n: Vec3) -> Self {
+        Surface::with_normal(self, n)
+    }
+    #[inline]
+    fn map_normal(self, f: impl FnOnce(Vec3) -> Option<Vec3>) -> Self {
+        Surface::map_normal(self, f)
     }
 }
 
@@ -236,12 +261,18 @@ mod tests {
     use glam::Vec3;
     use proptest::prelude::*;
 
-    fn material(r: f32) -> Material {
-        Material {
+    /// A sample of its own colour, one with a smooth mesh's normal.
+    fn surface(r: f32) -> Surface {
+        let s = Surface::of(Material {
             color: Vec3::new(r, 0.5, 1.0 - r),
             roughness: r,
             metallic: 0.0,
             emission: Vec3::ZERO,
+        });
+        if r > 0.5 {
+            s.with_normal(Vec3::Y)
+        } else {
+            s
         }
     }
 
@@ -254,7 +285,7 @@ mod tests {
         #[test]
         fn blend_pair_is_the_blender_of_two(a in value(), b in value(), k in 0.0f32..0.5, cubic: bool) {
             let blend = if cubic { Blend::Cubic } else { Blend::Quadratic };
-            let (ma, mb, empty) = (material(0.1), material(0.9), material(0.5));
+            let (ma, mb, empty) = (surface(0.1), surface(0.9), surface(0.5));
             let mut g = Blender::new(k, blend, empty);
             g.offer(a, 0, ma);
             g.offer(b, 1, mb);

@@ -356,13 +356,13 @@ fn tessellated_sphere_and_torus_render_like_the_primitives() {
     // plus the marcher's hit tolerance (hit_scale 0.0005 x depth ~4).
     let hit = 0.0005 * 5.0;
     let sphere_err = 1.0 - (std::f32::consts::PI / 64.0).cos() + hit;
-    let s = depth(Sdf::Mesh(Arc::new(uv_sphere(1.0, 64))));
+    let s = depth(Sdf::mesh(Arc::new(uv_sphere(1.0, 64))));
     let e = depth(Sdf::sphere(1.0));
     compare_depth(&s, &e, |p| p.length() - 1.0, sphere_err, 64, "sphere");
 
     let torus_err =
         1.3 * (1.0 - (std::f32::consts::PI / 96.0).cos()) + 0.3 * (1.0 - (std::f32::consts::PI / 48.0).cos()) + hit;
-    let t = depth(Sdf::Mesh(Arc::new(torus(1.0, 0.3, 96, 48))));
+    let t = depth(Sdf::mesh(Arc::new(torus(1.0, 0.3, 96, 48))));
     let e = depth(Sdf::torus(1.0, 0.3));
     let torus_sdf = |p: Vec3| glam::Vec2::new(glam::Vec2::new(p.x, p.z).length() - 1.0, p.y).length() - 0.3;
     compare_depth(&t, &e, torus_sdf, torus_err, 96, "torus");
@@ -628,4 +628,122 @@ fn nearest_query_speed() {
             median(eric)
         );
     }
+}
+
+#[test]
+fn the_evaluator_carries_smooth_normals_through_transforms_and_blends() {
+    // What `CompiledSdf::surface` carries at a point (material::Surface):
+    // a smooth mesh gives its interpolated normal with weight 1 (within
+    // 1e-5 of the exact one, the same point of the same triangle), rotated
+    // and scaled by the inverse transpose of its transform; a sphere beside
+    // it gives weight 0; in the smooth union's blend the weight is between;
+    // a flat mesh gives weight 0; a subtracted mesh's normal faces inwards.
+    use crate::mesh::Shading;
+    use crate::sdf::Sdf;
+    use glam::Quat;
+    let ball = Arc::new(uv_sphere(1.0, 48));
+    let q = Quat::from_axis_angle(Vec3::new(1.0, 2.0, 0.5).normalize(), 0.7);
+    let s = Vec3::new(1.5, 0.8, 1.2);
+    let at = Vec3::new(5.0, 0.0, 0.0);
+    let smooth = Sdf::Mesh(ball.clone(), Shading::Smooth)
+        .scale(s)
+        .rotate(q)
+        .translate(at);
+    let sphere = Sdf::sphere(0.5).translate(at + Vec3::new(0.0, 2.0, 0.0));
+    let root = Sdf::union(vec![
+        Sdf::smooth_union(0.3, vec![smooth, sphere]),
+        Sdf::Mesh(ball.clone(), Shading::Flat).translate(Vec3::new(-5.0, 0.0, 0.0)),
+        Sdf::cuboid(Vec3::splat(1.0))
+            .subtract(Sdf::Mesh(ball.clone(), Shading::Smooth).scale(Vec3::splat(0.5)))
+            .translate(Vec3::new(0.0, 0.0, 5.0)),
+    ]);
+    let sdf = crate::field::CompiledSdf::new(&root).unwrap();
+    let mut c = crate::accel::Counters::default();
+    // On the ellipsoid, far from the sphere: the mesh's normal, mapped.
+    let local = Vec3::new(0.6, -0.7, 0.3).normalize();
+    let p = at + q * (s * local);
+    let (_, surf) = sdf.surface(p, &mut c);
+    let (_, n_local) = ball.distance_and_normal(local);
+    let want = (q * (n_local / s)).normalize();
+    assert_eq!(surf.weight, 1.0);
+    assert!(surf.normal.angle_between(want) < 1e-5, "{} vs {want}", surf.normal);
+    // The interpolated normal is close to the exact ellipsoid normal too.
+    assert!(want.angle_between((q * (local / s)).normalize()) < 0.02);
+    // On the sphere, far from the mesh: none.
+    let (_, surf) = sdf.surface(at + Vec3::new(0.0, 2.5, 0.0), &mut c);
+    assert_eq!(surf.weight, 0.0);
+    // Where the two blend, somewhere between them: between.
+    let blended = (0..100).any(|i| {
+        let w = sdf.surface(at + Vec3::new(0.0, 0.016 * i as f32, 0.0), &mut c).1.weight;
+        w > 0.1 && w < 0.9
+    });
+    assert!(blended, "no blend between the mesh and the sphere");
+    // Flat: none.
+    let (_, surf) = sdf.surface(Vec3::new(-5.0, 1.0, 0.0), &mut c);
+    assert_eq!(surf.weight, 0.0);
+    // The cavity of the box minus the mesh: the mesh's normal, inwards.
+    let (_, surf) = sdf.surface(Vec3::new(0.0, 0.0, 5.0) + Vec3::new(0.0, 0.45, 0.0), &mut c);
+    assert_eq!(surf.weight, 1.0);
+    assert!(surf.normal.angle_between(-Vec3::Y) < 0.05, "{}", surf.normal);
+}
+
+#[test]
+fn gltf_normals_are_corner_normals_through_the_node_transform() {
+    // A glTF sphere whose NORMAL is its radial direction, under a node
+    // scale of (2, 1, 1): the corner normals are the normals by the inverse
+    // transpose, normalize(n / s), within 1e-5 (length of the difference), and the mesh defaults
+    // to smooth shading. Without NORMAL it has no file normals.
+    use base64::Engine;
+    let m = uv_sphere(1.0, 16);
+    let mut buf = Vec::new();
+    for p in m.positions.iter().chain(m.positions.iter()) {
+        for c in p.normalize().to_array() {
+            buf.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    let vec_len = 12 * m.positions.len();
+    for t in &m.tris {
+        for i in t {
+            buf.extend_from_slice(&i.to_le_bytes());
+        }
+    }
+    let b64 = base64::engine::general_purpose::STANDARD.encode(&buf);
+    let gltf = |normal: bool| {
+        let attrs = if normal {
+            r#""POSITION": 0, "NORMAL": 1"#
+        } else {
+            r#""POSITION": 0"#
+        };
+        format!(
+            r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}],
+ "nodes": [{{"mesh": 0, "scale": [2, 1, 1]}}],
+ "meshes": [{{"primitives": [{{"attributes": {{{attrs}}}, "indices": 2}}]}}],
+ "buffers": [{{"uri": "data:application/octet-stream;base64,{b64}", "byteLength": {total}}}],
+ "bufferViews": [{{"buffer": 0, "byteOffset": 0, "byteLength": {vec_len}}},
+                 {{"buffer": 0, "byteOffset": {vec_len}, "byteLength": {vec_len}}},
+                 {{"buffer": 0, "byteOffset": {idx_at}, "byteLength": {idx_len}}}],
+ "accessors": [{{"bufferView": 0, "componentType": 5126, "count": {nv}, "type": "VEC3", "min": [-1, -1, -1], "max": [1, 1, 1]}},
+               {{"bufferView": 1, "componentType": 5126, "count": {nv}, "type": "VEC3"}},
+               {{"bufferView": 2, "componentType": 5125, "count": {ni}, "type": "SCALAR"}}]}}"#,
+            total = buf.len(),
+            idx_at = 2 * vec_len,
+            idx_len = buf.len() - 2 * vec_len,
+            nv = m.positions.len(),
+            ni = 3 * m.tris.len(),
+        )
+    };
+    let limits = MeshLimits::default();
+    let g = TriMesh::from_gltf_bytes(gltf(true).as_bytes(), "n.gltf", &limits).unwrap();
+    assert!(g.has_file_normals());
+    assert_eq!(g.default_shading(), Shading::Smooth);
+    let s = Vec3A::new(2.0, 1.0, 1.0);
+    for (t, c) in g.triangles().iter().zip(g.corner_normals()) {
+        for (p, n) in t.corners().into_iter().zip(c.corners()) {
+            let want = (p / s / s).normalize();
+            assert!((n - want).length() < 1e-5, "{n} vs {want} at {p}");
+        }
+    }
+    let plain = TriMesh::from_gltf_bytes(gltf(false).as_bytes(), "plain.gltf", &limits).unwrap();
+    assert!(!plain.has_file_normals());
+    assert_eq!(plain.default_shading(), Shading::Flat);
 }
