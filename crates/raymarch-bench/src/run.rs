@@ -47,7 +47,7 @@ impl Default for BenchConfig {
         threads.dedup();
         BenchConfig {
             scenes: crate::spec::default_scenes(Path::new("scenes")),
-            accels: vec![AccelKind::Naive, AccelKind::Bvh, AccelKind::Kdtree],
+            accels: vec![AccelKind::Naive, AccelKind::Bvh, AccelKind::Kdtree, AccelKind::Cells],
             threads,
             backend: BackendKind::Cpu,
             size: Some(DEFAULT_SIZE),

@@ -140,7 +140,7 @@ struct BenchArgs {
     /// Default: scenes/*.json, random:10, random:100 and random:1000
     #[arg(long, num_args = 1.., value_name = "SCENE")]
     scenes: Vec<raymarch_bench::SceneSpec>,
-    /// Accelerators (default: naive bvh kdtree)
+    /// Accelerators (default: naive bvh kdtree cells)
     #[arg(long, value_enum, num_args = 1..)]
     accel: Vec<AccelArg>,
     /// Worker thread counts, 0 for every core (default: 1 and every core)
@@ -148,7 +148,7 @@ struct BenchArgs {
     threads: Vec<usize>,
     /// Who renders: cpu, gpu (the best adapter, software drivers such as lavapipe included), or auto
     /// (a hardware GPU when there is one, else the CPU, said in one line). On the GPU the thread
-    /// counts do not apply and the default accelerators are naive and bvh
+    /// counts do not apply and the default accelerators are naive, bvh and cells
     #[arg(long, value_enum, default_value = "cpu")]
     backend: BackendArg,
     /// Frame size WxH for every scene, or `scene` for each scene's own
@@ -478,7 +478,7 @@ fn cmd_bench(a: BenchArgs) -> Result<(), Failure> {
         eprintln!("{n}");
     }
     let default_accels = if backend.name() == "gpu" {
-        vec![AccelKind::Naive, AccelKind::Bvh]
+        vec![AccelKind::Naive, AccelKind::Bvh, AccelKind::Cells]
     } else {
         defaults.accels
     };
