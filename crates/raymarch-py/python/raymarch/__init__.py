@@ -683,8 +683,8 @@ class Scene:
         ``"cpu"``, ``"gpu"`` or ``"auto"`` (a hardware GPU when there is one,
         as the CLI decides; ``image.notices`` says what it chose). ``time``
         poses animated nodes (seconds); ``frame=i`` poses them at ``i / fps``,
-        as ``--frames`` does. ``accel`` is ``"naive"``, ``"bvh"`` or
-        ``"kdtree"``; ``shadows`` and ``ao`` switch those off or on;
+        as ``--frames`` does. ``accel`` is ``"cells"`` (the default),
+        ``"naive"``, ``"bvh"`` or ``"kdtree"``; ``shadows`` and ``ao`` switch those off or on;
         ``threads=0`` uses every core. Returns an :class:`Image`.
         """
         settings = self._data.settings(width, height, samples, time, frame, fps, accel, shadows, ao)

@@ -161,7 +161,7 @@ struct Clock(Option<Instant>);
 
 impl Clock {
     fn new(on: bool, ray: u64) -> Clock {
-        Clock((on && ray % TIMED_EVERY == 0).then(Instant::now))
+        Clock((on && ray.is_multiple_of(TIMED_EVERY)).then(Instant::now))
     }
     #[inline]
     fn lap(&mut self, into: &mut f64) {
