@@ -1,6 +1,13 @@
 //! One brick of cells: the signs at its lattice points, the crossings on its
 //! edges (Hermite data: point and normal), and a vertex for every surface
 //! piece of every cell, placed by the QEF.
+//!
+//! Each vertex has two places: the **fallback**, the QEF's minimiser at
+//! truncation [`qef::TRUNCATE`] clamped into its cell (what keeps every quad
+//! unfolded, `faces`), and the **free** place, the minimiser at the lower
+//! truncation [`qef::TRUNCATE_FREE`], unclamped, taken when it lies within
+//! [`REACH`] of the cell. `faces::settle` then moves back to its fallback
+//! every free vertex of a quad that folds.
 
 use super::grid::{Field, Grid};
 use super::octree::BRICK;
@@ -12,6 +19,20 @@ use glam::{IVec3, Vec3};
 /// Lattice points along a brick's side.
 const SIDE: i32 = BRICK + 1;
 
+/// How far, in cells, a free vertex may lie outside its cell. Where three
+/// surfaces meet (a box edge entering a sphere) the planes of the cells
+/// beside the junction meet at the junction, up to about one and a half
+/// cells away: on the common scene the junction error at 98 cells is 0.54
+/// cells with a reach of 0.5 or 1, 0.16 with 1.5 or more; at 256 cells 0.46
+/// with 1, 0.025 with 1.5 (`tests/folds.rs`).
+pub const REACH: f32 = 1.5;
+
+/// A free vertex outside its cell is taken only where the field there is
+/// within this many cells of zero: the planes of a junction meet on the
+/// surface, where three planes that meet far off it (nearly parallel
+/// normals of one curved surface, kept by the low truncation) do not.
+pub const OFF_SURFACE: f32 = 0.05;
+
 /// A brick's cells and vertices.
 pub struct Brick {
     /// The brick, in brick coordinates.
@@ -21,8 +42,10 @@ pub struct Brick {
     pub cells: Vec<u32>,
     /// Per cell: the index of its first vertex among the brick's.
     pub first: Vec<u32>,
-    /// The vertices' positions.
+    /// The vertices' positions: free where a free place was found, else the fallback.
     pub positions: Vec<Vec3>,
+    /// The vertices' fallback positions, inside their cells.
+    pub fallback: Vec<Vec3>,
     /// Field evaluations spent.
     pub evaluations: u64,
 }
@@ -41,8 +64,10 @@ impl Brick {
     }
 }
 
-/// Samples brick `at` and places its vertices.
-pub fn build(field: &Field, grid: &Grid, at: IVec3) -> Brick {
+/// Samples brick `at` and places its vertices; with `free` false every
+/// vertex is at its fallback (the tests' reference).
+pub fn build(field: &Field, grid: &Grid, at: IVec3, free: bool) -> Brick {
+    let place_free = free;
     let mut c = Counters::default();
     let base = at * BRICK;
     let mut evaluations = 0u64;
@@ -74,6 +99,7 @@ pub fn build(field: &Field, grid: &Grid, at: IVec3) -> Brick {
     let mut cells = vec![0u32; n];
     let mut first = vec![0u32; n];
     let mut positions = Vec::new();
+    let mut fallback = Vec::new();
     // Crossing point and normal of each sign-changing edge, computed once.
     let mut hermite: Vec<Option<(Vec3, Vec3)>> = vec![None; (SIDE * SIDE * SIDE * 3) as usize];
     let mut points = Vec::with_capacity(12);
@@ -121,12 +147,27 @@ pub fn build(field: &Field, grid: &Grid, at: IVec3) -> Brick {
                         points.push(h.0);
                         normals.push(h.1);
                     }
-                    let v = if count == 1 {
-                        qef::solve(&points, &normals)
+                    if count == 1 {
+                        let q = qef::Qef::new(&points, &normals);
+                        let safe = clamp_to_cell(grid, cell, q.minimiser(qef::TRUNCATE));
+                        let free = q.minimiser(qef::TRUNCATE_FREE);
+                        let lo = grid.point(cell) - grid.h * REACH;
+                        let hi = lo + grid.h * (1.0 + 2.0 * REACH);
+                        let inside = free.cmpge(grid.point(cell)).all() && free.cmple(grid.point(cell) + grid.h).all();
+                        let near = place_free
+                            && free.cmpgt(lo).all()
+                            && free.cmplt(hi).all()
+                            && (inside || {
+                                evaluations += 1;
+                                field.value(free, &mut c).abs() <= OFF_SURFACE * grid.h
+                            });
+                        positions.push(if near { free } else { safe });
+                        fallback.push(safe);
                     } else {
-                        points.iter().sum::<Vec3>() / points.len() as f32
-                    };
-                    positions.push(clamp_to_cell(grid, cell, v));
+                        let mass = points.iter().sum::<Vec3>() / points.len() as f32;
+                        positions.push(clamp_to_cell(grid, cell, mass));
+                        fallback.push(clamp_to_cell(grid, cell, mass));
+                    }
                 }
             }
         }
@@ -136,6 +177,7 @@ pub fn build(field: &Field, grid: &Grid, at: IVec3) -> Brick {
         cells,
         first,
         positions,
+        fallback,
         evaluations: evaluations + extra.get(),
     }
 }

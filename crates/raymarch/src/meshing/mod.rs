@@ -140,6 +140,8 @@ pub struct MeshStats {
     pub bricks: u64,
     /// Cells with surface.
     pub surface_cells: u64,
+    /// Free vertices moved back to their fallback because a quad folded.
+    pub settled: u64,
     /// Field evaluations.
     pub evaluations: u64,
     /// Seconds: octree, cells, faces, normals and colours.
@@ -254,6 +256,18 @@ pub fn plan(sdf: &CompiledSdf, options: &MeshOptions) -> Result<(Grid, Vec<Strin
 
 /// Meshes `sdf` as `options` say, telling `progress`.
 pub fn mesh(sdf: &CompiledSdf, options: &MeshOptions, progress: &dyn Progress) -> Result<Meshed, MeshError> {
+    mesh_placed(sdf, options, progress, true)
+}
+
+/// [`mesh`], with free vertices or (`free` false, the tests' reference) every
+/// vertex at its fallback inside its cell (`cells`). Both give the same quads
+/// in the same order, two triangles each.
+pub(crate) fn mesh_placed(
+    sdf: &CompiledSdf,
+    options: &MeshOptions,
+    progress: &dyn Progress,
+    free: bool,
+) -> Result<Meshed, MeshError> {
     let (grid, warnings) = plan(sdf, options)?;
     let field = Field::new(sdf, &grid);
     let mut stats = MeshStats {
@@ -275,7 +289,7 @@ pub fn mesh(sdf: &CompiledSdf, options: &MeshOptions, progress: &dyn Progress) -
         .bricks
         .par_iter()
         .map(|&b| {
-            let brick = cells::build(&field, &grid, b);
+            let brick = cells::build(&field, &grid, b, free);
             progress.advance(1);
             brick
         })
@@ -289,10 +303,13 @@ pub fn mesh(sdf: &CompiledSdf, options: &MeshOptions, progress: &dyn Progress) -
         .sum();
     let mut base = Vec::with_capacity(list.len());
     let mut positions = Vec::new();
+    let mut fallback = Vec::new();
     for b in &mut list {
         base.push(positions.len() as u32);
         positions.append(&mut b.positions);
+        fallback.append(&mut b.fallback);
         b.positions = Vec::new();
+        b.fallback = Vec::new();
     }
     let index: HashMap<_, _> = list.iter().enumerate().map(|(i, b)| (b.at, i as u32)).collect();
     let brick_bytes = list.len() as u64 * (2 * 4 * (octree::BRICK as u64).pow(3) + 64);
@@ -304,11 +321,13 @@ pub fn mesh(sdf: &CompiledSdf, options: &MeshOptions, progress: &dyn Progress) -
         list: &list,
         index,
         base,
+        cell: grid.h,
     };
+    stats.settled = faces::settle(&bricks, &mut positions, &fallback) as u64;
     let parts: Vec<Vec<[u32; 3]>> = (0..list.len())
         .into_par_iter()
         .map(|b| {
-            let t = faces::triangles(&bricks, &positions, b);
+            let t = faces::triangles(&bricks, &positions, &fallback, b);
             progress.advance(1);
             t
         })
@@ -317,6 +336,7 @@ pub fn mesh(sdf: &CompiledSdf, options: &MeshOptions, progress: &dyn Progress) -
     stats.working_bytes = brick_bytes + positions.len() as u64 * 12 + triangles.len() as u64 * 12 * 2;
     drop(bricks);
     drop(list);
+    drop(fallback);
     stats.seconds[2] = clock.elapsed().as_secs_f64();
 
     let clock = Instant::now();

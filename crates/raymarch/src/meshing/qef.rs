@@ -4,35 +4,78 @@
 //! that a flat or nearly flat piece keeps its vertex near the mass point and
 //! an edge or a corner (two or three independent normals) snaps onto it
 //! (Ju, Losasso, Schaefer and Warren, *Dual contouring of Hermite data*, 2002;
-//! Lindstrom's truncation, 2000).
+//! Lindstrom's truncation, 2000). [`Qef`] diagonalises once and solves at two
+//! truncations: [`TRUNCATE`] for the fallback vertex clamped into its cell,
+//! [`TRUNCATE_FREE`] for the free one (`cells`).
 
 use glam::{DMat3, DVec3, Vec3};
 
-/// Eigenvalues below this fraction of the largest are dropped.
-const TRUNCATE: f64 = 0.02;
+/// Eigenvalues below this fraction of the largest are dropped for the
+/// fallback vertex, the one clamped into its cell.
+pub const TRUNCATE: f64 = 0.02;
 
-/// The QEF minimiser for planes through `points` with unit `normals`, about their mass point.
-pub fn solve(points: &[Vec3], normals: &[Vec3]) -> Vec3 {
-    let m = points.iter().map(|p| p.as_dvec3()).sum::<DVec3>() / points.len() as f64;
-    let mut ata = DMat3::ZERO;
-    let mut atb = DVec3::ZERO;
-    for (p, n) in points.iter().zip(normals) {
-        let n = n.as_dvec3();
-        ata += DMat3::from_cols(n * n.x, n * n.y, n * n.z);
-        atb += n * n.dot(p.as_dvec3() - m);
-    }
-    let (values, vectors) = eigen(ata);
-    let top = values.max_element();
-    let mut x = DVec3::ZERO;
-    if top > 0.0 {
-        for i in 0..3 {
-            if values[i] > TRUNCATE * top {
-                let v = vectors.col(i);
-                x += v * (v.dot(atb) / values[i]);
-            }
+/// Eigenvalues below this fraction of the largest are dropped for the free
+/// vertex, the one that may leave its cell (`cells::REACH`). Beside a crease
+/// junction (a box edge entering a sphere) a cell has few crossings on one of
+/// the three surfaces, so the third eigenvalue is small, 0.1 % to 2 % of the
+/// largest: kept, the three planes meet at the junction; dropped, the vertex
+/// stays on the edge and cuts the corner. On a smooth surface the second
+/// eigenvalue is about (cell ÷ radius of curvature)², under 0.1 % from about
+/// 30 cells across a radius, so it is dropped and the vertex keeps to the
+/// mass point's plane.
+pub const TRUNCATE_FREE: f64 = 0.001;
+
+/// The quadric of a cell's crossings: the normal equations AᵀA x = Aᵀb of
+/// the tangent planes, about the crossings' mass point, diagonalised once so
+/// that it can be solved at several truncations.
+pub struct Qef {
+    mass: DVec3,
+    values: DVec3,
+    vectors: DMat3,
+    atb: DVec3,
+}
+
+impl Qef {
+    /// The quadric of the planes through `points` with unit `normals`.
+    pub fn new(points: &[Vec3], normals: &[Vec3]) -> Qef {
+        let mass = points.iter().map(|p| p.as_dvec3()).sum::<DVec3>() / points.len() as f64;
+        let mut ata = DMat3::ZERO;
+        let mut atb = DVec3::ZERO;
+        for (p, n) in points.iter().zip(normals) {
+            let n = n.as_dvec3();
+            ata += DMat3::from_cols(n * n.x, n * n.y, n * n.z);
+            atb += n * n.dot(p.as_dvec3() - mass);
+        }
+        let (values, vectors) = eigen(ata);
+        Qef {
+            mass,
+            values,
+            vectors,
+            atb,
         }
     }
-    (m + x).as_vec3()
+
+    /// The minimiser nearest the mass point, eigenvalues under `truncate`
+    /// times the largest dropped (a truncated pseudo-inverse).
+    pub fn minimiser(&self, truncate: f64) -> Vec3 {
+        let top = self.values.max_element();
+        let mut x = DVec3::ZERO;
+        if top > 0.0 {
+            for i in 0..3 {
+                if self.values[i] > truncate * top {
+                    let v = self.vectors.col(i);
+                    x += v * (v.dot(self.atb) / self.values[i]);
+                }
+            }
+        }
+        (self.mass + x).as_vec3()
+    }
+}
+
+/// The QEF minimiser for planes through `points` with unit `normals`, about
+/// their mass point, at the fallback's truncation [`TRUNCATE`].
+pub fn solve(points: &[Vec3], normals: &[Vec3]) -> Vec3 {
+    Qef::new(points, normals).minimiser(TRUNCATE)
 }
 
 /// Eigenvalues and eigenvectors (columns) of a symmetric 3×3 matrix, by cyclic Jacobi rotations.

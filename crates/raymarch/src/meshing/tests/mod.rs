@@ -253,6 +253,7 @@ fn resolutions_out_of_range_are_refused() {
     assert!(check(&mesh(&c, &o, &()).unwrap().mesh).is_watertight_manifold());
 }
 
+mod folds;
 mod formats;
 mod round_trip;
 
