@@ -1,6 +1,6 @@
 //! `raymarch mesh`: flags to [`raymarch::meshing`] options, a progress bar, the summary line.
 
-use crate::{bad_input, failure, load_scene, Failure, PathArgs};
+use crate::{bad_input, failure, load_scene, AccelArg, Failure, PathArgs};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use raymarch::accel::AccelKind;
 use raymarch::geom::Aabb;
@@ -30,6 +30,10 @@ pub struct MeshArgs {
     /// Time in seconds for animated scenes (default: the scene's render.time)
     #[arg(long)]
     time: Option<f32>,
+    /// Accelerator of the field's evaluations (default: the scene's render.accel, cells unless it
+    /// says otherwise); every one gives the same mesh, bit for bit
+    #[arg(long, value_enum)]
+    accel: Option<AccelArg>,
     /// Check the mesh is watertight and manifold before writing it (fails otherwise)
     #[arg(long)]
     check: bool,
@@ -82,7 +86,10 @@ pub fn run(a: MeshArgs) -> Result<(), Failure> {
     }
     session::check_output_dir(&a.output).map_err(bad_input)?;
     let scene = load_scene(a.scene.as_deref(), a.paths)?;
-    let mut sdf = scene.compile(AccelKind::Bvh);
+    // The cells' pruned programs give the full program's value bit for bit
+    // in their cells: the same mesh, from shorter evaluations.
+    let start = Instant::now();
+    let mut sdf = scene.compile(a.accel.map_or(scene.render.accel, AccelKind::from));
     if let Some(t) = a.time {
         sdf.set_time(t);
     }
@@ -103,7 +110,6 @@ pub fn run(a: MeshArgs) -> Result<(), Failure> {
     bar.0.set_style(
         ProgressStyle::with_template("[{elapsed_precise}] {msg:20} {wide_bar} {pos}/{len}").expect("valid template"),
     );
-    let start = Instant::now();
     let out = meshing::mesh(&sdf, &options, &bar).map_err(bad_input)?;
     bar.0.finish_and_clear();
     for w in &out.warnings {

@@ -158,3 +158,47 @@ fn time_poses_an_animated_scene() {
     assert_ne!(mesh_at("0"), mesh_at("0.5"), "the mesh does not move with --time");
     assert_eq!(mesh_at("0.5"), mesh_at("0.5"), "meshing is not deterministic");
 }
+
+#[test]
+fn every_accelerator_gives_the_same_mesh() {
+    // The default evaluates the cells' pruned programs, which give the full
+    // program's value bit for bit: the same file as the BVH's and naive's.
+    let dir = tempfile::tempdir().unwrap();
+    let spheres: Vec<String> = (0..12)
+        .map(|i| {
+            let a = i as f32 * 0.52;
+            format!(
+                r#"{{"sphere": {{"radius": 0.3}}, "translate": [{:.3}, {:.3}, {:.3}]}}"#,
+                1.2 * a.cos(),
+                0.3 * (2.0 * a).sin(),
+                1.2 * a.sin()
+            )
+        })
+        .collect();
+    let root = format!(
+        r#"{{"subtract": [{{"smooth_union": {{"k": 0.2, "children": [{}]}}}}, {{"box": {{"half_size": [0.5, 2, 0.5]}}}}]}}"#,
+        spheres.join(", ")
+    );
+    let scene = write_scene(dir.path(), &root);
+    let mut files = Vec::new();
+    for accel in [None, Some("bvh"), Some("naive")] {
+        let out = dir.path().join(format!("m-{}.ply", accel.unwrap_or("default")));
+        let mut args = vec![
+            "mesh",
+            &scene,
+            "-o",
+            out.to_str().unwrap(),
+            "--resolution",
+            "40",
+            "--quiet",
+        ];
+        if let Some(a) = accel {
+            args.extend(["--accel", a]);
+        }
+        let o = raymarch(&args);
+        assert!(o.status.success(), "{accel:?}: {}", stderr(&o));
+        files.push(std::fs::read(&out).unwrap());
+    }
+    assert!(files[0].len() > 10_000);
+    assert!(files[0] == files[1] && files[1] == files[2], "the meshes differ");
+}

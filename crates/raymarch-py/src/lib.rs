@@ -218,7 +218,12 @@ impl Field {
         };
         let sdf = self.sdf.clone();
         let meshed = py
-            .detach(move || raymarch::meshing::mesh(&sdf, &options, &()))
+            .detach(move || {
+                // The cells' pruned programs: the same values, shorter evaluations.
+                let mut sdf = (*sdf).clone();
+                sdf.build_cells();
+                raymarch::meshing::mesh(&sdf, &options, &())
+            })
             .map_err(value_error)?;
         if let Some(path) = path {
             raymarch::meshing::write::save(&meshed.mesh, &path).map_err(value_error)?;

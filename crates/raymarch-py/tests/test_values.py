@@ -105,3 +105,15 @@ def test_a_mesh_shape_travels_to_another_working_directory(repo, tmp_path, monke
     monkeypatch.chdir(tmp_path)
     t = pickle.loads(pickle.dumps(s.translate([0, 0, 0])))
     assert np.array_equal(t(p), want)
+
+
+def test_a_mesh_shape_takes_its_shading(repo, monkeypatch):
+    monkeypatch.chdir(repo / "scenes")
+    flat, smooth = rm.mesh("models/spot.obj", shading="flat"), rm.mesh("models/spot.obj", shading="smooth")
+    assert json.loads(smooth.json())["mesh"]["shading"] == "smooth"
+    assert "shading" not in json.loads(rm.mesh("models/spot.obj").json())["mesh"]
+    # Shading changes the normals only: the distances are the triangles'.
+    p = np.random.default_rng(3).uniform(-1, 1, (200, 3))
+    assert np.array_equal(flat(p), smooth(p))
+    with pytest.raises(ValueError, match="shading"):
+        rm.mesh("models/spot.obj", shading="glossy")

@@ -419,10 +419,16 @@ intersection = intersect
 difference = subtract
 
 
-def mesh(path: Union[str, os.PathLike]) -> Shape:
+def mesh(path: Union[str, os.PathLike], shading: Optional[str] = None) -> Shape:
     """A triangle mesh from an OBJ, glTF or GLB file (signed when closed).
-    A relative path is relative to the current directory."""
-    return Shape({"mesh": {"path": os.fspath(path)}})
+    A relative path is relative to the current directory. ``shading`` is
+    ``"smooth"`` (the file's corner normals, or area-weighted ones with a 30°
+    crease angle, interpolated) or ``"flat"`` (each triangle's plane); by
+    default smooth when the file carries vertex normals, flat otherwise."""
+    node: Dict[str, Any] = {"path": os.fspath(path)}
+    if shading is not None:
+        node["shading"] = shading
+    return Shape({"mesh": node})
 
 
 def _prim(key: str, **params: Any) -> Shape:

@@ -30,6 +30,7 @@ use crate::sdf::Blend;
 use glam::{UVec3, Vec3};
 use rayon::prelude::*;
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hash, Hasher};
 
 /// A cell with no surface: `value` is `f32::to_bits` of a lower bound of |f|
 /// in the cell, with f's sign, which the tracer may step by (or skip to the
@@ -235,9 +236,9 @@ impl Cells {
         // Level 0 in parallel: one task per cell.
         let tops: Vec<Built> = (0..64u32)
             .into_par_iter()
-            .map(|i| {
+            .map_init(Scratch::default, |scratch, i| {
                 let cell = ctx.child_box(origin, size, i);
-                ctx.build_cell(&root, cell, 0)
+                ctx.build_cell(&root, cell, 0, scratch)
             })
             .collect();
         let mut out = Cells {
@@ -252,9 +253,9 @@ impl Cells {
             finite,
             ..Cells::default()
         };
-        let mut dedup: HashMap<Vec<Instr>, u32> = HashMap::new();
-        let mut intern = |code: Vec<Instr>, depths: Depths, out: &mut Cells| {
-            out.depths = max_depths(out.depths, depths);
+        let mut dedup: HashMap<Code, u32, BuildHasherDefault<Prehashed>> = HashMap::default();
+        let mut intern = |code: Code, out: &mut Cells| {
+            out.depths = max_depths(out.depths, code.depths);
             let n = dedup.len() as u32;
             *dedup.entry(code).or_insert(n)
         };
@@ -262,18 +263,18 @@ impl Cells {
         let mut pending: Vec<(usize, Built)> = tops.into_iter().enumerate().collect();
         while let Some((at, b)) = pending.pop() {
             out.entries[at] = match b {
-                Built::Empty(bound, code, depths) => {
+                Built::Empty(bound, code) => {
                     out.stats.empty_cells += 1;
-                    let id = intern(code, depths, &mut out);
+                    let id = intern(code, &mut out);
                     CellEntry {
                         tag: EMPTY | id << 2,
                         value: bound.to_bits(),
                     }
                 }
-                Built::Program(code, depths) => {
+                Built::Program(code) => {
                     out.stats.program_cells += 1;
-                    leaves_sum += leaves(&code) as u64;
-                    let id = intern(code, depths, &mut out);
+                    leaves_sum += code.leaves as u64;
+                    let id = intern(code, &mut out);
                     CellEntry {
                         tag: PROGRAM,
                         value: id,
@@ -290,11 +291,11 @@ impl Cells {
                 }
             };
         }
-        let mut progs: Vec<(Vec<Instr>, u32)> = dedup.into_iter().collect();
+        let mut progs: Vec<(Code, u32)> = dedup.into_iter().collect();
         progs.sort_by_key(|p| p.1);
         for (code, _) in progs {
-            out.programs.push([out.code.len() as u32, code.len() as u32]);
-            out.code.extend(code);
+            out.programs.push([out.code.len() as u32, code.code.len() as u32]);
+            out.code.extend(code.code);
         }
         out.stats.programs = out.programs.len() as u64;
         out.stats.full_leaves = full_leaves;
@@ -411,10 +412,81 @@ struct Part {
 
 enum Built {
     /// No surface: the bound, and the cell's pruned program (exact queries).
-    Empty(f32, Vec<Instr>, Depths),
-    Program(Vec<Instr>, Depths),
+    Empty(f32, Code),
+    Program(Code),
     /// A refined cell: its children.
     Split(Vec<Built>),
+}
+
+/// A cell's program, hashed where it is built (in parallel), so that the
+/// serial deduplication only compares the programs whose hashes agree.
+struct Code {
+    code: Vec<Instr>,
+    depths: Depths,
+    leaves: usize,
+    hash: u64,
+}
+
+impl Code {
+    fn new(p: program::Program) -> Code {
+        let mut h = rustc_hash::FxHasher::default();
+        h.write(bytemuck::cast_slice(&p.code));
+        Code {
+            leaves: leaves(&p.code),
+            hash: h.finish(),
+            code: p.code,
+            depths: p.depths,
+        }
+    }
+}
+
+impl PartialEq for Code {
+    fn eq(&self, o: &Code) -> bool {
+        self.hash == o.hash && self.code == o.code
+    }
+}
+
+impl Eq for Code {}
+
+impl Hash for Code {
+    fn hash<H: Hasher>(&self, h: &mut H) {
+        h.write_u64(self.hash);
+    }
+}
+
+/// The hasher of [`Code`]'s table: its precomputed hash, as it is.
+#[derive(Default)]
+struct Prehashed(u64);
+
+impl Hasher for Prehashed {
+    fn write(&mut self, _: &[u8]) {
+        unreachable!("Code hashes one u64")
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = v;
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// What a build thread reuses from cell to cell.
+#[derive(Default)]
+struct Scratch {
+    vals: Vec<f32>,
+    stacks: super::Stacks<()>,
+    buffers: Buffers,
+}
+
+/// The pruning's work lists and outputs ([`prune`], [`collapse_into`]).
+#[derive(Default)]
+struct Buffers {
+    spans: Vec<(f32, f32)>,
+    keep: Vec<u32>,
+    prune_queue: Vec<(u32, u32, Option<f32>)>,
+    pruned: Outline,
+    collapse_queue: Vec<(u32, u32)>,
+    collapsed: Outline,
 }
 
 struct Ctx<'a> {
@@ -449,41 +521,49 @@ impl Ctx<'_> {
         (origin + ix * s, s)
     }
 
-    fn build_cell(&self, parent: &Part, (origin, size): (Vec3, Vec3), level: u32) -> Built {
+    fn build_cell(&self, parent: &Part, (origin, size): (Vec3, Vec3), level: u32, scratch: &mut Scratch) -> Built {
         let centre = origin + 0.5 * size;
         let r = 0.5 * size.length();
-        let mut vals = vec![f32::NAN; parent.outline.items.len()];
+        scratch.vals.clear();
+        scratch.vals.resize(parent.outline.items.len(), f32::NAN);
         let mut rec = Recorder {
             marks: &parent.marks.at,
             at: 0,
-            vals: &mut vals,
+            vals: &mut scratch.vals,
         };
-        let mut st = super::Stacks::<()>::default();
-        let (v, ()) = self
-            .sdf
-            .run_with(&parent.code, &[], centre, &mut st, &mut Counters::default(), &mut rec);
+        let (v, ()) = self.sdf.run_with(
+            &parent.code,
+            &[],
+            centre,
+            &mut scratch.stacks,
+            &mut Counters::default(),
+            &mut rec,
+        );
         let reach = self.lip * r;
         let margin = MARGIN * (v.abs() + reach) + 1e-6 * self.scale;
-        let outline = collapse(self.sdf, &prune(self.sdf, &parent.outline, &vals, r, self.scale));
+        let b = &mut scratch.buffers;
+        prune(self.sdf, &parent.outline, &scratch.vals, r, self.scale, b);
+        collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
+        let outline = &b.collapsed;
         if v.abs() > reach + margin {
             // No surface: the bound, and the pruned program for exact queries.
             let b = v.abs() - reach - margin;
-            let p = program::emit(&self.sdf.tree, &outline, false, None);
-            return Built::Empty(if v > 0.0 { b } else { -b }, p.code, p.depths);
+            let p = program::emit(&self.sdf.tree, outline, false, None);
+            return Built::Empty(if v > 0.0 { b } else { -b }, Code::new(p));
         }
+        let leaf_level = level + 1 >= self.levels;
         let mut marks = Marks::default();
-        let p = program::emit(&self.sdf.tree, &outline, false, Some(&mut marks));
-        let n_leaves = leaves(&p.code);
-        if level + 1 >= self.levels || n_leaves <= SPLIT_LEAVES {
-            return Built::Program(p.code, p.depths);
+        let p = program::emit(&self.sdf.tree, outline, false, (!leaf_level).then_some(&mut marks));
+        if leaf_level || leaves(&p.code) <= SPLIT_LEAVES {
+            return Built::Program(Code::new(p));
         }
         let part = Part {
-            outline,
+            outline: outline.clone(),
             code: p.code,
             marks,
         };
         let kids = (0..64)
-            .map(|i| self.build_cell(&part, self.child_box(origin, size, i), level + 1))
+            .map(|i| self.build_cell(&part, self.child_box(origin, size, i), level + 1, scratch))
             .collect();
         Built::Split(kids)
     }
@@ -517,29 +597,41 @@ fn child_radius(sdf: &CompiledSdf, node: u32, r: f32) -> Option<f32> {
 
 /// The children of `outline` that can change their parent's value in the
 /// ball of radius `r` around the centre whose values are `vals`.
-fn prune(sdf: &CompiledSdf, outline: &Outline, vals: &[f32], r: f32, scale: f32) -> Outline {
-    let mut out = Outline::default();
+fn prune(sdf: &CompiledSdf, outline: &Outline, vals: &[f32], r: f32, scale: f32, b: &mut Buffers) {
+    let out = &mut b.pruned;
+    out.items.clear();
+    out.kids.clear();
     out.items.push(Item { ..outline.items[0] });
     // (old item, new item, radius in its frame; None: copy whole)
-    let mut queue: Vec<(u32, u32, Option<f32>)> = vec![(0, 0, Some(r))];
-    let mut keep: Vec<u32> = Vec::new();
+    let queue = &mut b.prune_queue;
+    queue.clear();
+    queue.push((0, 0, Some(r)));
     let mut head = 0;
     while head < queue.len() {
         let (old, new, rad) = queue[head];
         head += 1;
         let it = outline.items[old as usize];
         let kids = outline.children(old);
-        keep.clear();
+        b.keep.clear();
         let n = &sdf.nodes[it.node as usize];
         match rad {
-            Some(rad) if program::prunable(n.op) && kids.len() > 1 => {
-                kept(sdf, outline, n.op, &n.params, kids, vals, rad, scale, &mut keep)
-            }
-            _ => keep.extend_from_slice(kids),
+            Some(rad) if program::prunable(n.op) && kids.len() > 1 => kept(
+                sdf,
+                outline,
+                n.op,
+                &n.params,
+                kids,
+                vals,
+                rad,
+                scale,
+                &mut b.spans,
+                &mut b.keep,
+            ),
+            _ => b.keep.extend_from_slice(kids),
         }
         let child_rad = rad.and_then(|rad| child_radius(sdf, it.node, rad));
         let first = out.kids.len() as u32;
-        for &c in &keep {
+        for &c in &b.keep {
             let id = out.items.len() as u32;
             out.kids.push(id);
             out.items.push(outline.items[c as usize]);
@@ -547,9 +639,8 @@ fn prune(sdf: &CompiledSdf, outline: &Outline, vals: &[f32], r: f32, scale: f32)
         }
         let ni = &mut out.items[new as usize];
         ni.first = first;
-        ni.count = keep.len() as u32;
+        ni.count = b.keep.len() as u32;
     }
-    out
 }
 
 /// The children of an operator that can change its value in the cell.
@@ -563,38 +654,32 @@ fn kept(
     vals: &[f32],
     r: f32,
     scale: f32,
+    spans: &mut Vec<(f32, f32)>,
     keep: &mut Vec<u32>,
 ) {
-    // The child's value at the centre (negated for a cutter) and how far it
-    // can move in the cell, margin included.
-    let span = |j: usize| {
-        let c = kids[j];
-        let it = &outline.items[c as usize];
-        let v = vals[c as usize];
-        let v = if j > 0 && matches!(code, op::SUBTRACT | op::SMOOTH_SUBTRACT) {
-            -v
-        } else {
-            v
-        };
-        let e = lip_of(sdf, it) * r;
-        (v, e + MARGIN * (v.abs() + e) + 1e-6 * scale)
-    };
     if kids.iter().any(|&c| !vals[c as usize].is_finite()) {
         keep.extend_from_slice(kids);
         return;
     }
+    // Each child's value at the centre (negated for a cutter) and how far it
+    // can move in the cell, margin included.
+    let cutters = matches!(code, op::SUBTRACT | op::SMOOTH_SUBTRACT);
+    spans.clear();
+    spans.extend(kids.iter().enumerate().map(|(j, &c)| {
+        let v = vals[c as usize];
+        let v = if j > 0 && cutters { -v } else { v };
+        let e = lip_of(sdf, &outline.items[c as usize]) * r;
+        (v, e + MARGIN * (v.abs() + e) + 1e-6 * scale)
+    }));
     let reach = match code {
         op::SMOOTH_UNION | op::SMOOTH_INTERSECT | op::SMOOTH_SUBTRACT => Blend::from_code(k[1]).support() * k[0],
         _ => 0.0,
     };
+    let spans = &spans[..];
     match code {
         op::UNION | op::SMOOTH_UNION => {
-            let hi = (0..kids.len())
-                .map(&span)
-                .map(|(v, e)| v + e)
-                .fold(f32::INFINITY, f32::min);
-            for (j, &kid) in kids.iter().enumerate() {
-                let (v, e) = span(j);
+            let hi = spans.iter().map(|&(v, e)| v + e).fold(f32::INFINITY, f32::min);
+            for (&kid, &(v, e)) in kids.iter().zip(spans) {
                 let lo = v - e;
                 let stays = if code == op::UNION { lo <= hi } else { lo < hi + reach };
                 if stays {
@@ -603,12 +688,8 @@ fn kept(
             }
         }
         op::INTERSECT | op::SUBTRACT => {
-            let lo = (0..kids.len())
-                .map(&span)
-                .map(|(v, e)| v - e)
-                .fold(f32::NEG_INFINITY, f32::max);
-            for (j, &kid) in kids.iter().enumerate() {
-                let (v, e) = span(j);
+            let lo = spans.iter().map(|&(v, e)| v - e).fold(f32::NEG_INFINITY, f32::max);
+            for (j, (&kid, &(v, e))) in kids.iter().zip(spans).enumerate() {
                 if (code == op::SUBTRACT && j == 0) || v + e >= lo {
                     keep.push(kid);
                 }
@@ -618,8 +699,7 @@ fn kept(
             // Smooth intersection and subtraction fold left: an operand
             // drops out where it stays below every earlier one by the reach.
             let mut lo = f32::NEG_INFINITY;
-            for (j, &kid) in kids.iter().enumerate() {
-                let (v, e) = span(j);
+            for (j, (&kid, &(v, e))) in kids.iter().zip(spans).enumerate() {
                 if j == 0 || v + e >= lo - reach {
                     keep.push(kid);
                     lo = lo.max(v - e);
@@ -633,6 +713,13 @@ fn kept(
 /// the raises along the chain all bound the same value, and the innermost
 /// box lies inside the others, so the innermost raise is the one kept.
 fn collapse(sdf: &CompiledSdf, o: &Outline) -> Outline {
+    let mut out = Outline::default();
+    collapse_into(sdf, o, &mut Vec::new(), &mut out);
+    out
+}
+
+/// [`collapse`] into `out`, with `queue` for its work list.
+fn collapse_into(sdf: &CompiledSdf, o: &Outline, queue: &mut Vec<(u32, u32)>, out: &mut Outline) {
     let through = |mut i: u32| {
         let mut raise = o.items[i as usize].raise;
         loop {
@@ -652,10 +739,12 @@ fn collapse(sdf: &CompiledSdf, o: &Outline) -> Outline {
             }
         }
     };
-    let mut out = Outline::default();
+    out.items.clear();
+    out.kids.clear();
     let (r0, root) = through(0);
     out.items.push(root);
-    let mut queue = vec![(r0, 0u32)];
+    queue.clear();
+    queue.push((r0, 0u32));
     let mut head = 0;
     while head < queue.len() {
         let (old, new) = queue[head];
@@ -673,7 +762,6 @@ fn collapse(sdf: &CompiledSdf, o: &Outline) -> Outline {
         ni.first = first;
         ni.count = kids.len() as u32;
     }
-    out
 }
 
 impl CompiledSdf {
