@@ -45,22 +45,39 @@ fn written_error(e: &SceneError) -> PyErr {
     })
 }
 
-/// Every `material` name used in a node tree.
-fn material_names(v: &serde_json::Value, out: &mut BTreeSet<String>) {
-    match v {
-        serde_json::Value::Object(m) => {
-            for (k, x) in m {
-                match (k.as_str(), x) {
-                    ("material", serde_json::Value::String(s)) => {
-                        out.insert(s.clone());
-                    }
-                    _ => material_names(x, out),
+/// The material names that a node's JSON text refers to (`"material":
+/// "name"` anywhere in it), found by scanning its tokens: no tree is built,
+/// so any depth the loader takes passes (serde_json's `Value` stops at 128
+/// levels, and dropping a deep one recurses).
+fn material_names(text: &str) -> Result<BTreeSet<String>, serde_json::Error> {
+    let (b, mut out) = (text.as_bytes(), BTreeSet::new());
+    // 1: the string "material" was just read; 2: and then a colon.
+    let (mut state, mut i) = (0, 0);
+    while i < b.len() {
+        match b[i] {
+            b'"' => {
+                let mut j = i + 1;
+                while j < b.len() && b[j] != b'"' {
+                    j += if b[j] == b'\\' { 2 } else { 1 };
                 }
+                let end = (j + 1).min(b.len());
+                let s: String = serde_json::from_str(&text[i..end])?;
+                if state == 2 {
+                    out.insert(s);
+                    state = 0;
+                } else {
+                    state = if s == "material" { 1 } else { 0 };
+                }
+                i = end;
+                continue;
             }
+            b':' => state = if state == 1 { 2 } else { 0 },
+            b' ' | b'\t' | b'\n' | b'\r' => {}
+            _ => state = 0,
         }
-        serde_json::Value::Array(a) => a.iter().for_each(|x| material_names(x, out)),
-        _ => {}
+        i += 1;
     }
+    Ok(out)
 }
 
 fn base_or_cwd(base_dir: Option<PathBuf>) -> PathBuf {
@@ -82,17 +99,16 @@ type MeshArrays<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<u32>>);
 #[pyfunction]
 #[pyo3(signature = (node, base_dir=None))]
 fn compile_shape(py: Python<'_>, node: &str, base_dir: Option<PathBuf>) -> PyResult<Field> {
-    let root: serde_json::Value = serde_json::from_str(node).map_err(value_error)?;
-    let mut names = BTreeSet::new();
-    material_names(&root, &mut names);
-    let materials: serde_json::Map<String, serde_json::Value> =
-        names.into_iter().map(|n| (n, serde_json::json!({}))).collect();
-    let text = serde_json::json!({
-        "camera": {"position": [0, 0, -5], "look_at": [0, 0, 0]},
-        "materials": materials,
-        "root": root,
-    })
-    .to_string();
+    let materials: serde_json::Map<String, serde_json::Value> = material_names(node)
+        .map_err(value_error)?
+        .into_iter()
+        .map(|n| (n, serde_json::json!({})))
+        .collect();
+    // The node goes in as it is: the loader parses it, at any depth.
+    let text = format!(
+        r#"{{"camera": {{"position": [0, 0, -5], "look_at": [0, 0, 0]}}, "materials": {}, "root": {node}}}"#,
+        serde_json::Value::Object(materials)
+    );
     let base = base_or_cwd(base_dir);
     let options = LoadOptions {
         allow_outside_paths: true,

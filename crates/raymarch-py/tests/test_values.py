@@ -117,3 +117,22 @@ def test_a_mesh_shape_takes_its_shading(repo, monkeypatch):
     assert np.array_equal(flat(p), smooth(p))
     with pytest.raises(ValueError, match="shading"):
         rm.mesh("models/spot.obj", shading="glossy")
+
+
+def test_a_deep_chain_of_smooth_unions_compiles():
+    # 100 nested binary smooth unions: 300 JSON levels (the node used to go
+    # through serde_json's Value, which stops at 128).
+    k, centres = 0.01, [np.array([0.5 * i, 0.2 * (i % 3), 0.0]) for i in range(100)]
+    s = rm.sphere(0.1).translate(centres[0].tolist())
+    for c in centres[1:]:
+        s = rm.union(s, rm.sphere(0.1).translate(c.tolist()), k=k)
+    assert s.json().count("smooth_union") == 99
+    p = np.random.default_rng(4).uniform([-0.5, -0.5, -0.5], [50.0, 0.9, 0.5], (500, 3))
+    # The chain folded left in float64 with the quadratic smooth minimum
+    # (docs/scene-format.md: children within 4k blend; k below the minimum at equality).
+    want = np.linalg.norm(p - centres[0], axis=1) - 0.1
+    for c in centres[1:]:
+        d = np.linalg.norm(p - c, axis=1) - 0.1
+        h = 1 - np.minimum(np.abs(want - d) / (4 * k), 1)
+        want = np.minimum(want, d) - h * h * k
+    assert np.allclose(s(p), want, rtol=0, atol=1e-4)
