@@ -151,10 +151,37 @@ impl Cells {
     /// The cell of `p`.
     #[inline]
     pub fn lookup(&self, p: Vec3) -> Lookup<'_> {
+        match self.leaf(p) {
+            None => Lookup::Outside,
+            Some((e, l, u)) if e.tag & TAG_KIND == EMPTY => {
+                let cell = self.size / (1u32 << (2 * (l + 1))) as f32;
+                let min = self.origin + (u >> (2 * (self.levels - 1 - l))).as_vec3() * cell;
+                let b = Aabb::new(min, min + cell);
+                Lookup::Empty(f32::from_bits(e.value), b, self.program(e.tag >> 2))
+            }
+            Some((e, _, _)) => Lookup::Program(self.program(e.value)),
+        }
+    }
+
+    /// The program that answers exact queries at `p` (a program cell's, or
+    /// the one an empty cell keeps), or `None` outside the grid: what
+    /// [`Cells::lookup`] finds, without an empty cell's bound and box.
+    #[inline]
+    pub fn code_at(&self, p: Vec3) -> Option<&[Instr]> {
+        self.leaf(p).map(|(e, _, _)| {
+            let id = if e.tag & TAG_KIND == EMPTY { e.tag >> 2 } else { e.value };
+            self.program(id)
+        })
+    }
+
+    /// The leaf entry of `p`'s cell, its level and `p`'s finest cell
+    /// coordinates, or `None` outside the grid.
+    #[inline(always)]
+    fn leaf(&self, p: Vec3) -> Option<(CellEntry, u32, UVec3)> {
         let n = 1u32 << (2 * self.levels);
         let f = (p - self.origin) * self.per_unit;
         if !(f.min_element() >= 0.0 && f.max_element() < n as f32) {
-            return Lookup::Outside;
+            return None;
         }
         let u = UVec3::new(f.x as u32, f.y as u32, f.z as u32).min(UVec3::splat(n - 1));
         let mut block = 0usize;
@@ -162,18 +189,12 @@ impl Cells {
             let s = 2 * (self.levels - 1 - l);
             let i = ((u.x >> s) & 3) + 4 * ((u.y >> s) & 3) + 16 * ((u.z >> s) & 3);
             let e = self.entries[block + i as usize];
-            match e.tag & TAG_KIND {
-                SPLIT => block = e.value as usize,
-                EMPTY => {
-                    let cell = self.size / (1u32 << (2 * (l + 1))) as f32;
-                    let min = self.origin + (u >> s).as_vec3() * cell;
-                    let b = Aabb::new(min, min + cell);
-                    return Lookup::Empty(f32::from_bits(e.value), b, self.program(e.tag >> 2));
-                }
-                _ => return Lookup::Program(self.program(e.value)),
+            if e.tag & TAG_KIND != SPLIT {
+                return Some((e, l, u));
             }
+            block = e.value as usize;
         }
-        Lookup::Outside
+        None
     }
 
     /// Program `i`'s instructions.
@@ -769,9 +790,9 @@ impl CompiledSdf {
     /// empty cell the program it keeps for exact queries.
     #[inline]
     pub(super) fn cell_run<S: super::Eval>(&self, cells: &Cells, p: Vec3, c: &mut Counters) -> (f32, S) {
-        match cells.lookup(p) {
-            Lookup::Program(code) | Lookup::Empty(_, _, code) => self.run_code::<S>(code, p, c),
-            Lookup::Outside => self.outside_run(cells, p, c),
+        match cells.code_at(p) {
+            Some(code) => self.run_code::<S>(code, p, c),
+            None => self.outside_run(cells, p, c),
         }
     }
 
