@@ -20,7 +20,6 @@ use raymarch::render::{Film, RenderOptions, RenderSettings};
 use raymarch::scene::{self, LoadOptions, Scene, SceneError};
 use raymarch::sdf::Exactness;
 use rayon::prelude::*;
-use std::collections::BTreeSet;
 use std::fmt::Display;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -45,41 +44,6 @@ fn written_error(e: &SceneError) -> PyErr {
     })
 }
 
-/// The material names that a node's JSON text refers to (`"material":
-/// "name"` anywhere in it), found by scanning its tokens: no tree is built,
-/// so any depth the loader takes passes (serde_json's `Value` stops at 128
-/// levels, and dropping a deep one recurses).
-fn material_names(text: &str) -> Result<BTreeSet<String>, serde_json::Error> {
-    let (b, mut out) = (text.as_bytes(), BTreeSet::new());
-    // 1: the string "material" was just read; 2: and then a colon.
-    let (mut state, mut i) = (0, 0);
-    while i < b.len() {
-        match b[i] {
-            b'"' => {
-                let mut j = i + 1;
-                while j < b.len() && b[j] != b'"' {
-                    j += if b[j] == b'\\' { 2 } else { 1 };
-                }
-                let end = (j + 1).min(b.len());
-                let s: String = serde_json::from_str(&text[i..end])?;
-                if state == 2 {
-                    out.insert(s);
-                    state = 0;
-                } else {
-                    state = if s == "material" { 1 } else { 0 };
-                }
-                i = end;
-                continue;
-            }
-            b':' => state = if state == 1 { 2 } else { 0 },
-            b' ' | b'\t' | b'\n' | b'\r' => {}
-            _ => state = 0,
-        }
-        i += 1;
-    }
-    Ok(out)
-}
-
 fn base_or_cwd(base_dir: Option<PathBuf>) -> PathBuf {
     base_dir.unwrap_or_else(|| PathBuf::from("."))
 }
@@ -99,7 +63,9 @@ type MeshArrays<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<u32>>);
 #[pyfunction]
 #[pyo3(signature = (node, base_dir=None))]
 fn compile_shape(py: Python<'_>, node: &str, base_dir: Option<PathBuf>) -> PyResult<Field> {
-    let materials: serde_json::Map<String, serde_json::Value> = material_names(node)
+    // Its material names, found by a scan of its text (any depth), not a
+    // serde_json Value (which stops at 128 levels).
+    let materials: serde_json::Map<String, serde_json::Value> = scene::material_names(node)
         .map_err(value_error)?
         .into_iter()
         .map(|n| (n, serde_json::json!({})))

@@ -8,6 +8,7 @@
 //! the stack however deep the file nests.
 
 pub use crate::node_path::{display, Seg};
+use std::collections::BTreeSet;
 
 /// A place in the text: 1-based line and 1-based column, counted in
 /// characters (not bytes), as editors show them.
@@ -364,6 +365,36 @@ fn string_end(b: &[u8], open: usize) -> usize {
     i
 }
 
+/// The names that `"material": "name"` members give anywhere in `text` (a
+/// node's JSON), in one forward pass over its tokens, without recursion: a
+/// node of any depth. A name is decoded as JSON (escapes resolved).
+pub fn material_names(text: &str) -> Result<BTreeSet<String>, serde_json::Error> {
+    let (b, mut out) = (text.as_bytes(), BTreeSet::new());
+    // 1: the string "material" was just read; 2: and then a colon.
+    let (mut state, mut i) = (0, 0);
+    while i < b.len() {
+        match b[i] {
+            b'"' => {
+                let end = (string_end(b, i) + 1).min(b.len());
+                let s: String = serde_json::from_str(&text[i..end])?;
+                if state == 2 {
+                    out.insert(s);
+                    state = 0;
+                } else {
+                    state = u8::from(s == "material");
+                }
+                i = end;
+                continue;
+            }
+            b':' => state = if state == 1 { 2 } else { 0 },
+            b' ' | b'\t' | b'\n' | b'\r' => {}
+            _ => state = 0,
+        }
+        i += 1;
+    }
+    Ok(out)
+}
+
 /// The first number in `text` that is a finite `f64` but too large for an
 /// `f32` (it would silently become infinity): its byte offset and spelling.
 /// `text` must be valid JSON.
@@ -431,6 +462,18 @@ mod tests {
         assert_eq!(display(&path_at(DOC, off)), "[\"é\"].d");
         let off = DOC.find("{\"b\"").unwrap();
         assert_eq!(display(&path_at(DOC, off)), "a[1]");
+    }
+
+    #[test]
+    fn material_names_at_any_depth() {
+        let t = r#"{"union": [{"sphere": {"radius": 1}, "material": "red"},
+            {"smooth_union": {"k": 0.1, "children": [{"box": {"half_size": [1, 1, 1]}, "material" : "b\u00e9ige"}]}},
+            {"sphere": {"radius": 2}, "name": "material", "material": "red"}], "note": ["material", "x"]}"#;
+        let want: BTreeSet<String> = ["red", "béige"].map(String::from).into();
+        assert_eq!(material_names(t).unwrap(), want);
+        // 100,000 levels: no recursion.
+        let deep = format!("{}{{\"material\": \"m\"}}{}", "[".repeat(100_000), "]".repeat(100_000));
+        assert_eq!(material_names(&deep).unwrap().len(), 1);
     }
 
     #[test]

@@ -51,6 +51,7 @@ pub use file::{
     Animate, Bob, Elongate, Keyframe, Materials, MeshRef, Mirror, MirrorAxes, NodeKind, Repeat, Rotate, Scale,
     SceneFile, SceneNode, Smooth, Spin, Warp, MODIFIER_KEYS, NODE_KEYS, OPERATOR_KEYS, SHAPE_KEYS,
 };
+pub use locate::material_names;
 pub use numbers::{MAX_MAGNITUDE, MIN_SIZE, SIZE_KEYS};
 pub use schema::schema;
 
