@@ -14,6 +14,10 @@
 //! value, bit for bit, everywhere in the cell. A cell no surface can enter
 //! (|f(c)| > L·R) also keeps a lower bound of |f| with f's sign, which the
 //! tracer may step by, or skip to the cell's exit ([`Cells::empty_steps`]).
+//! A cell with surface is refined while its program evaluates more than
+//! one primitive; an empty cell near the surface while its program stays
+//! long ([`EMPTY_NEAR`]), since the tracer's steps towards the surface run
+//! it.
 //!
 //! Repetitions, twists and bends are kept as whole units (nothing inside
 //! them is pruned); transforms, elongations, mirrors, rounds and onions are
@@ -52,6 +56,22 @@ pub const LEVELS: u32 = 3;
 
 /// A cell is refined while its program evaluates more primitives than this.
 pub const SPLIT_LEAVES: usize = 1;
+
+/// An empty cell within this many times its `L·R` of the surface is
+/// refined while its program evaluates more than [`EMPTY_LEAVES`] and at
+/// most [`EMPTY_MAX_LEAVES`] primitives: the tracer's steps towards the
+/// surface run it. On `forest:200` (320×180) that cuts the evaluations by
+/// 37 % for 0.3 MB; the upper limit keeps a chain of smooth unions, whose
+/// cells stay long however small, from spending memory on it (`chain:1000`
+/// 228 MB instead of 208, where refining them all took 389 MB for 11 %
+/// fewer evaluations).
+pub const EMPTY_NEAR: f32 = 4.0;
+
+/// See [`EMPTY_NEAR`].
+pub const EMPTY_LEAVES: usize = 4;
+
+/// See [`EMPTY_NEAR`].
+pub const EMPTY_MAX_LEAVES: usize = 128;
 
 /// Scenes with more primitives than this get no grid: every point runs the
 /// full program with its BVH. Measured (release, 2 threads, 640×360): at
@@ -566,17 +586,29 @@ impl Ctx<'_> {
         prune(self.sdf, &parent.outline, &scratch.vals, r, self.scale, b);
         collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
         let outline = &b.collapsed;
-        if v.abs() > reach + margin {
-            // No surface: the bound, and the pruned program for exact queries.
-            let b = v.abs() - reach - margin;
-            let p = program::emit(&self.sdf.tree, outline, false, None);
-            return Built::Empty(if v > 0.0 { b } else { -b }, Code::new(p));
-        }
+        let empty = v.abs() > reach + margin;
         let leaf_level = level + 1 >= self.levels;
+        // An empty cell near the surface is refined while its program stays
+        // long: the tracer's steps towards the surface run it.
+        let split = if !empty {
+            SPLIT_LEAVES
+        } else if v.abs() <= EMPTY_NEAR * reach {
+            EMPTY_LEAVES
+        } else {
+            usize::MAX
+        };
         let mut marks = Marks::default();
-        let p = program::emit(&self.sdf.tree, outline, false, (!leaf_level).then_some(&mut marks));
-        if leaf_level || leaves(&p.code) <= SPLIT_LEAVES {
-            return Built::Program(Code::new(p));
+        let may_split = !leaf_level && split != usize::MAX;
+        let p = program::emit(&self.sdf.tree, outline, false, may_split.then_some(&mut marks));
+        let n_leaves = leaves(&p.code);
+        if !may_split || n_leaves <= split || (empty && n_leaves > EMPTY_MAX_LEAVES) {
+            let code = Code::new(p);
+            if empty {
+                // The bound, and the pruned program for exact queries.
+                let b = v.abs() - reach - margin;
+                return Built::Empty(if v > 0.0 { b } else { -b }, code);
+            }
+            return Built::Program(code);
         }
         let part = Part {
             outline: outline.clone(),
