@@ -79,9 +79,6 @@ pub const EMPTY_MAX_LEAVES: usize = 128;
 /// faster than the BVH's; at 30,000 the frame is 55 % slower than the BVH's.
 pub const MAX_GRID_LEAVES: usize = 10_000;
 
-/// Most entries the grid may hold (its memory stays under 32 MiB).
-pub const MAX_ENTRIES: usize = 4 << 20;
-
 /// Relative margin for f32 rounding in the pruning tests.
 pub const MARGIN: f32 = 1e-4;
 
