@@ -5,6 +5,7 @@ use super::cells::{Cells, Lookup};
 use super::CompiledSdf;
 use crate::accel::testing::{config, random_scene, Rng};
 use crate::accel::{AccelKind, Counters};
+use crate::compile::program::{kind, Instr};
 use crate::compile::CompileLimits;
 use crate::material::Material;
 use crate::sdf::shape::{Capsule, Shape};
@@ -216,6 +217,38 @@ fn a_deep_chain_prunes_to_a_few_primitives_a_cell() {
         "mean {} leaves a cell against {} in full",
         s.mean_leaves,
         s.full_leaves
+    );
+}
+
+/// The tracer's steps towards a surface run the programs of the empty cells
+/// near it, which are refined while they stay long (`cells::EMPTY_NEAR`):
+/// on a forest of binary smooth unions, a point within a cell's diagonal of
+/// the surface runs a program about as short as the cells the surface
+/// enters, not a coarse cell's (forest:100: 4.5 primitives against 4.4 in
+/// the cells with surface; 26.2 before that refinement).
+#[test]
+fn empty_cells_near_the_surface_keep_short_programs() {
+    let text = crate::generate::generate(crate::generate::Family::Forest, 100, 1);
+    let sdf = crate::scene::parse(&text).unwrap().compile(AccelKind::Cells);
+    let g = sdf.cells.as_deref().unwrap();
+    let leaves = |code: &[Instr]| code.iter().filter(|i| i.kind() == kind::LEAF).count();
+    let mut r = Rng::new(5);
+    let (mut near, mut sum) = (0usize, 0usize);
+    for _ in 0..50_000 {
+        let p = g.origin + Vec3::new(r.unit(), r.unit(), r.unit()) * g.size;
+        if let Lookup::Empty(b, cell, code) = g.lookup(p) {
+            if b > 0.0 && b <= (cell.max - cell.min).length() {
+                near += 1;
+                sum += leaves(code);
+            }
+        }
+    }
+    let mean = sum as f64 / near.max(1) as f64;
+    assert!(near > 1000, "only {near} samples near the surface");
+    assert!(
+        mean <= 1.5 * g.stats.mean_leaves,
+        "near the surface, empty cells run {mean:.1} primitives against {:.1} in the cells with surface",
+        g.stats.mean_leaves
     );
 }
 
