@@ -428,7 +428,8 @@ fn finite_box(tree: &CompiledTree) -> Option<Aabb> {
     out
 }
 
-fn leaves(code: &[Instr]) -> usize {
+/// The primitive evaluations (leaf instructions) of a program.
+pub(crate) fn leaves(code: &[Instr]) -> usize {
     code.iter().filter(|i| i.kind() == kind::LEAF).count()
 }
 
@@ -584,21 +585,19 @@ impl Ctx<'_> {
         collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
         let outline = &b.collapsed;
         let empty = v.abs() > reach + margin;
-        let leaf_level = level + 1 >= self.levels;
-        // An empty cell near the surface is refined while its program stays
-        // long: the tracer's steps towards the surface run it.
-        let split = if !empty {
-            SPLIT_LEAVES
-        } else if v.abs() <= EMPTY_NEAR * reach {
-            EMPTY_LEAVES
-        } else {
-            usize::MAX
-        };
+        // A cell with surface is refined while its program evaluates more
+        // than one primitive; an empty cell near the surface while its
+        // program stays long: the tracer's steps towards the surface run it.
+        let may_split = level + 1 < self.levels && (!empty || v.abs() <= EMPTY_NEAR * reach);
         let mut marks = Marks::default();
-        let may_split = !leaf_level && split != usize::MAX;
         let p = program::emit(&self.sdf.tree, outline, false, may_split.then_some(&mut marks));
-        let n_leaves = leaves(&p.code);
-        if !may_split || n_leaves <= split || (empty && n_leaves > EMPTY_MAX_LEAVES) {
+        let n = leaves(&p.code);
+        let long = if empty {
+            EMPTY_LEAVES < n && n <= EMPTY_MAX_LEAVES
+        } else {
+            n > SPLIT_LEAVES
+        };
+        if !(may_split && long) {
             let code = Code::new(p);
             if empty {
                 // The bound, and the pruned program for exact queries.

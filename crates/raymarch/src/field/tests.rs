@@ -5,7 +5,6 @@ use super::cells::{Cells, Lookup};
 use super::CompiledSdf;
 use crate::accel::testing::{config, random_scene, Rng};
 use crate::accel::{AccelKind, Counters};
-use crate::compile::program::{kind, Instr};
 use crate::compile::CompileLimits;
 use crate::material::Material;
 use crate::sdf::shape::{Capsule, Shape};
@@ -231,7 +230,6 @@ fn empty_cells_near_the_surface_keep_short_programs() {
     let text = crate::generate::generate(crate::generate::Family::Forest, 100, 1);
     let sdf = crate::scene::parse(&text).unwrap().compile(AccelKind::Cells);
     let g = sdf.cells.as_deref().unwrap();
-    let leaves = |code: &[Instr]| code.iter().filter(|i| i.kind() == kind::LEAF).count();
     let mut r = Rng::new(5);
     let (mut near, mut sum) = (0usize, 0usize);
     for _ in 0..50_000 {
@@ -239,7 +237,7 @@ fn empty_cells_near_the_surface_keep_short_programs() {
         if let Lookup::Empty(b, cell, code) = g.lookup(p) {
             if b > 0.0 && b <= (cell.max - cell.min).length() {
                 near += 1;
-                sum += leaves(code);
+                sum += super::cells::leaves(code);
             }
         }
     }
