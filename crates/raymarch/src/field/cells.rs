@@ -119,6 +119,9 @@ pub struct Cells {
     /// footprint of a surface without crossing it may stop elsewhere: on the
     /// showcase at 320×180 that costs PSNR 36.5 dB against naive.
     pub empty_steps: bool,
+    /// Whether the full program, which runs outside the grid, runs on
+    /// lanes (no repetition, no accelerated union).
+    pub full_lanes: bool,
     /// The program of the root's unbounded children alone (a root union
     /// with a ground plane), for points outside the grid: where its value
     /// plus [`Cells::outside_reach`] stays below the distance to the grid,
@@ -185,10 +188,14 @@ impl Cells {
     /// [`Cells::lookup`] finds, without an empty cell's bound and box.
     #[inline]
     pub fn code_at(&self, p: Vec3) -> Option<&[Instr]> {
-        self.leaf(p).map(|(e, _, _)| {
-            let id = if e.tag & TAG_KIND == EMPTY { e.tag >> 2 } else { e.value };
-            self.program(id)
-        })
+        self.program_at(p).map(|id| self.program(id))
+    }
+
+    /// The index of [`Cells::code_at`]'s program.
+    #[inline]
+    pub fn program_at(&self, p: Vec3) -> Option<u32> {
+        self.leaf(p)
+            .map(|(e, _, _)| if e.tag & TAG_KIND == EMPTY { e.tag >> 2 } else { e.value })
     }
 
     /// The leaf entry of `p`'s cell, its level and `p`'s finest cell
@@ -212,6 +219,16 @@ impl Cells {
             block = e.value as usize;
         }
         None
+    }
+
+    /// Whether `v`, the unbounded children's value at `p` outside the grid
+    /// ([`Cells::outside`]), is the full program's: no finite child can
+    /// reach below it.
+    #[inline]
+    pub fn outside_answers(&self, p: Vec3, v: f32) -> bool {
+        let gap = self.finite.distance(p);
+        let margin = MARGIN * (gap + v.abs()) + 1e-6 * self.size.length();
+        v + self.outside_reach < gap - margin
     }
 
     /// Program `i`'s instructions.
@@ -335,6 +352,7 @@ impl Cells {
             out.programs.push([out.code.len() as u32, code.code.len() as u32]);
             out.code.extend(code.code);
         }
+        out.full_lanes = super::lanes::lane_safe(&sdf.program.code);
         out.stats.programs = out.programs.len() as u64;
         out.stats.full_leaves = full_leaves;
         out.stats.mean_leaves = leaves_sum as f64 / out.stats.program_cells.max(1) as f64;
@@ -830,9 +848,7 @@ impl CompiledSdf {
     pub(super) fn outside_run<S: super::Eval>(&self, cells: &Cells, p: Vec3, c: &mut Counters) -> (f32, S) {
         if !cells.outside.is_empty() {
             let v = self.run_code::<S>(&cells.outside, p, c);
-            let gap = cells.finite.distance(p);
-            let margin = MARGIN * (gap + v.0.abs()) + 1e-6 * cells.size.length();
-            if v.0 + cells.outside_reach < gap - margin {
+            if cells.outside_answers(p, v.0) {
                 return v;
             }
         }

@@ -327,14 +327,7 @@ impl CompiledSdf {
                     st.vals.push(g.finish());
                 }
                 kind::REPEAT => {
-                    let spacing = Vec3::new(k[0], k[1], k[2]);
-                    let count = if k[3] > 0.0 || k[4] > 0.0 || k[5] > 0.0 {
-                        Some([k[3] as u32, k[4] as u32, k[5] as u32])
-                    } else {
-                        None
-                    };
-                    let child = self.links[n.first as usize];
-                    let center = self.nodes[child as usize].bounds().center();
+                    let (spacing, count, center) = self.repeat_params(n);
                     let (cells, m) = domain::repeat_cells(p, spacing, count, center);
                     st.pts.push(p);
                     p = cells[0];
@@ -400,6 +393,23 @@ impl CompiledSdf {
     }
 }
 
+impl CompiledSdf {
+    /// A repetition node's spacing, copy counts (none when unbounded) and
+    /// its child's box centre: what [`domain::repeat_cells`] takes.
+    #[inline]
+    pub(super) fn repeat_params(&self, n: &Node) -> (Vec3, Option<[u32; 3]>, Vec3) {
+        let k = &n.params;
+        let count = if k[3] > 0.0 || k[4] > 0.0 || k[5] > 0.0 {
+            Some([k[3] as u32, k[4] as u32, k[5] as u32])
+        } else {
+            None
+        };
+        let child = self.links[n.first as usize];
+        let center = self.nodes[child as usize].bounds().center();
+        (Vec3::new(k[0], k[1], k[2]), count, center)
+    }
+}
+
 /// What the tracer learns at a point ([`CompiledSdf::march_distance`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Step {
@@ -436,25 +446,63 @@ struct Code<'a> {
 /// The point `node` (transform, elongate, mirror, twist, bend) gives its child.
 #[inline]
 fn map_point(n: &Node, p: Vec3) -> Vec3 {
+    let mut one = OnePoint(p);
+    map_each(n, &mut one);
+    one.0
+}
+
+/// The points a point map moves: one ([`map_point`]) or the lanes; like
+/// [`shape::Points`], so that [`map_each`] is the one table of maps.
+pub(super) trait Moves {
+    /// Replaces each point by `f` of it.
+    fn each(&mut self, f: impl Fn(Vec3) -> Vec3);
+}
+
+struct OnePoint(Vec3);
+
+impl Moves for OnePoint {
+    #[inline(always)]
+    fn each(&mut self, f: impl Fn(Vec3) -> Vec3) {
+        self.0 = f(self.0);
+    }
+}
+
+/// Moves every point of `ps` as `node` (transform, elongate, mirror,
+/// twist, bend) maps a point for its child.
+#[inline(always)]
+pub(super) fn map_each<M: Moves>(n: &Node, ps: &mut M) {
     let k = &n.params;
     match n.op {
-        op::TRANSFORM if n.flags & flag::TRANSLATE != 0 => p - Vec3::new(k[4], k[5], k[6]),
+        op::TRANSFORM if n.flags & flag::TRANSLATE != 0 => {
+            let t = Vec3::new(k[4], k[5], k[6]);
+            ps.each(|p| p - t)
+        }
         op::TRANSFORM => {
             let inv = Quat::from_xyzw(k[0], k[1], k[2], k[3]);
-            (inv * (p - Vec3::new(k[4], k[5], k[6]))) / Vec3::new(k[7], k[8], k[9])
+            let (t, s) = (Vec3::new(k[4], k[5], k[6]), Vec3::new(k[7], k[8], k[9]));
+            ps.each(|p| (inv * (p - t)) / s)
         }
-        op::ELONGATE => domain::elongate(p, Vec3::new(k[0], k[1], k[2])),
-        op::MIRROR => domain::mirror(p, [k[0] > 0.5, k[1] > 0.5, k[2] > 0.5]),
+        op::ELONGATE => {
+            let h = Vec3::new(k[0], k[1], k[2]);
+            ps.each(|p| domain::elongate(p, h))
+        }
+        op::MIRROR => {
+            let axes = [k[0] > 0.5, k[1] > 0.5, k[2] > 0.5];
+            ps.each(|p| domain::mirror(p, axes))
+        }
         _ => {
             // Twist and bend: evaluated at the point projected onto the
             // warp's cylinder, so the Lipschitz compensation holds.
             let axis = if n.op == op::TWIST { 1 } else { 2 };
-            let (q, _) = domain::radial_clamp(p, axis, k[1]);
-            if n.op == op::TWIST {
-                domain::twist(q, k[0])
-            } else {
-                domain::bend(q, k[0])
-            }
+            let twist = n.op == op::TWIST;
+            ps.each(|p| {
+                let (q, _) = domain::radial_clamp(p, axis, k[1]);
+                if twist {
+                    domain::twist(q, k[0])
+                } else {
+                    domain::bend(q, k[0])
+                }
+            })
         }
     }
 }
@@ -486,7 +534,7 @@ fn map_normal(n: &Node, p: Vec3, v: Vec3) -> Option<Vec3> {
 
 /// The value of `node` at `p` from its child's value `d`.
 #[inline]
-fn finish_point(n: &Node, p: Vec3, d: f32) -> f32 {
+pub(super) fn finish_point(n: &Node, p: Vec3, d: f32) -> f32 {
     let k = &n.params;
     match n.op {
         op::TRANSFORM => d * k[10],
@@ -509,7 +557,7 @@ fn finish_point(n: &Node, p: Vec3, d: f32) -> f32 {
 /// (still a bound, and never below what the box promises, so every
 /// accelerator can prune on boxes and agree with the naive loop).
 #[inline]
-fn raise(child: &Node, p: Vec3, d: f32) -> f32 {
+pub(super) fn raise(child: &Node, p: Vec3, d: f32) -> f32 {
     if child.flags & flag::EXACT == 0 {
         let bd = child.bounds().distance(p);
         if bd > 0.0 {

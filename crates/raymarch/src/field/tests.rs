@@ -180,7 +180,57 @@ fn check_cells(
             Lookup::Outside => {}
         }
     }
+    check_lanes(cells, seed, points / 8)?;
     Ok((in_programs, in_empty))
+}
+
+/// Points evaluated together on lanes give what each gives alone, bit for
+/// bit: a cell's program at eight points anywhere (one to eight lanes
+/// filled), and [`CompiledSdf::distances`] at clusters of nearby points
+/// (most share a cell) mixed with far ones (other cells, outside the grid).
+fn check_lanes(cells: &CompiledSdf, seed: u64, batches: usize) -> Result<(), TestCaseError> {
+    use super::lanes::{lane_safe, LANES};
+    let g: &Cells = cells.cells.as_deref().unwrap();
+    let mut r = Rng::new(seed ^ 0x1a5e);
+    let mut c = Counters::default();
+    let point = |r: &mut Rng| g.origin + Vec3::new(r.range(-0.1, 1.1), r.range(-0.1, 1.1), r.range(-0.1, 1.1)) * g.size;
+    for b in 0..batches {
+        let centre = point(&mut r);
+        let h = g.size.length() * [1e-4, 1e-2, 0.1][b % 3];
+        let ps: Vec<Vec3> = (0..1 + b % (2 * LANES + 3))
+            .map(|i| {
+                if i % 5 == 4 {
+                    point(&mut r)
+                } else {
+                    centre + h * r.in_ball()
+                }
+            })
+            .collect();
+        let mut out = vec![0.0; ps.len()];
+        cells.distances(&ps, &mut out, &mut c);
+        for (&p, &d) in ps.iter().zip(&out) {
+            let alone = cells.distance(p, &mut c);
+            prop_assert_eq!(
+                d.to_bits(),
+                alone.to_bits(),
+                "at {:?}: together {} vs alone {}",
+                p,
+                d,
+                alone
+            );
+        }
+        if let Some(code) = g.code_at(centre) {
+            prop_assert!(lane_safe(code), "a cell program runs on lanes");
+            let n = 1 + b % LANES;
+            let mut out = [0.0; LANES];
+            cells.run_lanes(code, &ps[..n.min(ps.len())], &mut out[..n.min(ps.len())], &mut c);
+            for (&p, &d) in ps.iter().zip(&out[..n.min(ps.len())]) {
+                let alone = cells.run_code::<()>(code, p, &mut c).0;
+                prop_assert_eq!(d.to_bits(), alone.to_bits(), "lanes at {:?}: {} vs {}", p, d, alone);
+            }
+        }
+    }
+    Ok(())
 }
 
 proptest! {
@@ -209,7 +259,12 @@ fn a_deep_chain_prunes_to_a_few_primitives_a_cell() {
     let naive = compile(&sdf, AccelKind::Naive);
     let cells = compile(&sdf, AccelKind::Cells);
     let (programs, empty) = check_cells(&naive, &cells, 7, 4000).unwrap();
-    let s = cells.cells.as_ref().unwrap().stats;
+    let g = cells.cells.as_ref().unwrap();
+    assert!(
+        g.full_lanes,
+        "a chain of smooth unions runs on lanes outside the grid too"
+    );
+    let s = g.stats;
     assert!(programs > 0 && empty > 0, "{programs} program samples, {empty} empty");
     assert!(
         s.mean_leaves * 10.0 < s.full_leaves as f64,

@@ -16,8 +16,10 @@
 
 use super::camera::Ray;
 use crate::accel::Counters;
-use crate::field::CompiledSdf;
+use crate::field::lanes::LANES;
+use crate::field::{CompiledSdf, Step};
 use crate::geom::Aabb;
+use glam::Vec3;
 
 /// Where a ray stopped.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -30,6 +32,30 @@ pub struct Hit {
     pub hit: bool,
     /// Distance evaluations the refinement took (not counted in `steps`).
     pub refine: u32,
+}
+
+impl Hit {
+    /// A ray that stopped without a hit after `steps` evaluations.
+    pub fn miss(steps: u32) -> Hit {
+        Hit {
+            t: f32::INFINITY,
+            steps,
+            hit: false,
+            refine: 0,
+        }
+    }
+}
+
+/// A ray part-way through its trace: where it is, its last safe sample,
+/// its relaxation, its steps and where it ends.
+#[derive(Clone, Copy, Debug)]
+struct Walk {
+    t: f32,
+    t_prev: f32,
+    d_prev: f32,
+    omega: f32,
+    steps: u32,
+    t_end: f32,
 }
 
 /// Most distance evaluations one refinement takes.
@@ -131,24 +157,95 @@ impl<'a> Marcher<'a> {
 
     /// Traces `ray` until the distance falls below the footprint threshold.
     pub fn march(&self, ray: &Ray, fp: &Footprint, c: &mut Counters) -> Hit {
-        let miss = |steps| Hit {
-            t: f32::INFINITY,
-            steps,
-            hit: false,
-            refine: 0,
+        let mut w = match self.start(ray) {
+            Ok(w) => w,
+            Err(miss) => return miss,
         };
-        let Some((t_in, t_out)) = ray_box(ray, &self.bounds.inflate(1e-3)) else {
-            return miss(0);
-        };
-        let t_end = t_out.min(self.max_distance);
-        let mut t = t_in;
-        let (mut t_prev, mut d_prev) = (t, 0.0f32);
-        let mut omega = self.omega;
-        let mut steps = 0;
-        while steps < self.max_steps {
-            let step = self.sdf.march_distance(ray.at(t), ray.dir, c);
-            let mut d = step.d * self.step_scale;
-            steps += 1;
+        loop {
+            let step = self.sdf.march_distance(ray.at(w.t), ray.dir, c);
+            if let Some(hit) = self.advance(ray, fp, &mut w, step, c) {
+                return hit;
+            }
+        }
+    }
+
+    /// Traces every ray of `rays` as [`Marcher::march`] does, with the
+    /// same hits bit for bit, [`LANES`] at a time: each step evaluates the
+    /// active rays' points together ([`CompiledSdf::distances`]), and a
+    /// ray that stops hands its lane to the next one. Where the cells step
+    /// over empty space ([`crate::field::cells::Cells::empty_steps`]), or
+    /// with no cells, the rays are traced one by one.
+    pub fn march_all(&self, rays: &[Ray], fp: &Footprint, hits: &mut [Hit], c: &mut Counters) {
+        assert_eq!(rays.len(), hits.len(), "one hit a ray");
+        let lanes = self.sdf.cells.as_ref().is_some_and(|g| !g.empty_steps);
+        if !lanes {
+            for (hit, ray) in hits.iter_mut().zip(rays) {
+                *hit = self.march(ray, fp, c);
+            }
+            return;
+        }
+        // Each lane's ray and its walk.
+        let mut lane: [Option<(usize, Walk)>; LANES] = [None; LANES];
+        let mut next = 0;
+        loop {
+            let mut ps = [Vec3::ZERO; LANES];
+            let mut at = [0usize; LANES];
+            let mut m = 0;
+            for (l, slot) in lane.iter_mut().enumerate() {
+                while slot.is_none() && next < rays.len() {
+                    match self.start(&rays[next]) {
+                        Ok(w) => *slot = Some((next, w)),
+                        Err(miss) => hits[next] = miss,
+                    }
+                    next += 1;
+                }
+                if let Some((r, w)) = slot {
+                    (ps[m], at[m], m) = (rays[*r].at(w.t), l, m + 1);
+                }
+            }
+            if m == 0 {
+                return;
+            }
+            let mut d = [0.0; LANES];
+            self.sdf.distances(&ps[..m], &mut d[..m], c);
+            for (&l, &d) in at[..m].iter().zip(&d) {
+                let (r, w) = lane[l].as_mut().expect("an active lane");
+                let step = Step {
+                    d,
+                    exit: 0.0,
+                    nudge: 0.0,
+                };
+                if let Some(hit) = self.advance(&rays[*r], fp, w, step, c) {
+                    hits[*r] = hit;
+                    lane[l] = None;
+                }
+            }
+        }
+    }
+
+    /// Where `ray` starts: its entry into the scene's box, or its miss when
+    /// it has none (or no steps).
+    fn start(&self, ray: &Ray) -> Result<Walk, Hit> {
+        match ray_box(ray, &self.bounds.inflate(1e-3)) {
+            Some((t_in, t_out)) if self.max_steps > 0 => Ok(Walk {
+                t: t_in,
+                t_prev: t_in,
+                d_prev: 0.0,
+                omega: self.omega,
+                steps: 0,
+                t_end: t_out.min(self.max_distance),
+            }),
+            _ => Err(Hit::miss(0)),
+        }
+    }
+
+    /// One step of the trace: `step` is the field's answer at the walk's
+    /// point. Returns the hit or miss where the ray stops.
+    fn advance(&self, ray: &Ray, fp: &Footprint, w: &mut Walk, step: Step, c: &mut Counters) -> Option<Hit> {
+        let mut d = step.d * self.step_scale;
+        w.steps += 1;
+        let t = w.t;
+        'step: {
             if step.exit > 0.0 || step.nudge > 0.0 {
                 // A cell no surface enters: leave it, or step by its bound
                 // when that goes further, unless the footprint test could
@@ -156,29 +253,29 @@ impl<'a> Marcher<'a> {
                 // then the exact value decides, as without cells.
                 let to = (t + step.exit + step.nudge).max(t + d);
                 if d >= fp.at(to) {
-                    if t > t_end {
-                        break;
+                    if t > w.t_end {
+                        return Some(Hit::miss(w.steps));
                     }
                     // The point just before the boundary is outside the
                     // surface, its value not yet known (NaN).
-                    (t_prev, d_prev) = ((to - 2.0 * step.nudge).max(t), f32::NAN);
-                    t = to;
-                    continue;
+                    (w.t_prev, w.d_prev) = ((to - 2.0 * step.nudge).max(t), f32::NAN);
+                    w.t = to;
+                    break 'step;
                 }
                 d = self.sdf.distance(ray.at(t), c) * self.step_scale;
             }
             // Over-relaxed step overshot: the unbounding spheres no longer
             // overlap. Go back to the last safe step and continue unrelaxed.
-            if omega > 1.0 && steps > 1 && d.abs() + d_prev < t - t_prev {
-                t = t_prev + d_prev;
-                omega = 1.0;
-                continue;
+            if w.omega > 1.0 && w.steps > 1 && d.abs() + w.d_prev < t - w.t_prev {
+                w.t = w.t_prev + w.d_prev;
+                w.omega = 1.0;
+                break 'step;
             }
             if d < fp.at(t) {
                 let (t, refine) = if self.refine {
                     // The previous sample, when there is one; after an empty
                     // cell, its value is taken now (one more evaluation).
-                    let prev = if steps > 1 { (t_prev, d_prev) } else { (t, d) };
+                    let prev = if w.steps > 1 { (w.t_prev, w.d_prev) } else { (t, d) };
                     let (prev, extra) = if prev.1.is_nan() && d < 0.0 {
                         ((prev.0, self.sdf.distance(ray.at(prev.0), c) * self.step_scale), 1)
                     } else {
@@ -191,21 +288,20 @@ impl<'a> Marcher<'a> {
                     // that last safe step for free.
                     (t + d, 0)
                 };
-                return Hit {
+                return Some(Hit {
                     t,
-                    steps,
+                    steps: w.steps,
                     hit: true,
                     refine,
-                };
+                });
             }
-            if t > t_end {
-                break;
+            if t > w.t_end {
+                return Some(Hit::miss(w.steps));
             }
-            t_prev = t;
-            d_prev = d;
-            t += omega * d;
+            (w.t_prev, w.d_prev) = (t, d);
+            w.t = t + w.omega * d;
         }
-        miss(steps)
+        (w.steps >= self.max_steps).then(|| Hit::miss(w.steps))
     }
 
     /// Moves a hit onto the surface along the ray: `hit` is the sample (t, d)

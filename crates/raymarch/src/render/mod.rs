@@ -59,8 +59,9 @@ pub enum RenderError {
     Threads(usize, String),
 }
 
-/// Time by phase, in seconds summed over the worker threads (sampled: one
-/// primary ray in eight is timed and counted eight times).
+/// Time by phase, in seconds summed over the worker threads (the primary
+/// march timed row by row; the other phases sampled: one primary ray in
+/// eight is timed and counted eight times).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Phases {
     /// Marching primary rays.
@@ -147,6 +148,8 @@ pub(crate) struct TileStats {
     primary_steps: u64,
     shadow_steps: u64,
     refine_steps: u64,
+    /// Primary rays shaded so far (which ones the clock samples).
+    shaded: u64,
     counters: Counters,
     phases: Phases,
 }
@@ -229,38 +232,70 @@ impl<'a> Integrator<'a> {
         }
     }
 
-    /// Renders pixel (i, j): the mean radiance of its samples, and the AOVs.
-    pub(crate) fn pixel(&self, i: u32, j: u32, aovs: bool, st: &mut TileStats) -> PixelOut {
+    /// Renders the pixels `x0..x1` of row `j` into `px`: the mean radiance
+    /// of each pixel's samples, and the AOVs. The row's primary rays are
+    /// traced together ([`Marcher::march_all`]), then each is shaded.
+    pub(crate) fn row(&self, j: u32, x0: u32, x1: u32, aovs: bool, st: &mut TileStats, px: &mut Vec<PixelOut>) {
         let n = self.settings.samples;
         let cols = (n as f32).sqrt().ceil() as u32;
         let rows = n.div_ceil(cols);
         let (w, h) = (self.settings.width, self.settings.height);
-        let mut sum = Vec3::ZERO;
-        let mut out = PixelOut {
-            color: Vec3::ZERO,
-            depth: f32::INFINITY,
-            normal: Vec3::ZERO,
-            steps: 0,
+        let rays: Vec<Ray> = (x0..x1)
+            .flat_map(|i| {
+                (0..n).map(move |k| {
+                    let sx = ((k % cols) as f32 + 0.5) / cols as f32;
+                    let sy = ((k / cols) as f32 + 0.5) / rows as f32;
+                    self.camera.ray(&self.frame, i as f32 + sx, j as f32 + sy, w, h)
+                })
+            })
+            .collect();
+        let mut hits = vec![Hit::miss(0); rays.len()];
+        let start = self.timing.then(Instant::now);
+        self.marcher
+            .march_all(&rays, &self.footprint, &mut hits, &mut st.counters);
+        if let Some(t) = start {
+            st.phases.primary += t.elapsed().as_secs_f64();
+        }
+        for hit in &hits {
+            st.primary_rays += 1;
+            st.primary_steps += hit.steps as u64;
+            st.refine_steps += hit.refine as u64;
+        }
+        // With several samples, the AOVs come from a ray through the
+        // pixel's centre, traced apart (not counted as a primary ray).
+        let centres: Vec<(Ray, Hit)> = if aovs && n > 1 {
+            let rays: Vec<Ray> = (x0..x1)
+                .map(|i| self.camera.ray(&self.frame, i as f32 + 0.5, j as f32 + 0.5, w, h))
+                .collect();
+            let mut hits = vec![Hit::miss(0); rays.len()];
+            self.marcher
+                .march_all(&rays, &self.footprint, &mut hits, &mut Counters::default());
+            rays.into_iter().zip(hits).collect()
+        } else {
+            Vec::new()
         };
-        for k in 0..n {
-            let sx = ((k % cols) as f32 + 0.5) / cols as f32;
-            let sy = ((k / cols) as f32 + 0.5) / rows as f32;
-            let ray = self.camera.ray(&self.frame, i as f32 + sx, j as f32 + sy, w, h);
-            let (c, hit, nrm) = self.radiance(&ray, st);
-            sum += c;
-            if k == 0 && n == 1 {
-                self.fill_aov(&mut out, &ray, hit, nrm);
+        for (x, (rays, hits)) in rays.chunks(n as usize).zip(hits.chunks(n as usize)).enumerate() {
+            let mut sum = Vec3::ZERO;
+            let mut out = PixelOut {
+                color: Vec3::ZERO,
+                depth: f32::INFINITY,
+                normal: Vec3::ZERO,
+                steps: 0,
+            };
+            for (k, (ray, &hit)) in rays.iter().zip(hits).enumerate() {
+                let (c, nrm) = self.radiance(ray, hit, st);
+                sum += c;
+                if k == 0 && n == 1 {
+                    self.fill_aov(&mut out, ray, hit, nrm);
+                }
             }
+            if let Some((ray, hit)) = centres.get(x) {
+                let nrm = hit.hit.then(|| self.surface_at(ray, hit, &mut Counters::default()).0);
+                self.fill_aov(&mut out, ray, *hit, nrm);
+            }
+            out.color = sum * (self.settings.exposure / n as f32);
+            px.push(out);
         }
-        if aovs && n > 1 {
-            let ray = self.camera.ray(&self.frame, i as f32 + 0.5, j as f32 + 0.5, w, h);
-            let mut c = Counters::default();
-            let hit = self.marcher.march(&ray, &self.footprint, &mut c);
-            let nrm = hit.hit.then(|| self.surface_at(&ray, &hit, &mut c).0);
-            self.fill_aov(&mut out, &ray, hit, nrm);
-        }
-        out.color = sum * (self.settings.exposure / n as f32);
-        out
     }
 
     fn fill_aov(&self, out: &mut PixelOut, ray: &Ray, hit: Hit, nrm: Option<Vec3>) {
@@ -281,19 +316,16 @@ impl<'a> Integrator<'a> {
         (s.shading_normal(gradient), s.material)
     }
 
-    /// Radiance along one primary ray; also the hit and its normal.
-    fn radiance(&self, ray: &Ray, st: &mut TileStats) -> (Vec3, Hit, Option<Vec3>) {
-        let mut clock = Clock::new(self.timing, st.primary_rays);
+    /// Radiance along one primary ray that the march stopped at `hit`; also
+    /// the shading normal at the hit.
+    fn radiance(&self, ray: &Ray, hit: Hit, st: &mut TileStats) -> (Vec3, Option<Vec3>) {
+        let mut clock = Clock::new(self.timing, st.shaded);
+        st.shaded += 1;
         let c = &mut st.counters;
-        let hit = self.marcher.march(ray, &self.footprint, c);
-        st.primary_rays += 1;
-        st.primary_steps += hit.steps as u64;
-        st.refine_steps += hit.refine as u64;
-        clock.lap(&mut st.phases.primary);
         if !hit.hit {
             let sky = self.env.sky(ray.dir);
             clock.lap(&mut st.phases.shading);
-            return (sky, hit, None);
+            return (sky, None);
         }
         st.hits += 1;
         let p = ray.at(hit.t);
@@ -350,7 +382,7 @@ impl<'a> Integrator<'a> {
             color = self.env.fog_color.unwrap_or(self.env.horizon).lerp(color, fog);
         }
         clock.lap(&mut st.phases.shading);
-        (color, hit, Some(n))
+        (color, Some(n))
     }
 }
 

@@ -7,8 +7,8 @@ use crate::material::Material;
 use glam::Vec3;
 use std::f32::consts::PI;
 
-/// Surface normal by the tetrahedron technique: four evaluations
-/// (iq, <https://iquilezles.org/articles/normalsSDF/>).
+/// Surface normal by the tetrahedron technique: four evaluations, taken
+/// together (iq, <https://iquilezles.org/articles/normalsSDF/>).
 #[inline]
 pub fn normal(sdf: &CompiledSdf, p: Vec3, h: f32, c: &mut Counters) -> Vec3 {
     const K: [Vec3; 4] = [
@@ -17,9 +17,9 @@ pub fn normal(sdf: &CompiledSdf, p: Vec3, h: f32, c: &mut Counters) -> Vec3 {
         Vec3::new(-1.0, 1.0, -1.0),
         Vec3::new(1.0, 1.0, 1.0),
     ];
-    let n = K
-        .iter()
-        .fold(Vec3::ZERO, |acc, &k| acc + k * sdf.distance(p + k * h, c));
+    let mut d = [0.0; 4];
+    sdf.distances(&K.map(|k| p + k * h), &mut d, c);
+    let n = K.iter().zip(d).fold(Vec3::ZERO, |acc, (&k, d)| acc + k * d);
     n.try_normalize().unwrap_or(Vec3::Y)
 }
 
@@ -63,11 +63,12 @@ pub fn soft_shadow(
 /// (iq, <https://iquilezles.org/articles/nvscene2008/rwwtt.pdf>). 1 is open.
 // iq calcAO: h_i = 0.01 + 0.12 i/4; occ += (h_i - d(p + h_i n)) · 0.95^i; 1 - 3 occ
 pub fn ambient_occlusion(sdf: &CompiledSdf, p: Vec3, n: Vec3, c: &mut Counters) -> f32 {
+    let h: [f32; 5] = std::array::from_fn(|i| 0.01 + 0.12 * i as f32 / 4.0);
+    let mut d = [0.0; 5];
+    sdf.distances(&h.map(|h| p + n * h), &mut d, c);
     let mut occ = 0.0;
     let mut sca = 1.0;
-    for i in 0..5 {
-        let h = 0.01 + 0.12 * i as f32 / 4.0;
-        let d = sdf.distance(p + n * h, c);
+    for (h, d) in h.into_iter().zip(d) {
         occ += (h - d) * sca;
         sca *= 0.95;
     }

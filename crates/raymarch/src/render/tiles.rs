@@ -35,14 +35,12 @@ pub(crate) fn render_tiles(
                 let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
                 let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
                 for j in y0..y1 {
-                    for i in x0..x1 {
-                        // Checked per pixel too: one tile of many samples
-                        // and steps can take long.
-                        if cancelled() {
-                            return None;
-                        }
-                        px.push(it.pixel(i, j, opts.aovs, &mut st));
+                    // Checked per row too: one tile of many samples and
+                    // steps can take long.
+                    if cancelled() {
+                        return None;
                     }
+                    it.row(j, x0, x1, opts.aovs, &mut st, &mut px);
                 }
                 let n = done.fetch_add(px.len() as u64, Ordering::Relaxed) + px.len() as u64;
                 if let Some(p) = opts.progress {

@@ -665,34 +665,73 @@ impl Shape {
     }
 }
 
+/// The one table of primitives: for code `op` and packed parameters `k`,
+/// `$apply!(|p| formula)`, which [`eval`] applies to one point and
+/// [`eval_each`] to each of several (a closure called through a wrapper
+/// cost the one-point case a quarter of a repetition scene's frame).
+macro_rules! primitives {
+    ($op:expr, $k:expr, $apply:ident) => {{
+        use crate::op::*;
+        let k: &Params = $k;
+        let v = |i: usize| Vec3::new(k[i], k[i + 1], k[i + 2]);
+        match $op {
+            PLANE => $apply!(|p| sd::plane(p, v(0), k[3])),
+            SPHERE => $apply!(|p| sd::sphere(p, k[0])),
+            BOX => $apply!(|p| sd::cuboid(p, v(0))),
+            ROUND_BOX => $apply!(|p| sd::round_box(p, v(0), k[3])),
+            BOX_FRAME => $apply!(|p| sd::box_frame(p, v(0), k[3])),
+            TORUS => $apply!(|p| sd::torus(p, k[0], k[1])),
+            CAPPED_TORUS => $apply!(|p| sd::capped_torus(p, Vec2::new(k[0], k[1]), k[2], k[3])),
+            LINK => $apply!(|p| sd::link(p, k[0], k[1], k[2])),
+            CYLINDER => $apply!(|p| sd::capped_cylinder(p, k[0], k[1])),
+            INFINITE_CYLINDER => $apply!(|p| sd::infinite_cylinder(p, k[0])),
+            CAPSULE => $apply!(|p| sd::capsule(p, v(0), v(3), k[6])),
+            CAPPED_CONE => $apply!(|p| sd::capped_cone(p, k[0], k[1], k[2])),
+            ROUND_CONE => $apply!(|p| sd::round_cone(p, k[0], k[1], k[2])),
+            PYRAMID => $apply!(|p| sd::pyramid(p / k[0], k[1] / k[0]) * k[0]),
+            OCTAHEDRON => $apply!(|p| sd::octahedron(p, k[0])),
+            HEX_PRISM => $apply!(|p| sd::hex_prism(p, k[0], k[1])),
+            TRI_PRISM => $apply!(|p| sd::tri_prism(p, k[0], k[1])),
+            ELLIPSOID => $apply!(|p| sd::ellipsoid(p, v(0))),
+            TRIANGLE => $apply!(|p| sd::ud_triangle(p, v(0), v(3), v(6))),
+            QUAD => $apply!(|p| sd::ud_quad(p, v(0), v(3), v(6), v(9))),
+            CUT_SPHERE => $apply!(|p| sd::cut_sphere(p, k[0], k[1])),
+            VESICA => $apply!(|p| sd::vesica(p, v(0), v(3), k[6])),
+            _ => $apply!(|p| {
+                let _ = p;
+                f32::INFINITY
+            }),
+        }
+    }};
+}
+
 /// Evaluates the primitive with code `op` and packed parameters `k` at `p`.
 #[inline]
 pub fn eval(op: u32, k: &Params, p: Vec3) -> f32 {
-    use crate::op::*;
-    let v = |i: usize| Vec3::new(k[i], k[i + 1], k[i + 2]);
-    match op {
-        PLANE => sd::plane(p, v(0), k[3]),
-        SPHERE => sd::sphere(p, k[0]),
-        BOX => sd::cuboid(p, v(0)),
-        ROUND_BOX => sd::round_box(p, v(0), k[3]),
-        BOX_FRAME => sd::box_frame(p, v(0), k[3]),
-        TORUS => sd::torus(p, k[0], k[1]),
-        CAPPED_TORUS => sd::capped_torus(p, Vec2::new(k[0], k[1]), k[2], k[3]),
-        LINK => sd::link(p, k[0], k[1], k[2]),
-        CYLINDER => sd::capped_cylinder(p, k[0], k[1]),
-        INFINITE_CYLINDER => sd::infinite_cylinder(p, k[0]),
-        CAPSULE => sd::capsule(p, v(0), v(3), k[6]),
-        CAPPED_CONE => sd::capped_cone(p, k[0], k[1], k[2]),
-        ROUND_CONE => sd::round_cone(p, k[0], k[1], k[2]),
-        PYRAMID => sd::pyramid(p / k[0], k[1] / k[0]) * k[0],
-        OCTAHEDRON => sd::octahedron(p, k[0]),
-        HEX_PRISM => sd::hex_prism(p, k[0], k[1]),
-        TRI_PRISM => sd::tri_prism(p, k[0], k[1]),
-        ELLIPSOID => sd::ellipsoid(p, v(0)),
-        TRIANGLE => sd::ud_triangle(p, v(0), v(3), v(6)),
-        QUAD => sd::ud_quad(p, v(0), v(3), v(6), v(9)),
-        CUT_SPHERE => sd::cut_sphere(p, k[0], k[1]),
-        VESICA => sd::vesica(p, v(0), v(3), k[6]),
-        _ => f32::INFINITY,
+    macro_rules! at {
+        (|$q:ident| $e:expr) => {{
+            let $q = p;
+            $e
+        }};
     }
+    primitives!(op, k, at)
+}
+
+/// The points a primitive is evaluated at, several at once (the field's
+/// lanes), so that a loop over them sees one formula and can vectorise it.
+pub trait Points {
+    /// Sets each point's value to `f` of the point.
+    fn each(&mut self, f: impl Fn(Vec3) -> f32);
+}
+
+/// Evaluates the primitive with code `op` and packed parameters `k` at
+/// every point of `ps` (an unknown code gives +∞), as [`eval`] does at one.
+#[inline(always)]
+pub fn eval_each<P: Points>(op: u32, k: &Params, ps: &mut P) {
+    macro_rules! each {
+        (|$q:ident| $e:expr) => {
+            ps.each(|$q| $e)
+        };
+    }
+    primitives!(op, k, each)
 }

@@ -1,0 +1,375 @@
+//! Several points through one program at once: the evaluator of
+//! [`super::eval`] for distances only, with every value a lane of
+//! [`LANES`] points. Each instruction is decoded once for all the lanes and
+//! its arithmetic runs as a loop over them, which the compiler vectorises
+//! (SSE on the default x86-64 target) where the formula allows; each lane
+//! does exactly the scalar evaluator's operations, so its value is the
+//! scalar value bit for bit.
+//!
+//! The points of one batch share a program: [`CompiledSdf::distances`]
+//! groups them by cell. A repetition runs its child once per cell for
+//! every lane, as many times as the lane with the most cells needs (each
+//! lane offers only its own cells). The full program runs point by point
+//! when it holds an accelerated union.
+
+// A lane loop reads several arrays at the same lane: indices say it best.
+#![allow(clippy::needless_range_loop)]
+
+use super::cells::Cells;
+use super::eval::{finish_point, map_each, raise, Moves};
+use super::CompiledSdf;
+use crate::accel::{blend_pair, Blender, Counters, Gather, Nearest};
+use crate::compile::program::{kind, Instr};
+use crate::op;
+use crate::sdf::domain;
+use crate::sdf::ops::{self, Blend};
+use crate::sdf::shape::{self, Points};
+use glam::Vec3;
+use std::cell::RefCell;
+
+/// Points evaluated together.
+pub const LANES: usize = 8;
+
+/// One value per lane.
+type Lane = [f32; LANES];
+
+/// One point per lane, one array per coordinate.
+#[derive(Clone, Copy)]
+struct Pts {
+    x: Lane,
+    y: Lane,
+    z: Lane,
+}
+
+impl Pts {
+    #[inline(always)]
+    fn at(&self, l: usize) -> Vec3 {
+        Vec3::new(self.x[l], self.y[l], self.z[l])
+    }
+}
+
+impl Moves for Pts {
+    #[inline(always)]
+    fn each(&mut self, f: impl Fn(Vec3) -> Vec3) {
+        for l in 0..LANES {
+            let q = f(self.at(l));
+            (self.x[l], self.y[l], self.z[l]) = (q.x, q.y, q.z);
+        }
+    }
+}
+
+/// The lanes' points and the values a primitive gives them.
+struct Values<'a>(&'a Pts, Lane);
+
+impl Points for Values<'_> {
+    #[inline(always)]
+    fn each(&mut self, f: impl Fn(Vec3) -> f32) {
+        for l in 0..LANES {
+            self.1[l] = f(self.0.at(l));
+        }
+    }
+}
+
+/// The stacks of one lane evaluation, kept per thread and reused.
+#[derive(Default)]
+struct LaneStacks {
+    vals: Vec<Lane>,
+    pts: Vec<Pts>,
+    blends: Vec<[Blender<()>; LANES]>,
+    reps: Vec<LaneRepeat>,
+}
+
+/// A repetition in progress on every lane: each lane's cells and their
+/// number, the cell being evaluated, the nearest so far.
+struct LaneRepeat {
+    cells: [[Vec3; 8]; LANES],
+    m: [usize; LANES],
+    j: usize,
+    near: [Nearest<()>; LANES],
+}
+
+impl LaneRepeat {
+    /// Each lane's point in the current cell (a lane past its last cell
+    /// stays in it; its value is not offered).
+    #[inline]
+    fn point(&self, p: &mut Pts) {
+        for l in 0..LANES {
+            let q = self.cells[l][self.j.min(self.m[l] - 1)];
+            (p.x[l], p.y[l], p.z[l]) = (q.x, q.y, q.z);
+        }
+    }
+}
+
+thread_local! {
+    static STACKS: RefCell<LaneStacks> = RefCell::default();
+}
+
+/// Whether [`CompiledSdf::run_lanes`] can run `code`: no accelerated
+/// union (whose accelerator walks one point). Every cell program qualifies
+/// (they have no spans); the full program does when no union is large
+/// enough for an accelerator.
+pub fn lane_safe(code: &[Instr]) -> bool {
+    !code.iter().any(|i| i.kind() == kind::GROUP)
+}
+
+impl CompiledSdf {
+    /// Distances at `ps`, bit for bit [`CompiledSdf::distance`] at each.
+    /// With cells, the points that share a cell's program run it together,
+    /// [`LANES`] at a time, and so do the points outside the grid that run
+    /// the full program.
+    pub fn distances(&self, ps: &[Vec3], out: &mut [f32], c: &mut Counters) {
+        assert_eq!(ps.len(), out.len(), "one value a point");
+        let Some(cells) = &self.cells else {
+            for (o, &p) in out.iter_mut().zip(ps) {
+                *o = self.distance(p, c);
+            }
+            return;
+        };
+        for (ps, out) in ps.chunks(LANES).zip(out.chunks_mut(LANES)) {
+            self.cell_lanes(cells, ps, out, c);
+        }
+    }
+
+    /// [`CompiledSdf::distances`] for at most [`LANES`] points.
+    fn cell_lanes(&self, cells: &Cells, ps: &[Vec3], out: &mut [f32], c: &mut Counters) {
+        // Each point's program: a cell's, or the full one (FULL), or none
+        // (DONE) where the unbounded children alone answered.
+        const FULL: u32 = u32::MAX - 1;
+        const DONE: u32 = u32::MAX;
+        let mut ids = [DONE; LANES];
+        for (l, &p) in ps.iter().enumerate() {
+            ids[l] = match cells.program_at(p) {
+                Some(id) => id,
+                None if cells.outside.is_empty() => FULL,
+                None => {
+                    let v = self.run_code::<()>(&cells.outside, p, c).0;
+                    if cells.outside_answers(p, v) {
+                        out[l] = v;
+                        DONE
+                    } else {
+                        FULL
+                    }
+                }
+            };
+        }
+        for i in 0..ps.len() {
+            let id = ids[i];
+            if id == DONE {
+                continue;
+            }
+            let (code, safe) = if id == FULL {
+                (&self.program.code[..], cells.full_lanes)
+            } else {
+                (cells.program(id), true)
+            };
+            // The points from i on that run the same program.
+            let mut group = [0usize; LANES];
+            let mut m = 0;
+            for j in i..ps.len() {
+                if ids[j] == id {
+                    (group[m], ids[j], m) = (j, DONE, m + 1);
+                }
+            }
+            if m == 1 || !safe {
+                for &j in &group[..m] {
+                    out[j] = if id == FULL {
+                        self.run::<()>(&self.program, ps[j], c).0
+                    } else {
+                        self.run_code::<()>(code, ps[j], c).0
+                    };
+                }
+                continue;
+            }
+            let pts: [Vec3; LANES] = std::array::from_fn(|t| ps[group[t.min(m - 1)]]);
+            let mut v = [0.0; LANES];
+            self.run_lanes(code, &pts[..m], &mut v[..m], c);
+            for t in 0..m {
+                out[group[t]] = v[t];
+            }
+        }
+    }
+
+    /// Distances at `ps` (at most [`LANES`] points) through `code`, a
+    /// program that [`lane_safe`] accepts: `out[i]` is bit for bit what
+    /// [`CompiledSdf::run_code`] gives at `ps[i]`.
+    pub fn run_lanes(&self, code: &[Instr], ps: &[Vec3], out: &mut [f32], c: &mut Counters) {
+        let n = ps.len();
+        assert!(n <= LANES && out.len() == n, "at most LANES points, one value each");
+        if n == 0 {
+            return;
+        }
+        // Idle lanes repeat the first point; their values are dropped.
+        let mut p = Pts {
+            x: [ps[0].x; LANES],
+            y: [ps[0].y; LANES],
+            z: [ps[0].z; LANES],
+        };
+        for (l, q) in ps.iter().enumerate() {
+            (p.x[l], p.y[l], p.z[l]) = (q.x, q.y, q.z);
+        }
+        let v = STACKS.with(|s| match s.try_borrow_mut() {
+            Ok(mut s) => self.exec_lanes(code, p, n as u64, &mut s, c),
+            Err(_) => self.exec_lanes(code, p, n as u64, &mut LaneStacks::default(), c),
+        });
+        out.copy_from_slice(&v[..n]);
+    }
+
+    /// Runs `code` at the lanes `p`, `n` of them real (for the counters).
+    fn exec_lanes(&self, code: &[Instr], mut p: Pts, n: u64, st: &mut LaneStacks, c: &mut Counters) -> Lane {
+        st.vals.clear();
+        st.pts.clear();
+        st.blends.clear();
+        st.reps.clear();
+        let mut pc = 0;
+        while pc < code.len() {
+            let ins = code[pc];
+            pc += 1;
+            let node = &self.nodes[ins.node as usize];
+            let k = &node.params;
+            match ins.kind() {
+                kind::LEAF => {
+                    c.evals += n;
+                    if node.op == op::MESH {
+                        let mesh = &self.meshes[k[0] as usize];
+                        // A mesh query is no arithmetic to vectorise: the
+                        // idle lanes are not asked.
+                        let mut v = [0.0; LANES];
+                        for (l, v) in v.iter_mut().enumerate().take(n as usize) {
+                            *v = mesh.distance(p.at(l));
+                        }
+                        st.vals.push(v);
+                    } else {
+                        let mut v = Values(&p, [0.0; LANES]);
+                        shape::eval_each(node.op, k, &mut v);
+                        st.vals.push(v.1);
+                    }
+                }
+                kind::PUSH => {
+                    st.pts.push(p);
+                    map_each(node, &mut p);
+                }
+                kind::POP => {
+                    let q = st.pts.pop().expect("a POP follows its PUSH");
+                    let top = st.vals.last_mut().expect("a POP follows a value");
+                    for l in 0..LANES {
+                        top[l] = finish_point(node, q.at(l), top[l]);
+                    }
+                    p = q;
+                }
+                kind::POST => {
+                    let child = &self.nodes[self.links[node.first as usize] as usize];
+                    let top = st.vals.last_mut().expect("a POST follows a value");
+                    let round = node.op == op::ROUND;
+                    for l in 0..LANES {
+                        let d = raise(child, p.at(l), top[l]);
+                        top[l] = if round { d - k[0] } else { d.abs() - k[0] };
+                    }
+                }
+                kind::RAISE => {
+                    let top = st.vals.last_mut().expect("a RAISE follows a value");
+                    let b = node.bounds();
+                    for l in 0..LANES {
+                        let bd = b.distance(p.at(l));
+                        if bd > 0.0 {
+                            top[l] = top[l].max(bd);
+                        }
+                    }
+                }
+                kind::MIN => {
+                    let b = st.vals.pop().expect("a fold has two values");
+                    let top = st.vals.last_mut().expect("a fold has two values");
+                    for l in 0..LANES {
+                        if b[l] < top[l] {
+                            top[l] = b[l];
+                        }
+                    }
+                }
+                kind::SMOOTH2 => {
+                    let b = st.vals.pop().expect("a fold has two values");
+                    let top = st.vals.last_mut().expect("a fold has two values");
+                    let blend = Blend::from_code(k[1]);
+                    for l in 0..LANES {
+                        top[l] = blend_pair((top[l], ()), (b[l], ()), k[0], blend, ()).0;
+                    }
+                }
+                kind::COMBINE => {
+                    let e = st.vals.pop().expect("a fold has two values");
+                    let top = st.vals.last_mut().expect("a fold has two values");
+                    let (kk, blend) = (k[0], Blend::from_code(k[1]));
+                    for l in 0..LANES {
+                        let d = top[l];
+                        top[l] = match node.op {
+                            op::INTERSECT => ops::intersect(d, e[l]),
+                            op::SUBTRACT => ops::intersect(d, -e[l]),
+                            op::XOR => ops::xor(d, e[l]),
+                            op::SMOOTH_INTERSECT => ops::smax(d, e[l], kk, blend),
+                            _ => ops::smax(d, -e[l], kk, blend),
+                        }
+                        .0;
+                    }
+                }
+                kind::BLEND => {
+                    let blend = Blend::from_code(k[1]);
+                    st.blends.push(std::array::from_fn(|_| Blender::new(k[0], blend, ())));
+                }
+                kind::OFFER => {
+                    let d = st.vals.pop().expect("an OFFER follows a value");
+                    let g = st.blends.last_mut().expect("an OFFER is inside a blend");
+                    for l in 0..LANES {
+                        g[l].offer(d[l], ins.arg(), ());
+                    }
+                }
+                kind::BLEND_END => {
+                    let g = st.blends.pop().expect("a blend ends once");
+                    let mut v = [0.0; LANES];
+                    for (v, g) in v.iter_mut().zip(g) {
+                        *v = g.finish().0;
+                    }
+                    st.vals.push(v);
+                }
+                kind::REPEAT => {
+                    let (spacing, count, center) = self.repeat_params(node);
+                    let mut r = LaneRepeat {
+                        cells: [[Vec3::ZERO; 8]; LANES],
+                        m: [0; LANES],
+                        j: 0,
+                        near: std::array::from_fn(|_| Nearest::new(())),
+                    };
+                    for l in 0..LANES {
+                        let (cells, m) = domain::repeat_cells(p.at(l), spacing, count, center);
+                        (r.cells[l], r.m[l]) = (cells, m);
+                    }
+                    st.pts.push(p);
+                    r.point(&mut p);
+                    st.reps.push(r);
+                }
+                kind::REPEAT_NEXT => {
+                    let d = st.vals.pop().expect("a repetition's child has a value");
+                    let r = st.reps.last_mut().expect("a repetition is open");
+                    for l in 0..LANES {
+                        // A lane with fewer cells offers nothing more.
+                        if r.j < r.m[l] {
+                            r.near[l].offer(d[l], r.j as u32, ());
+                        }
+                    }
+                    r.j += 1;
+                    if r.m.iter().any(|&m| r.j < m) {
+                        r.point(&mut p);
+                        pc = pc - 1 - ins.arg() as usize;
+                    } else {
+                        let r = st.reps.pop().expect("a repetition is open");
+                        p = st.pts.pop().expect("a repetition pushed its point");
+                        let mut v = [0.0; LANES];
+                        for (v, near) in v.iter_mut().zip(r.near) {
+                            *v = near.finish().0;
+                        }
+                        st.vals.push(v);
+                    }
+                }
+                kind::EMPTY => st.vals.push([f32::INFINITY; LANES]),
+                _ => unreachable!("lane_safe programs have no accelerated union"),
+            }
+        }
+        st.vals.pop().unwrap_or([f32::INFINITY; LANES])
+    }
+}
