@@ -102,6 +102,8 @@ impl LaneRepeat {
 
 thread_local! {
     static STACKS: RefCell<LaneStacks> = RefCell::default();
+    /// [`CompiledSdf::distances`]'s sort keys.
+    static KEYS: RefCell<Vec<u64>> = const { RefCell::new(Vec::new()) };
 }
 
 /// Whether [`CompiledSdf::run_lanes`] can run `code`: no accelerated
@@ -114,9 +116,10 @@ pub fn lane_safe(code: &[Instr]) -> bool {
 
 impl CompiledSdf {
     /// Distances at `ps`, bit for bit [`CompiledSdf::distance`] at each.
-    /// With cells, the points that share a cell's program run it together,
-    /// [`LANES`] at a time, and so do the points outside the grid that run
-    /// the full program.
+    /// With cells, the points are sorted by the program they run (their
+    /// cell's, or outside the grid the full one), and the points of one
+    /// program run it together, [`LANES`] at a time: the more points in one
+    /// call, the fuller the lanes.
     pub fn distances(&self, ps: &[Vec3], out: &mut [f32], c: &mut Counters) {
         assert_eq!(ps.len(), out.len(), "one value a point");
         let Some(cells) = &self.cells else {
@@ -125,66 +128,58 @@ impl CompiledSdf {
             }
             return;
         };
-        for (ps, out) in ps.chunks(LANES).zip(out.chunks_mut(LANES)) {
-            self.cell_lanes(cells, ps, out, c);
-        }
+        KEYS.with(|k| match k.try_borrow_mut() {
+            Ok(mut keys) => self.sorted_lanes(cells, ps, out, &mut keys, c),
+            Err(_) => self.sorted_lanes(cells, ps, out, &mut Vec::new(), c),
+        });
     }
 
-    /// [`CompiledSdf::distances`] for at most [`LANES`] points.
-    fn cell_lanes(&self, cells: &Cells, ps: &[Vec3], out: &mut [f32], c: &mut Counters) {
-        // Each point's program: a cell's, or the full one (FULL), or none
-        // (DONE) where the unbounded children alone answered.
-        const FULL: u32 = u32::MAX - 1;
-        const DONE: u32 = u32::MAX;
-        let mut ids = [DONE; LANES];
-        for (l, &p) in ps.iter().enumerate() {
-            ids[l] = match cells.program_at(p) {
-                Some(id) => id,
+    /// [`CompiledSdf::distances`] with `keys` for scratch.
+    fn sorted_lanes(&self, cells: &Cells, ps: &[Vec3], out: &mut [f32], keys: &mut Vec<u64>, c: &mut Counters) {
+        // (program << 32 | point): a cell's program, or FULL for the full
+        // one; points that the unbounded children alone answer get no key.
+        const FULL: u64 = u32::MAX as u64;
+        keys.clear();
+        for (i, &p) in ps.iter().enumerate() {
+            let id = match cells.program_at(p) {
+                Some(id) => id as u64,
                 None if cells.outside.is_empty() => FULL,
                 None => {
                     let v = self.run_code::<()>(&cells.outside, p, c).0;
                     if cells.outside_answers(p, v) {
-                        out[l] = v;
-                        DONE
-                    } else {
-                        FULL
+                        out[i] = v;
+                        continue;
                     }
+                    FULL
                 }
             };
+            keys.push(id << 32 | i as u64);
         }
-        for i in 0..ps.len() {
-            let id = ids[i];
-            if id == DONE {
-                continue;
-            }
+        keys.sort_unstable();
+        for run in keys.chunk_by(|a, b| a >> 32 == b >> 32) {
+            let id = run[0] >> 32;
             let (code, safe) = if id == FULL {
                 (&self.program.code[..], cells.full_lanes)
             } else {
-                (cells.program(id), true)
+                (cells.program(id as u32), true)
             };
-            // The points from i on that run the same program.
-            let mut group = [0usize; LANES];
-            let mut m = 0;
-            for j in i..ps.len() {
-                if ids[j] == id {
-                    (group[m], ids[j], m) = (j, DONE, m + 1);
-                }
-            }
-            if m == 1 || !safe {
-                for &j in &group[..m] {
-                    out[j] = if id == FULL {
-                        self.run::<()>(&self.program, ps[j], c).0
+            for group in run.chunks(if safe { LANES } else { 1 }) {
+                let at = |t: usize| (group[t.min(group.len() - 1)] & u32::MAX as u64) as usize;
+                if group.len() == 1 {
+                    let (i, p) = (at(0), ps[at(0)]);
+                    out[i] = if id == FULL {
+                        self.run::<()>(&self.program, p, c).0
                     } else {
-                        self.run_code::<()>(code, ps[j], c).0
+                        self.run_code::<()>(code, p, c).0
                     };
+                    continue;
                 }
-                continue;
-            }
-            let pts: [Vec3; LANES] = std::array::from_fn(|t| ps[group[t.min(m - 1)]]);
-            let mut v = [0.0; LANES];
-            self.run_lanes(code, &pts[..m], &mut v[..m], c);
-            for t in 0..m {
-                out[group[t]] = v[t];
+                let pts: [Vec3; LANES] = std::array::from_fn(|t| ps[at(t)]);
+                let mut v = [0.0; LANES];
+                self.run_lanes(code, &pts[..group.len()], &mut v[..group.len()], c);
+                for t in 0..group.len() {
+                    out[at(t)] = v[t];
+                }
             }
         }
     }

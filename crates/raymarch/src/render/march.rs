@@ -17,6 +17,10 @@
 use super::camera::Ray;
 use crate::accel::Counters;
 use crate::field::lanes::LANES;
+
+/// Rays traced together ([`Marcher::march_all`], the soft shadows): enough
+/// that those in one cell fill the [`LANES`].
+pub const FLIGHT: usize = 4 * LANES;
 use crate::field::{CompiledSdf, Step};
 use crate::geom::Aabb;
 use glam::Vec3;
@@ -170,9 +174,10 @@ impl<'a> Marcher<'a> {
     }
 
     /// Traces every ray of `rays` as [`Marcher::march`] does, with the
-    /// same hits bit for bit, [`LANES`] at a time: each step evaluates the
-    /// active rays' points together ([`CompiledSdf::distances`]), and a
-    /// ray that stops hands its lane to the next one. Where the cells step
+    /// same hits bit for bit, [`FLIGHT`] at a time: each step evaluates the
+    /// points of the rays in flight together ([`CompiledSdf::distances`],
+    /// which runs those in one cell on lanes), and a ray that stops hands
+    /// its place to the next one. Where the cells step
     /// over empty space ([`crate::field::cells::Cells::empty_steps`]), or
     /// with no cells, the rays are traced one by one.
     pub fn march_all(&self, rays: &[Ray], fp: &Footprint, hits: &mut [Hit], c: &mut Counters) {
@@ -184,12 +189,12 @@ impl<'a> Marcher<'a> {
             }
             return;
         }
-        // Each lane's ray and its walk.
-        let mut lane: [Option<(usize, Walk)>; LANES] = [None; LANES];
+        // The rays in flight and their walks.
+        let mut lane: [Option<(usize, Walk)>; FLIGHT] = [None; FLIGHT];
         let mut next = 0;
         loop {
-            let mut ps = [Vec3::ZERO; LANES];
-            let mut at = [0usize; LANES];
+            let mut ps = [Vec3::ZERO; FLIGHT];
+            let mut at = [0usize; FLIGHT];
             let mut m = 0;
             for (l, slot) in lane.iter_mut().enumerate() {
                 while slot.is_none() && next < rays.len() {
@@ -206,10 +211,10 @@ impl<'a> Marcher<'a> {
             if m == 0 {
                 return;
             }
-            let mut d = [0.0; LANES];
+            let mut d = [0.0; FLIGHT];
             self.sdf.distances(&ps[..m], &mut d[..m], c);
             for (&l, &d) in at[..m].iter().zip(&d) {
-                let (r, w) = lane[l].as_mut().expect("an active lane");
+                let (r, w) = lane[l].as_mut().expect("a ray in flight");
                 let step = Step {
                     d,
                     exit: 0.0,

@@ -148,7 +148,7 @@ pub(crate) struct TileStats {
     primary_steps: u64,
     shadow_steps: u64,
     refine_steps: u64,
-    /// Primary rays shaded so far (which ones the clock samples).
+    /// Primary rays shaded so far (the clock samples by this number).
     shaded: u64,
     counters: Counters,
     phases: Phases,
@@ -232,23 +232,36 @@ impl<'a> Integrator<'a> {
         }
     }
 
-    /// Renders the pixels `x0..x1` of row `j` into `px`: the mean radiance
-    /// of each pixel's samples, and the AOVs. The row's primary rays are
-    /// traced together ([`Marcher::march_all`]), then each is shaded.
-    pub(crate) fn row(&self, j: u32, x0: u32, x1: u32, aovs: bool, st: &mut TileStats, px: &mut Vec<PixelOut>) {
+    /// Renders the pixels `x0..x1` of rows `y0..y1` into `px`, row by row:
+    /// the mean radiance of each pixel's samples, and the AOVs. Their
+    /// primary rays are traced together ([`Marcher::march_all`]), then
+    /// their shadow rays, then each is shaded.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn pixels(
+        &self,
+        x0: u32,
+        x1: u32,
+        y0: u32,
+        y1: u32,
+        aovs: bool,
+        st: &mut TileStats,
+        px: &mut Vec<PixelOut>,
+    ) {
         let n = self.settings.samples;
         let cols = (n as f32).sqrt().ceil() as u32;
         let rows = n.div_ceil(cols);
         let (w, h) = (self.settings.width, self.settings.height);
-        let rays: Vec<Ray> = (x0..x1)
-            .flat_map(|i| {
-                (0..n).map(move |k| {
+        let npx = ((x1 - x0) * (y1 - y0)) as usize;
+        let mut rays = Vec::with_capacity(npx * n as usize);
+        for j in y0..y1 {
+            for i in x0..x1 {
+                for k in 0..n {
                     let sx = ((k % cols) as f32 + 0.5) / cols as f32;
                     let sy = ((k / cols) as f32 + 0.5) / rows as f32;
-                    self.camera.ray(&self.frame, i as f32 + sx, j as f32 + sy, w, h)
-                })
-            })
-            .collect();
+                    rays.push(self.camera.ray(&self.frame, i as f32 + sx, j as f32 + sy, w, h));
+                }
+            }
+        }
         let mut hits = vec![Hit::miss(0); rays.len()];
         let start = self.timing.then(Instant::now);
         self.marcher
@@ -264,9 +277,12 @@ impl<'a> Integrator<'a> {
         // With several samples, the AOVs come from a ray through the
         // pixel's centre, traced apart (not counted as a primary ray).
         let centres: Vec<(Ray, Hit)> = if aovs && n > 1 {
-            let rays: Vec<Ray> = (x0..x1)
-                .map(|i| self.camera.ray(&self.frame, i as f32 + 0.5, j as f32 + 0.5, w, h))
-                .collect();
+            let mut rays = Vec::with_capacity(npx);
+            for j in y0..y1 {
+                for i in x0..x1 {
+                    rays.push(self.camera.ray(&self.frame, i as f32 + 0.5, j as f32 + 0.5, w, h));
+                }
+            }
             let mut hits = vec![Hit::miss(0); rays.len()];
             self.marcher
                 .march_all(&rays, &self.footprint, &mut hits, &mut Counters::default());
@@ -274,7 +290,53 @@ impl<'a> Integrator<'a> {
         } else {
             Vec::new()
         };
-        for (x, (rays, hits)) in rays.chunks(n as usize).zip(hits.chunks(n as usize)).enumerate() {
+        // Each hit's surface and lights, then the row's shadow rays traced
+        // together, then each ray's colour.
+        let base = st.shaded;
+        st.shaded += rays.len() as u64;
+        let mut sh = RowShading::default();
+        let start = self.timing.then(Instant::now);
+        let at: Vec<(Vec3, f32)> = (rays.iter().zip(&hits).filter(|(_, hit)| hit.hit))
+            .map(|(ray, hit)| (ray.at(hit.t), self.normal_step(hit)))
+            .collect();
+        let mut gradients = shade::normals(self.sdf, &at, &mut st.counters).into_iter();
+        if let Some(t) = start {
+            st.phases.normals += t.elapsed().as_secs_f64();
+        }
+        let surfs: Vec<Option<Surf>> = (rays.iter().zip(&hits).enumerate())
+            .map(|(r, (ray, hit))| {
+                let gradient = if hit.hit { gradients.next() } else { None };
+                self.surface_lights(ray, hit, gradient, base + r as u64, st, &mut sh)
+            })
+            .collect();
+        let start = self.timing.then(Instant::now);
+        let at: Vec<(Vec3, Vec3)> = (rays.iter().zip(&hits).zip(&surfs))
+            .filter_map(|((ray, hit), s)| s.as_ref().map(|s| (ray.at(hit.t), s.n)))
+            .collect();
+        let mut aos = if self.settings.ao {
+            shade::ambient_occlusions(self.sdf, &at, &mut st.counters)
+        } else {
+            vec![1.0; at.len()]
+        }
+        .into_iter();
+        let aos: Vec<f32> = surfs
+            .iter()
+            .map(|s| if s.is_some() { aos.next().unwrap_or(1.0) } else { 1.0 })
+            .collect();
+        if let Some(t) = start {
+            st.phases.ao += t.elapsed().as_secs_f64();
+        }
+        let start = self.timing.then(Instant::now);
+        shade::soft_shadows(self.sdf, &mut sh.shadows, &mut st.counters);
+        if let Some(t) = start {
+            st.phases.shadows += t.elapsed().as_secs_f64();
+        }
+        for s in &sh.shadows {
+            st.shadow_rays += 1;
+            st.shadow_steps += s.result().1 as u64;
+        }
+        let per = n as usize;
+        for (x, (rays, hits)) in rays.chunks(per).zip(hits.chunks(per)).enumerate() {
             let mut sum = Vec3::ZERO;
             let mut out = PixelOut {
                 color: Vec3::ZERO,
@@ -283,14 +345,18 @@ impl<'a> Integrator<'a> {
                 steps: 0,
             };
             for (k, (ray, &hit)) in rays.iter().zip(hits).enumerate() {
-                let (c, nrm) = self.radiance(ray, hit, st);
-                sum += c;
+                let r = x * per + k;
+                sum += self.radiance(ray, hit, &surfs[r], aos[r], &sh, base + r as u64, st);
                 if k == 0 && n == 1 {
-                    self.fill_aov(&mut out, ray, hit, nrm);
+                    self.fill_aov(&mut out, ray, hit, surfs[r].as_ref().map(|s| s.n));
                 }
             }
             if let Some((ray, hit)) = centres.get(x) {
-                let nrm = hit.hit.then(|| self.surface_at(ray, hit, &mut Counters::default()).0);
+                let mut c = Counters::default();
+                let nrm = hit.hit.then(|| {
+                    let gradient = shade::normal(self.sdf, ray.at(hit.t), self.normal_step(hit), &mut c);
+                    self.surface_at(ray, hit, gradient, &mut c).0
+                });
                 self.fill_aov(&mut out, ray, *hit, nrm);
             }
             out.color = sum * (self.settings.exposure / n as f32);
@@ -306,54 +372,95 @@ impl<'a> Integrator<'a> {
         }
     }
 
+    /// The tetrahedron normal's step at a hit: half its footprint.
+    fn normal_step(&self, hit: &Hit) -> f32 {
+        (0.5 * self.footprint.at(hit.t)).max(1e-4)
+    }
+
     /// The shading normal and the material at a hit: the tetrahedron normal
-    /// of the field, replaced or blended by smooth meshes' interpolated
+    /// of the field (`gradient`), replaced or blended by smooth meshes' interpolated
     /// normals where they make the surface ([`crate::material::Surface`]).
-    fn surface_at(&self, ray: &Ray, hit: &Hit, c: &mut Counters) -> (Vec3, Material) {
-        let p = ray.at(hit.t);
-        let gradient = shade::normal(self.sdf, p, (0.5 * self.footprint.at(hit.t)).max(1e-4), c);
-        let (_, s) = self.sdf.surface(p, c);
+    fn surface_at(&self, ray: &Ray, hit: &Hit, gradient: Vec3, c: &mut Counters) -> (Vec3, Material) {
+        let (_, s) = self.sdf.surface(ray.at(hit.t), c);
         (s.shading_normal(gradient), s.material)
     }
 
-    /// Radiance along one primary ray that the march stopped at `hit`; also
-    /// the shading normal at the hit.
-    fn radiance(&self, ray: &Ray, hit: Hit, st: &mut TileStats) -> (Vec3, Option<Vec3>) {
-        let mut clock = Clock::new(self.timing, st.shaded);
-        st.shaded += 1;
-        let c = &mut st.counters;
-        if !hit.hit {
-            let sky = self.env.sky(ray.dir);
-            clock.lap(&mut st.phases.shading);
-            return (sky, None);
-        }
+    /// The shading normal and material at a primary ray's hit, and the
+    /// lights that may reach it, appended to `lit`; with shadows, each
+    /// one's shadow ray is appended to `shadows` (traced later, together
+    /// with the rest of the row's). `i` numbers the ray for the clock.
+    fn surface_lights(
+        &self,
+        ray: &Ray,
+        hit: &Hit,
+        gradient: Option<Vec3>,
+        i: u64,
+        st: &mut TileStats,
+        sh: &mut RowShading,
+    ) -> Option<Surf> {
+        let gradient = gradient.filter(|_| hit.hit)?;
+        let mut clock = Clock::new(self.timing, i);
         st.hits += 1;
         let p = ray.at(hit.t);
         let eps = self.footprint.at(hit.t);
-        let (n, m) = self.surface_at(ray, &hit, c);
-        clock.lap(&mut st.phases.normals);
-
+        let (n, m) = self.surface_at(ray, hit, gradient, &mut st.counters);
         let origin = p + n * (2.0 * eps).max(2e-3);
-        let mut direct = Vec3::ZERO;
-        let mut lit = [(Vec3::ZERO, Vec3::ZERO); 8];
-        let mut nlit = 0;
+        let first = sh.lit.len();
         for light in self.lights {
             let (l, dist, radiance, k) = light.incident(p);
             if n.dot(l) <= 0.0 || radiance.max_element() <= 0.0 {
                 continue;
             }
-            let mut vis = 1.0;
+            let mut shadow = NO_SHADOW;
             if self.settings.shadows {
                 let sray = Ray { origin, dir: l };
                 let max_t = match march::ray_box(&sray, &self.marcher.bounds) {
                     Some((_, t1)) => t1.min(dist).min(self.settings.max_distance),
                     None => 0.0,
                 };
-                let (v, steps) = shade::soft_shadow(self.sdf, origin, l, 0.0, max_t, k, self.settings.max_steps, c);
-                vis = v;
-                st.shadow_rays += 1;
-                st.shadow_steps += steps as u64;
+                shadow = sh.shadows.len();
+                sh.shadows
+                    .push(shade::Shadow::new(origin, l, 0.0, max_t, k, self.settings.max_steps));
             }
+            sh.lit.push((l, radiance, shadow));
+        }
+        clock.lap(&mut st.phases.normals);
+        Some(Surf {
+            n,
+            m,
+            lit: first..sh.lit.len(),
+        })
+    }
+
+    /// Radiance along one primary ray that the march stopped at `hit`, with
+    /// its surface and lights from [`Integrator::surface_lights`] and its
+    /// shadow rays traced. `i` numbers the ray for the clock.
+    #[allow(clippy::too_many_arguments)]
+    fn radiance(
+        &self,
+        ray: &Ray,
+        hit: Hit,
+        surf: &Option<Surf>,
+        ao: f32,
+        sh: &RowShading,
+        i: u64,
+        st: &mut TileStats,
+    ) -> Vec3 {
+        let mut clock = Clock::new(self.timing, i);
+        let Some(Surf { n, m, lit: ref lights }) = *surf else {
+            let sky = self.env.sky(ray.dir);
+            clock.lap(&mut st.phases.shading);
+            return sky;
+        };
+        let mut direct = Vec3::ZERO;
+        let mut lit = [(Vec3::ZERO, Vec3::ZERO); 8];
+        let mut nlit = 0;
+        for &(l, radiance, shadow) in &sh.lit[lights.clone()] {
+            let vis = if shadow == NO_SHADOW {
+                1.0
+            } else {
+                sh.shadows[shadow].result().0
+            };
             if vis > 0.0 {
                 if nlit < lit.len() {
                     lit[nlit] = (l, radiance * vis);
@@ -363,13 +470,6 @@ impl<'a> Integrator<'a> {
                 }
             }
         }
-        clock.lap(&mut st.phases.shadows);
-        let ao = if self.settings.ao {
-            shade::ambient_occlusion(self.sdf, p, n, c)
-        } else {
-            1.0
-        };
-        clock.lap(&mut st.phases.ao);
 
         for &(l, e) in &lit[..nlit] {
             direct += shade::brdf(&m, n, -ray.dir, l) * e;
@@ -382,8 +482,30 @@ impl<'a> Integrator<'a> {
             color = self.env.fog_color.unwrap_or(self.env.horizon).lerp(color, fog);
         }
         clock.lap(&mut st.phases.shading);
-        (color, Some(n))
+        color
     }
+}
+
+/// A light that may reach a hit: its direction, its radiance there, and
+/// its shadow ray in [`RowShading::shadows`] (or [`NO_SHADOW`]).
+type LitBy = (Vec3, Vec3, usize);
+
+/// "This light casts no shadow ray" (shadows are off).
+const NO_SHADOW: usize = usize::MAX;
+
+/// The lights and shadow rays of one row's hits.
+#[derive(Default)]
+struct RowShading {
+    lit: Vec<LitBy>,
+    shadows: Vec<shade::Shadow>,
+}
+
+/// A primary hit's shading normal, material and lights (a range of
+/// [`RowShading::lit`]).
+struct Surf {
+    n: Vec3,
+    m: Material,
+    lit: std::ops::Range<usize>,
 }
 
 /// Renders the scene compiled as `sdf`, seen and lit as `stage` says (a

@@ -1,25 +1,42 @@
 //! Shading: normals, soft shadows, ambient occlusion, a GGX BRDF, fog and
 //! tone mapping.
 
+use super::march::FLIGHT;
 use crate::accel::Counters;
 use crate::field::CompiledSdf;
 use crate::material::Material;
 use glam::Vec3;
 use std::f32::consts::PI;
 
+/// The tetrahedron technique's four offsets.
+const TETRA: [Vec3; 4] = [
+    Vec3::new(1.0, -1.0, -1.0),
+    Vec3::new(-1.0, -1.0, 1.0),
+    Vec3::new(-1.0, 1.0, -1.0),
+    Vec3::new(1.0, 1.0, 1.0),
+];
+
 /// Surface normal by the tetrahedron technique: four evaluations, taken
 /// together (iq, <https://iquilezles.org/articles/normalsSDF/>).
 #[inline]
 pub fn normal(sdf: &CompiledSdf, p: Vec3, h: f32, c: &mut Counters) -> Vec3 {
-    const K: [Vec3; 4] = [
-        Vec3::new(1.0, -1.0, -1.0),
-        Vec3::new(-1.0, -1.0, 1.0),
-        Vec3::new(-1.0, 1.0, -1.0),
-        Vec3::new(1.0, 1.0, 1.0),
-    ];
     let mut d = [0.0; 4];
-    sdf.distances(&K.map(|k| p + k * h), &mut d, c);
-    let n = K.iter().zip(d).fold(Vec3::ZERO, |acc, (&k, d)| acc + k * d);
+    sdf.distances(&TETRA.map(|k| p + k * h), &mut d, c);
+    tetra_normal(&d)
+}
+
+/// [`normal`] at each `(p, h)` of `at`, every tap evaluated together.
+pub fn normals(sdf: &CompiledSdf, at: &[(Vec3, f32)], c: &mut Counters) -> Vec<Vec3> {
+    let taps: Vec<Vec3> = at.iter().flat_map(|&(p, h)| TETRA.map(|k| p + k * h)).collect();
+    let mut d = vec![0.0; taps.len()];
+    sdf.distances(&taps, &mut d, c);
+    d.chunks(4).map(tetra_normal).collect()
+}
+
+/// The normal from the four taps' distances.
+#[inline]
+fn tetra_normal(d: &[f32]) -> Vec3 {
+    let n = TETRA.iter().zip(d).fold(Vec3::ZERO, |acc, (&k, &d)| acc + k * d);
     n.try_normalize().unwrap_or(Vec3::Y)
 }
 
@@ -28,7 +45,6 @@ pub fn normal(sdf: &CompiledSdf, p: Vec3, h: f32, c: &mut Counters) -> Vec3 {
 /// Aaltonen (GDC 2018), as in iq's "soft shadows" article; `k` sets the
 /// penumbra's sharpness. Returns the visibility and the steps taken.
 #[allow(clippy::too_many_arguments)]
-// iq calcSoftshadow (improved): y = h^2/(2 ph); d = sqrt(h^2 - y^2); res = min(res, k d / max(0, t - y))
 pub fn soft_shadow(
     sdf: &CompiledSdf,
     ro: Vec3,
@@ -39,40 +55,139 @@ pub fn soft_shadow(
     max_steps: u32,
     c: &mut Counters,
 ) -> (f32, u32) {
-    let mut res = 1.0f32;
-    let mut ph = 1e20f32;
-    let mut t = min_t;
-    let mut steps = 0;
-    while steps < max_steps && t < max_t {
-        let h = sdf.distance(ro + dir * t, c);
-        steps += 1;
-        if h < 1e-4 * (1.0 + t) {
-            return (0.0, steps);
-        }
-        let y = h * h / (2.0 * ph);
-        let d = (h * h - y * y).max(0.0).sqrt();
-        res = res.min(k * d / (t - y).max(1e-6));
-        ph = h;
-        t += h.max(1e-3 * (1.0 + t));
+    let mut s = Shadow::new(ro, dir, min_t, max_t, k, max_steps);
+    while let Some(p) = s.point() {
+        s.advance(sdf.distance(p, c));
     }
-    let r = res.clamp(0.0, 1.0);
-    (r * r * (3.0 - 2.0 * r), steps)
+    s.result()
+}
+
+/// A soft-shadow ray part-way through [`soft_shadow`]'s march.
+#[derive(Clone, Copy, Debug)]
+pub struct Shadow {
+    ro: Vec3,
+    dir: Vec3,
+    max_t: f32,
+    k: f32,
+    max_steps: u32,
+    res: f32,
+    ph: f32,
+    t: f32,
+    steps: u32,
+    blocked: bool,
+}
+
+impl Shadow {
+    /// A shadow ray from `ro` along `dir` between `min_t` and `max_t`.
+    pub fn new(ro: Vec3, dir: Vec3, min_t: f32, max_t: f32, k: f32, max_steps: u32) -> Shadow {
+        Shadow {
+            ro,
+            dir,
+            max_t,
+            k,
+            max_steps,
+            res: 1.0,
+            ph: 1e20,
+            t: min_t,
+            steps: 0,
+            blocked: false,
+        }
+    }
+
+    /// The point whose distance the ray needs next; none once it is done.
+    #[inline]
+    pub fn point(&self) -> Option<Vec3> {
+        (!self.blocked && self.steps < self.max_steps && self.t < self.max_t).then(|| self.ro + self.dir * self.t)
+    }
+
+    /// Takes the distance `h` at [`Shadow::point`].
+    // iq calcSoftshadow (improved): y = h^2/(2 ph); d = sqrt(h^2 - y^2); res = min(res, k d / max(0, t - y))
+    #[inline]
+    pub fn advance(&mut self, h: f32) {
+        let t = self.t;
+        self.steps += 1;
+        if h < 1e-4 * (1.0 + t) {
+            self.blocked = true;
+            return;
+        }
+        let y = h * h / (2.0 * self.ph);
+        let d = (h * h - y * y).max(0.0).sqrt();
+        self.res = self.res.min(self.k * d / (t - y).max(1e-6));
+        self.ph = h;
+        self.t = t + h.max(1e-3 * (1.0 + t));
+    }
+
+    /// The visibility (1 lit, 0 in full shadow) and the steps taken.
+    pub fn result(&self) -> (f32, u32) {
+        if self.blocked {
+            return (0.0, self.steps);
+        }
+        let r = self.res.clamp(0.0, 1.0);
+        (r * r * (3.0 - 2.0 * r), self.steps)
+    }
+}
+
+/// Traces every shadow ray of `rays` to its end, [`FLIGHT`] at a time:
+/// each step evaluates the points of the rays in flight together
+/// ([`CompiledSdf::distances`]), and a ray that ends hands its place to the
+/// next. The same results as [`soft_shadow`] on each, bit for bit.
+pub fn soft_shadows(sdf: &CompiledSdf, rays: &mut [Shadow], c: &mut Counters) {
+    let mut lane = [usize::MAX; FLIGHT];
+    let mut next = 0;
+    loop {
+        let mut ps = [Vec3::ZERO; FLIGHT];
+        let mut at = [0usize; FLIGHT];
+        let mut m = 0;
+        for slot in &mut lane {
+            if *slot == usize::MAX || rays[*slot].point().is_none() {
+                *slot = usize::MAX;
+                while next < rays.len() {
+                    next += 1;
+                    if rays[next - 1].point().is_some() {
+                        *slot = next - 1;
+                        break;
+                    }
+                }
+            }
+            if let Some(p) = rays.get(*slot).and_then(Shadow::point) {
+                (ps[m], at[m], m) = (p, *slot, m + 1);
+            }
+        }
+        if m == 0 {
+            return;
+        }
+        let mut h = [0.0; FLIGHT];
+        sdf.distances(&ps[..m], &mut h[..m], c);
+        for (&r, &h) in at[..m].iter().zip(&h) {
+            rays[r].advance(h);
+        }
+    }
 }
 
 /// Ambient occlusion from five taps along the normal
 /// (iq, <https://iquilezles.org/articles/nvscene2008/rwwtt.pdf>). 1 is open.
 // iq calcAO: h_i = 0.01 + 0.12 i/4; occ += (h_i - d(p + h_i n)) · 0.95^i; 1 - 3 occ
 pub fn ambient_occlusion(sdf: &CompiledSdf, p: Vec3, n: Vec3, c: &mut Counters) -> f32 {
+    ambient_occlusions(sdf, &[(p, n)], c)[0]
+}
+
+/// [`ambient_occlusion`] at each `(p, n)` of `at`, every tap evaluated together.
+pub fn ambient_occlusions(sdf: &CompiledSdf, at: &[(Vec3, Vec3)], c: &mut Counters) -> Vec<f32> {
     let h: [f32; 5] = std::array::from_fn(|i| 0.01 + 0.12 * i as f32 / 4.0);
-    let mut d = [0.0; 5];
-    sdf.distances(&h.map(|h| p + n * h), &mut d, c);
-    let mut occ = 0.0;
-    let mut sca = 1.0;
-    for (h, d) in h.into_iter().zip(d) {
-        occ += (h - d) * sca;
-        sca *= 0.95;
-    }
-    (1.0 - 3.0 * occ).clamp(0.0, 1.0)
+    let taps: Vec<Vec3> = at.iter().flat_map(|&(p, n)| h.map(|h| p + n * h)).collect();
+    let mut d = vec![0.0; taps.len()];
+    sdf.distances(&taps, &mut d, c);
+    d.chunks(5)
+        .map(|d| {
+            let mut occ = 0.0;
+            let mut sca = 1.0;
+            for (h, d) in h.into_iter().zip(d) {
+                occ += (h - d) * sca;
+                sca *= 0.95;
+            }
+            (1.0 - 3.0 * occ).clamp(0.0, 1.0)
+        })
+        .collect()
 }
 
 /// Reflected radiance for one light: Lambert diffuse plus a GGX specular

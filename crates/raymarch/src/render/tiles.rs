@@ -7,6 +7,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// Tile side in pixels.
 pub const TILE: u32 = 16;
 
+/// Rows of a tile traced together (their primary and shadow rays in one
+/// stream, [`super::Integrator::pixels`]).
+pub const BAND: u32 = 4;
+
 pub(crate) fn render_tiles(
     it: &Integrator,
     w: u32,
@@ -34,13 +38,13 @@ pub(crate) fn render_tiles(
                 let mut st = TileStats::default();
                 let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
                 let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
-                for j in y0..y1 {
-                    // Checked per row too: one tile of many samples and
-                    // steps can take long.
+                // Rows in bands, checked for cancellation between them: one
+                // tile of many samples and steps can take long.
+                for j in (y0..y1).step_by(BAND as usize) {
                     if cancelled() {
                         return None;
                     }
-                    it.row(j, x0, x1, opts.aovs, &mut st, &mut px);
+                    it.pixels(x0, x1, j, (j + BAND).min(y1), opts.aovs, &mut st, &mut px);
                 }
                 let n = done.fetch_add(px.len() as u64, Ordering::Relaxed) + px.len() as u64;
                 if let Some(p) = opts.progress {
