@@ -40,29 +40,11 @@ fn tetra_normal(d: &[f32]) -> Vec3 {
     n.try_normalize().unwrap_or(Vec3::Y)
 }
 
-/// Soft shadow towards a light along `dir`, from `ro`, up to `max_t`:
-/// 1 is lit, 0 is in full shadow. Uses the improved penumbra estimate of
+/// A soft shadow towards a light along `dir`, from `ro`, up to `max_t`,
+/// part-way through its march ([`soft_shadows`] traces it): its result is 1
+/// where lit, 0 in full shadow. Uses the improved penumbra estimate of
 /// Aaltonen (GDC 2018), as in iq's "soft shadows" article; `k` sets the
-/// penumbra's sharpness. Returns the visibility and the steps taken.
-#[allow(clippy::too_many_arguments)]
-pub fn soft_shadow(
-    sdf: &CompiledSdf,
-    ro: Vec3,
-    dir: Vec3,
-    min_t: f32,
-    max_t: f32,
-    k: f32,
-    max_steps: u32,
-    c: &mut Counters,
-) -> (f32, u32) {
-    let mut s = Shadow::new(ro, dir, min_t, max_t, k, max_steps);
-    while let Some(p) = s.point() {
-        s.advance(sdf.distance(p, c));
-    }
-    s.result()
-}
-
-/// A soft-shadow ray part-way through [`soft_shadow`]'s march.
+/// penumbra's sharpness.
 #[derive(Clone, Copy, Debug)]
 pub struct Shadow {
     ro: Vec3,
@@ -130,7 +112,8 @@ impl Shadow {
 /// Traces every shadow ray of `rays` to its end, [`FLIGHT`] at a time:
 /// each step evaluates the points of the rays in flight together
 /// ([`CompiledSdf::distances`]), and a ray that ends hands its place to the
-/// next. The same results as [`soft_shadow`] on each, bit for bit.
+/// next. Each ray's result is what it gets traced alone (the distances are
+/// the same bit for bit).
 pub fn soft_shadows(sdf: &CompiledSdf, rays: &mut [Shadow], c: &mut Counters) {
     let mut lane = [usize::MAX; FLIGHT];
     let mut next = 0;

@@ -377,3 +377,57 @@ fn a_lipschitz_bound_above_one_scales_the_step() {
     assert!(h1.hit && h2.hit && (h1.t - 4.0).abs() < 1e-3 && (h2.t - 4.0).abs() < 1e-3);
     assert!(h2.steps > h1.steps, "{} vs {}", h2.steps, h1.steps);
 }
+
+/// Rays traced together (32 in flight, their points evaluated on lanes)
+/// stop where each stops traced alone, bit for bit, and so do shadow rays:
+/// on a generated forest (binary smooth unions, cells) and on the showcase
+/// (repetitions, a ground plane outside the grid).
+#[test]
+fn rays_traced_together_stop_where_each_stops_alone() {
+    let forest = crate::generate::generate(crate::generate::Family::Forest, 60, 3);
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/showcase.json");
+    let scenes = [
+        crate::scene::parse(&forest).unwrap(),
+        crate::scene::load(std::path::Path::new(dir)).unwrap(),
+    ];
+    for scene in scenes {
+        let sdf = scene.compile(AccelKind::Cells);
+        let m = Marcher::new(&sdf, 512, 200.0, 1.2);
+        let (w, h) = (48, 27);
+        let (angle, size) = scene.camera.pixel_footprint(h);
+        let fp = Footprint { angle, size };
+        let frame = scene.camera.frame();
+        let rays: Vec<Ray> = (0..w * h)
+            .map(|i| {
+                scene
+                    .camera
+                    .ray(&frame, (i % w) as f32 + 0.3, (i / w) as f32 + 0.6, w, h)
+            })
+            .collect();
+        let mut together = vec![Hit::miss(0); rays.len()];
+        m.march_all(&rays, &fp, &mut together, &mut Default::default());
+        let alone: Vec<Hit> = rays.iter().map(|r| m.march(r, &fp, &mut Default::default())).collect();
+        assert_eq!(together, alone);
+        assert!(alone.iter().filter(|h| h.hit).count() > rays.len() / 4);
+
+        // Shadow rays from the hits towards the light, together and alone.
+        let l = Vec3::new(-0.4, 1.0, -0.3).normalize();
+        let mut shadows: Vec<shade::Shadow> = (rays.iter().zip(&alone).filter(|(_, h)| h.hit))
+            .map(|(r, h)| shade::Shadow::new(r.at(h.t) + 0.01 * l, l, 0.0, 50.0, 16.0, 512))
+            .collect();
+        let mut single = shadows.clone();
+        shade::soft_shadows(&sdf, &mut shadows, &mut Default::default());
+        for s in &mut single {
+            while let Some(p) = s.point() {
+                s.advance(sdf.distance(p, &mut Default::default()));
+            }
+        }
+        let a: Vec<(f32, u32)> = shadows.iter().map(|s| s.result()).collect();
+        let b: Vec<(f32, u32)> = single.iter().map(|s| s.result()).collect();
+        assert_eq!(a, b);
+        assert!(
+            a.iter().any(|r| r.0 == 0.0) && a.iter().any(|r| r.0 > 0.5),
+            "some shadowed, some lit"
+        );
+    }
+}
