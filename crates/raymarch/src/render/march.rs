@@ -19,8 +19,10 @@ use crate::accel::Counters;
 use crate::field::lanes::LANES;
 
 /// Rays traced together ([`Marcher::march_all`], the soft shadows): enough
-/// that those in one cell fill the [`LANES`].
-pub const FLIGHT: usize = 4 * LANES;
+/// that those in one cell fill the [`LANES`] (on this project's VM, 64 rays
+/// made the forest 8 % faster than 32 and 16 % faster than 16; 128 in bands
+/// of a whole tile gained nothing more).
+pub const FLIGHT: usize = 8 * LANES;
 use crate::field::{CompiledSdf, Step};
 use crate::geom::Aabb;
 use glam::Vec3;

@@ -378,7 +378,7 @@ fn a_lipschitz_bound_above_one_scales_the_step() {
     assert!(h2.steps > h1.steps, "{} vs {}", h2.steps, h1.steps);
 }
 
-/// Rays traced together (32 in flight, their points evaluated on lanes)
+/// Rays traced together (64 in flight, their points evaluated on lanes)
 /// stop where each stops traced alone, bit for bit, and so do shadow rays:
 /// on a generated forest (binary smooth unions, cells) and on the showcase
 /// (repetitions, a ground plane outside the grid).
