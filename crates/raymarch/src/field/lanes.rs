@@ -2,12 +2,14 @@
 //! [`super::eval`] for distances only, with every value a lane of
 //! [`LANES`] points. Each instruction is decoded once for all the lanes and
 //! its arithmetic runs as a loop over them, which the compiler vectorises
-//! (SSE on the default x86-64 target) where the formula allows; each lane
+//! (SSE2 on the default x86-64 target) where the formula allows; each lane
 //! does exactly the scalar evaluator's operations, so its value is the
 //! scalar value bit for bit.
 //!
 //! The points of one batch share a program: [`CompiledSdf::distances`]
-//! groups them by cell. A repetition runs its child once per cell for
+//! sorts its points by the program they run (their cell's, or the full
+//! one outside the grid) and hands each program eight at a time to
+//! [`CompiledSdf::run_lanes`]. A repetition runs its child once per cell for
 //! every lane, as many times as the lane with the most cells needs (each
 //! lane offers only its own cells). The full program runs point by point
 //! when it holds an accelerated union.
