@@ -59,9 +59,10 @@ pub enum RenderError {
     Threads(usize, String),
 }
 
-/// Time by phase, in seconds summed over the worker threads (the primary
-/// march timed row by row; the other phases sampled: one primary ray in
-/// eight is timed and counted eight times).
+/// Time by phase, in seconds summed over the worker threads (what runs for
+/// a whole band of rays at once, the march, the normals' taps, the shadow
+/// rays and AO, is timed band by band; the rest per ray, sampled: one
+/// primary ray in eight is timed and counted eight times).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Phases {
     /// Marching primary rays.
@@ -232,10 +233,11 @@ impl<'a> Integrator<'a> {
         }
     }
 
-    /// Renders the pixels `x0..x1` of rows `y0..y1` into `px`, row by row:
-    /// the mean radiance of each pixel's samples, and the AOVs. Their
-    /// primary rays are traced together ([`Marcher::march_all`]), then
-    /// their shadow rays, then each is shaded.
+    /// Renders the pixels `x0..x1` of rows `y0..y1` (a band of a tile) into
+    /// `px`, row by row: the mean radiance of each pixel's samples, and the
+    /// AOVs. The band's primary rays are traced together
+    /// ([`Marcher::march_all`]), then the hits' normal taps, their shadow
+    /// rays and their AO taps, each all together; then each ray is shaded.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn pixels(
         &self,
@@ -290,11 +292,11 @@ impl<'a> Integrator<'a> {
         } else {
             Vec::new()
         };
-        // Each hit's surface and lights, then the row's shadow rays traced
-        // together, then each ray's colour.
+        // Each hit's normal, surface and lights, its AO and its shadow rays,
+        // each for the whole band at once; then each ray's colour.
         let base = st.shaded;
         st.shaded += rays.len() as u64;
-        let mut sh = RowShading::default();
+        let mut sh = BandShading::default();
         let start = self.timing.then(Instant::now);
         let at: Vec<(Vec3, f32)> = (rays.iter().zip(&hits).filter(|(_, hit)| hit.hit))
             .map(|(ray, hit)| (ray.at(hit.t), self.normal_step(hit)))
@@ -305,24 +307,23 @@ impl<'a> Integrator<'a> {
         }
         let surfs: Vec<Option<Surf>> = (rays.iter().zip(&hits).enumerate())
             .map(|(r, (ray, hit))| {
-                let gradient = if hit.hit { gradients.next() } else { None };
+                let gradient = hit.hit.then(|| gradients.next()).flatten();
                 self.surface_lights(ray, hit, gradient, base + r as u64, st, &mut sh)
             })
             .collect();
         let start = self.timing.then(Instant::now);
-        let at: Vec<(Vec3, Vec3)> = (rays.iter().zip(&hits).zip(&surfs))
-            .filter_map(|((ray, hit), s)| s.as_ref().map(|s| (ray.at(hit.t), s.n)))
-            .collect();
-        let mut aos = if self.settings.ao {
-            shade::ambient_occlusions(self.sdf, &at, &mut st.counters)
-        } else {
-            vec![1.0; at.len()]
+        let mut aos = vec![1.0; rays.len()];
+        if self.settings.ao {
+            let (lit, at): (Vec<usize>, Vec<(Vec3, Vec3)>) = (rays.iter().zip(&hits).zip(&surfs).enumerate())
+                .filter_map(|(r, ((ray, hit), s))| s.as_ref().map(|s| (r, (ray.at(hit.t), s.n))))
+                .unzip();
+            for (r, ao) in lit
+                .into_iter()
+                .zip(shade::ambient_occlusions(self.sdf, &at, &mut st.counters))
+            {
+                aos[r] = ao;
+            }
         }
-        .into_iter();
-        let aos: Vec<f32> = surfs
-            .iter()
-            .map(|s| if s.is_some() { aos.next().unwrap_or(1.0) } else { 1.0 })
-            .collect();
         if let Some(t) = start {
             st.phases.ao += t.elapsed().as_secs_f64();
         }
@@ -385,10 +386,11 @@ impl<'a> Integrator<'a> {
         (s.shading_normal(gradient), s.material)
     }
 
-    /// The shading normal and material at a primary ray's hit, and the
-    /// lights that may reach it, appended to `lit`; with shadows, each
-    /// one's shadow ray is appended to `shadows` (traced later, together
-    /// with the rest of the row's). `i` numbers the ray for the clock.
+    /// The shading normal and material at a primary ray's hit (none for a
+    /// miss: no `gradient`, the hit's tetrahedron normal), and the lights
+    /// that may reach it, appended to `sh.lit`; with shadows, each one's
+    /// shadow ray is appended to `sh.shadows` (traced later, together with
+    /// the rest of the band's). `i` numbers the ray for the clock.
     fn surface_lights(
         &self,
         ray: &Ray,
@@ -396,9 +398,9 @@ impl<'a> Integrator<'a> {
         gradient: Option<Vec3>,
         i: u64,
         st: &mut TileStats,
-        sh: &mut RowShading,
+        sh: &mut BandShading,
     ) -> Option<Surf> {
-        let gradient = gradient.filter(|_| hit.hit)?;
+        let gradient = gradient?;
         let mut clock = Clock::new(self.timing, i);
         st.hits += 1;
         let p = ray.at(hit.t);
@@ -442,7 +444,7 @@ impl<'a> Integrator<'a> {
         hit: Hit,
         surf: &Option<Surf>,
         ao: f32,
-        sh: &RowShading,
+        sh: &BandShading,
         i: u64,
         st: &mut TileStats,
     ) -> Vec3 {
@@ -487,21 +489,21 @@ impl<'a> Integrator<'a> {
 }
 
 /// A light that may reach a hit: its direction, its radiance there, and
-/// its shadow ray in [`RowShading::shadows`] (or [`NO_SHADOW`]).
+/// its shadow ray in [`BandShading::shadows`] (or [`NO_SHADOW`]).
 type LitBy = (Vec3, Vec3, usize);
 
 /// "This light casts no shadow ray" (shadows are off).
 const NO_SHADOW: usize = usize::MAX;
 
-/// The lights and shadow rays of one row's hits.
+/// The lights and shadow rays of one band's hits.
 #[derive(Default)]
-struct RowShading {
+struct BandShading {
     lit: Vec<LitBy>,
     shadows: Vec<shade::Shadow>,
 }
 
 /// A primary hit's shading normal, material and lights (a range of
-/// [`RowShading::lit`]).
+/// [`BandShading::lit`]).
 struct Surf {
     n: Vec3,
     m: Material,

@@ -147,14 +147,10 @@ pub fn soft_shadows(sdf: &CompiledSdf, rays: &mut [Shadow], c: &mut Counters) {
     }
 }
 
-/// Ambient occlusion from five taps along the normal
+/// Ambient occlusion from five taps along the normal at each `(p, n)` of
+/// `at`, every tap evaluated together
 /// (iq, <https://iquilezles.org/articles/nvscene2008/rwwtt.pdf>). 1 is open.
 // iq calcAO: h_i = 0.01 + 0.12 i/4; occ += (h_i - d(p + h_i n)) · 0.95^i; 1 - 3 occ
-pub fn ambient_occlusion(sdf: &CompiledSdf, p: Vec3, n: Vec3, c: &mut Counters) -> f32 {
-    ambient_occlusions(sdf, &[(p, n)], c)[0]
-}
-
-/// [`ambient_occlusion`] at each `(p, n)` of `at`, every tap evaluated together.
 pub fn ambient_occlusions(sdf: &CompiledSdf, at: &[(Vec3, Vec3)], c: &mut Counters) -> Vec<f32> {
     let h: [f32; 5] = std::array::from_fn(|i| 0.01 + 0.12 * i as f32 / 4.0);
     let taps: Vec<Vec3> = at.iter().flat_map(|&(p, n)| h.map(|h| p + n * h)).collect();
