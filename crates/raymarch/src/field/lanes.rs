@@ -2,9 +2,10 @@
 //! [`super::eval`] for distances only, with every value a lane of
 //! [`LANES`] points. Each instruction is decoded once for all the lanes and
 //! its arithmetic runs as a loop over them, which the compiler vectorises
-//! (SSE2 on the default x86-64 target) where the formula allows; each lane
-//! does exactly the scalar evaluator's operations, so its value is the
-//! scalar value bit for bit.
+//! where the formula allows: built twice, for AVX2 (chosen at run time
+//! where the CPU has it) and for the default x86-64 target's SSE2. Each
+//! lane does exactly the scalar evaluator's operations (no fused
+//! multiply-add), so its value is the scalar value bit for bit.
 //!
 //! The points of one batch share a program: [`CompiledSdf::distances`]
 //! sorts its points by the program they run (their cell's, or the full
@@ -22,6 +23,7 @@ use super::eval::{finish_point, map_each, raise, Moves};
 use super::CompiledSdf;
 use crate::accel::{blend_pair, Blender, Counters, Gather, Nearest};
 use crate::compile::program::{kind, Instr};
+use crate::geom::Aabb;
 use crate::op;
 use crate::sdf::domain;
 use crate::sdf::ops::{self, Blend};
@@ -106,6 +108,46 @@ thread_local! {
     static STACKS: RefCell<LaneStacks> = RefCell::default();
     /// [`CompiledSdf::distances`]'s sort keys.
     static KEYS: RefCell<Vec<u64>> = const { RefCell::new(Vec::new()) };
+}
+
+/// [`kind::RAISE`] on lanes: each value raised to its distance to `b`
+/// where that is positive ([`Aabb::distance`]'s operations, in its order,
+/// selected rather than branched so that the loop vectorises).
+#[inline(always)]
+fn raise_lanes(top: &mut Lane, p: &Pts, b: &Aabb) {
+    for l in 0..LANES {
+        let dx = (b.min.x - p.x[l]).max(p.x[l] - b.max.x).max(0.0);
+        let dy = (b.min.y - p.y[l]).max(p.y[l] - b.max.y).max(0.0);
+        let dz = (b.min.z - p.z[l]).max(p.z[l] - b.max.z).max(0.0);
+        let bd = ((dx * dx) + (dy * dy) + (dz * dz)).sqrt();
+        let raised = top[l].max(bd);
+        top[l] = if bd > 0.0 { raised } else { top[l] };
+    }
+}
+
+/// [`kind::SMOOTH2`] on lanes: `top` blended with `b`, bit for bit
+/// [`blend_pair`] (and its [`ops::smin`]) at each lane, with both sides
+/// computed and one selected so that the loop vectorises.
+#[inline(always)]
+fn smooth2_lanes(top: &mut Lane, b: &Lane, k: f32, blend: Blend) {
+    if k <= 0.0 {
+        for l in 0..LANES {
+            top[l] = blend_pair((top[l], ()), (b[l], ()), k, blend, ()).0;
+        }
+        return;
+    }
+    let sk = blend.support() * k;
+    let cubic = matches!(blend, Blend::Cubic);
+    for l in 0..LANES {
+        let (a, b) = (top[l], b[l]);
+        let (lo, hi) = if b < a { (b, a) } else { (a, b) };
+        let h = 1.0 - ((lo - hi).abs() / sk).min(1.0);
+        let w = if cubic { h * h * h } else { h * h };
+        let s = w * k;
+        let smooth = if lo < hi { lo - s } else { hi - s };
+        let v = if hi < lo + sk { smooth } else { lo };
+        top[l] = if lo == f32::INFINITY { f32::INFINITY } else { v };
+    }
 }
 
 /// Whether [`CompiledSdf::run_lanes`] can run `code`: no accelerated
@@ -211,8 +253,30 @@ impl CompiledSdf {
         out.copy_from_slice(&v[..n]);
     }
 
-    /// Runs `code` at the lanes `p`, `n` of them real (for the counters).
-    fn exec_lanes(&self, code: &[Instr], mut p: Pts, n: u64, st: &mut LaneStacks, c: &mut Counters) -> Lane {
+    /// Runs `code` at the lanes `p`, `n` of them real (for the counters):
+    /// compiled for AVX2 where the CPU has it (8 lanes a register), else
+    /// for the default target's SSE2. Both do the same IEEE operations
+    /// (no fused multiply-add), so their values are the same bits.
+    #[inline]
+    fn exec_lanes(&self, code: &[Instr], p: Pts, n: u64, st: &mut LaneStacks, c: &mut Counters) -> Lane {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.exec_lanes_avx2(code, p, n, st, c) };
+        }
+        self.exec_lanes_in(code, p, n, st, c)
+    }
+
+    /// [`CompiledSdf::exec_lanes`] compiled with AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn exec_lanes_avx2(&self, code: &[Instr], p: Pts, n: u64, st: &mut LaneStacks, c: &mut Counters) -> Lane {
+        self.exec_lanes_in(code, p, n, st, c)
+    }
+
+    /// The body of [`CompiledSdf::exec_lanes`], inlined into each build.
+    #[inline(always)]
+    fn exec_lanes_in(&self, code: &[Instr], mut p: Pts, n: u64, st: &mut LaneStacks, c: &mut Counters) -> Lane {
         st.vals.clear();
         st.pts.clear();
         st.blends.clear();
@@ -264,13 +328,7 @@ impl CompiledSdf {
                 }
                 kind::RAISE => {
                     let top = st.vals.last_mut().expect("a RAISE follows a value");
-                    let b = node.bounds();
-                    for l in 0..LANES {
-                        let bd = b.distance(p.at(l));
-                        if bd > 0.0 {
-                            top[l] = top[l].max(bd);
-                        }
-                    }
+                    raise_lanes(top, &p, &node.bounds());
                 }
                 kind::MIN => {
                     let b = st.vals.pop().expect("a fold has two values");
@@ -284,10 +342,7 @@ impl CompiledSdf {
                 kind::SMOOTH2 => {
                     let b = st.vals.pop().expect("a fold has two values");
                     let top = st.vals.last_mut().expect("a fold has two values");
-                    let blend = Blend::from_code(k[1]);
-                    for l in 0..LANES {
-                        top[l] = blend_pair((top[l], ()), (b[l], ()), k[0], blend, ()).0;
-                    }
+                    smooth2_lanes(top, &b, k[0], Blend::from_code(k[1]));
                 }
                 kind::COMBINE => {
                     let e = st.vals.pop().expect("a fold has two values");
