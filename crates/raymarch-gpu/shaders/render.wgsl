@@ -32,6 +32,31 @@ fn footprint(t: f32) -> f32 {
     return max(params.march.x * t + params.march.y, 1e-5);
 }
 
+// march::Approach::start: the ground plane's root along the ray, or its
+// entry into the near box grown by twice the footprint at the box's far
+// side, whichever comes first; +inf when it meets neither.
+fn approach_start(r: Ray) -> f32 {
+    let n = params.ground.xyz;
+    let above = dot(r.o, n) - params.ground.w;
+    let towards = dot(r.d, n);
+    var t_ground = inf();
+    if above <= 0.0 {
+        t_ground = 0.0;
+    } else if towards < 0.0 {
+        t_ground = -above / towards;
+    }
+    let lo = params.approach_min.xyz;
+    let hi = params.approach_max.xyz;
+    let far = length(r.o - (lo + hi) * 0.5) + 0.5 * length(hi - lo);
+    let grow = 2.0 * footprint(far) / params.misc.x;
+    let span = ray_box(r, lo - vec3<f32>(grow), hi + vec3<f32>(grow));
+    var t_near = inf();
+    if span.x <= span.y {
+        t_near = span.x;
+    }
+    return min(t_ground, t_near);
+}
+
 // march::ray_box: entry and exit distances, or x > y when the ray misses.
 fn ray_box(r: Ray, lo: vec3<f32>, hi: vec3<f32>) -> vec2<f32> {
     let inv = 1.0 / r.d;
@@ -383,12 +408,16 @@ fn advance(i: u32, j: u32) {
         st.hit = 0u;
         st.steps = 0u;
         let span = ray_box(ray, params.march_min.xyz, params.march_max.xyz);
-        if span.x > span.y {
+        var t_in = span.x;
+        if params.approach_min.w > 0.0 {
+            t_in = max(t_in, approach_start(ray));
+        }
+        if span.x > span.y || t_in >= inf() {
             st.ph = PH_HIT;
             return;
         }
         st.t_end = min(span.y, params.march.z);
-        st.t = span.x;
+        st.t = t_in;
         st.t_prev = st.t;
         st.d_prev = 0.0;
         st.omega = params.march.w;

@@ -89,6 +89,9 @@ struct Params {
     cell_size: vec4<f32>,   // cells: the grid's extent; w: 1e-6 · its length
     cell_finite_min: vec4<f32>, // cells: the box of the root's finite children
     cell_finite_max: vec4<f32>,
+    approach_min: vec4<f32>,    // march::Approach: the near box; w: 1 when the scene has one
+    approach_max: vec4<f32>,
+    ground: vec4<f32>,          // its ground plane: normal, offset
     width: u32,
     height: u32,
     samples: u32,

@@ -16,6 +16,7 @@ use raymarch::accel::{AccelKind, STACK};
 use raymarch::field::cells::Cells;
 use raymarch::field::CompiledSdf;
 use raymarch::material::Material;
+use raymarch::render::march::Approach;
 use raymarch::render::{Light, Projection, RenderSettings};
 use raymarch::scene::Scene;
 
@@ -286,7 +287,7 @@ pub const P_ACCEL: u32 = 8;
 /// Shader flag: refine hits onto the surface (`Marcher::refine`).
 pub const P_REFINE: u32 = 16;
 
-/// The uniform block: camera, settings and environment, 368 bytes (see
+/// The uniform block: camera, settings and environment, 416 bytes (see
 /// `shaders/scene.wgsl` for the meaning of each lane).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
@@ -309,6 +310,9 @@ pub struct Params {
     pub cell_size: [f32; 4],
     pub cell_finite_min: [f32; 4],
     pub cell_finite_max: [f32; 4],
+    pub approach_min: [f32; 4],
+    pub approach_max: [f32; 4],
+    pub ground: [f32; 4],
     pub width: u32,
     pub height: u32,
     pub samples: u32,
@@ -399,6 +403,9 @@ pub fn params(scene: &Scene, sdf: &CompiledSdf, settings: &RenderSettings) -> Pa
         cell_size: [0.0; 4],
         cell_finite_min: [0.0; 4],
         cell_finite_max: [0.0; 4],
+        approach_min: [0.0; 4],
+        approach_max: [0.0; 4],
+        ground: [0.0; 4],
         width: settings.width,
         height: settings.height,
         samples: n,
@@ -451,6 +458,11 @@ pub fn set_program(p: &mut Params, sdf: &CompiledSdf) {
     p.cell_size = v4(c.size, 1e-6 * c.size.length());
     p.cell_finite_min = v4(c.finite.min, 0.0);
     p.cell_finite_max = v4(c.finite.max, 0.0);
+    // The march's start in a grounded scene (render::march::Approach).
+    let a = Approach::of(sdf);
+    p.approach_min = a.map_or([0.0; 4], |a| v4(a.near.min, 1.0));
+    p.approach_max = a.map_or([0.0; 4], |a| v4(a.near.max, 0.0));
+    p.ground = a.map_or([0.0; 4], |a| v4(a.ground.0, a.ground.1));
     p.cell_levels = if cells(sdf).is_some() { c.levels } else { 0 };
     p.cell_entries = pl.entries;
     p.cell_programs = pl.programs;

@@ -243,14 +243,12 @@ impl Cells {
         let start = std::time::Instant::now();
         let levels = levels.clamp(1, 5);
         let tree = &sdf.tree;
-        let (Some(finite), Some((leaves_box, bulge, exact))) = (finite_box(tree), leaf_box(tree)) else {
+        let (Some(finite), Some((leaves_box, bulge, _))) = (finite_extent(tree), leaf_box(tree)) else {
             return Cells {
                 levels: 0,
                 ..Cells::default()
             };
         };
-        // What the outside shortcut tests against: the tighter provable box.
-        let finite = if exact { leaves_box.inflate(bulge) } else { finite };
         // The grid: the primitives' box with room for the blends and for
         // what lies just around the objects (a ground beneath them).
         let bounds = leaves_box.inflate(bulge + 0.1 * (leaves_box.max - leaves_box.min).max_element());
@@ -420,6 +418,21 @@ fn leaf_box(tree: &CompiledTree) -> Option<(Aabb, f32, bool)> {
         }
     }
     out.map(|b| (b, bulge, exact))
+}
+
+/// A box that every finite child of the root is at least its distance
+/// away from (the root's finite children's values are never below their
+/// distance to it): the primitives' box grown by the blends where every
+/// subtree is exact ([`leaf_box`]), else the children's own boxes
+/// ([`finite_box`]: a union raises a child that is only a bound to its
+/// box distance). What the outside shortcut and the march's
+/// [`crate::render::march::Approach`] test against.
+pub(crate) fn finite_extent(tree: &CompiledTree) -> Option<Aabb> {
+    let finite = finite_box(tree)?;
+    Some(match leaf_box(tree) {
+        Some((leaves_box, bulge, true)) => leaves_box.inflate(bulge),
+        _ => finite,
+    })
 }
 
 /// The box of the scene's finite children: the root's box, or for a root

@@ -23,8 +23,11 @@ use crate::field::lanes::LANES;
 /// made the forest 8 % faster than 32 and 16 % faster than 16; 128 in bands
 /// of a whole tile gained nothing more).
 pub const FLIGHT: usize = 8 * LANES;
+use crate::field::cells::finite_extent;
 use crate::field::{CompiledSdf, Step};
 use crate::geom::Aabb;
+use crate::op;
+use crate::sdf::Blend;
 use glam::Vec3;
 
 /// Where a ray stopped.
@@ -98,6 +101,81 @@ impl Footprint {
     }
 }
 
+/// Where a ray from outside a grounded scene can first meet its surface:
+/// for a root union of finite children and one ground plane (whose box is
+/// infinite, so that the scene's box gives the march no start), the box
+/// that the finite children are at least their distance away from
+/// (`field::cells::finite_extent`), grown by the root's blend, and the
+/// plane. Before the nearer of the grown box and the plane the field stays
+/// above every footprint: the march starts there ([`Approach::start`]),
+/// with the naive loop and every accelerator alike, on the CPU and the GPU.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Approach {
+    /// The finite children's box, grown by the root blend's reach plus its
+    /// k (how far below its operands a smooth union goes at most).
+    pub near: Aabb,
+    /// The ground plane: its normal and offset (value n·p − h).
+    pub ground: (Vec3, f32),
+}
+
+impl Approach {
+    /// The approach of `sdf`, when its box is infinite and its root is a
+    /// union of finite children and one plane.
+    pub fn of(sdf: &CompiledSdf) -> Option<Approach> {
+        let tree = &sdf.tree;
+        if tree.bounds().is_finite() {
+            return None;
+        }
+        let root = tree.root_node();
+        if !matches!(root.op, op::UNION | op::SMOOTH_UNION) {
+            return None;
+        }
+        let mut ground = None;
+        for &c in tree.children(root) {
+            let n = &tree.nodes[c as usize];
+            if n.bounds().is_finite() {
+                continue;
+            }
+            if n.op == op::PLANE && ground.is_none() {
+                ground = Some((Vec3::new(n.params[0], n.params[1], n.params[2]), n.params[3]));
+            } else {
+                return None;
+            }
+        }
+        let blend = if root.op == op::SMOOTH_UNION {
+            (Blend::from_code(root.params[1]).support() + 1.0) * root.params[0]
+        } else {
+            0.0
+        };
+        Some(Approach {
+            near: finite_extent(tree)?.inflate(blend),
+            ground: ground?,
+        })
+    }
+
+    /// Where the march of `ray` may start: the plane's root along it, or its
+    /// entry into the near box grown by twice the footprint at the box's
+    /// far side (so that no footprint test before it could pass), whichever
+    /// comes first; infinite when it meets neither. `step_scale` is the
+    /// march's (1/L).
+    pub fn start(&self, ray: &Ray, fp: &Footprint, step_scale: f32) -> f32 {
+        let (n, h) = self.ground;
+        let above = ray.origin.dot(n) - h;
+        let towards = ray.dir.dot(n);
+        let t_ground = if above <= 0.0 {
+            0.0
+        } else if towards < 0.0 {
+            -above / towards
+        } else {
+            f32::INFINITY
+        };
+        let far = (ray.origin - self.near.center()).length() + 0.5 * self.near.extent().length();
+        let grow = 2.0 * fp.at(far) / step_scale;
+        let t_near = ray_box(ray, &self.near.inflate(grow)).map_or(f32::INFINITY, |(t0, _)| t0);
+        t_ground.min(t_near)
+    }
+}
+
 /// Sphere tracing parameters.
 #[derive(Clone, Copy, Debug)]
 pub struct Marcher<'a> {
@@ -115,6 +193,8 @@ pub struct Marcher<'a> {
     pub bounds: Aabb,
     /// Refine hits onto the surface ([`Marcher::refine`]).
     pub refine: bool,
+    /// Where rays start in a grounded scene ([`Approach`]).
+    pub approach: Option<Approach>,
 }
 
 /// Entry and exit distances of `ray` through box `b`, if it crosses it.
@@ -158,12 +238,13 @@ impl<'a> Marcher<'a> {
             step_scale: if l > 1.0 { 1.0 / l } else { 1.0 },
             bounds: sdf.bounds(),
             refine: true,
+            approach: Approach::of(sdf),
         }
     }
 
     /// Traces `ray` until the distance falls below the footprint threshold.
     pub fn march(&self, ray: &Ray, fp: &Footprint, c: &mut Counters) -> Hit {
-        let mut w = match self.start(ray) {
+        let mut w = match self.start(ray, fp) {
             Ok(w) => w,
             Err(miss) => return miss,
         };
@@ -200,7 +281,7 @@ impl<'a> Marcher<'a> {
             let mut m = 0;
             for (l, slot) in lane.iter_mut().enumerate() {
                 while slot.is_none() && next < rays.len() {
-                    match self.start(&rays[next]) {
+                    match self.start(&rays[next], fp) {
                         Ok(w) => *slot = Some((next, w)),
                         Err(miss) => hits[next] = miss,
                     }
@@ -230,10 +311,17 @@ impl<'a> Marcher<'a> {
         }
     }
 
-    /// Where `ray` starts: its entry into the scene's box, or its miss when
-    /// it has none (or no steps).
-    fn start(&self, ray: &Ray) -> Result<Walk, Hit> {
-        match ray_box(ray, &self.bounds.inflate(1e-3)) {
+    /// Where `ray` starts: its entry into the scene's box (or its
+    /// [`Approach`]), or its miss when it has none (or no steps).
+    fn start(&self, ray: &Ray, fp: &Footprint) -> Result<Walk, Hit> {
+        let span = ray_box(ray, &self.bounds.inflate(1e-3)).and_then(|(t_in, t_out)| match &self.approach {
+            Some(a) => {
+                let t = a.start(ray, fp, self.step_scale);
+                t.is_finite().then_some((t_in.max(t), t_out))
+            }
+            None => Some((t_in, t_out)),
+        });
+        match span {
             Some((t_in, t_out)) if self.max_steps > 0 => Ok(Walk {
                 t: t_in,
                 t_prev: t_in,

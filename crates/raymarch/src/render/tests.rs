@@ -431,3 +431,78 @@ fn rays_traced_together_stop_where_each_stops_alone() {
         );
     }
 }
+
+/// The march's start in a grounded scene ([`march::Approach`]) loses
+/// nothing: sampled every 1/1000 of the way along rays from the camera and
+/// from random points around the scene, the field before the start is
+/// positive (no surface is crossed) and at or above the footprint, except
+/// where it is the ground's own value (the march would then have refined
+/// onto the ground's root, which is where the approach starts). And it
+/// skips something: the rays from the camera start on average well past
+/// their origin.
+#[test]
+fn no_footprint_test_passes_before_the_approach_starts() {
+    use crate::generate::{generate, Family};
+    for (family, n) in [(Family::Forest, 40), (Family::Chain, 60), (Family::Csg, 30)] {
+        let scene = crate::scene::parse(&generate(family, n, 4)).unwrap();
+        let sdf = scene.compile(AccelKind::Naive);
+        let a = march::Approach::of(&sdf).unwrap_or_else(|| panic!("{family:?}: a grounded scene"));
+        let (n_g, h_g) = a.ground;
+        // A wide footprint (a 40×22 image), so that near misses count.
+        let (w, h) = (40, 22);
+        let (angle, size) = scene.camera.pixel_footprint(h);
+        let fp = Footprint { angle, size };
+        let frame = scene.camera.frame();
+        let mut rays: Vec<Ray> = (0..w * h)
+            .map(|i| {
+                scene
+                    .camera
+                    .ray(&frame, (i % w) as f32 + 0.5, (i / w) as f32 + 0.5, w, h)
+            })
+            .collect();
+        let camera_rays = rays.len();
+        let (c, r) = (a.near.center(), a.near.extent().length());
+        let mut rng = 0x2545_f491_u32;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 17;
+            rng ^= rng << 5;
+            rng as f32 / u32::MAX as f32 * 2.0 - 1.0
+        };
+        for _ in 0..400 {
+            let o = c + Vec3::new(next(), next().abs(), next()) * r;
+            let d = Vec3::new(next(), next(), next()).normalize_or(Vec3::X);
+            rays.push(Ray { origin: o, dir: d });
+        }
+        let mut skipped = 0.0;
+        for (i, ray) in rays.iter().enumerate() {
+            let start = a.start(ray, &fp, 1.0);
+            if i < camera_rays && start.is_finite() {
+                skipped += start / camera_rays as f32;
+            }
+            let end = start.min(4.0 * r + (ray.origin - c).length());
+            for k in 0..1000 {
+                let t = end * k as f32 / 1000.0;
+                if t >= start {
+                    break;
+                }
+                let p = ray.at(t);
+                let f = sdf.distance(p, &mut Default::default());
+                let ground = p.dot(n_g) - h_g;
+                assert!(
+                    f > 0.0,
+                    "{family:?}: ray {i} crosses the surface at t = {t} before its start {start}"
+                );
+                assert!(
+                    f >= fp.at(t) || f == ground,
+                    "{family:?}: ray {i} passes within the footprint at t = {t} (f = {f}) before its start {start}"
+                );
+            }
+        }
+        let to_box = (scene.camera.position - c).length() - 0.5 * r;
+        assert!(
+            skipped > 0.5 * to_box,
+            "{family:?}: the camera rays skip only {skipped} on average"
+        );
+    }
+}
