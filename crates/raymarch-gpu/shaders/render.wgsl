@@ -57,6 +57,19 @@ fn approach_start(r: Ray) -> f32 {
     return min(t_ground, t_near);
 }
 
+// march::Approach::shadow_end: a shadow ray that does not head for the
+// ground ends where it leaves the near box (at once when it never enters it).
+fn approach_shadow_end(r: Ray) -> f32 {
+    if dot(r.d, params.ground.xyz) < 0.0 {
+        return inf();
+    }
+    let span = ray_box(r, params.approach_min.xyz, params.approach_max.xyz);
+    if span.x > span.y {
+        return 0.0;
+    }
+    return span.y;
+}
+
 // march::ray_box: entry and exit distances, or x > y when the ray misses.
 fn ray_box(r: Ray, lo: vec3<f32>, hi: vec3<f32>) -> vec2<f32> {
     let inv = 1.0 / r.d;
@@ -595,6 +608,9 @@ fn advance(i: u32, j: u32) {
         let span = ray_box(sray, params.scene_min.xyz, params.scene_max.xyz);
         if span.x <= span.y {
             st.s_max = min(min(span.y, dist), params.march.z);
+        }
+        if params.approach_min.w > 0.0 {
+            st.s_max = min(st.s_max, approach_shadow_end(sray));
         }
         if st.s_t < st.s_max {
             ask(st.origin + st.l * st.s_t);

@@ -107,8 +107,10 @@ impl Footprint {
 /// that the finite children are at least their distance away from
 /// (`field::cells::finite_extent`), grown by the root's blend, and the
 /// plane. Before the nearer of the grown box and the plane the field stays
-/// above every footprint: the march starts there ([`Approach::start`]),
-/// with the naive loop and every accelerator alike, on the CPU and the GPU.
+/// above every footprint: the march starts there ([`Approach::start`]).
+/// Shadow rays end where they leave the near box, as they end at the box
+/// of a finite scene ([`Approach::shadow_end`]). The naive loop and every
+/// accelerator do both alike, on the CPU and the GPU.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Approach {
     /// The finite children's box, grown by the root blend's reach plus its
@@ -173,6 +175,17 @@ impl Approach {
         let grow = 2.0 * fp.at(far) / step_scale;
         let t_near = ray_box(ray, &self.near.inflate(grow)).map_or(f32::INFINITY, |(t0, _)| t0);
         t_ground.min(t_near)
+    }
+
+    /// Where a shadow ray may end, as it ends at the exit of a finite
+    /// scene's box: a ray that does not head for the ground ends where it
+    /// leaves the near box (at once when it never enters it), since nothing
+    /// beyond can block it; one heading for the ground does not end early.
+    pub fn shadow_end(&self, ray: &Ray) -> f32 {
+        if ray.dir.dot(self.ground.0) < 0.0 {
+            return f32::INFINITY;
+        }
+        ray_box(ray, &self.near).map_or(0.0, |(_, t1)| t1)
     }
 }
 

@@ -420,6 +420,10 @@ impl<'a> Integrator<'a> {
                     Some((_, t1)) => t1.min(dist).min(self.settings.max_distance),
                     None => 0.0,
                 };
+                let max_t = match &self.marcher.approach {
+                    Some(a) => max_t.min(a.shadow_end(&sray)),
+                    None => max_t,
+                };
                 shadow = sh.shadows.len();
                 sh.shadows
                     .push(shade::Shadow::new(origin, l, 0.0, max_t, k, self.settings.max_steps));

@@ -437,9 +437,10 @@ fn rays_traced_together_stop_where_each_stops_alone() {
 /// from random points around the scene, the field before the start is
 /// positive (no surface is crossed) and at or above the footprint, except
 /// where it is the ground's own value (the march would then have refined
-/// onto the ground's root, which is where the approach starts). And it
-/// skips something: the rays from the camera start on average well past
-/// their origin.
+/// onto the ground's root, which is where the approach starts); past a
+/// shadow ray's early end nothing could block it. And it skips
+/// something: the rays from the camera start on average well past their
+/// origin.
 #[test]
 fn no_footprint_test_passes_before_the_approach_starts() {
     use crate::generate::{generate, Family};
@@ -496,6 +497,21 @@ fn no_footprint_test_passes_before_the_approach_starts() {
                 assert!(
                     f >= fp.at(t) || f == ground,
                     "{family:?}: ray {i} passes within the footprint at t = {t} (f = {f}) before its start {start}"
+                );
+            }
+        }
+        // A shadow ray that ends early could not be blocked past its end.
+        for (i, ray) in rays.iter().enumerate() {
+            let end = a.shadow_end(ray);
+            if !end.is_finite() {
+                continue;
+            }
+            for k in 1..=1000 {
+                let t = end + 4.0 * r * k as f32 / 1000.0;
+                let f = sdf.distance(ray.at(t), &mut Default::default());
+                assert!(
+                    f > 1e-4 * (1.0 + t),
+                    "{family:?}: shadow ray {i} would be blocked at {t}, past its end {end}"
                 );
             }
         }
