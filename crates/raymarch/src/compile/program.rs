@@ -248,7 +248,15 @@ pub struct Marks {
 /// children get their entry in [`Program::spans`] (for the accelerators);
 /// with `marks`, the end of every item outside a repetition is recorded.
 pub fn emit(tree: &CompiledTree, outline: &Outline, spans: bool, mut marks: Option<&mut Marks>) -> Program {
-    let mut p = Program::default();
+    // At most three instructions an item (enter or leaf, fold, raise) and
+    // one more to finish an operator: reserved once, not grown.
+    let mut p = Program {
+        code: Vec::with_capacity(4 * outline.items.len()),
+        ..Program::default()
+    };
+    if let Some(m) = marks.as_deref_mut() {
+        m.at.reserve(outline.items.len());
+    }
     let mut depth = Depths::default();
     let mut cur = Depths::default();
     // (item, phase): phase 0 = enter, 1 + j = child j returned.

@@ -164,6 +164,7 @@ fn check_cells(
         let (dc, mc) = cells.surface(p, &mut cc);
         prop_assert_eq!(d.to_bits(), dc.to_bits(), "at {:?}: full {} vs cells {}", p, d, dc);
         prop_assert_eq!(m, mc, "material at {:?}", p);
+        prop_assert_eq!(cells.surface_sample(p, &mut cc), m, "surface sample at {:?}", p);
         match g.lookup(p) {
             Lookup::Empty(b, cell, _) => {
                 in_empty += 1;

@@ -382,7 +382,7 @@ impl<'a> Integrator<'a> {
     /// of the field (`gradient`), replaced or blended by smooth meshes' interpolated
     /// normals where they make the surface ([`crate::material::Surface`]).
     fn surface_at(&self, ray: &Ray, hit: &Hit, gradient: Vec3, c: &mut Counters) -> (Vec3, Material) {
-        let (_, s) = self.sdf.surface(ray.at(hit.t), c);
+        let s = self.sdf.surface_sample(ray.at(hit.t), c);
         (s.shading_normal(gradient), s.material)
     }
 
