@@ -24,6 +24,7 @@
 //! looked through, with R mapped into their child's frame. Outside the grid
 //! the full program runs.
 
+use super::lanes::{Lane, LaneTrace, LANES};
 use super::{CompiledSdf, Trace};
 use crate::accel::Counters;
 use crate::compile::program::{self, kind, Depths, Instr, Item, Marks, Outline, NONE};
@@ -291,7 +292,7 @@ impl Cells {
             .into_par_iter()
             .map_init(Scratch::default, |scratch, i| {
                 let cell = ctx.child_box(origin, size, i);
-                ctx.build_cell(&root, cell, 0, scratch)
+                ctx.build_cell(&root, cell, 0, None, scratch)
             })
             .collect();
         let mut out = Cells {
@@ -544,6 +545,10 @@ impl Hasher for Prehashed {
 #[derive(Default)]
 struct Scratch {
     vals: Vec<f32>,
+    /// Per level: the item values of a split cell's 64 children.
+    child_vals: [Vec<f32>; 6],
+    /// One batch of [`LANES`] children's item values, item by item.
+    lane_vals: Vec<f32>,
     stacks: super::Stacks<()>,
     buffers: Buffers,
 }
@@ -583,6 +588,25 @@ impl Trace for Recorder<'_> {
     }
 }
 
+/// Records item values at the marks of a program, for [`LANES`] points
+/// (`vals[item * LANES + lane]`).
+struct LaneRecorder<'a> {
+    marks: &'a [(u32, u32)],
+    at: usize,
+    vals: &'a mut [f32],
+}
+
+impl LaneTrace for LaneRecorder<'_> {
+    #[inline]
+    fn after(&mut self, pc: u32, top: Option<&Lane>) {
+        while self.at < self.marks.len() && self.marks[self.at].0 == pc {
+            let i = self.marks[self.at].1 as usize * LANES;
+            self.vals[i..i + LANES].copy_from_slice(top.unwrap_or(&[f32::INFINITY; LANES]));
+            self.at += 1;
+        }
+    }
+}
+
 impl Ctx<'_> {
     /// Child `i` (x fastest) of the 4×4×4 split of the box `(origin, size)`.
     fn child_box(&self, origin: Vec3, size: Vec3, i: u32) -> (Vec3, Vec3) {
@@ -591,28 +615,44 @@ impl Ctx<'_> {
         (origin + ix * s, s)
     }
 
-    fn build_cell(&self, parent: &Part, (origin, size): (Vec3, Vec3), level: u32, scratch: &mut Scratch) -> Built {
+    /// Builds the cell `(origin, size)` from its parent's program, whose
+    /// item values at the cell's centre `at` gives (the parent ran its 64
+    /// children's centres together), or this call finds (`None`).
+    fn build_cell(
+        &self,
+        parent: &Part,
+        (origin, size): (Vec3, Vec3),
+        level: u32,
+        at: Option<(&[f32], f32)>,
+        scratch: &mut Scratch,
+    ) -> Built {
         let centre = origin + 0.5 * size;
         let r = 0.5 * size.length();
-        scratch.vals.clear();
-        scratch.vals.resize(parent.outline.items.len(), f32::NAN);
-        let mut rec = Recorder {
-            marks: &parent.marks.at,
-            at: 0,
-            vals: &mut scratch.vals,
+        let (v, vals) = match at {
+            Some((vals, v)) => (v, vals),
+            None => {
+                scratch.vals.clear();
+                scratch.vals.resize(parent.outline.items.len(), f32::NAN);
+                let mut rec = Recorder {
+                    marks: &parent.marks.at,
+                    at: 0,
+                    vals: &mut scratch.vals,
+                };
+                let (v, ()) = self.sdf.run_with(
+                    &parent.code,
+                    &[],
+                    centre,
+                    &mut scratch.stacks,
+                    &mut Counters::default(),
+                    &mut rec,
+                );
+                (v, &scratch.vals[..])
+            }
         };
-        let (v, ()) = self.sdf.run_with(
-            &parent.code,
-            &[],
-            centre,
-            &mut scratch.stacks,
-            &mut Counters::default(),
-            &mut rec,
-        );
         let reach = self.lip * r;
         let margin = MARGIN * (v.abs() + reach) + 1e-6 * self.scale;
         let b = &mut scratch.buffers;
-        prune(self.sdf, &parent.outline, &scratch.vals, r, self.scale, b);
+        prune(self.sdf, &parent.outline, vals, r, self.scale, b);
         collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
         let outline = &b.collapsed;
         let empty = v.abs() > reach + margin;
@@ -642,9 +682,51 @@ impl Ctx<'_> {
             code: p.code,
             marks,
         };
+        // The 64 children's centres run the part's program together, eight
+        // at a time (bit for bit the scalar run), every item's value kept.
+        let items = part.outline.items.len();
+        let mut vals = std::mem::take(&mut scratch.child_vals[level as usize]);
+        vals.clear();
+        vals.resize(64 * items, f32::NAN);
+        let mut roots = [0.0f32; 64];
+        let mut lanes = std::mem::take(&mut scratch.lane_vals);
+        for batch in 0..64 / LANES {
+            let first = batch * LANES;
+            let centres: [Vec3; LANES] = std::array::from_fn(|l| {
+                let (o, s) = self.child_box(origin, size, (first + l) as u32);
+                o + 0.5 * s
+            });
+            lanes.clear();
+            lanes.resize(items * LANES, f32::NAN);
+            let mut rec = LaneRecorder {
+                marks: &part.marks.at,
+                at: 0,
+                vals: &mut lanes,
+            };
+            let out = &mut roots[first..first + LANES];
+            self.sdf
+                .run_lanes_traced(&part.code, &centres, out, &mut rec, &mut Counters::default());
+            for l in 0..LANES {
+                let child = &mut vals[(first + l) * items..(first + l + 1) * items];
+                for (j, v) in child.iter_mut().enumerate() {
+                    *v = lanes[j * LANES + l];
+                }
+            }
+        }
+        scratch.lane_vals = lanes;
         let kids = (0..64)
-            .map(|i| self.build_cell(&part, self.child_box(origin, size, i), level + 1, scratch))
+            .map(|i| {
+                let at = (&vals[i * items..(i + 1) * items], roots[i]);
+                self.build_cell(
+                    &part,
+                    self.child_box(origin, size, i as u32),
+                    level + 1,
+                    Some(at),
+                    scratch,
+                )
+            })
             .collect();
+        scratch.child_vals[level as usize] = vals;
         Built::Split(kids)
     }
 }

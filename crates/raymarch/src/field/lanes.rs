@@ -35,7 +35,7 @@ use std::cell::RefCell;
 pub const LANES: usize = 8;
 
 /// One value per lane.
-type Lane = [f32; LANES];
+pub(crate) type Lane = [f32; LANES];
 
 /// One point per lane, one array per coordinate.
 #[derive(Clone, Copy)]
@@ -102,6 +102,19 @@ impl LaneRepeat {
             (p.x[l], p.y[l], p.z[l]) = (q.x, q.y, q.z);
         }
     }
+}
+
+/// What [`CompiledSdf::run_lanes_traced`] tells after every instruction:
+/// the next pc and the lanes' values on top of the stack (none when it is
+/// empty), as [`super::Trace`] does for one point.
+pub(crate) trait LaneTrace {
+    /// Called after every instruction.
+    fn after(&mut self, pc: u32, top: Option<&Lane>);
+}
+
+impl LaneTrace for () {
+    #[inline(always)]
+    fn after(&mut self, _: u32, _: Option<&Lane>) {}
 }
 
 thread_local! {
@@ -232,6 +245,19 @@ impl CompiledSdf {
     /// program that [`lane_safe`] accepts: `out[i]` is bit for bit what
     /// [`CompiledSdf::run_code`] gives at `ps[i]`.
     pub fn run_lanes(&self, code: &[Instr], ps: &[Vec3], out: &mut [f32], c: &mut Counters) {
+        self.run_lanes_traced(code, ps, out, &mut (), c);
+    }
+
+    /// [`CompiledSdf::run_lanes`], telling `trace` the values after every
+    /// instruction (the cells' build records them).
+    pub(crate) fn run_lanes_traced<T: LaneTrace>(
+        &self,
+        code: &[Instr],
+        ps: &[Vec3],
+        out: &mut [f32],
+        trace: &mut T,
+        c: &mut Counters,
+    ) {
         let n = ps.len();
         assert!(n <= LANES && out.len() == n, "at most LANES points, one value each");
         if n == 0 {
@@ -247,8 +273,8 @@ impl CompiledSdf {
             (p.x[l], p.y[l], p.z[l]) = (q.x, q.y, q.z);
         }
         let v = STACKS.with(|s| match s.try_borrow_mut() {
-            Ok(mut s) => self.exec_lanes(code, p, n as u64, &mut s, c),
-            Err(_) => self.exec_lanes(code, p, n as u64, &mut LaneStacks::default(), c),
+            Ok(mut s) => self.exec_lanes(code, p, n as u64, &mut s, trace, c),
+            Err(_) => self.exec_lanes(code, p, n as u64, &mut LaneStacks::default(), trace, c),
         });
         out.copy_from_slice(&v[..n]);
     }
@@ -258,25 +284,49 @@ impl CompiledSdf {
     /// for the default target's SSE2. Both do the same IEEE operations
     /// (no fused multiply-add), so their values are the same bits.
     #[inline]
-    fn exec_lanes(&self, code: &[Instr], p: Pts, n: u64, st: &mut LaneStacks, c: &mut Counters) -> Lane {
+    fn exec_lanes<T: LaneTrace>(
+        &self,
+        code: &[Instr],
+        p: Pts,
+        n: u64,
+        st: &mut LaneStacks,
+        trace: &mut T,
+        c: &mut Counters,
+    ) -> Lane {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked just above.
-            return unsafe { self.exec_lanes_avx2(code, p, n, st, c) };
+            return unsafe { self.exec_lanes_avx2(code, p, n, st, trace, c) };
         }
-        self.exec_lanes_in(code, p, n, st, c)
+        self.exec_lanes_in(code, p, n, st, trace, c)
     }
 
     /// [`CompiledSdf::exec_lanes`] compiled with AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn exec_lanes_avx2(&self, code: &[Instr], p: Pts, n: u64, st: &mut LaneStacks, c: &mut Counters) -> Lane {
-        self.exec_lanes_in(code, p, n, st, c)
+    fn exec_lanes_avx2<T: LaneTrace>(
+        &self,
+        code: &[Instr],
+        p: Pts,
+        n: u64,
+        st: &mut LaneStacks,
+        trace: &mut T,
+        c: &mut Counters,
+    ) -> Lane {
+        self.exec_lanes_in(code, p, n, st, trace, c)
     }
 
     /// The body of [`CompiledSdf::exec_lanes`], inlined into each build.
     #[inline(always)]
-    fn exec_lanes_in(&self, code: &[Instr], mut p: Pts, n: u64, st: &mut LaneStacks, c: &mut Counters) -> Lane {
+    fn exec_lanes_in<T: LaneTrace>(
+        &self,
+        code: &[Instr],
+        mut p: Pts,
+        n: u64,
+        st: &mut LaneStacks,
+        trace: &mut T,
+        c: &mut Counters,
+    ) -> Lane {
         st.vals.clear();
         st.pts.clear();
         st.blends.clear();
@@ -421,6 +471,7 @@ impl CompiledSdf {
                 kind::EMPTY => st.vals.push([f32::INFINITY; LANES]),
                 _ => unreachable!("lane_safe programs have no accelerated union"),
             }
+            trace.after(pc as u32, st.vals.last());
         }
         st.vals.pop().unwrap_or([f32::INFINITY; LANES])
     }
