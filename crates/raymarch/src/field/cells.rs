@@ -571,39 +571,38 @@ struct Ctx<'a> {
     levels: u32,
 }
 
-/// Records item values at the marks of a program.
+/// Records item values at the marks of a program: one value an item for
+/// one point ([`Trace`]), or [`LANES`] of them for the lanes
+/// ([`LaneTrace`]: `vals[item * LANES + lane]`).
 struct Recorder<'a> {
     marks: &'a [(u32, u32)],
     at: usize,
     vals: &'a mut [f32],
 }
 
-impl Trace for Recorder<'_> {
+impl Recorder<'_> {
+    /// Each item whose value is complete before `pc`, with `put`.
     #[inline]
-    fn after(&mut self, pc: u32, top: f32) {
+    fn marked(&mut self, pc: u32, mut put: impl FnMut(&mut [f32], usize)) {
         while self.at < self.marks.len() && self.marks[self.at].0 == pc {
-            self.vals[self.marks[self.at].1 as usize] = top;
+            put(self.vals, self.marks[self.at].1 as usize);
             self.at += 1;
         }
     }
 }
 
-/// Records item values at the marks of a program, for [`LANES`] points
-/// (`vals[item * LANES + lane]`).
-struct LaneRecorder<'a> {
-    marks: &'a [(u32, u32)],
-    at: usize,
-    vals: &'a mut [f32],
+impl Trace for Recorder<'_> {
+    #[inline]
+    fn after(&mut self, pc: u32, top: f32) {
+        self.marked(pc, |vals, i| vals[i] = top);
+    }
 }
 
-impl LaneTrace for LaneRecorder<'_> {
+impl LaneTrace for Recorder<'_> {
     #[inline]
     fn after(&mut self, pc: u32, top: Option<&Lane>) {
-        while self.at < self.marks.len() && self.marks[self.at].0 == pc {
-            let i = self.marks[self.at].1 as usize * LANES;
-            self.vals[i..i + LANES].copy_from_slice(top.unwrap_or(&[f32::INFINITY; LANES]));
-            self.at += 1;
-        }
+        let top = top.copied().unwrap_or([f32::INFINITY; LANES]);
+        self.marked(pc, |vals, i| vals[i * LANES..(i + 1) * LANES].copy_from_slice(&top));
     }
 }
 
@@ -698,7 +697,7 @@ impl Ctx<'_> {
             });
             lanes.clear();
             lanes.resize(items * LANES, f32::NAN);
-            let mut rec = LaneRecorder {
+            let mut rec = Recorder {
                 marks: &part.marks.at,
                 at: 0,
                 vals: &mut lanes,
