@@ -67,6 +67,188 @@ struct Walk {
     t_end: f32,
 }
 
+/// A hit's refinement part-way ([`Marcher::refine`]): the march's hit
+/// sample, the bracket or secant samples, the Illinois weights, the
+/// evaluations taken and the point it needs next, or its result. Driven
+/// one evaluation at a time, so that the refinements of many rays share
+/// their evaluations ([`Marcher::march_all`]).
+#[derive(Clone, Copy, Debug)]
+struct Refine {
+    hit: (f32, f32),
+    // a: the outside sample nearest the surface; b: the sample before it,
+    // or the inside end of the bracket once there is one.
+    a: (f32, f32),
+    b: (f32, f32),
+    bracket: bool,
+    tolerance: f32,
+    // Illinois: the weights of a's and b's values in the chord.
+    wa: f32,
+    wb: f32,
+    side: i32,
+    evals: u32,
+    // The next point, and the line's value there when a secant predicts it.
+    next: f32,
+    predicted: Option<f32>,
+    done: Option<f32>,
+}
+
+impl Refine {
+    /// The refinement of `hit`, the sample that passed the footprint test,
+    /// with `prev` the sample before it (see [`Marcher::refine`]).
+    fn new(hit: (f32, f32), prev: (f32, f32)) -> Refine {
+        let (t, d) = hit;
+        let mut r = Refine {
+            hit,
+            a: hit,
+            b: hit,
+            bracket: false,
+            tolerance: 0.0,
+            wa: 1.0,
+            wb: 1.0,
+            side: 0,
+            evals: 0,
+            next: t,
+            predicted: None,
+            done: None,
+        };
+        if d < 0.0 {
+            // The hit sample is inside (over-relaxation, or a start inside).
+            if prev.1 > 0.0 && prev.0 < t {
+                (r.a, r.b, r.bracket) = (prev, hit, true);
+            } else {
+                r.done = Some(t + d);
+                return r;
+            }
+        }
+        r.tolerance = REFINE_TOLERANCE * r.a.0.max(1e-3);
+        r.propose();
+        r
+    }
+
+    /// The next point to evaluate, or the end: converged, or the outside
+    /// point nearest the surface once the evaluations run out.
+    fn propose(&mut self) {
+        if self.evals >= REFINE_EVALS {
+            self.done = Some(self.a.0);
+            return;
+        }
+        let (a, b) = (self.a, self.b);
+        self.predicted = None;
+        let next = if self.bracket {
+            // Regula falsi in (a, b).
+            let (fa, fb) = (self.wa * a.1, self.wb * b.1);
+            a.0 + fa * (b.0 - a.0) / (fa - fb)
+        } else {
+            // Secant through b and a, between one and REFINE_STRETCH safe steps ahead.
+            let slope = (a.1 - b.1) / (a.0 - b.0);
+            let secant = if a.0 > b.0 && slope < 0.0 {
+                a.0 - a.1 / slope
+            } else {
+                a.0 + a.1
+            };
+            let next = secant.clamp(a.0 + a.1, a.0 + REFINE_STRETCH * a.1);
+            if a.0 > b.0 && slope < 0.0 {
+                self.predicted = Some(a.1 + slope * (next - a.0));
+            }
+            next
+        };
+        if !(next - a.0).is_finite() || (next - a.0).abs() <= self.tolerance {
+            self.done = Some(a.0);
+            return;
+        }
+        self.next = next;
+    }
+
+    /// Where the refinement needs the distance next; none once it is done.
+    fn point(&self) -> Option<f32> {
+        self.done.is_none().then_some(self.next)
+    }
+
+    /// Takes the distance `dn` (times the step scale) at [`Refine::point`].
+    fn take(&mut self, dn: f32) {
+        let next = self.next;
+        self.evals += 1;
+        // No root along the ray: it passes within a footprint of the
+        // surface without crossing it. Keep the march's point, as without
+        // refinement.
+        let silhouette = Some(self.hit.0 + self.hit.1);
+        if self.predicted.is_some_and(|v| (dn - v).abs() > 0.5 * self.a.1) {
+            // The field is not the line the secant drew (it bends away:
+            // the ray passed one surface and heads for another).
+            self.done = silhouette;
+            return;
+        }
+        if dn >= 0.0 {
+            if self.bracket {
+                self.a = (next, dn);
+                self.wa = 1.0;
+                if self.side > 0 {
+                    self.wb *= 0.5;
+                }
+                self.side = 1;
+            } else if dn >= self.a.1 * REFINE_FALL {
+                // Not approaching (or too slowly to tell from rounding):
+                // the ray passes the surface (a silhouette); going on
+                // would reach a farther one.
+                self.done = silhouette;
+                return;
+            } else {
+                (self.b, self.a) = (self.a, (next, dn));
+            }
+            if dn == 0.0 {
+                self.done = Some(self.a.0);
+                return;
+            }
+        } else {
+            self.b = (next, dn);
+            self.wb = 1.0;
+            if self.bracket && self.side < 0 {
+                self.wa *= 0.5;
+            }
+            self.side = -1;
+            self.bracket = true;
+        }
+        if self.bracket && self.b.0 - self.a.0 <= self.tolerance {
+            self.done = Some(self.a.0);
+            return;
+        }
+        self.propose();
+    }
+
+    /// The refined t and the evaluations taken, once done.
+    fn result(&self) -> (f32, u32) {
+        (self.done.expect("a finished refinement"), self.evals)
+    }
+
+    /// The hit, once done, of a march of `steps` steps that took `extra`
+    /// evaluations before the refinement.
+    fn hit(&self, steps: u32, extra: u32) -> Hit {
+        let (t, n) = self.result();
+        Hit {
+            t,
+            steps,
+            hit: true,
+            refine: n + extra,
+        }
+    }
+}
+
+/// Where a step leaves a ray: stopped, or hit with its refinement to run
+/// (with the march's steps and any evaluation the refinement took first).
+#[derive(Clone, Copy, Debug)]
+enum Stop {
+    Done(Hit),
+    Refine(Refine, u32, u32),
+}
+
+/// A ray in flight in [`Marcher::march_all`]: marching, or refining its hit
+/// (the refinement's evaluations join the marching rays').
+#[derive(Clone, Copy, Debug)]
+enum Flight {
+    March(Walk),
+    Refine(Refine, u32, u32),
+}
+
 /// Most distance evaluations one refinement takes.
 pub const REFINE_EVALS: u32 = 6;
 /// A secant step goes at most this many sphere-tracing steps ahead: the
@@ -263,8 +445,8 @@ impl<'a> Marcher<'a> {
         };
         loop {
             let step = self.sdf.march_distance(ray.at(w.t), ray.dir, c);
-            if let Some(hit) = self.advance(ray, fp, &mut w, step, c) {
-                return hit;
+            if let Some(stop) = self.advance(ray, fp, &mut w, step, c) {
+                return self.finish(ray, stop, c);
             }
         }
     }
@@ -272,8 +454,9 @@ impl<'a> Marcher<'a> {
     /// Traces every ray of `rays` as [`Marcher::march`] does, with the
     /// same hits bit for bit, [`FLIGHT`] at a time: each step evaluates the
     /// points of the rays in flight together ([`CompiledSdf::distances`],
-    /// which runs those in one cell on lanes), and a ray that stops hands
-    /// its place to the next one. Where the cells step
+    /// which runs those in one cell on lanes), a ray that hits refines its
+    /// hit in its place, one evaluation a step with the others, and a ray
+    /// that stops hands its place to the next one. Where the cells step
     /// over empty space ([`crate::field::cells::Cells::empty_steps`]), or
     /// with no cells, the rays are traced one by one.
     pub fn march_all(&self, rays: &[Ray], fp: &Footprint, hits: &mut [Hit], c: &mut Counters) {
@@ -285,8 +468,8 @@ impl<'a> Marcher<'a> {
             }
             return;
         }
-        // The rays in flight and their walks.
-        let mut lane: [Option<(usize, Walk)>; FLIGHT] = [None; FLIGHT];
+        // The rays in flight: marching, or refining their hits.
+        let mut lane: [Option<(usize, Flight)>; FLIGHT] = [None; FLIGHT];
         let mut next = 0;
         loop {
             let mut ps = [Vec3::ZERO; FLIGHT];
@@ -295,13 +478,17 @@ impl<'a> Marcher<'a> {
             for (l, slot) in lane.iter_mut().enumerate() {
                 while slot.is_none() && next < rays.len() {
                     match self.start(&rays[next], fp) {
-                        Ok(w) => *slot = Some((next, w)),
+                        Ok(w) => *slot = Some((next, Flight::March(w))),
                         Err(miss) => hits[next] = miss,
                     }
                     next += 1;
                 }
-                if let Some((r, w)) = slot {
-                    (ps[m], at[m], m) = (rays[*r].at(w.t), l, m + 1);
+                if let Some((r, f)) = slot {
+                    let t = match f {
+                        Flight::March(w) => w.t,
+                        Flight::Refine(refine, ..) => refine.point().expect("a refinement in flight"),
+                    };
+                    (ps[m], at[m], m) = (rays[*r].at(t), l, m + 1);
                 }
             }
             if m == 0 {
@@ -310,15 +497,34 @@ impl<'a> Marcher<'a> {
             let mut d = [0.0; FLIGHT];
             self.sdf.distances(&ps[..m], &mut d[..m], c);
             for (&l, &d) in at[..m].iter().zip(&d) {
-                let (r, w) = lane[l].as_mut().expect("a ray in flight");
-                let step = Step {
-                    d,
-                    exit: 0.0,
-                    nudge: 0.0,
+                let (r, f) = lane[l].as_mut().expect("a ray in flight");
+                let stop = match f {
+                    Flight::March(w) => {
+                        let step = Step {
+                            d,
+                            exit: 0.0,
+                            nudge: 0.0,
+                        };
+                        self.advance(&rays[*r], fp, w, step, c)
+                    }
+                    Flight::Refine(refine, steps, extra) => {
+                        refine.take(d * self.step_scale);
+                        Some(Stop::Refine(*refine, *steps, *extra))
+                    }
                 };
-                if let Some(hit) = self.advance(&rays[*r], fp, w, step, c) {
-                    hits[*r] = hit;
-                    lane[l] = None;
+                match stop {
+                    None => {}
+                    Some(Stop::Done(hit)) => {
+                        hits[*r] = hit;
+                        lane[l] = None;
+                    }
+                    Some(Stop::Refine(refine, steps, extra)) => match refine.point() {
+                        Some(_) => *f = Flight::Refine(refine, steps, extra),
+                        None => {
+                            hits[*r] = refine.hit(steps, extra);
+                            lane[l] = None;
+                        }
+                    },
                 }
             }
         }
@@ -348,8 +554,10 @@ impl<'a> Marcher<'a> {
     }
 
     /// One step of the trace: `step` is the field's answer at the walk's
-    /// point. Returns the hit or miss where the ray stops.
-    fn advance(&self, ray: &Ray, fp: &Footprint, w: &mut Walk, step: Step, c: &mut Counters) -> Option<Hit> {
+    /// point. Returns the hit or miss where the ray stops, or the
+    /// refinement of its hit still to run.
+    fn advance(&self, ray: &Ray, fp: &Footprint, w: &mut Walk, step: Step, c: &mut Counters) -> Option<Stop> {
+        let miss = |steps| Some(Stop::Done(Hit::miss(steps)));
         let mut d = step.d * self.step_scale;
         w.steps += 1;
         let t = w.t;
@@ -362,7 +570,7 @@ impl<'a> Marcher<'a> {
                 let to = (t + step.exit + step.nudge).max(t + d);
                 if d >= fp.at(to) {
                     if t > w.t_end {
-                        return Some(Hit::miss(w.steps));
+                        return miss(w.steps);
                     }
                     // The point just before the boundary is outside the
                     // surface, its value not yet known (NaN).
@@ -380,36 +588,44 @@ impl<'a> Marcher<'a> {
                 break 'step;
             }
             if d < fp.at(t) {
-                let (t, refine) = if self.refine {
-                    // The previous sample, when there is one; after an empty
-                    // cell, its value is taken now (one more evaluation).
-                    let prev = if w.steps > 1 { (w.t_prev, w.d_prev) } else { (t, d) };
-                    let (prev, extra) = if prev.1.is_nan() && d < 0.0 {
-                        ((prev.0, self.sdf.distance(ray.at(prev.0), c) * self.step_scale), 1)
-                    } else {
-                        (prev, 0)
-                    };
-                    let (t, n) = self.refine(ray, (t, d), prev, c);
-                    (t, n + extra)
-                } else {
+                if !self.refine {
                     // The surface is at least d further along the ray: take
                     // that last safe step for free.
-                    (t + d, 0)
+                    return Some(Stop::Done(Hit {
+                        t: t + d,
+                        steps: w.steps,
+                        hit: true,
+                        refine: 0,
+                    }));
+                }
+                // The previous sample, when there is one; after an empty
+                // cell, its value is taken now (one more evaluation).
+                let prev = if w.steps > 1 { (w.t_prev, w.d_prev) } else { (t, d) };
+                let (prev, extra) = if prev.1.is_nan() && d < 0.0 {
+                    ((prev.0, self.sdf.distance(ray.at(prev.0), c) * self.step_scale), 1)
+                } else {
+                    (prev, 0)
                 };
-                return Some(Hit {
-                    t,
-                    steps: w.steps,
-                    hit: true,
-                    refine,
-                });
+                return Some(Stop::Refine(Refine::new((t, d), prev), w.steps, extra));
             }
             if t > w.t_end {
-                return Some(Hit::miss(w.steps));
+                return miss(w.steps);
             }
             (w.t_prev, w.d_prev) = (t, d);
             w.t = t + w.omega * d;
         }
-        (w.steps >= self.max_steps).then(|| Hit::miss(w.steps))
+        if w.steps >= self.max_steps {
+            return miss(w.steps);
+        }
+        None
+    }
+
+    /// The hit where `stop` leaves `ray`, its refinement run here.
+    fn finish(&self, ray: &Ray, stop: Stop, c: &mut Counters) -> Hit {
+        match stop {
+            Stop::Done(hit) => hit,
+            Stop::Refine(r, steps, extra) => self.drive(ray, r, c).hit(steps, extra),
+        }
     }
 
     /// Moves a hit onto the surface along the ray: `hit` is the sample (t, d)
@@ -425,102 +641,15 @@ impl<'a> Marcher<'a> {
     /// covered): it keeps the march's point rather than go on to a farther
     /// surface.
     pub fn refine(&self, ray: &Ray, hit: (f32, f32), prev: (f32, f32), c: &mut Counters) -> (f32, u32) {
-        let (t, d) = hit;
-        // a: the outside sample nearest the surface; b: the sample before it,
-        // or the inside end of the bracket once there is one. The march's
-        // earlier samples are too far apart for a secant (its first step can
-        // start at the scene's box), so the first step is a safe
-        // sphere-tracing step, and the secants use the samples from there.
-        let (mut a, mut b) = (hit, hit);
-        let mut bracket = false;
-        if d < 0.0 {
-            // The hit sample is inside (over-relaxation, or a start inside).
-            if prev.1 > 0.0 && prev.0 < t {
-                (a, b, bracket) = (prev, hit, true);
-            } else {
-                return (t + d, 0);
-            }
+        self.drive(ray, Refine::new(hit, prev), c).result()
+    }
+
+    /// Runs the refinement `r` of a hit of `ray` to its end, one point at a
+    /// time.
+    fn drive(&self, ray: &Ray, mut r: Refine, c: &mut Counters) -> Refine {
+        while let Some(t) = r.point() {
+            r.take(self.sdf.distance(ray.at(t), c) * self.step_scale);
         }
-        let tolerance = REFINE_TOLERANCE * a.0.max(1e-3);
-        // Illinois: the weights of a's and b's values in the chord.
-        let (mut wa, mut wb) = (1.0f32, 1.0f32);
-        let mut side = 0i32;
-        let mut evals = 0;
-        let mut silhouette = false;
-        while evals < REFINE_EVALS {
-            // The line's value at the next point, when a secant predicts it.
-            let mut predicted = None;
-            let next = if bracket {
-                // Regula falsi in (a, b).
-                let (fa, fb) = (wa * a.1, wb * b.1);
-                a.0 + fa * (b.0 - a.0) / (fa - fb)
-            } else {
-                // Secant through b and a, between one and REFINE_STRETCH safe steps ahead.
-                let slope = (a.1 - b.1) / (a.0 - b.0);
-                let secant = if a.0 > b.0 && slope < 0.0 {
-                    a.0 - a.1 / slope
-                } else {
-                    a.0 + a.1
-                };
-                let next = secant.clamp(a.0 + a.1, a.0 + REFINE_STRETCH * a.1);
-                if a.0 > b.0 && slope < 0.0 {
-                    predicted = Some(a.1 + slope * (next - a.0));
-                }
-                next
-            };
-            if !(next - a.0).is_finite() || (next - a.0).abs() <= tolerance {
-                break;
-            }
-            let dn = self.sdf.distance(ray.at(next), c) * self.step_scale;
-            evals += 1;
-            if predicted.is_some_and(|v| (dn - v).abs() > 0.5 * a.1) {
-                // The field is not the line the secant drew (it bends away:
-                // the ray passed one surface and heads for another).
-                silhouette = true;
-                break;
-            }
-            if dn >= 0.0 {
-                if bracket {
-                    a = (next, dn);
-                    wa = 1.0;
-                    if side > 0 {
-                        wb *= 0.5;
-                    }
-                    side = 1;
-                } else if dn >= a.1 * REFINE_FALL {
-                    // Not approaching (or too slowly to tell from rounding):
-                    // the ray passes the surface (a silhouette); going on
-                    // would reach a farther one.
-                    silhouette = true;
-                    break;
-                } else {
-                    (b, a) = (a, (next, dn));
-                }
-                if dn == 0.0 {
-                    break;
-                }
-            } else {
-                b = (next, dn);
-                wb = 1.0;
-                if bracket && side < 0 {
-                    wa *= 0.5;
-                }
-                side = -1;
-                bracket = true;
-            }
-            if bracket && b.0 - a.0 <= tolerance {
-                break;
-            }
-        }
-        if silhouette {
-            // No root along the ray: it passes within a footprint of the
-            // surface without crossing it. Keep the march's point, as
-            // without refinement.
-            (t + d, evals)
-        } else {
-            // Converged, or the outside point nearest the surface when the
-            // evaluations ran out (the distance fell at every step).
-            (a.0, evals)
-        }
+        r
     }
 }
