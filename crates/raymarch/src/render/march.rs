@@ -68,13 +68,16 @@ struct Walk {
 }
 
 /// A hit's refinement part-way ([`Marcher::refine`]): the march's hit
-/// sample, the bracket or secant samples, the Illinois weights, the
-/// evaluations taken and the point it needs next, or its result. Driven
+/// sample and steps, the bracket or secant samples, the Illinois weights,
+/// the evaluations taken and the point it needs next, or its result. Driven
 /// one evaluation at a time, so that the refinements of many rays share
 /// their evaluations ([`Marcher::march_all`]).
 #[derive(Clone, Copy, Debug)]
 struct Refine {
     hit: (f32, f32),
+    // The march's steps, and the evaluations it took before the refinement.
+    steps: u32,
+    extra: u32,
     // a: the outside sample nearest the surface; b: the sample before it,
     // or the inside end of the bracket once there is one.
     a: (f32, f32),
@@ -93,12 +96,15 @@ struct Refine {
 }
 
 impl Refine {
-    /// The refinement of `hit`, the sample that passed the footprint test,
-    /// with `prev` the sample before it (see [`Marcher::refine`]).
-    fn new(hit: (f32, f32), prev: (f32, f32)) -> Refine {
+    /// The refinement of `hit`, the sample that passed the footprint test
+    /// after `steps` steps and `extra` more evaluations, with `prev` the
+    /// sample before it (see [`Marcher::refine`]).
+    fn new(hit: (f32, f32), prev: (f32, f32), steps: u32, extra: u32) -> Refine {
         let (t, d) = hit;
         let mut r = Refine {
             hit,
+            steps,
+            extra,
             a: hit,
             b: hit,
             bracket: false,
@@ -220,25 +226,23 @@ impl Refine {
         (self.done.expect("a finished refinement"), self.evals)
     }
 
-    /// The hit, once done, of a march of `steps` steps that took `extra`
-    /// evaluations before the refinement.
-    fn hit(&self, steps: u32, extra: u32) -> Hit {
+    /// The hit, once done.
+    fn hit(&self) -> Hit {
         let (t, n) = self.result();
         Hit {
             t,
-            steps,
+            steps: self.steps,
             hit: true,
-            refine: n + extra,
+            refine: n + self.extra,
         }
     }
 }
 
-/// Where a step leaves a ray: stopped, or hit with its refinement to run
-/// (with the march's steps and any evaluation the refinement took first).
+/// Where a step leaves a ray: stopped, or hit with its refinement to run.
 #[derive(Clone, Copy, Debug)]
 enum Stop {
     Done(Hit),
-    Refine(Refine, u32, u32),
+    Refine(Refine),
 }
 
 /// A ray in flight in [`Marcher::march_all`]: marching, or refining its hit
@@ -246,7 +250,7 @@ enum Stop {
 #[derive(Clone, Copy, Debug)]
 enum Flight {
     March(Walk),
-    Refine(Refine, u32, u32),
+    Refine(Refine),
 }
 
 /// Most distance evaluations one refinement takes.
@@ -360,7 +364,7 @@ impl Approach {
     }
 
     /// Where a shadow ray may end, as it ends at the exit of a finite
-    /// scene's box: a ray that does not head for the ground ends where it
+    /// scene's box ([`Marcher::shadow_end`]): a ray that does not head for the ground ends where it
     /// leaves the near box (at once when it never enters it), since nothing
     /// beyond can block it; one heading for the ground does not end early.
     pub fn shadow_end(&self, ray: &Ray) -> f32 {
@@ -486,7 +490,7 @@ impl<'a> Marcher<'a> {
                 if let Some((r, f)) = slot {
                     let t = match f {
                         Flight::March(w) => w.t,
-                        Flight::Refine(refine, ..) => refine.point().expect("a refinement in flight"),
+                        Flight::Refine(refine) => refine.point().expect("a refinement in flight"),
                     };
                     (ps[m], at[m], m) = (rays[*r].at(t), l, m + 1);
                 }
@@ -507,9 +511,9 @@ impl<'a> Marcher<'a> {
                         };
                         self.advance(&rays[*r], fp, w, step, c)
                     }
-                    Flight::Refine(refine, steps, extra) => {
+                    Flight::Refine(refine) => {
                         refine.take(d * self.step_scale);
-                        Some(Stop::Refine(*refine, *steps, *extra))
+                        Some(Stop::Refine(*refine))
                     }
                 };
                 match stop {
@@ -518,10 +522,10 @@ impl<'a> Marcher<'a> {
                         hits[*r] = hit;
                         lane[l] = None;
                     }
-                    Some(Stop::Refine(refine, steps, extra)) => match refine.point() {
-                        Some(_) => *f = Flight::Refine(refine, steps, extra),
+                    Some(Stop::Refine(refine)) => match refine.point() {
+                        Some(_) => *f = Flight::Refine(refine),
                         None => {
-                            hits[*r] = refine.hit(steps, extra);
+                            hits[*r] = refine.hit();
                             lane[l] = None;
                         }
                     },
@@ -606,7 +610,7 @@ impl<'a> Marcher<'a> {
                 } else {
                     (prev, 0)
                 };
-                return Some(Stop::Refine(Refine::new((t, d), prev), w.steps, extra));
+                return Some(Stop::Refine(Refine::new((t, d), prev, w.steps, extra)));
             }
             if t > w.t_end {
                 return miss(w.steps);
@@ -624,7 +628,7 @@ impl<'a> Marcher<'a> {
     fn finish(&self, ray: &Ray, stop: Stop, c: &mut Counters) -> Hit {
         match stop {
             Stop::Done(hit) => hit,
-            Stop::Refine(r, steps, extra) => self.drive(ray, r, c).hit(steps, extra),
+            Stop::Refine(r) => self.drive(ray, r, c).hit(),
         }
     }
 
@@ -641,7 +645,19 @@ impl<'a> Marcher<'a> {
     /// covered): it keeps the march's point rather than go on to a farther
     /// surface.
     pub fn refine(&self, ray: &Ray, hit: (f32, f32), prev: (f32, f32), c: &mut Counters) -> (f32, u32) {
-        self.drive(ray, Refine::new(hit, prev), c).result()
+        self.drive(ray, Refine::new(hit, prev, 0, 0), c).result()
+    }
+
+    /// Where a shadow ray `ray` towards a light `dist` away ends: at the
+    /// light, the march's distance limit, the scene's box, or in a grounded
+    /// scene where it leaves the near box ([`Approach::shadow_end`]); 0 when
+    /// it misses the scene's box.
+    pub fn shadow_end(&self, ray: &Ray, dist: f32) -> f32 {
+        let Some((_, t1)) = ray_box(ray, &self.bounds) else {
+            return 0.0;
+        };
+        let t = t1.min(dist).min(self.max_distance);
+        self.approach.map_or(t, |a| t.min(a.shadow_end(ray)))
     }
 
     /// Runs the refinement `r` of a hit of `ray` to its end, one point at a

@@ -416,14 +416,7 @@ impl<'a> Integrator<'a> {
             let mut shadow = NO_SHADOW;
             if self.settings.shadows {
                 let sray = Ray { origin, dir: l };
-                let max_t = match march::ray_box(&sray, &self.marcher.bounds) {
-                    Some((_, t1)) => t1.min(dist).min(self.settings.max_distance),
-                    None => 0.0,
-                };
-                let max_t = match &self.marcher.approach {
-                    Some(a) => max_t.min(a.shadow_end(&sray)),
-                    None => max_t,
-                };
+                let max_t = self.marcher.shadow_end(&sray, dist);
                 shadow = sh.shadows.len();
                 sh.shadows
                     .push(shade::Shadow::new(origin, l, 0.0, max_t, k, self.settings.max_steps));
