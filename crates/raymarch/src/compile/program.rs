@@ -135,7 +135,7 @@ pub const NONE: u32 = u32::MAX;
 /// box its value is raised to. The full outline lists every node; a cell's
 /// outline drops children that cannot change the value in the cell and
 /// collapses unions left with one child.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Outline {
     /// Items; item 0 is the root.
     pub items: Vec<Item>,

@@ -36,6 +36,7 @@ use glam::{UVec3, Vec3};
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hash, Hasher};
+use std::sync::Arc;
 
 /// A cell with no surface: `value` is `f32::to_bits` of a lower bound of |f|
 /// in the cell, with f's sign, which the tracer may step by (or skip to the
@@ -292,7 +293,7 @@ impl Cells {
             .into_par_iter()
             .map_init(Scratch::default, |scratch, i| {
                 let cell = ctx.child_box(origin, size, i);
-                ctx.build_cell(&root, cell, 0, None, scratch)
+                ctx.build_cell(&root, cell, 0, None, &mut Vec::new(), scratch)
             })
             .collect();
         let mut out = Cells {
@@ -307,8 +308,8 @@ impl Cells {
             finite,
             ..Cells::default()
         };
-        let mut dedup: HashMap<Code, u32, BuildHasherDefault<Prehashed>> = HashMap::default();
-        let mut intern = |code: Code, out: &mut Cells| {
+        let mut dedup: HashMap<Arc<Code>, u32, BuildHasherDefault<Prehashed>> = HashMap::default();
+        let mut intern = |code: Arc<Code>, out: &mut Cells| {
             out.depths = max_depths(out.depths, code.depths);
             let n = dedup.len() as u32;
             *dedup.entry(code).or_insert(n)
@@ -345,11 +346,11 @@ impl Cells {
                 }
             };
         }
-        let mut progs: Vec<(Code, u32)> = dedup.into_iter().collect();
+        let mut progs: Vec<(Arc<Code>, u32)> = dedup.into_iter().collect();
         progs.sort_by_key(|p| p.1);
         for (code, _) in progs {
             out.programs.push([out.code.len() as u32, code.code.len() as u32]);
-            out.code.extend(code.code);
+            out.code.extend_from_slice(&code.code);
         }
         out.full_lanes = super::lanes::lane_safe(&sdf.program.code);
         out.stats.programs = out.programs.len() as u64;
@@ -483,10 +484,38 @@ struct Part {
 
 enum Built {
     /// No surface: the bound, and the cell's pruned program (exact queries).
-    Empty(f32, Code),
-    Program(Code),
+    Empty(f32, Arc<Code>),
+    Program(Arc<Code>),
     /// A refined cell: its children.
     Split(Vec<Built>),
+}
+
+/// A program that a child of a split cell built, and the pruned outline it
+/// came from: a sibling whose pruning keeps the same children (most of a
+/// split's 64 keep one of a few sets) takes it without collapsing,
+/// emitting and hashing it again.
+struct Memo {
+    hash: u64,
+    outline: Outline,
+    code: Arc<Code>,
+}
+
+/// Pruned outlines longer than this are not remembered ([`Memo`]): long
+/// programs rarely repeat among siblings (a chain of smooth unions), and
+/// copying them costs more than it saves (`chain:1000` built 16 % slower).
+const MEMO_ITEMS: usize = 64;
+
+/// A hash of an outline's items and children lists.
+fn outline_hash(o: &Outline) -> u64 {
+    let mut h = rustc_hash::FxHasher::default();
+    for it in &o.items {
+        h.write_u32(it.node);
+        h.write_u32(it.raise);
+        h.write_u32(it.mat);
+        h.write_u32(it.count);
+    }
+    h.write(bytemuck::cast_slice(&o.kids));
+    h.finish()
 }
 
 /// A cell's program, hashed where it is built (in parallel), so that the
@@ -549,6 +578,8 @@ struct Scratch {
     child_vals: [Vec<f32>; 6],
     /// One batch of [`LANES`] children's item values, item by item.
     lane_vals: Vec<f32>,
+    /// Per level: the programs a split cell's children built so far.
+    memos: [Vec<Memo>; 6],
     stacks: super::Stacks<()>,
     buffers: Buffers,
 }
@@ -623,6 +654,7 @@ impl Ctx<'_> {
         (origin, size): (Vec3, Vec3),
         level: u32,
         at: Option<(&[f32], f32)>,
+        memo: &mut Vec<Memo>,
         scratch: &mut Scratch,
     ) -> Built {
         let centre = origin + 0.5 * size;
@@ -652,29 +684,47 @@ impl Ctx<'_> {
         let margin = MARGIN * (v.abs() + reach) + 1e-6 * self.scale;
         let b = &mut scratch.buffers;
         prune(self.sdf, &parent.outline, vals, r, self.scale, b);
-        collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
-        let outline = &b.collapsed;
         let empty = v.abs() > reach + margin;
         // A cell with surface is refined while its program evaluates more
         // than one primitive; an empty cell near the surface while its
         // program stays long: the tracer's steps towards the surface run it.
         let may_split = level + 1 < self.levels && (!empty || v.abs() <= EMPTY_NEAR * reach);
-        let mut marks = Marks::default();
-        let p = program::emit(&self.sdf.tree, outline, false, may_split.then_some(&mut marks));
-        let n = leaves(&p.code);
-        let long = if empty {
-            EMPTY_LEAVES < n && n <= EMPTY_MAX_LEAVES
-        } else {
-            n > SPLIT_LEAVES
+        let long = |n: usize| {
+            if empty {
+                EMPTY_LEAVES < n && n <= EMPTY_MAX_LEAVES
+            } else {
+                n > SPLIT_LEAVES
+            }
         };
-        if !(may_split && long) {
-            let code = Code::new(p);
+        let leaf = |code: Arc<Code>| {
             if empty {
                 // The bound, and the pruned program for exact queries.
                 let b = v.abs() - reach - margin;
-                return Built::Empty(if v > 0.0 { b } else { -b }, code);
+                Built::Empty(if v > 0.0 { b } else { -b }, code)
+            } else {
+                Built::Program(code)
             }
-            return Built::Program(code);
+        };
+        // A sibling kept the same children: the same program.
+        let key = (b.pruned.items.len() <= MEMO_ITEMS).then(|| outline_hash(&b.pruned));
+        let same = key.and_then(|key| memo.iter().find(|m| m.hash == key && m.outline == b.pruned));
+        if let Some(code) = same.map(|m| m.code.clone()).filter(|c| !(may_split && long(c.leaves))) {
+            return leaf(code);
+        }
+        collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
+        let outline = &b.collapsed;
+        let mut marks = Marks::default();
+        let p = program::emit(&self.sdf.tree, outline, false, may_split.then_some(&mut marks));
+        if !(may_split && long(leaves(&p.code))) {
+            let code = Arc::new(Code::new(p));
+            if let Some(hash) = key {
+                memo.push(Memo {
+                    hash,
+                    outline: b.pruned.clone(),
+                    code: code.clone(),
+                });
+            }
+            return leaf(code);
         }
         let part = Part {
             outline: outline.clone(),
@@ -713,6 +763,8 @@ impl Ctx<'_> {
             }
         }
         scratch.lane_vals = lanes;
+        let mut memo = std::mem::take(&mut scratch.memos[level as usize]);
+        memo.clear();
         let kids = (0..64)
             .map(|i| {
                 let at = (&vals[i * items..(i + 1) * items], roots[i]);
@@ -721,11 +773,13 @@ impl Ctx<'_> {
                     self.child_box(origin, size, i as u32),
                     level + 1,
                     Some(at),
+                    &mut memo,
                     scratch,
                 )
             })
             .collect();
         scratch.child_vals[level as usize] = vals;
+        scratch.memos[level as usize] = memo;
         Built::Split(kids)
     }
 }
