@@ -63,17 +63,21 @@ pub const SPLIT_LEAVES: usize = 1;
 /// refined while its program evaluates more than [`EMPTY_LEAVES`] and at
 /// most [`EMPTY_MAX_LEAVES`] primitives: the tracer's steps towards the
 /// surface run it. On `forest:200` (320×180) that cuts the evaluations by
-/// 37 % for 0.3 MB; the upper limit keeps a chain of smooth unions, whose
-/// cells stay long however small, from spending memory on it (`chain:1000`
-/// 228 MB instead of 208, where refining them all took 389 MB for 11 %
-/// fewer evaluations).
+/// 37 % for 0.3 MB. The upper limit keeps a chain of smooth unions, whose
+/// cells stay long however small, from spending all its memory on it.
+/// Raised from 128 to 1,024 (320×180, 2 threads): `forest:1000` takes 48 %
+/// fewer evaluations (28.5 → 14.9 M; 15.9 → 12.7 MB), `forest:200` 11 %
+/// (7.9 → 7.0 M), `chain:200` 21 % (32.0 → 25.3 M; 47 → 53 MB),
+/// `chain:1000` 29 % (99.1 → 69.9 M) for 389 MB instead of 228 (256 gave
+/// it 96.1 M for 292 MB, and `forest:1000` 25.2 M); the showcase,
+/// `random:1000` and `csg:200` do not change.
 pub const EMPTY_NEAR: f32 = 4.0;
 
 /// See [`EMPTY_NEAR`].
 pub const EMPTY_LEAVES: usize = 4;
 
 /// See [`EMPTY_NEAR`].
-pub const EMPTY_MAX_LEAVES: usize = 128;
+pub const EMPTY_MAX_LEAVES: usize = 1024;
 
 /// Scenes with more primitives than this get no grid: every point runs the
 /// full program with its BVH. Measured (release, 2 threads, 640×360): at
