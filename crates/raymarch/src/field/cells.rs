@@ -532,11 +532,12 @@ struct Code {
 }
 
 impl Code {
-    fn new(p: program::Program) -> Code {
+    /// The program `p`, which evaluates `leaves` primitives.
+    fn new(p: program::Program, leaves: usize) -> Code {
         let mut h = rustc_hash::FxHasher::default();
         h.write(bytemuck::cast_slice(&p.code));
         Code {
-            leaves: leaves(&p.code),
+            leaves,
             hash: h.finish(),
             code: p.code,
             depths: p.depths,
@@ -719,8 +720,9 @@ impl Ctx<'_> {
         let outline = &b.collapsed;
         let mut marks = Marks::default();
         let p = program::emit(&self.sdf.tree, outline, false, may_split.then_some(&mut marks));
-        if !(may_split && long(leaves(&p.code))) {
-            let code = Arc::new(Code::new(p));
+        let n = leaves(&p.code);
+        if !(may_split && long(n)) {
+            let code = Arc::new(Code::new(p, n));
             if let Some(hash) = key {
                 memo.push(Memo {
                     hash,
