@@ -846,9 +846,9 @@ fn mat_mix(a: Sample, b: Sample, t: f32) -> Sample {
         return b;
     }
     var m: Sample;
-    m.a = vec4<f32>(a.a.xyz * (1.0 - t) + b.a.xyz * t, a.a.w + (b.a.w - a.a.w) * t);
-    m.b = vec4<f32>(a.b.x + (b.b.x - a.b.x) * t, a.b.yzw * (1.0 - t) + b.b.yzw * t);
-    m.n = vec4<f32>(a.n.xyz * (1.0 - t) + b.n.xyz * t, a.n.w + (b.n.w - a.n.w) * t);
+    m.a = a.a + (b.a - a.a) * t;
+    m.b = a.b + (b.b - a.b) * t;
+    m.n = a.n + (b.n - a.n) * t;
     return m;
 }
 

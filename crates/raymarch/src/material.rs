@@ -52,14 +52,16 @@ impl Material {
         Ok(())
     }
 
-    /// Linear blend: `t = 0` gives `self`, `t = 1` gives `o`.
+    /// Linear blend: `t = 0` gives `self`, `t = 1` gives `o`. Written
+    /// `a + (b − a)·t`, so that a material blended with itself is itself,
+    /// bit for bit (the cells give such blends' material without them).
     #[inline]
     pub fn mix(&self, o: &Material, t: f32) -> Material {
         Material {
-            color: self.color.lerp(o.color, t),
+            color: self.color + (o.color - self.color) * t,
             roughness: self.roughness + (o.roughness - self.roughness) * t,
             metallic: self.metallic + (o.metallic - self.metallic) * t,
-            emission: self.emission.lerp(o.emission, t),
+            emission: self.emission + (o.emission - self.emission) * t,
         }
     }
 }
@@ -113,7 +115,7 @@ impl Surface {
     pub fn mix(&self, o: &Surface, t: f32) -> Surface {
         Surface {
             material: self.material.mix(&o.material, t),
-            normal: self.normal.lerp(o.normal, t),
+            normal: self.normal + (o.normal - self.normal) * t,
             weight: self.weight + (o.weight - self.weight) * t,
         }
     }

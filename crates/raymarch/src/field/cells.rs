@@ -88,6 +88,9 @@ pub const MAX_GRID_LEAVES: usize = 10_000;
 /// Relative margin for f32 rounding in the pruning tests.
 pub const MARGIN: f32 = 1e-4;
 
+/// [`Cells::materials`]: the program's primitives have several materials.
+pub const MIXED: u32 = u32::MAX;
+
 /// One cell of the grid: a tag ([`EMPTY`], [`PROGRAM`], [`SPLIT`]) and its
 /// value. 8 bytes; the GPU reads the same records.
 #[repr(C)]
@@ -116,6 +119,10 @@ pub struct Cells {
     pub code: Vec<Instr>,
     /// `(start, len)` of each program in [`Cells::code`].
     pub programs: Vec<[u32; 2]>,
+    /// Each program's one material, where all its primitives have the same
+    /// and none is a smooth mesh (else [`MIXED`]): the material of every
+    /// point the program answers, blended or not, as [`Cells::material`] says.
+    pub materials: Vec<u32>,
     /// The largest stack depths of any cell program.
     pub depths: Depths,
     /// Whether an empty cell answers the tracer with its bound (true) or
@@ -237,6 +244,12 @@ impl Cells {
         v + self.outside_reach < gap - margin
     }
 
+    /// Program `i`'s one material ([`Cells::materials`]), if it has one.
+    #[inline]
+    pub fn material(&self, i: u32) -> Option<u32> {
+        Some(self.materials[i as usize]).filter(|&m| m != MIXED)
+    }
+
     /// Program `i`'s instructions.
     #[inline]
     pub fn program(&self, i: u32) -> &[Instr] {
@@ -354,16 +367,35 @@ impl Cells {
         progs.sort_by_key(|p| p.1);
         for (code, _) in progs {
             out.programs.push([out.code.len() as u32, code.code.len() as u32]);
+            out.materials.push(one_material(sdf, &code.code));
             out.code.extend_from_slice(&code.code);
         }
         out.full_lanes = super::lanes::lane_safe(&sdf.program.code);
         out.stats.programs = out.programs.len() as u64;
         out.stats.full_leaves = full_leaves;
         out.stats.mean_leaves = leaves_sum as f64 / out.stats.program_cells.max(1) as f64;
-        out.stats.bytes = (out.entries.len() * 8 + out.code.len() * 8 + out.programs.len() * 8) as u64;
+        out.stats.bytes = (out.entries.len() * 8 + out.code.len() * 8 + out.programs.len() * 12) as u64;
         out.stats.seconds = start.elapsed().as_secs_f64();
         out
     }
+}
+
+/// The material of every primitive of `code` (and of its empty values),
+/// or [`MIXED`] where they differ or one is a smooth mesh (whose shading
+/// normal depends on the point). A blend of one material with itself is
+/// that material exactly ([`crate::material::Material::mix`]), so it is the
+/// material wherever `code` runs.
+fn one_material(sdf: &CompiledSdf, code: &[Instr]) -> u32 {
+    let mut one = None;
+    for ins in code.iter().filter(|i| matches!(i.kind(), kind::LEAF | kind::EMPTY)) {
+        let n = &sdf.nodes[ins.node as usize];
+        let smooth_mesh = ins.kind() == kind::LEAF && n.op == op::MESH && n.params[1] > 0.5;
+        if smooth_mesh || one.is_some_and(|m| m != ins.arg()) {
+            return MIXED;
+        }
+        one = Some(ins.arg());
+    }
+    one.unwrap_or(MIXED)
 }
 
 /// The root union restricted to its unbounded children, and its reach.

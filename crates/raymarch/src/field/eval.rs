@@ -119,26 +119,17 @@ impl CompiledSdf {
     }
 
     /// The blended material and smooth meshes' shading normal at `p`:
-    /// [`CompiledSdf::surface`]'s, without its evaluation where `p`'s cell
-    /// program is one primitive under point maps and bounds (no fold, no
-    /// smooth mesh): its material is then the surface's, as it is.
+    /// [`CompiledSdf::surface`]'s, without its evaluation where all the
+    /// primitives of `p`'s cell program have one material and none is a
+    /// smooth mesh ([`super::cells::Cells::material`]): any blend of them is
+    /// that material, as it is.
     pub fn surface_sample(&self, p: Vec3, c: &mut Counters) -> Surface {
-        let single = self.cells.as_ref().and_then(|cells| cells.code_at(p)).and_then(|code| {
-            let mut leaf = None;
-            for ins in code {
-                match ins.kind() {
-                    kind::PUSH | kind::POP | kind::POST | kind::RAISE => {}
-                    kind::LEAF if leaf.is_none() => leaf = Some(*ins),
-                    _ => return None,
-                }
-            }
-            leaf.filter(|l| {
-                let n = &self.nodes[l.node as usize];
-                !(n.op == op::MESH && n.params[1] > 0.5)
-            })
-        });
-        match single {
-            Some(leaf) => Surface::leaf(&self.materials, leaf.arg()),
+        let one = self
+            .cells
+            .as_ref()
+            .and_then(|cells| cells.program_at(p).and_then(|i| cells.material(i)));
+        match one {
+            Some(m) => Surface::leaf(&self.materials, m),
             None => self.surface(p, c).1,
         }
     }
