@@ -46,6 +46,21 @@ struct Pts {
 }
 
 impl Pts {
+    /// Lane `l` at `f(l)`.
+    #[inline(always)]
+    fn from_fn(f: impl Fn(usize) -> Vec3) -> Pts {
+        let mut p = Pts {
+            x: [0.0; LANES],
+            y: [0.0; LANES],
+            z: [0.0; LANES],
+        };
+        for l in 0..LANES {
+            let q = f(l);
+            (p.x[l], p.y[l], p.z[l]) = (q.x, q.y, q.z);
+        }
+        p
+    }
+
     #[inline(always)]
     fn at(&self, l: usize) -> Vec3 {
         Vec3::new(self.x[l], self.y[l], self.z[l])
@@ -83,6 +98,23 @@ struct LaneStacks {
     reps: Vec<LaneRepeat>,
 }
 
+impl LaneStacks {
+    const EMPTY: LaneStacks = LaneStacks {
+        vals: Vec::new(),
+        pts: Vec::new(),
+        blends: Vec::new(),
+        reps: Vec::new(),
+    };
+}
+
+/// What [`CompiledSdf::distances`] reuses from call to call on a thread:
+/// its sort keys and the lanes' stacks.
+#[derive(Default)]
+struct Scratch {
+    keys: Vec<u64>,
+    stacks: LaneStacks,
+}
+
 /// A repetition in progress on every lane: each lane's cells and their
 /// number, the cell being evaluated, the nearest so far.
 struct LaneRepeat {
@@ -118,9 +150,12 @@ impl LaneTrace for () {
 }
 
 thread_local! {
-    static STACKS: RefCell<LaneStacks> = RefCell::default();
-    /// [`CompiledSdf::distances`]'s sort keys.
-    static KEYS: RefCell<Vec<u64>> = const { RefCell::new(Vec::new()) };
+    static SCRATCH: RefCell<Scratch> = const {
+        RefCell::new(Scratch {
+            keys: Vec::new(),
+            stacks: LaneStacks::EMPTY,
+        })
+    };
 }
 
 /// [`kind::RAISE`] on lanes: each value raised to its distance to `b`
@@ -185,14 +220,15 @@ impl CompiledSdf {
             }
             return;
         };
-        KEYS.with(|k| match k.try_borrow_mut() {
-            Ok(mut keys) => self.sorted_lanes(cells, ps, out, &mut keys, c),
-            Err(_) => self.sorted_lanes(cells, ps, out, &mut Vec::new(), c),
+        SCRATCH.with(|s| match s.try_borrow_mut() {
+            Ok(mut s) => self.sorted_lanes(cells, ps, out, &mut s, c),
+            Err(_) => self.sorted_lanes(cells, ps, out, &mut Scratch::default(), c),
         });
     }
 
-    /// [`CompiledSdf::distances`] with `keys` for scratch.
-    fn sorted_lanes(&self, cells: &Cells, ps: &[Vec3], out: &mut [f32], keys: &mut Vec<u64>, c: &mut Counters) {
+    /// [`CompiledSdf::distances`] with `scratch`.
+    fn sorted_lanes(&self, cells: &Cells, ps: &[Vec3], out: &mut [f32], scratch: &mut Scratch, c: &mut Counters) {
+        let Scratch { keys, stacks } = scratch;
         // (program << 32 | point): a cell's program, or FULL for the full
         // one; points that the unbounded children alone answer get no key.
         const FULL: u64 = u32::MAX as u64;
@@ -231,9 +267,9 @@ impl CompiledSdf {
                     };
                     continue;
                 }
-                let pts: [Vec3; LANES] = std::array::from_fn(|t| ps[at(t)]);
-                let mut v = [0.0; LANES];
-                self.run_lanes(code, &pts[..group.len()], &mut v[..group.len()], c);
+                // Idle lanes repeat the last point; their values are dropped.
+                let p = Pts::from_fn(|l| ps[at(l)]);
+                let v = self.exec_lanes(code, p, group.len() as u64, stacks, &mut (), c);
                 for t in 0..group.len() {
                     out[at(t)] = v[t];
                 }
@@ -263,17 +299,10 @@ impl CompiledSdf {
         if n == 0 {
             return;
         }
-        // Idle lanes repeat the first point; their values are dropped.
-        let mut p = Pts {
-            x: [ps[0].x; LANES],
-            y: [ps[0].y; LANES],
-            z: [ps[0].z; LANES],
-        };
-        for (l, q) in ps.iter().enumerate() {
-            (p.x[l], p.y[l], p.z[l]) = (q.x, q.y, q.z);
-        }
-        let v = STACKS.with(|s| match s.try_borrow_mut() {
-            Ok(mut s) => self.exec_lanes(code, p, n as u64, &mut s, trace, c),
+        // Idle lanes repeat the last point; their values are dropped.
+        let p = Pts::from_fn(|l| ps[l.min(n - 1)]);
+        let v = SCRATCH.with(|s| match s.try_borrow_mut() {
+            Ok(mut s) => self.exec_lanes(code, p, n as u64, &mut s.stacks, trace, c),
             Err(_) => self.exec_lanes(code, p, n as u64, &mut LaneStacks::default(), trace, c),
         });
         out.copy_from_slice(&v[..n]);
