@@ -15,6 +15,7 @@ use crate::op;
 use crate::sdf::domain;
 use crate::sdf::ops::{self, Blend};
 use crate::sdf::shape;
+use crate::sdf::transform::rotate;
 use glam::{Quat, Vec3};
 use std::cell::RefCell;
 
@@ -494,9 +495,9 @@ pub(super) fn map_each<M: Moves>(n: &Node, ps: &mut M) {
             ps.each(|p| p - t)
         }
         op::TRANSFORM => {
-            let inv = Quat::from_xyzw(k[0], k[1], k[2], k[3]);
+            let inv = [k[0], k[1], k[2], k[3]];
             let (t, s) = (Vec3::new(k[4], k[5], k[6]), Vec3::new(k[7], k[8], k[9]));
-            ps.each(|p| (inv * (p - t)) / s)
+            ps.each(|p| rotate(inv, p - t) / s)
         }
         op::ELONGATE => {
             let h = Vec3::new(k[0], k[1], k[2]);

@@ -73,6 +73,7 @@ impl Transform {
     }
 
     /// Maps a world point into the local frame: S⁻¹·R⁻¹·(p − T).
+    /// [`rotate`] with the inverse rotation gives the same bits.
     #[inline]
     pub fn to_local(&self, p: Vec3) -> Vec3 {
         (self.rotation.inverse() * (p - self.translation)) / self.scale
@@ -107,4 +108,22 @@ impl Transform {
         }
         Aabb::INFINITE
     }
+}
+
+/// `v` turned by the unit quaternion `q` (x, y, z, w), bit for bit glam's
+/// `Quat * Vec3` (v·(w² − b·b) + b·(2 v·b) + (b × v)·2w, b the vector part,
+/// in its order of operations), written on plain floats so that a loop of
+/// it over the field's lanes vectorises (glam's SSE form turns one point).
+#[inline(always)]
+pub fn rotate(q: [f32; 4], v: Vec3) -> Vec3 {
+    let [bx, by, bz, w] = q;
+    let bb = (bx * bx + by * by) + bz * bz;
+    let vb = ((v.x * bx + v.y * by) + v.z * bz) * 2.0;
+    let (s, w2) = (w * w - bb, w * 2.0);
+    let c = Vec3::new(by * v.z - v.y * bz, bz * v.x - v.z * bx, bx * v.y - v.x * by);
+    Vec3::new(
+        (v.x * s + bx * vb) + c.x * w2,
+        (v.y * s + by * vb) + c.y * w2,
+        (v.z * s + bz * vb) + c.z * w2,
+    )
 }

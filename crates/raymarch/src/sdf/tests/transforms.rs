@@ -29,6 +29,18 @@ fn inverse_apply(t: &Transform, p: Vec3) -> Vec3 {
 proptest! {
     #![proptest_config(config(256))]
 
+    /// The evaluator's rotation on plain floats is glam's `Quat * Vec3`,
+    /// bit for bit (the field's values stay what they were, on every path).
+    #[test]
+    fn rotate_is_glam_bit_for_bit(q in rotation(), v in vec3(-100.0, 100.0)) {
+        let got = crate::sdf::transform::rotate(q.to_array(), v);
+        let want = q * v;
+        prop_assert_eq!(got.to_array().map(f32::to_bits), want.to_array().map(f32::to_bits), "{} vs {}", got, want);
+        let inv = q.inverse();
+        let got = crate::sdf::transform::rotate(inv.to_array(), v);
+        prop_assert_eq!(got.to_array().map(f32::to_bits), (inv * v).to_array().map(f32::to_bits));
+    }
+
     #[test]
     fn transformed_sphere_is_the_moved_sphere(
         r in 0.1f32..2.0,
