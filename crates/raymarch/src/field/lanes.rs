@@ -108,10 +108,12 @@ impl LaneStacks {
 }
 
 /// What [`CompiledSdf::distances`] reuses from call to call on a thread:
-/// its sort keys and the lanes' stacks.
+/// its sort keys, those of the points the full program answers, and the
+/// lanes' stacks.
 #[derive(Default)]
 struct Scratch {
     keys: Vec<u64>,
+    full: Vec<u64>,
     stacks: LaneStacks,
 }
 
@@ -153,6 +155,7 @@ thread_local! {
     static SCRATCH: RefCell<Scratch> = const {
         RefCell::new(Scratch {
             keys: Vec::new(),
+            full: Vec::new(),
             stacks: LaneStacks::EMPTY,
         })
     };
@@ -228,51 +231,73 @@ impl CompiledSdf {
 
     /// [`CompiledSdf::distances`] with `scratch`.
     fn sorted_lanes(&self, cells: &Cells, ps: &[Vec3], out: &mut [f32], scratch: &mut Scratch, c: &mut Counters) {
-        let Scratch { keys, stacks } = scratch;
-        // (program << 32 | point): a cell's program, or FULL for the full
-        // one; points that the unbounded children alone answer get no key.
+        let Scratch { keys, full, stacks } = scratch;
+        // (program << 32 | point): a cell's program, OUTSIDE for a point
+        // outside the grid that the unbounded children alone may answer, or
+        // FULL for the full program.
         const FULL: u64 = u32::MAX as u64;
+        const OUTSIDE: u64 = FULL - 1;
         keys.clear();
+        full.clear();
         for (i, &p) in ps.iter().enumerate() {
             let id = match cells.program_at(p) {
                 Some(id) => id as u64,
                 None if cells.outside.is_empty() => FULL,
-                None => {
-                    let v = self.run_code::<()>(&cells.outside, p, c).0;
-                    if cells.outside_answers(p, v) {
-                        out[i] = v;
-                        continue;
-                    }
-                    FULL
-                }
+                None => OUTSIDE,
             };
             keys.push(id << 32 | i as u64);
         }
         keys.sort_unstable();
         for run in keys.chunk_by(|a, b| a >> 32 == b >> 32) {
-            let id = run[0] >> 32;
-            let (code, safe) = if id == FULL {
-                (&self.program.code[..], cells.full_lanes)
-            } else {
-                (cells.program(id as u32), true)
-            };
-            for group in run.chunks(if safe { LANES } else { 1 }) {
-                let at = |t: usize| (group[t.min(group.len() - 1)] & u32::MAX as u64) as usize;
-                if group.len() == 1 {
-                    let (i, p) = (at(0), ps[at(0)]);
-                    out[i] = if id == FULL {
-                        self.run::<()>(&self.program, p, c).0
-                    } else {
-                        self.run_code::<()>(code, p, c).0
-                    };
-                    continue;
+            match run[0] >> 32 {
+                FULL => full.extend_from_slice(run),
+                OUTSIDE => {
+                    let safe = lane_safe(&cells.outside);
+                    self.run_groups(&cells.outside, safe, false, run, ps, out, stacks, c);
+                    // Where a finite child may reach below it, the full program decides.
+                    full.extend(run.iter().filter(|&&k| {
+                        let i = (k & u32::MAX as u64) as usize;
+                        !cells.outside_answers(ps[i], out[i])
+                    }));
                 }
-                // Idle lanes repeat the last point; their values are dropped.
-                let p = Pts::from_fn(|l| ps[at(l)]);
-                let v = self.exec_lanes(code, p, group.len() as u64, stacks, &mut (), c);
-                for t in 0..group.len() {
-                    out[at(t)] = v[t];
-                }
+                id => self.run_groups(cells.program(id as u32), true, false, run, ps, out, stacks, c),
+            }
+        }
+        self.run_groups(&self.program.code, cells.full_lanes, true, full, ps, out, stacks, c);
+    }
+
+    /// Runs `code` at the points of `keys` (their low 32 bits index `ps`),
+    /// [`LANES`] at a time where it is `safe` on lanes, else one by one
+    /// (`full`: the full program, with its accelerators).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn run_groups(
+        &self,
+        code: &[Instr],
+        safe: bool,
+        full: bool,
+        keys: &[u64],
+        ps: &[Vec3],
+        out: &mut [f32],
+        stacks: &mut LaneStacks,
+        c: &mut Counters,
+    ) {
+        for group in keys.chunks(if safe { LANES } else { 1 }) {
+            let at = |t: usize| (group[t.min(group.len() - 1)] & u32::MAX as u64) as usize;
+            if group.len() == 1 {
+                let (i, p) = (at(0), ps[at(0)]);
+                out[i] = if full {
+                    self.run::<()>(&self.program, p, c).0
+                } else {
+                    self.run_code::<()>(code, p, c).0
+                };
+                continue;
+            }
+            // Idle lanes repeat the last point; their values are dropped.
+            let p = Pts::from_fn(|l| ps[at(l)]);
+            let v = self.exec_lanes(code, p, group.len() as u64, stacks, &mut (), c);
+            for t in 0..group.len() {
+                out[at(t)] = v[t];
             }
         }
     }
