@@ -3,6 +3,7 @@
 use super::{Film, Integrator, RenderError, RenderOptions, RenderStats, TileStats};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 /// Tile side in pixels.
 pub const TILE: u32 = 16;
@@ -10,6 +11,25 @@ pub const TILE: u32 = 16;
 /// Rows of a tile traced together (their primary and shadow rays in one
 /// stream, [`super::Integrator::pixels`]).
 pub const BAND: u32 = 4;
+
+/// The pool of `threads` threads (0: one a core), made on first use and
+/// kept: the frames of an animation, a bench or a viewer reuse its threads,
+/// and with them each thread's evaluation stacks, rather than starting new
+/// ones every frame.
+fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, RenderError> {
+    static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
+    let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, p)) = pools.iter().find(|(n, _)| *n == threads) {
+        return Ok(p.clone());
+    }
+    let p = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| RenderError::Threads(threads, e.to_string()))?;
+    let p = Arc::new(p);
+    pools.push((threads, p.clone()));
+    Ok(p)
+}
 
 pub(crate) fn render_tiles(
     it: &Integrator,
@@ -22,10 +42,7 @@ pub(crate) fn render_tiles(
         .collect();
     let total = w as u64 * h as u64;
     let done = AtomicU64::new(0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.threads)
-        .build()
-        .map_err(|e| RenderError::Threads(opts.threads, e.to_string()))?;
+    let pool = pool(opts.threads)?;
     let threads = pool.current_num_threads();
     let cancelled = || opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
     let results: Vec<Option<(Vec<super::PixelOut>, TileStats)>> = pool.install(|| {
