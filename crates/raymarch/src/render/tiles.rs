@@ -74,20 +74,32 @@ pub(crate) fn render_tiles(
     if cancelled() || results.iter().any(Option::is_none) {
         return Err(RenderError::Cancelled);
     }
-    let mut film = Film::new(w, h);
     let mut stats = RenderStats::default();
-    for (&(x0, y0), r) in tiles.iter().zip(results) {
-        let (px, st) = r.expect("checked above");
-        stats.add_tile(&st);
-        let x1 = (x0 + TILE).min(w);
-        for (k, p) in px.into_iter().enumerate() {
-            let (i, j) = (x0 + k as u32 % (x1 - x0), y0 + k as u32 / (x1 - x0));
-            let idx = (j * w + i) as usize;
-            film.color[idx] = p.color;
-            film.depth[idx] = p.depth;
-            film.normal[idx] = p.normal;
-            film.steps[idx] = p.steps;
-        }
+    for (_, st) in results.iter().flatten() {
+        stats.add_tile(st);
     }
+    // The tiles into the film, a row of tiles (TILE rows of the film) a task.
+    let mut film = Film::new(w, h);
+    let (row, cols) = ((TILE * w) as usize, w.div_ceil(TILE) as usize);
+    let f = &mut film;
+    pool.install(|| {
+        (f.color.par_chunks_mut(row).zip(f.depth.par_chunks_mut(row)))
+            .zip(f.normal.par_chunks_mut(row).zip(f.steps.par_chunks_mut(row)))
+            .zip(results.par_chunks(cols))
+            .for_each(|(((color, depth), (normal, steps)), tiles)| {
+                for (tx, r) in tiles.iter().enumerate() {
+                    let (px, _) = r.as_ref().expect("checked above");
+                    let x0 = tx as u32 * TILE;
+                    let tw = (x0 + TILE).min(w) - x0;
+                    for (k, p) in px.iter().enumerate() {
+                        let idx = (k as u32 / tw * w + x0 + k as u32 % tw) as usize;
+                        color[idx] = p.color;
+                        depth[idx] = p.depth;
+                        normal[idx] = p.normal;
+                        steps[idx] = p.steps;
+                    }
+                }
+            });
+    });
     Ok((film, stats, threads))
 }
