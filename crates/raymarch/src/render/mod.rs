@@ -157,8 +157,9 @@ pub(crate) struct TileStats {
 
 /// With timing on, one primary ray in this many is timed phase by phase and
 /// counted this many times: reading the clock six times a ray cost about a
-/// tenth of a small scene's frame.
-const TIMED_EVERY: u64 = 8;
+/// tenth of a small scene's frame, and one ray in eight still 2.8 % of the
+/// common scene's (the first column of every other row of a tile now).
+const TIMED_EVERY: u64 = 32;
 
 /// Reads the clock between phases when timing is on and this ray is sampled.
 struct Clock(Option<Instant>);
