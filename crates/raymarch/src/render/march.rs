@@ -511,9 +511,10 @@ impl<'a> Marcher<'a> {
                         };
                         self.advance(&rays[*r], fp, w, step, c)
                     }
+                    // In place: a refinement is too large to copy each step.
                     Flight::Refine(refine) => {
                         refine.take(d * self.step_scale);
-                        Some(Stop::Refine(*refine))
+                        refine.point().is_none().then(|| Stop::Done(refine.hit()))
                     }
                 };
                 match stop {
