@@ -104,7 +104,7 @@ impl CompiledSdf {
     /// Distance at `p`.
     #[inline]
     pub fn distance(&self, p: Vec3, c: &mut Counters) -> f32 {
-        match &self.cells {
+        match self.grid() {
             Some(cells) => self.cell_run::<()>(cells, p, c).0,
             None => self.run::<()>(&self.program, p, c).0,
         }
@@ -113,7 +113,7 @@ impl CompiledSdf {
     /// Distance, blended material and smooth meshes' shading normal at `p`
     /// (see [`Surface`]).
     pub fn surface(&self, p: Vec3, c: &mut Counters) -> (f32, Surface) {
-        match &self.cells {
+        match self.grid() {
             Some(cells) => self.cell_run::<Surface>(cells, p, c),
             None => self.run::<Surface>(&self.program, p, c),
         }
@@ -126,8 +126,7 @@ impl CompiledSdf {
     /// that material, as it is.
     pub fn surface_sample(&self, p: Vec3, c: &mut Counters) -> Surface {
         let one = self
-            .cells
-            .as_ref()
+            .grid()
             .and_then(|cells| cells.program_at(p).and_then(|i| cells.material(i)));
         match one {
             Some(m) => Surface::leaf(&self.materials, m),
@@ -144,7 +143,7 @@ impl CompiledSdf {
             exit: 0.0,
             nudge: 0.0,
         };
-        let Some(cells) = &self.cells else {
+        let Some(cells) = self.grid() else {
             return step(self.run::<()>(&self.program, p, c).0);
         };
         match cells.lookup(p) {

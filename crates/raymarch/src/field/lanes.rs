@@ -217,7 +217,7 @@ impl CompiledSdf {
     /// call, the fuller the lanes.
     pub fn distances(&self, ps: &[Vec3], out: &mut [f32], c: &mut Counters) {
         assert_eq!(ps.len(), out.len(), "one value a point");
-        let Some(cells) = &self.cells else {
+        let Some(cells) = self.grid() else {
             for (o, &p) in out.iter_mut().zip(ps) {
                 *o = self.distance(p, c);
             }

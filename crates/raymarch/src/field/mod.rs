@@ -97,6 +97,14 @@ impl CompiledSdf {
         }
     }
 
+    /// The cells' grid, when there is one: none without cells, nor where
+    /// the build kept none (a large flat union, [`cells::MAX_GRID_LEAVES`]),
+    /// and then every point runs the full program, as with the BVH.
+    #[inline]
+    pub fn grid(&self) -> Option<&Cells> {
+        self.cells.as_deref().filter(|c| c.levels > 0)
+    }
+
     /// (Re)builds the cells ([`AccelKind::Cells`]) with [`cells::LEVELS`] levels.
     pub fn build_cells(&mut self) {
         let empty_steps = self.cells.as_ref().is_some_and(|c| c.empty_steps);

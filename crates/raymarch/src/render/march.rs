@@ -465,7 +465,7 @@ impl<'a> Marcher<'a> {
     /// with no cells, the rays are traced one by one.
     pub fn march_all(&self, rays: &[Ray], fp: &Footprint, hits: &mut [Hit], c: &mut Counters) {
         assert_eq!(rays.len(), hits.len(), "one hit a ray");
-        let lanes = self.sdf.cells.as_ref().is_some_and(|g| !g.empty_steps);
+        let lanes = self.sdf.grid().is_some_and(|g| !g.empty_steps);
         if !lanes {
             for (hit, ray) in hits.iter_mut().zip(rays) {
                 *hit = self.march(ray, fp, c);
