@@ -167,15 +167,6 @@ pub fn prunable(code: u32) -> bool {
     )
 }
 
-/// True for the operators that move the point for their children (a
-/// [`kind::PUSH`] or a [`kind::REPEAT`]).
-pub fn moves_point(code: u32) -> bool {
-    matches!(
-        code,
-        op::TRANSFORM | op::ELONGATE | op::MIRROR | op::TWIST | op::BEND | op::REPEAT
-    )
-}
-
 /// Raises a child of `parent`'s kind that is only a bound: the value a
 /// union sees is raised to the child's box distance
 /// (`CompiledSdf::union_child`).
@@ -308,6 +299,11 @@ pub fn emit(tree: &CompiledTree, outline: &Outline, spans: bool, mut marks: Opti
                         cur.blends += 1;
                         depth.blends = depth.blends.max(cur.blends);
                     }
+                    op::TRANSFORM | op::ELONGATE | op::MIRROR | op::TWIST | op::BEND => {
+                        p.code.push(Instr::new(kind::PUSH, 0, it.node));
+                        cur.points += 1;
+                        depth.points = depth.points.max(cur.points);
+                    }
                     op::REPEAT => {
                         p.code.push(Instr::new(kind::REPEAT, it.mat, it.node));
                         cur.points += 1;
@@ -315,11 +311,6 @@ pub fn emit(tree: &CompiledTree, outline: &Outline, spans: bool, mut marks: Opti
                         cur.repeats += 1;
                         depth.repeats = depth.repeats.max(cur.repeats);
                         in_repeat += 1;
-                    }
-                    code if moves_point(code) => {
-                        p.code.push(Instr::new(kind::PUSH, 0, it.node));
-                        cur.points += 1;
-                        depth.points = depth.points.max(cur.points);
                     }
                     _ => {}
                 }

@@ -626,7 +626,7 @@ struct Scratch {
 struct Buffers {
     spans: Vec<(f32, f32)>,
     keep: Vec<u32>,
-    prune_queue: Vec<(u32, u32, Option<f32>, bool)>,
+    prune_queue: Vec<(u32, u32, Option<f32>)>,
     pruned: Outline,
     collapse_queue: Vec<(u32, u32)>,
     collapsed: Outline,
@@ -720,15 +720,7 @@ impl Ctx<'_> {
         let reach = self.lip * r;
         let margin = MARGIN * (v.abs() + reach) + 1e-6 * self.scale;
         let b = &mut scratch.buffers;
-        prune(
-            self.sdf,
-            &parent.outline,
-            vals,
-            r,
-            &Aabb::new(origin, origin + size),
-            self.scale,
-            b,
-        );
+        prune(self.sdf, &parent.outline, vals, r, self.scale, b);
         let empty = v.abs() > reach + margin;
         // A cell with surface is refined while its program evaluates more
         // than one primitive; an empty cell near the surface while its
@@ -857,26 +849,19 @@ fn child_radius(sdf: &CompiledSdf, node: u32, r: f32) -> Option<f32> {
 }
 
 /// The children of `outline` that can change their parent's value in the
-/// ball of radius `r` around the centre whose values are `vals`, in the
-/// cell `cell`. A kept child evaluated at the world's point (no transform
-/// or other point map above it) whose raise box holds the whole cell keeps
-/// no raise: its box distance is 0 everywhere in the cell, and the raise
-/// would leave its value as it is.
-fn prune(sdf: &CompiledSdf, outline: &Outline, vals: &[f32], r: f32, cell: &Aabb, scale: f32, b: &mut Buffers) {
+/// ball of radius `r` around the centre whose values are `vals`.
+fn prune(sdf: &CompiledSdf, outline: &Outline, vals: &[f32], r: f32, scale: f32, b: &mut Buffers) {
     let out = &mut b.pruned;
     out.items.clear();
     out.kids.clear();
     out.items.push(Item { ..outline.items[0] });
-    // The cell with a margin for the lookup's rounding at its faces.
-    let cell = cell.inflate(1e-4 * r + 1e-6 * scale);
-    // (old item, new item, radius in its frame (None: copy whole), whether
-    // its children are evaluated at the world's point)
+    // (old item, new item, radius in its frame; None: copy whole)
     let queue = &mut b.prune_queue;
     queue.clear();
-    queue.push((0, 0, Some(r), true));
+    queue.push((0, 0, Some(r)));
     let mut head = 0;
     while head < queue.len() {
-        let (old, new, rad, world) = queue[head];
+        let (old, new, rad) = queue[head];
         head += 1;
         let it = outline.items[old as usize];
         let kids = outline.children(old);
@@ -898,17 +883,12 @@ fn prune(sdf: &CompiledSdf, outline: &Outline, vals: &[f32], r: f32, cell: &Aabb
             _ => b.keep.extend_from_slice(kids),
         }
         let child_rad = rad.and_then(|rad| child_radius(sdf, it.node, rad));
-        let child_world = world && !program::moves_point(n.op);
         let first = out.kids.len() as u32;
         for &c in &b.keep {
             let id = out.items.len() as u32;
-            let mut item = outline.items[c as usize];
-            if child_world && item.raise != NONE && sdf.nodes[item.raise as usize].bounds().contains_box(&cell) {
-                item.raise = NONE;
-            }
             out.kids.push(id);
-            out.items.push(item);
-            queue.push((c, id, child_rad, child_world));
+            out.items.push(outline.items[c as usize]);
+            queue.push((c, id, child_rad));
         }
         let ni = &mut out.items[new as usize];
         ni.first = first;
