@@ -135,6 +135,8 @@ pub struct Cells {
     /// Whether the full program, which runs outside the grid, runs on
     /// lanes (no repetition, no accelerated union).
     pub full_lanes: bool,
+    /// Whether [`Cells::outside`] runs on lanes.
+    pub outside_lanes: bool,
     /// The program of the root's unbounded children alone (a root union
     /// with a ground plane), for points outside the grid: where its value
     /// plus [`Cells::outside_reach`] stays below the distance to the grid,
@@ -371,6 +373,7 @@ impl Cells {
             out.code.extend_from_slice(&code.code);
         }
         out.full_lanes = super::lanes::lane_safe(&sdf.program.code);
+        out.outside_lanes = super::lanes::lane_safe(&out.outside);
         out.stats.programs = out.programs.len() as u64;
         out.stats.full_leaves = full_leaves;
         out.stats.mean_leaves = leaves_sum as f64 / out.stats.program_cells.max(1) as f64;

@@ -252,8 +252,7 @@ impl CompiledSdf {
             match run[0] >> 32 {
                 FULL => full.extend_from_slice(run),
                 OUTSIDE => {
-                    let safe = lane_safe(&cells.outside);
-                    self.run_groups(&cells.outside, safe, false, run, ps, out, stacks, c);
+                    self.run_groups(&cells.outside, cells.outside_lanes, false, run, ps, out, stacks, c);
                     // Where a finite child may reach below it, the full program decides.
                     full.extend(run.iter().filter(|&&k| {
                         let i = (k & u32::MAX as u64) as usize;
