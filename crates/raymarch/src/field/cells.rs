@@ -148,9 +148,18 @@ pub struct Cells {
     /// The box of the root's finite children (every one of them is at least
     /// its distance away): what [`Cells::outside`] is tested against.
     pub finite: Aabb,
+    /// The program of every finest cell (x fastest, then y, then z) where
+    /// the grid has at most [`FINEST_LEVELS`] levels, else empty: what
+    /// [`Cells::program_at`] reads in one load instead of walking the
+    /// levels (the CPU's lookup; the GPU walks [`Cells::entries`]).
+    pub finest: Vec<u32>,
     /// What the build did.
     pub stats: CellStats,
 }
+
+/// Grids of at most this many levels keep [`Cells::finest`] (64³ cells,
+/// 1 MiB).
+pub const FINEST_LEVELS: u32 = 3;
 
 /// Figures of one build.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
@@ -209,20 +218,56 @@ impl Cells {
     /// The index of [`Cells::code_at`]'s program.
     #[inline]
     pub fn program_at(&self, p: Vec3) -> Option<u32> {
-        self.leaf(p)
-            .map(|(e, _, _)| if e.tag & TAG_KIND == EMPTY { e.tag >> 2 } else { e.value })
+        if !self.finest.is_empty() {
+            let u = self.finest_cell(p)?;
+            let n = 1u32 << (2 * self.levels);
+            return Some(self.finest[(u.x + n * (u.y + n * u.z)) as usize]);
+        }
+        self.leaf(p).map(|(e, _, _)| program_of(e))
+    }
+
+    /// The finest cell coordinates of `p`, or `None` outside the grid.
+    #[inline(always)]
+    fn finest_cell(&self, p: Vec3) -> Option<UVec3> {
+        let n = 1u32 << (2 * self.levels);
+        let f = (p - self.origin) * self.per_unit;
+        if !(f.min_element() >= 0.0 && f.max_element() < n as f32) {
+            return None;
+        }
+        Some(UVec3::new(f.x as u32, f.y as u32, f.z as u32).min(UVec3::splat(n - 1)))
+    }
+
+    /// Fills [`Cells::finest`] from the levels' entries.
+    fn fill_finest(&mut self) {
+        let n = 1usize << (2 * self.levels);
+        self.finest = vec![0; n * n * n];
+        // (block, level, the block's first finest cell)
+        let mut todo = vec![(0usize, 0u32, UVec3::ZERO)];
+        while let Some((block, l, at)) = todo.pop() {
+            let side = 1u32 << (2 * (self.levels - 1 - l));
+            for i in 0..64u32 {
+                let at = at + UVec3::new(i & 3, (i >> 2) & 3, i >> 4) * side;
+                let e = self.entries[block + i as usize];
+                if e.tag & TAG_KIND == SPLIT {
+                    todo.push((e.value as usize, l + 1, at));
+                    continue;
+                }
+                let id = program_of(e);
+                for z in at.z..at.z + side {
+                    for y in at.y..at.y + side {
+                        let row = (z as usize * n + y as usize) * n;
+                        self.finest[row + at.x as usize..row + (at.x + side) as usize].fill(id);
+                    }
+                }
+            }
+        }
     }
 
     /// The leaf entry of `p`'s cell, its level and `p`'s finest cell
     /// coordinates, or `None` outside the grid.
     #[inline(always)]
     fn leaf(&self, p: Vec3) -> Option<(CellEntry, u32, UVec3)> {
-        let n = 1u32 << (2 * self.levels);
-        let f = (p - self.origin) * self.per_unit;
-        if !(f.min_element() >= 0.0 && f.max_element() < n as f32) {
-            return None;
-        }
-        let u = UVec3::new(f.x as u32, f.y as u32, f.z as u32).min(UVec3::splat(n - 1));
+        let u = self.finest_cell(p)?;
         let mut block = 0usize;
         for l in 0..self.levels {
             let s = 2 * (self.levels - 1 - l);
@@ -377,9 +422,24 @@ impl Cells {
         out.stats.programs = out.programs.len() as u64;
         out.stats.full_leaves = full_leaves;
         out.stats.mean_leaves = leaves_sum as f64 / out.stats.program_cells.max(1) as f64;
-        out.stats.bytes = (out.entries.len() * 8 + out.code.len() * 8 + out.programs.len() * 12) as u64;
+        if levels <= FINEST_LEVELS {
+            out.fill_finest();
+        }
+        out.stats.bytes =
+            (out.entries.len() * 8 + out.code.len() * 8 + out.programs.len() * 12 + out.finest.len() * 4) as u64;
         out.stats.seconds = start.elapsed().as_secs_f64();
         out
+    }
+}
+
+/// The program a leaf entry answers with: a program cell's, or the one an
+/// empty cell keeps.
+#[inline]
+fn program_of(e: CellEntry) -> u32 {
+    if e.tag & TAG_KIND == EMPTY {
+        e.tag >> 2
+    } else {
+        e.value
     }
 }
 

@@ -165,6 +165,12 @@ fn check_cells(
         prop_assert_eq!(d.to_bits(), dc.to_bits(), "at {:?}: full {} vs cells {}", p, d, dc);
         prop_assert_eq!(m, mc, "material at {:?}", p);
         prop_assert_eq!(cells.surface_sample(p, &mut cc), m, "surface sample at {:?}", p);
+        // The finest cells' table (Cells::finest) answers as the levels do.
+        let walked = match g.lookup(p) {
+            Lookup::Program(code) | Lookup::Empty(_, _, code) => Some(code.as_ptr()),
+            Lookup::Outside => None,
+        };
+        prop_assert_eq!(g.code_at(p).map(<[_]>::as_ptr), walked, "program at {:?}", p);
         match g.lookup(p) {
             Lookup::Empty(b, cell, _) => {
                 in_empty += 1;
