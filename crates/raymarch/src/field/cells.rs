@@ -352,12 +352,13 @@ impl Cells {
             scale: size.length(),
             levels,
         };
-        // Level 0 in parallel: one task per cell.
-        let tops: Vec<Built> = (0..64u32)
+        // Level 0 in parallel: one task per cell, which also lays out its
+        // subtree and numbers its programs.
+        let tops: Vec<Local> = (0..64u32)
             .into_par_iter()
             .map_init(Scratch::default, |scratch, i| {
                 let cell = ctx.child_box(origin, size, i);
-                ctx.build_cell(&root, cell, 0, None, &mut Vec::new(), scratch)
+                Local::lay_out(ctx.build_cell(&root, cell, 0, None, &mut Vec::new(), scratch))
             })
             .collect();
         let mut out = Cells {
@@ -372,49 +373,41 @@ impl Cells {
             finite,
             ..Cells::default()
         };
-        let mut dedup: HashMap<Arc<Code>, u32, BuildHasherDefault<Prehashed>> = HashMap::default();
-        let mut intern = |code: Arc<Code>, out: &mut Cells| {
-            out.depths = max_depths(out.depths, code.depths);
-            let n = dedup.len() as u32;
-            *dedup.entry(code).or_insert(n)
-        };
+        // The tasks' blocks one after another, their programs numbered
+        // across the grid (identical ones once).
+        let mut programs = Programs::default();
         let mut leaves_sum = 0u64;
-        let mut pending: Vec<(usize, Built)> = tops.into_iter().enumerate().collect();
-        while let Some((at, b)) = pending.pop() {
-            out.entries[at] = match b {
-                Built::Empty(bound, code) => {
-                    out.stats.empty_cells += 1;
-                    let id = intern(code, &mut out);
-                    CellEntry {
-                        tag: EMPTY | id << 2,
-                        value: bound.to_bits(),
-                    }
-                }
-                Built::Program(code) => {
-                    out.stats.program_cells += 1;
-                    leaves_sum += code.leaves as u64;
-                    let id = intern(code, &mut out);
-                    CellEntry {
-                        tag: PROGRAM,
-                        value: id,
-                    }
-                }
-                Built::Split(kids) => {
-                    let first = out.entries.len();
-                    out.entries.resize(first + 64, CellEntry::default());
-                    pending.extend(kids.into_iter().enumerate().map(|(i, k)| (first + i, k)));
-                    CellEntry {
-                        tag: SPLIT,
-                        value: first as u32,
-                    }
-                }
+        for (t, top) in tops.into_iter().enumerate() {
+            let ids: Vec<u32> = top.programs.list.into_iter().map(|code| programs.id(code)).collect();
+            let offset = out.entries.len() as u32;
+            let global = |e: CellEntry| match e.tag & TAG_KIND {
+                SPLIT => CellEntry {
+                    value: e.value + offset,
+                    ..e
+                },
+                PROGRAM => CellEntry {
+                    value: ids[e.value as usize],
+                    ..e
+                },
+                _ => CellEntry {
+                    tag: EMPTY | ids[(e.tag >> 2) as usize] << 2,
+                    ..e
+                },
             };
+            out.entries[t] = global(top.root);
+            out.entries.extend(top.entries.iter().map(|&e| global(e)));
+            out.stats.empty_cells += top.empty_cells;
+            out.stats.program_cells += top.program_cells;
+            leaves_sum += top.leaves_sum;
         }
-        let mut progs: Vec<(Arc<Code>, u32)> = dedup.into_iter().collect();
-        progs.sort_by_key(|p| p.1);
-        for (code, _) in progs {
+        let codes = programs.list;
+        out.code.reserve(codes.iter().map(|c| c.code.len()).sum());
+        out.programs.reserve(codes.len());
+        out.materials.reserve(codes.len());
+        for code in codes {
+            out.depths = max_depths(out.depths, code.depths);
             out.programs.push([out.code.len() as u32, code.code.len() as u32]);
-            out.materials.push(one_material(sdf, &code.code));
+            out.materials.push(code.material);
             out.code.extend_from_slice(&code.code);
         }
         out.full_lanes = super::lanes::lane_safe(&sdf.program.code);
@@ -589,6 +582,86 @@ enum Built {
     Split(Vec<Built>),
 }
 
+/// Distinct programs, numbered in the order they first come.
+#[derive(Default)]
+struct Programs {
+    ids: HashMap<Arc<Code>, u32, BuildHasherDefault<Prehashed>>,
+    list: Vec<Arc<Code>>,
+}
+
+impl Programs {
+    /// The number of `code`, a new one if no identical program came before.
+    fn id(&mut self, code: Arc<Code>) -> u32 {
+        let n = self.list.len() as u32;
+        *self.ids.entry(code).or_insert_with_key(|code| {
+            self.list.push(code.clone());
+            n
+        })
+    }
+}
+
+/// One level-0 cell's subtree laid out: its entry, its blocks (a split's
+/// value counts from the first of them) and its distinct programs (the
+/// entries number them from 0), with its counts. [`Cells::build`] places
+/// the blocks after the others and renumbers the programs across the grid.
+struct Local {
+    root: CellEntry,
+    entries: Vec<CellEntry>,
+    programs: Programs,
+    empty_cells: u64,
+    program_cells: u64,
+    leaves_sum: u64,
+}
+
+impl Local {
+    /// Lays out `top`'s subtree, its identical programs numbered once.
+    fn lay_out(top: Built) -> Local {
+        let mut l = Local {
+            root: CellEntry::default(),
+            entries: Vec::new(),
+            programs: Programs::default(),
+            empty_cells: 0,
+            program_cells: 0,
+            leaves_sum: 0,
+        };
+        // (where the entry goes, None for the root; the cell)
+        let mut pending: Vec<(Option<usize>, Built)> = vec![(None, top)];
+        while let Some((at, b)) = pending.pop() {
+            let e = match b {
+                Built::Empty(bound, code) => {
+                    l.empty_cells += 1;
+                    CellEntry {
+                        tag: EMPTY | l.programs.id(code) << 2,
+                        value: bound.to_bits(),
+                    }
+                }
+                Built::Program(code) => {
+                    l.program_cells += 1;
+                    l.leaves_sum += code.leaves as u64;
+                    CellEntry {
+                        tag: PROGRAM,
+                        value: l.programs.id(code),
+                    }
+                }
+                Built::Split(kids) => {
+                    let first = l.entries.len();
+                    l.entries.resize(first + 64, CellEntry::default());
+                    pending.extend(kids.into_iter().enumerate().map(|(i, k)| (Some(first + i), k)));
+                    CellEntry {
+                        tag: SPLIT,
+                        value: first as u32,
+                    }
+                }
+            };
+            match at {
+                Some(i) => l.entries[i] = e,
+                None => l.root = e,
+            }
+        }
+        l
+    }
+}
+
 /// A program that a child of a split cell built, and the pruned outline it
 /// came from: a sibling whose pruning keeps the same children (most of a
 /// split's 64 keep one of a few sets) takes it without collapsing,
@@ -623,16 +696,18 @@ struct Code {
     code: Vec<Instr>,
     depths: Depths,
     leaves: usize,
+    material: u32,
     hash: u64,
 }
 
 impl Code {
-    /// The program `p`, which evaluates `leaves` primitives.
-    fn new(p: program::Program, leaves: usize) -> Code {
+    /// The program `p` of `sdf`, which evaluates `leaves` primitives.
+    fn new(sdf: &CompiledSdf, p: program::Program, leaves: usize) -> Code {
         let mut h = rustc_hash::FxHasher::default();
         h.write(bytemuck::cast_slice(&p.code));
         Code {
             leaves,
+            material: one_material(sdf, &p.code),
             hash: h.finish(),
             code: p.code,
             depths: p.depths,
@@ -817,7 +892,7 @@ impl Ctx<'_> {
         let p = program::emit(&self.sdf.tree, outline, false, may_split.then_some(&mut marks));
         let n = leaves(&p.code);
         if !(may_split && long(n)) {
-            let code = Arc::new(Code::new(p, n));
+            let code = Arc::new(Code::new(self.sdf, p, n));
             if let Some(hash) = key {
                 memo.push(Memo {
                     hash,
