@@ -229,12 +229,16 @@ impl Cells {
     /// The finest cell coordinates of `p`, or `None` outside the grid.
     #[inline(always)]
     fn finest_cell(&self, p: Vec3) -> Option<UVec3> {
-        let n = 1u32 << (2 * self.levels);
+        let n = (1u32 << (2 * self.levels)) as f32;
         let f = (p - self.origin) * self.per_unit;
-        if !(f.min_element() >= 0.0 && f.max_element() < n as f32) {
+        // Every comparison is false for NaN.
+        if !(f.x >= 0.0 && f.y >= 0.0 && f.z >= 0.0 && f.x < n && f.y < n && f.z < n) {
             return None;
         }
-        Some(UVec3::new(f.x as u32, f.y as u32, f.z as u32).min(UVec3::splat(n - 1)))
+        // SAFETY: each coordinate is in [0, n), n at most 4^5: it truncates
+        // to a u32 below n (`as` would also check for NaN and saturate,
+        // a fifth of the lookup's instructions).
+        Some(unsafe { UVec3::new(f.x.to_int_unchecked(), f.y.to_int_unchecked(), f.z.to_int_unchecked()) })
     }
 
     /// Fills [`Cells::finest`] from the levels' entries.
