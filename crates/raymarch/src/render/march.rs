@@ -472,36 +472,37 @@ impl<'a> Marcher<'a> {
             }
             return;
         }
-        // The rays in flight: marching, or refining their hits.
-        let mut lane: [Option<(usize, Flight)>; FLIGHT] = [None; FLIGHT];
+        // The rays in flight, marching or refining their hits, kept packed:
+        // a ray that stops leaves its place to those after it (a band's last
+        // steps, one creeping ray, pass over no empty places).
+        let mut flight: Vec<(usize, Flight)> = Vec::with_capacity(FLIGHT);
         let mut next = 0;
+        let mut ps = [Vec3::ZERO; FLIGHT];
+        let mut d = [0.0; FLIGHT];
         loop {
-            let mut ps = [Vec3::ZERO; FLIGHT];
-            let mut at = [0usize; FLIGHT];
-            let mut m = 0;
-            for (l, slot) in lane.iter_mut().enumerate() {
-                while slot.is_none() && next < rays.len() {
-                    match self.start(&rays[next], fp) {
-                        Ok(w) => *slot = Some((next, Flight::March(w))),
-                        Err(miss) => hits[next] = miss,
-                    }
-                    next += 1;
+            while flight.len() < FLIGHT && next < rays.len() {
+                match self.start(&rays[next], fp) {
+                    Ok(w) => flight.push((next, Flight::March(w))),
+                    Err(miss) => hits[next] = miss,
                 }
-                if let Some((r, f)) = slot {
-                    let t = match f {
-                        Flight::March(w) => w.t,
-                        Flight::Refine(refine) => refine.point().expect("a refinement in flight"),
-                    };
-                    (ps[m], at[m], m) = (rays[*r].at(t), l, m + 1);
-                }
+                next += 1;
             }
+            let m = flight.len();
             if m == 0 {
                 return;
             }
-            let mut d = [0.0; FLIGHT];
+            for (p, (r, f)) in ps.iter_mut().zip(&flight) {
+                let t = match f {
+                    Flight::March(w) => w.t,
+                    Flight::Refine(refine) => refine.point().expect("a refinement in flight"),
+                };
+                *p = rays[*r].at(t);
+            }
             self.sdf.distances(&ps[..m], &mut d[..m], c);
-            for (&l, &d) in at[..m].iter().zip(&d) {
-                let (r, f) = lane[l].as_mut().expect("a ray in flight");
+            let mut kept = 0;
+            for (i, &d) in d[..m].iter().enumerate() {
+                let (r, f) = &mut flight[i];
+                let r = *r;
                 let stop = match f {
                     Flight::March(w) => {
                         let step = Step {
@@ -509,7 +510,7 @@ impl<'a> Marcher<'a> {
                             exit: 0.0,
                             nudge: 0.0,
                         };
-                        self.advance(&rays[*r], fp, w, step, c)
+                        self.advance(&rays[r], fp, w, step, c)
                     }
                     // In place: a refinement is too large to copy each step.
                     Flight::Refine(refine) => {
@@ -517,21 +518,31 @@ impl<'a> Marcher<'a> {
                         refine.point().is_none().then(|| Stop::Done(refine.hit()))
                     }
                 };
-                match stop {
-                    None => {}
+                let flying = match stop {
+                    None => true,
                     Some(Stop::Done(hit)) => {
-                        hits[*r] = hit;
-                        lane[l] = None;
+                        hits[r] = hit;
+                        false
                     }
                     Some(Stop::Refine(refine)) => match refine.point() {
-                        Some(_) => *f = Flight::Refine(refine),
+                        Some(_) => {
+                            *f = Flight::Refine(refine);
+                            true
+                        }
                         None => {
-                            hits[*r] = refine.hit();
-                            lane[l] = None;
+                            hits[r] = refine.hit();
+                            false
                         }
                     },
+                };
+                if flying {
+                    if kept != i {
+                        flight[kept] = flight[i];
+                    }
+                    kept += 1;
                 }
             }
+            flight.truncate(kept);
         }
     }
 
