@@ -216,12 +216,12 @@ impl Cells {
     }
 
     /// The index of [`Cells::code_at`]'s program.
-    #[inline]
+    #[inline(always)]
     pub fn program_at(&self, p: Vec3) -> Option<u32> {
         if !self.finest.is_empty() {
             let u = self.finest_cell(p)?;
-            let n = 1u32 << (2 * self.levels);
-            return Some(self.finest[(u.x + n * (u.y + n * u.z)) as usize]);
+            let s = 2 * self.levels;
+            return Some(self.finest[(u.x | u.y << s | u.z << (2 * s)) as usize]);
         }
         self.leaf(p).map(|(e, _, _)| program_of(e))
     }
@@ -229,7 +229,7 @@ impl Cells {
     /// The finest cell coordinates of `p`, or `None` outside the grid.
     #[inline(always)]
     fn finest_cell(&self, p: Vec3) -> Option<UVec3> {
-        let n = (1u32 << (2 * self.levels)) as f32;
+        let n = (1i32 << (2 * self.levels)) as f32;
         let f = (p - self.origin) * self.per_unit;
         // Every comparison is false for NaN.
         if !(f.x >= 0.0 && f.y >= 0.0 && f.z >= 0.0 && f.x < n && f.y < n && f.z < n) {
