@@ -399,19 +399,20 @@ pub struct Marcher<'a> {
 /// Entry and exit distances of `ray` through box `b`, if it crosses it.
 #[inline]
 pub fn ray_box(ray: &Ray, b: &Aabb) -> Option<(f32, f32)> {
-    let inv = ray.dir.recip();
+    let inv = ray.dir.recip().to_array();
+    let (o, min, max) = (ray.origin.to_array(), b.min.to_array(), b.max.to_array());
     let mut t0 = 0.0f32;
     let mut t1 = f32::INFINITY;
     for a in 0..3 {
-        let (lo, hi) = (b.min[a], b.max[a]);
+        let (lo, hi) = (min[a], max[a]);
         if inv[a].is_infinite() {
             // Parallel to the slab: inside it or never.
-            if ray.origin[a] < lo || ray.origin[a] > hi {
+            if o[a] < lo || o[a] > hi {
                 return None;
             }
             continue;
         }
-        let (mut ta, mut tb) = ((lo - ray.origin[a]) * inv[a], (hi - ray.origin[a]) * inv[a]);
+        let (mut ta, mut tb) = ((lo - o[a]) * inv[a], (hi - o[a]) * inv[a]);
         if ta > tb {
             std::mem::swap(&mut ta, &mut tb);
         }
