@@ -32,7 +32,7 @@ use crate::compile::CompiledTree;
 use crate::geom::Aabb;
 use crate::op;
 use crate::sdf::Blend;
-use glam::{UVec3, Vec3};
+use glam::{UVec3, Vec3, Vec3A};
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hash, Hasher};
@@ -230,9 +230,10 @@ impl Cells {
     #[inline(always)]
     fn finest_cell(&self, p: Vec3) -> Option<UVec3> {
         let n = (1i32 << (2 * self.levels)) as f32;
-        let f = (p - self.origin) * self.per_unit;
+        // The same operations as on Vec3, three lanes of one register.
+        let f = (Vec3A::from(p) - Vec3A::from(self.origin)) * Vec3A::from(self.per_unit);
         // Every comparison is false for NaN.
-        if !(f.x >= 0.0 && f.y >= 0.0 && f.z >= 0.0 && f.x < n && f.y < n && f.z < n) {
+        if !(f.cmpge(Vec3A::ZERO) & f.cmplt(Vec3A::splat(n))).all() {
             return None;
         }
         // SAFETY: each coordinate is in [0, n), n at most 4^5: it truncates
