@@ -86,7 +86,7 @@ fn a_file_nested_past_the_limit_is_refused_without_overflowing_the_stack() {
 }
 
 #[test]
-fn a_file_at_the_nesting_limit_loads_and_a_shallow_one_renders() {
+fn a_file_at_the_nesting_limit_loads_and_renders() {
     // The root object, the root node, two levels per union and the
     // sphere's parameters: 3 + 2n levels.
     let deepest = (scene::MAX_DEPTH - 3) / 2;
@@ -94,11 +94,13 @@ fn a_file_at_the_nesting_limit_loads_and_a_shallow_one_renders() {
     assert_eq!(s.tree.nodes.len(), deepest + 1);
     let e = scene::parse(&nested_unions(deepest + 1)).unwrap_err().to_string();
     assert!(e.contains("nesting deeper than"), "{e}");
-    // Rendering evaluates the field, whose evaluator is not yet free of
-    // recursion (docs/robustness.md): a shallow nest renders.
-    let s = scene::parse(&nested_unions(62)).expect("62 nested unions load");
+    // The evaluator is a loop over the flat program with explicit stacks:
+    // the deepest nest renders on the render threads' own stacks, and as
+    // the sphere it holds.
     let film = render_small(&s, AccelKind::Bvh);
     assert_finite(&film);
+    let sphere = scene::parse(&nested_unions(0)).expect("one sphere");
+    assert_eq!(film.depth, render_small(&sphere, AccelKind::Bvh).depth);
 }
 
 #[test]
