@@ -236,7 +236,8 @@ impl Cells {
         if !(f.cmpge(Vec3A::ZERO) & f.cmplt(Vec3A::splat(n))).all() {
             return None;
         }
-        // SAFETY: each coordinate is in [0, n), n at most 4^5: it truncates
+        // SAFETY: each coordinate is in [0, n), n at most 4^5 (the build
+        // clamps the levels to 5): it truncates
         // to a u32 below n (`as` would also check for NaN and saturate,
         // a fifth of the lookup's instructions).
         Some(unsafe { UVec3::new(f.x.to_int_unchecked(), f.y.to_int_unchecked(), f.z.to_int_unchecked()) })
