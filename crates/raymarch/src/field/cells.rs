@@ -348,6 +348,7 @@ impl Cells {
             };
         }
         let root = Part {
+            plan: plan(sdf, &outline),
             outline,
             code: prog.code,
             marks,
@@ -573,11 +574,56 @@ fn max_depths(a: Depths, b: Depths) -> Depths {
     }
 }
 
-/// A cell's pruned tree, its program and where each item's value ends.
+/// A cell's pruned tree, its program, where each item's value ends, and
+/// what the pruning needs of each item's node ([`Plan`]).
 struct Part {
     outline: Outline,
     code: Vec<Instr>,
     marks: Marks,
+    plan: Vec<Plan>,
+}
+
+/// What [`prune`] reads of an item's node, gathered once a split (its 64
+/// children prune the same outline) instead of once a child.
+#[derive(Clone, Copy)]
+struct Plan {
+    /// The item's Lipschitz bound as its parent sees it ([`lip_of`]).
+    lip: f32,
+    /// The node's operator where its children are pruned, else 0.
+    op: u32,
+    /// The operator's blend reach (0 for a hard one).
+    reach: f32,
+    /// What the node's radius is divided by for its children's
+    /// ([`child_divisor`]); 0 where the node is pruned as a whole unit.
+    div: f32,
+}
+
+/// The [`Plan`] of every item of `outline`.
+fn plan(sdf: &CompiledSdf, outline: &Outline) -> Vec<Plan> {
+    outline
+        .items
+        .iter()
+        .map(|it| {
+            let n = &sdf.nodes[it.node as usize];
+            let op = if program::prunable(n.op) && it.count > 1 {
+                n.op
+            } else {
+                0
+            };
+            let reach = match n.op {
+                op::SMOOTH_UNION | op::SMOOTH_INTERSECT | op::SMOOTH_SUBTRACT => {
+                    Blend::from_code(n.params[1]).support() * n.params[0]
+                }
+                _ => 0.0,
+            };
+            Plan {
+                lip: lip_of(sdf, it),
+                op,
+                reach,
+                div: child_divisor(sdf, it.node),
+            }
+        })
+        .collect()
 }
 
 enum Built {
@@ -668,13 +714,14 @@ impl Local {
     }
 }
 
-/// A program that a child of a split cell built, and the pruned outline it
-/// came from: a sibling whose pruning keeps the same children (most of a
-/// split's 64 keep one of a few sets) takes it without collapsing,
-/// emitting and hashing it again.
+/// A program that a child of a split cell built, and the items of its
+/// parent's outline that its pruning kept ([`Kept::order`], which determine
+/// the pruned outline): a sibling whose pruning keeps the same items (most
+/// of a split's 64 keep one of a few sets) takes it without laying out,
+/// collapsing, emitting and hashing its outline again.
 struct Memo {
     hash: u64,
-    outline: Outline,
+    order: Vec<u32>,
     code: Arc<Code>,
 }
 
@@ -683,16 +730,10 @@ struct Memo {
 /// copying them costs more than it saves (`chain:1000` built 16 % slower).
 const MEMO_ITEMS: usize = 64;
 
-/// A hash of an outline's items and children lists.
-fn outline_hash(o: &Outline) -> u64 {
+/// A hash of the items a pruning kept.
+fn order_hash(order: &[u32]) -> u64 {
     let mut h = rustc_hash::FxHasher::default();
-    for it in &o.items {
-        h.write_u32(it.node);
-        h.write_u32(it.raise);
-        h.write_u32(it.mat);
-        h.write_u32(it.count);
-    }
-    h.write(bytemuck::cast_slice(&o.kids));
+    h.write(bytemuck::cast_slice(order));
     h.finish()
 }
 
@@ -751,14 +792,27 @@ impl Hasher for Prehashed {
     }
 }
 
+/// The item values of a program at one point: item `i`'s is `v[i * stride]`
+/// (a child's among the lanes' values, or one point's).
+#[derive(Clone, Copy)]
+struct Vals<'a> {
+    v: &'a [f32],
+    stride: usize,
+}
+
+impl Vals<'_> {
+    #[inline]
+    fn get(&self, i: u32) -> f32 {
+        self.v[i as usize * self.stride]
+    }
+}
+
 /// What a build thread reuses from cell to cell.
 #[derive(Default)]
 struct Scratch {
     vals: Vec<f32>,
     /// Per level: the item values of a split cell's 64 children.
     child_vals: [Vec<f32>; 6],
-    /// One batch of [`LANES`] children's item values, item by item.
-    lane_vals: Vec<f32>,
     /// Per level: the programs a split cell's children built so far.
     memos: [Vec<Memo>; 6],
     stacks: super::Stacks<()>,
@@ -770,7 +824,7 @@ struct Scratch {
 struct Buffers {
     spans: Vec<(f32, f32)>,
     keep: Vec<u32>,
-    prune_queue: Vec<(u32, u32, Option<f32>)>,
+    kept: Kept,
     pruned: Outline,
     collapse_queue: Vec<(u32, u32)>,
     collapsed: Outline,
@@ -834,7 +888,7 @@ impl Ctx<'_> {
         parent: &Part,
         (origin, size): (Vec3, Vec3),
         level: u32,
-        at: Option<(&[f32], f32)>,
+        at: Option<(Vals, f32)>,
         memo: &mut Vec<Memo>,
         scratch: &mut Scratch,
     ) -> Built {
@@ -858,13 +912,19 @@ impl Ctx<'_> {
                     &mut Counters::default(),
                     &mut rec,
                 );
-                (v, &scratch.vals[..])
+                (
+                    v,
+                    Vals {
+                        v: &scratch.vals[..],
+                        stride: 1,
+                    },
+                )
             }
         };
         let reach = self.lip * r;
         let margin = MARGIN * (v.abs() + reach) + 1e-6 * self.scale;
         let b = &mut scratch.buffers;
-        prune(self.sdf, &parent.outline, vals, r, self.scale, b);
+        prune(parent, vals, r, self.scale, b);
         let empty = v.abs() > reach + margin;
         // A cell with surface is refined while its program evaluates more
         // than one primitive; an empty cell near the surface while its
@@ -887,11 +947,12 @@ impl Ctx<'_> {
             }
         };
         // A sibling kept the same children: the same program.
-        let key = (b.pruned.items.len() <= MEMO_ITEMS).then(|| outline_hash(&b.pruned));
-        let same = key.and_then(|key| memo.iter().find(|m| m.hash == key && m.outline == b.pruned));
+        let key = (b.kept.order.len() <= MEMO_ITEMS).then(|| order_hash(&b.kept.order));
+        let same = key.and_then(|key| memo.iter().find(|m| m.hash == key && m.order == b.kept.order));
         if let Some(code) = same.map(|m| m.code.clone()).filter(|c| !(may_split && long(c.leaves))) {
             return leaf(code);
         }
+        b.kept.lay_out(&parent.outline, &mut b.pruned);
         collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
         let outline = &b.collapsed;
         let mut marks = Marks::default();
@@ -902,13 +963,14 @@ impl Ctx<'_> {
             if let Some(hash) = key {
                 memo.push(Memo {
                     hash,
-                    outline: b.pruned.clone(),
+                    order: b.kept.order.clone(),
                     code: code.clone(),
                 });
             }
             return leaf(code);
         }
         let part = Part {
+            plan: plan(self.sdf, outline),
             outline: outline.clone(),
             code: p.code,
             marks,
@@ -916,40 +978,37 @@ impl Ctx<'_> {
         // The 64 children's centres run the part's program together, eight
         // at a time (bit for bit the scalar run), every item's value kept.
         let items = part.outline.items.len();
+        // Batch by batch, item by item, lane by lane: child `i`'s values
+        // are every LANES-th from its batch's start plus its lane.
         let mut vals = std::mem::take(&mut scratch.child_vals[level as usize]);
         vals.clear();
         vals.resize(64 * items, f32::NAN);
         let mut roots = [0.0f32; 64];
-        let mut lanes = std::mem::take(&mut scratch.lane_vals);
-        for batch in 0..64 / LANES {
+        for (batch, lanes) in vals.chunks_exact_mut(items * LANES).enumerate() {
             let first = batch * LANES;
             let centres: [Vec3; LANES] = std::array::from_fn(|l| {
                 let (o, s) = self.child_box(origin, size, (first + l) as u32);
                 o + 0.5 * s
             });
-            lanes.clear();
-            lanes.resize(items * LANES, f32::NAN);
             let mut rec = Recorder {
                 marks: &part.marks.at,
                 at: 0,
-                vals: &mut lanes,
+                vals: lanes,
             };
             let out = &mut roots[first..first + LANES];
             self.sdf
                 .run_lanes_traced(&part.code, &centres, out, &mut rec, &mut Counters::default());
-            for l in 0..LANES {
-                let child = &mut vals[(first + l) * items..(first + l + 1) * items];
-                for (j, v) in child.iter_mut().enumerate() {
-                    *v = lanes[j * LANES + l];
-                }
-            }
         }
-        scratch.lane_vals = lanes;
         let mut memo = std::mem::take(&mut scratch.memos[level as usize]);
         memo.clear();
         let kids = (0..64)
             .map(|i| {
-                let at = (&vals[i * items..(i + 1) * items], roots[i]);
+                let batch = (i / LANES) * items * LANES;
+                let v = Vals {
+                    v: &vals[batch + i % LANES..batch + items * LANES],
+                    stride: LANES,
+                };
+                let at = (v, roots[i]);
                 self.build_cell(
                     &part,
                     self.child_box(origin, size, i as u32),
@@ -977,108 +1036,124 @@ fn lip_of(sdf: &CompiledSdf, it: &Item) -> f32 {
     }
 }
 
-/// The radius a child of `node` sees for a ball of radius `r` around the
-/// node's point, or `None` when the node is pruned as a whole unit.
-fn child_radius(sdf: &CompiledSdf, node: u32, r: f32) -> Option<f32> {
+/// What the radius of a ball around `node`'s point is divided by for its
+/// children (a transform's smallest scale), or 0 when the node is pruned as
+/// a whole unit.
+fn child_divisor(sdf: &CompiledSdf, node: u32) -> f32 {
     let n = &sdf.nodes[node as usize];
     match n.op {
         op::TRANSFORM => {
             let k = &n.params;
             let s = k[7].abs().min(k[8].abs()).min(k[9].abs());
-            (s > 0.0).then(|| r / s)
+            if s > 0.0 {
+                s
+            } else {
+                0.0
+            }
         }
-        op::TWIST | op::BEND | op::REPEAT => None,
-        _ => Some(r),
+        op::TWIST | op::BEND | op::REPEAT => 0.0,
+        _ => 1.0,
     }
 }
 
-/// The children of `outline` that can change their parent's value in the
-/// ball of radius `r` around the centre whose values are `vals`.
-fn prune(sdf: &CompiledSdf, outline: &Outline, vals: &[f32], r: f32, scale: f32, b: &mut Buffers) {
-    let out = &mut b.pruned;
-    out.items.clear();
-    out.kids.clear();
-    out.items.push(Item { ..outline.items[0] });
-    // (old item, new item, radius in its frame; None: copy whole)
-    let queue = &mut b.prune_queue;
-    queue.clear();
-    queue.push((0, 0, Some(r)));
+/// What [`prune`] keeps of an outline: its items in the order of the
+/// pruned outline (breadth first from the root), each with the number of
+/// its children kept. Each item of a tree has one parent, so the items
+/// alone determine the pruned outline.
+#[derive(Default)]
+struct Kept {
+    order: Vec<u32>,
+    counts: Vec<u32>,
+    /// Each item's ball radius in its frame (0: copied whole).
+    radii: Vec<f32>,
+}
+
+impl Kept {
+    /// The pruned outline of `outline`.
+    fn lay_out(&self, outline: &Outline, out: &mut Outline) {
+        out.items.clear();
+        out.kids.clear();
+        let mut next = 1u32;
+        for (&old, &count) in self.order.iter().zip(&self.counts) {
+            out.items.push(Item {
+                first: out.kids.len() as u32,
+                count,
+                ..outline.items[old as usize]
+            });
+            out.kids.extend(next..next + count);
+            next += count;
+        }
+    }
+}
+
+/// The items of `part`'s outline that can change their parent's value in
+/// the ball of radius `r` around the centre whose values are `vals`, into
+/// `b.kept`.
+fn prune(part: &Part, vals: Vals, r: f32, scale: f32, b: &mut Buffers) {
+    let (outline, plan) = (&part.outline, &part.plan[..]);
+    let k = &mut b.kept;
+    k.order.clear();
+    k.counts.clear();
+    k.radii.clear();
+    k.order.push(0);
+    k.radii.push(r);
     let mut head = 0;
-    while head < queue.len() {
-        let (old, new, rad) = queue[head];
+    while head < k.order.len() {
+        let (old, rad) = (k.order[head], k.radii[head]);
         head += 1;
-        let it = outline.items[old as usize];
         let kids = outline.children(old);
+        let p = plan[old as usize];
         b.keep.clear();
-        let n = &sdf.nodes[it.node as usize];
-        match rad {
-            Some(rad) if program::prunable(n.op) && kids.len() > 1 => kept(
-                sdf,
-                outline,
-                n.op,
-                &n.params,
-                kids,
-                vals,
-                rad,
-                scale,
-                &mut b.spans,
-                &mut b.keep,
-            ),
-            _ => b.keep.extend_from_slice(kids),
+        if rad > 0.0 && p.op != 0 {
+            kept(plan, p, kids, vals, rad, scale, &mut b.spans, &mut b.keep);
+        } else {
+            b.keep.extend_from_slice(kids);
         }
-        let child_rad = rad.and_then(|rad| child_radius(sdf, it.node, rad));
-        let first = out.kids.len() as u32;
-        for &c in &b.keep {
-            let id = out.items.len() as u32;
-            out.kids.push(id);
-            out.items.push(outline.items[c as usize]);
-            queue.push((c, id, child_rad));
-        }
-        let ni = &mut out.items[new as usize];
-        ni.first = first;
-        ni.count = b.keep.len() as u32;
+        let child_rad = if p.div > 0.0 { rad / p.div } else { 0.0 };
+        k.counts.push(b.keep.len() as u32);
+        k.order.extend_from_slice(&b.keep);
+        k.radii.resize(k.order.len(), child_rad);
     }
 }
 
-/// The children of an operator that can change its value in the cell.
+/// The children of an operator (`p`, of two or more children) that can
+/// change its value in the cell.
 #[allow(clippy::too_many_arguments)]
 fn kept(
-    sdf: &CompiledSdf,
-    outline: &Outline,
-    code: u32,
-    k: &[f32; 12],
+    plan: &[Plan],
+    p: Plan,
     kids: &[u32],
-    vals: &[f32],
+    vals: Vals,
     r: f32,
     scale: f32,
     spans: &mut Vec<(f32, f32)>,
     keep: &mut Vec<u32>,
 ) {
-    if kids.iter().any(|&c| !vals[c as usize].is_finite()) {
+    // Each child's value at the centre (negated for a cutter) and how far it
+    // can move in the cell, margin included.
+    let cutters = matches!(p.op, op::SUBTRACT | op::SMOOTH_SUBTRACT);
+    let floor = 1e-6 * scale;
+    spans.clear();
+    let mut finite = true;
+    spans.extend(kids.iter().enumerate().map(|(j, &c)| {
+        let v = vals.get(c);
+        finite &= v.is_finite();
+        let v = if j > 0 && cutters { -v } else { v };
+        let e = plan[c as usize].lip * r;
+        (v, e + MARGIN * (v.abs() + e) + floor)
+    }));
+    if !finite {
         keep.extend_from_slice(kids);
         return;
     }
-    // Each child's value at the centre (negated for a cutter) and how far it
-    // can move in the cell, margin included.
-    let cutters = matches!(code, op::SUBTRACT | op::SMOOTH_SUBTRACT);
-    spans.clear();
-    spans.extend(kids.iter().enumerate().map(|(j, &c)| {
-        let v = vals[c as usize];
-        let v = if j > 0 && cutters { -v } else { v };
-        let e = lip_of(sdf, &outline.items[c as usize]) * r;
-        (v, e + MARGIN * (v.abs() + e) + 1e-6 * scale)
-    }));
-    let reach = match code {
-        op::SMOOTH_UNION | op::SMOOTH_INTERSECT | op::SMOOTH_SUBTRACT => Blend::from_code(k[1]).support() * k[0],
-        _ => 0.0,
-    };
+    let reach = p.reach;
     let spans = &spans[..];
-    match code {
+    match p.op {
         op::UNION | op::SMOOTH_UNION => {
             let hi = spans.iter().map(|&(v, e)| v + e).fold(f32::INFINITY, f32::min);
             for (&kid, &(v, e)) in kids.iter().zip(spans) {
                 let lo = v - e;
-                let stays = if code == op::UNION { lo <= hi } else { lo < hi + reach };
+                let stays = if p.op == op::UNION { lo <= hi } else { lo < hi + reach };
                 if stays {
                     keep.push(kid);
                 }
@@ -1087,7 +1162,7 @@ fn kept(
         op::INTERSECT | op::SUBTRACT => {
             let lo = spans.iter().map(|&(v, e)| v - e).fold(f32::NEG_INFINITY, f32::max);
             for (j, (&kid, &(v, e))) in kids.iter().zip(spans).enumerate() {
-                if (code == op::SUBTRACT && j == 0) || v + e >= lo {
+                if (p.op == op::SUBTRACT && j == 0) || v + e >= lo {
                     keep.push(kid);
                 }
             }
