@@ -725,11 +725,6 @@ struct Memo {
     code: Arc<Code>,
 }
 
-/// Pruned outlines longer than this are not remembered ([`Memo`]): long
-/// programs rarely repeat among siblings (a chain of smooth unions), and
-/// copying them costs more than it saves (`chain:1000` built 16 % slower).
-const MEMO_ITEMS: usize = 64;
-
 /// A hash of the items a pruning kept.
 fn order_hash(order: &[u32]) -> u64 {
     let mut h = rustc_hash::FxHasher::default();
@@ -947,8 +942,8 @@ impl Ctx<'_> {
             }
         };
         // A sibling kept the same children: the same program.
-        let key = (b.kept.order.len() <= MEMO_ITEMS).then(|| order_hash(&b.kept.order));
-        let same = key.and_then(|key| memo.iter().find(|m| m.hash == key && m.order == b.kept.order));
+        let key = order_hash(&b.kept.order);
+        let same = memo.iter().find(|m| m.hash == key && m.order == b.kept.order);
         if let Some(code) = same.map(|m| m.code.clone()).filter(|c| !(may_split && long(c.leaves))) {
             return leaf(code);
         }
@@ -960,13 +955,11 @@ impl Ctx<'_> {
         let n = leaves(&p.code);
         if !(may_split && long(n)) {
             let code = Arc::new(Code::new(self.sdf, p, n));
-            if let Some(hash) = key {
-                memo.push(Memo {
-                    hash,
-                    order: b.kept.order.clone(),
-                    code: code.clone(),
-                });
-            }
+            memo.push(Memo {
+                hash: key,
+                order: b.kept.order.clone(),
+                code: code.clone(),
+            });
             return leaf(code);
         }
         let part = Part {
