@@ -35,8 +35,7 @@ use crate::sdf::Blend;
 use glam::{UVec3, Vec3, Vec3A};
 use rayon::prelude::*;
 use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hash, Hasher};
-use std::sync::Arc;
+use std::hash::{BuildHasherDefault, Hasher};
 
 /// A cell with no surface: `value` is `f32::to_bits` of a lower bound of |f|
 /// in the cell, with f's sign, which the tracer may step by (or skip to the
@@ -365,7 +364,8 @@ impl Cells {
             .into_par_iter()
             .map_init(Scratch::default, |scratch, i| {
                 let cell = ctx.child_box(origin, size, i);
-                Local::lay_out(ctx.build_cell(&root, cell, 0, None, &mut Vec::new(), scratch))
+                let top = ctx.build_cell(&root, cell, 0, None, &mut Vec::new(), scratch);
+                Local::lay_out(top, std::mem::take(&mut scratch.arena))
             })
             .collect();
         let mut out = Cells {
@@ -381,11 +381,27 @@ impl Cells {
             ..Cells::default()
         };
         // The tasks' blocks one after another, their programs numbered
-        // across the grid (identical ones once).
-        let mut programs = Programs::default();
+        // across the grid (identical ones once: only those whose hashes
+        // agree are compared).
+        out.code.reserve(tops.iter().map(|t| t.arena.code.len()).sum());
+        let mut by_hash = ByHash::default();
         let mut leaves_sum = 0u64;
         for (t, top) in tops.into_iter().enumerate() {
-            let ids: Vec<u32> = top.programs.list.into_iter().map(|code| programs.id(code)).collect();
+            let arena = &top.arena;
+            let ids: Vec<u32> = (0..arena.progs.len() as u32)
+                .map(|i| {
+                    let (p, code) = (arena.progs[i as usize], arena.code(i));
+                    by_hash.find(p.hash, |g| out.program(g) == code).unwrap_or_else(|| {
+                        let g = out.programs.len() as u32;
+                        by_hash.add(p.hash, g);
+                        out.depths = max_depths(out.depths, p.depths);
+                        out.programs.push([out.code.len() as u32, code.len() as u32]);
+                        out.materials.push(p.material);
+                        out.code.extend_from_slice(code);
+                        g
+                    })
+                })
+                .collect();
             let offset = out.entries.len() as u32;
             let global = |e: CellEntry| match e.tag & TAG_KIND {
                 SPLIT => CellEntry {
@@ -406,16 +422,6 @@ impl Cells {
             out.stats.empty_cells += top.empty_cells;
             out.stats.program_cells += top.program_cells;
             leaves_sum += top.leaves_sum;
-        }
-        let codes = programs.list;
-        out.code.reserve(codes.iter().map(|c| c.code.len()).sum());
-        out.programs.reserve(codes.len());
-        out.materials.reserve(codes.len());
-        for code in codes {
-            out.depths = max_depths(out.depths, code.depths);
-            out.programs.push([out.code.len() as u32, code.code.len() as u32]);
-            out.materials.push(code.material);
-            out.code.extend_from_slice(&code.code);
         }
         out.full_lanes = super::lanes::lane_safe(&sdf.program.code);
         out.outside_lanes = super::lanes::lane_safe(&out.outside);
@@ -628,27 +634,94 @@ fn plan(sdf: &CompiledSdf, outline: &Outline) -> Vec<Plan> {
 
 enum Built {
     /// No surface: the bound, and the cell's pruned program (exact queries).
-    Empty(f32, Arc<Code>),
-    Program(Arc<Code>),
+    Empty(f32, u32),
+    Program(u32),
     /// A refined cell: its children.
     Split(Vec<Built>),
 }
 
-/// Distinct programs, numbered in the order they first come.
+/// Where a chain of [`ByHash`] ends.
+const END: u32 = u32::MAX;
+
+/// Programs by hash: the last one numbered of each hash, and before each
+/// the one numbered before it with the same hash.
 #[derive(Default)]
-struct Programs {
-    ids: HashMap<Arc<Code>, u32, BuildHasherDefault<Prehashed>>,
-    list: Vec<Arc<Code>>,
+struct ByHash {
+    last: HashMap<u64, u32, BuildHasherDefault<Prehashed>>,
+    before: Vec<u32>,
 }
 
-impl Programs {
-    /// The number of `code`, a new one if no identical program came before.
-    fn id(&mut self, code: Arc<Code>) -> u32 {
-        let n = self.list.len() as u32;
-        *self.ids.entry(code).or_insert_with_key(|code| {
-            self.list.push(code.clone());
-            n
-        })
+impl ByHash {
+    /// The program of `hash` that `same` accepts, if any.
+    fn find(&self, hash: u64, same: impl Fn(u32) -> bool) -> Option<u32> {
+        let mut at = self.last.get(&hash).copied().unwrap_or(END);
+        while at != END {
+            if same(at) {
+                return Some(at);
+            }
+            at = self.before[at as usize];
+        }
+        None
+    }
+
+    /// Adds program `id`, the next number, of `hash`.
+    fn add(&mut self, hash: u64, id: u32) {
+        debug_assert_eq!(id as usize, self.before.len());
+        let before = self.last.insert(hash, id);
+        self.before.push(before.unwrap_or(END));
+    }
+}
+
+/// A program in an [`Arena`].
+#[derive(Clone, Copy)]
+struct Prog {
+    start: u32,
+    len: u32,
+    depths: Depths,
+    /// Primitive evaluations.
+    leaves: u32,
+    /// Its one material ([`one_material`]).
+    material: u32,
+    hash: u64,
+}
+
+/// One build task's distinct programs, one after another in one buffer,
+/// each hashed where it is built (in parallel), so that the serial merge of
+/// the tasks only compares the programs whose hashes agree.
+#[derive(Default)]
+struct Arena {
+    code: Vec<Instr>,
+    progs: Vec<Prog>,
+    by_hash: ByHash,
+}
+
+impl Arena {
+    fn code(&self, i: u32) -> &[Instr] {
+        let p = &self.progs[i as usize];
+        &self.code[p.start as usize..(p.start + p.len) as usize]
+    }
+
+    /// The number of `p`, which evaluates `leaves` primitives: an identical
+    /// program's if one came before.
+    fn add(&mut self, sdf: &CompiledSdf, p: program::Program, leaves: usize) -> u32 {
+        let mut h = rustc_hash::FxHasher::default();
+        h.write(bytemuck::cast_slice(&p.code));
+        let hash = h.finish();
+        if let Some(i) = self.by_hash.find(hash, |i| self.code(i) == &p.code[..]) {
+            return i;
+        }
+        let id = self.progs.len() as u32;
+        self.by_hash.add(hash, id);
+        self.progs.push(Prog {
+            start: self.code.len() as u32,
+            len: p.code.len() as u32,
+            depths: p.depths,
+            leaves: leaves as u32,
+            material: one_material(sdf, &p.code),
+            hash,
+        });
+        self.code.extend_from_slice(&p.code);
+        id
     }
 }
 
@@ -659,19 +732,19 @@ impl Programs {
 struct Local {
     root: CellEntry,
     entries: Vec<CellEntry>,
-    programs: Programs,
+    arena: Arena,
     empty_cells: u64,
     program_cells: u64,
     leaves_sum: u64,
 }
 
 impl Local {
-    /// Lays out `top`'s subtree, its identical programs numbered once.
-    fn lay_out(top: Built) -> Local {
+    /// Lays out `top`'s subtree, whose programs are `arena`'s.
+    fn lay_out(top: Built, arena: Arena) -> Local {
         let mut l = Local {
             root: CellEntry::default(),
             entries: Vec::new(),
-            programs: Programs::default(),
+            arena,
             empty_cells: 0,
             program_cells: 0,
             leaves_sum: 0,
@@ -680,19 +753,19 @@ impl Local {
         let mut pending: Vec<(Option<usize>, Built)> = vec![(None, top)];
         while let Some((at, b)) = pending.pop() {
             let e = match b {
-                Built::Empty(bound, code) => {
+                Built::Empty(bound, id) => {
                     l.empty_cells += 1;
                     CellEntry {
-                        tag: EMPTY | l.programs.id(code) << 2,
+                        tag: EMPTY | id << 2,
                         value: bound.to_bits(),
                     }
                 }
-                Built::Program(code) => {
+                Built::Program(id) => {
                     l.program_cells += 1;
-                    l.leaves_sum += code.leaves as u64;
+                    l.leaves_sum += l.arena.progs[id as usize].leaves as u64;
                     CellEntry {
                         tag: PROGRAM,
-                        value: l.programs.id(code),
+                        value: id,
                     }
                 }
                 Built::Split(kids) => {
@@ -722,7 +795,9 @@ impl Local {
 struct Memo {
     hash: u64,
     order: Vec<u32>,
-    code: Arc<Code>,
+    /// The program in the task's [`Arena`], and its primitive evaluations.
+    id: u32,
+    leaves: usize,
 }
 
 /// A hash of the items a pruning kept.
@@ -732,52 +807,13 @@ fn order_hash(order: &[u32]) -> u64 {
     h.finish()
 }
 
-/// A cell's program, hashed where it is built (in parallel), so that the
-/// serial deduplication only compares the programs whose hashes agree.
-struct Code {
-    code: Vec<Instr>,
-    depths: Depths,
-    leaves: usize,
-    material: u32,
-    hash: u64,
-}
-
-impl Code {
-    /// The program `p` of `sdf`, which evaluates `leaves` primitives.
-    fn new(sdf: &CompiledSdf, p: program::Program, leaves: usize) -> Code {
-        let mut h = rustc_hash::FxHasher::default();
-        h.write(bytemuck::cast_slice(&p.code));
-        Code {
-            leaves,
-            material: one_material(sdf, &p.code),
-            hash: h.finish(),
-            code: p.code,
-            depths: p.depths,
-        }
-    }
-}
-
-impl PartialEq for Code {
-    fn eq(&self, o: &Code) -> bool {
-        self.hash == o.hash && self.code == o.code
-    }
-}
-
-impl Eq for Code {}
-
-impl Hash for Code {
-    fn hash<H: Hasher>(&self, h: &mut H) {
-        h.write_u64(self.hash);
-    }
-}
-
-/// The hasher of [`Code`]'s table: its precomputed hash, as it is.
+/// The hasher of [`ByHash`]'s table: the programs' precomputed hashes, as they are.
 #[derive(Default)]
 struct Prehashed(u64);
 
 impl Hasher for Prehashed {
     fn write(&mut self, _: &[u8]) {
-        unreachable!("Code hashes one u64")
+        unreachable!("the keys are u64 hashes")
     }
     fn write_u64(&mut self, v: u64) {
         self.0 = v;
@@ -812,6 +848,8 @@ struct Scratch {
     memos: [Vec<Memo>; 6],
     stacks: super::Stacks<()>,
     buffers: Buffers,
+    /// The programs of the task being built.
+    arena: Arena,
 }
 
 /// The pruning's work lists and outputs ([`prune`], [`collapse_into`]).
@@ -932,20 +970,20 @@ impl Ctx<'_> {
                 n > SPLIT_LEAVES
             }
         };
-        let leaf = |code: Arc<Code>| {
+        let leaf = |id: u32| {
             if empty {
                 // The bound, and the pruned program for exact queries.
                 let b = v.abs() - reach - margin;
-                Built::Empty(if v > 0.0 { b } else { -b }, code)
+                Built::Empty(if v > 0.0 { b } else { -b }, id)
             } else {
-                Built::Program(code)
+                Built::Program(id)
             }
         };
         // A sibling kept the same children: the same program.
         let key = order_hash(&b.kept.order);
         let same = memo.iter().find(|m| m.hash == key && m.order == b.kept.order);
-        if let Some(code) = same.map(|m| m.code.clone()).filter(|c| !(may_split && long(c.leaves))) {
-            return leaf(code);
+        if let Some(m) = same.filter(|m| !(may_split && long(m.leaves))) {
+            return leaf(m.id);
         }
         b.kept.lay_out(&parent.outline, &mut b.pruned);
         collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
@@ -954,13 +992,14 @@ impl Ctx<'_> {
         let p = program::emit(&self.sdf.tree, outline, false, may_split.then_some(&mut marks));
         let n = leaves(&p.code);
         if !(may_split && long(n)) {
-            let code = Arc::new(Code::new(self.sdf, p, n));
+            let id = scratch.arena.add(self.sdf, p, n);
             memo.push(Memo {
                 hash: key,
                 order: b.kept.order.clone(),
-                code: code.clone(),
+                id,
+                leaves: n,
             });
-            return leaf(code);
+            return leaf(id);
         }
         let part = Part {
             plan: plan(self.sdf, outline),
