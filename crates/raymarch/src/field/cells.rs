@@ -846,6 +846,9 @@ struct Scratch {
     child_vals: [Vec<f32>; 6],
     /// Per level: the programs a split cell's children built so far.
     memos: [Vec<Memo>; 6],
+    /// Per level: which of the root union's children each of a split
+    /// cell's children keeps ([`root_masks`]).
+    root_masks: [Vec<u8>; 6],
     stacks: super::Stacks<()>,
     buffers: Buffers,
     /// The programs of the task being built.
@@ -921,14 +924,14 @@ impl Ctx<'_> {
         parent: &Part,
         (origin, size): (Vec3, Vec3),
         level: u32,
-        at: Option<(Vals, f32)>,
+        at: Option<(Vals, f32, Option<(&[u8], u32)>)>,
         memo: &mut Vec<Memo>,
         scratch: &mut Scratch,
     ) -> Built {
         let centre = origin + 0.5 * size;
         let r = 0.5 * size.length();
-        let (v, vals) = match at {
-            Some((vals, v)) => (v, vals),
+        let (v, vals, root) = match at {
+            Some((vals, v, root)) => (v, vals, root),
             None => {
                 scratch.vals.clear();
                 scratch.vals.resize(parent.outline.items.len(), f32::NAN);
@@ -951,13 +954,14 @@ impl Ctx<'_> {
                         v: &scratch.vals[..],
                         stride: 1,
                     },
+                    None,
                 )
             }
         };
         let reach = self.lip * r;
         let margin = MARGIN * (v.abs() + reach) + 1e-6 * self.scale;
         let b = &mut scratch.buffers;
-        prune(parent, vals, r, self.scale, b);
+        prune(parent, vals, root, r, self.scale, b);
         let empty = v.abs() > reach + margin;
         // A cell with surface is refined while its program evaluates more
         // than one primitive; an empty cell near the surface while its
@@ -1031,6 +1035,11 @@ impl Ctx<'_> {
             self.sdf
                 .run_lanes_traced(&part.code, &centres, out, &mut rec, &mut Counters::default());
         }
+        // The root union's test for the children, eight at a time.
+        let mut masks = std::mem::take(&mut scratch.root_masks[level as usize]);
+        let child_r = 0.5 * self.child_box(origin, size, 0).1.length();
+        let roots_kept = root_masks(&part, &vals, child_r, self.scale, &mut masks);
+        let nk = part.outline.children(0).len();
         let mut memo = std::mem::take(&mut scratch.memos[level as usize]);
         memo.clear();
         let kids = (0..64)
@@ -1040,7 +1049,8 @@ impl Ctx<'_> {
                     v: &vals[batch + i % LANES..batch + items * LANES],
                     stride: LANES,
                 };
-                let at = (v, roots[i]);
+                let root = roots_kept.then(|| (&masks[(i / LANES) * nk..(i / LANES + 1) * nk], (i % LANES) as u32));
+                let at = (v, roots[i], root);
                 self.build_cell(
                     &part,
                     self.child_box(origin, size, i as u32),
@@ -1052,6 +1062,7 @@ impl Ctx<'_> {
             })
             .collect();
         scratch.child_vals[level as usize] = vals;
+        scratch.root_masks[level as usize] = masks;
         scratch.memos[level as usize] = memo;
         Built::Split(kids)
     }
@@ -1121,7 +1132,9 @@ impl Kept {
 /// The items of `part`'s outline that can change their parent's value in
 /// the ball of radius `r` around the centre whose values are `vals`, into
 /// `b.kept`.
-fn prune(part: &Part, vals: Vals, r: f32, scale: f32, b: &mut Buffers) {
+/// `root`, where the root is a union, holds its test's answers already
+/// ([`root_masks`]: one byte a child, and this cell's bit).
+fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32, b: &mut Buffers) {
     let (outline, plan) = (&part.outline, &part.plan[..]);
     let k = &mut b.kept;
     k.order.clear();
@@ -1136,7 +1149,14 @@ fn prune(part: &Part, vals: Vals, r: f32, scale: f32, b: &mut Buffers) {
         let kids = outline.children(old);
         let p = plan[old as usize];
         b.keep.clear();
-        if rad > 0.0 && p.op != 0 {
+        if let Some((masks, lane)) = root.filter(|_| old == 0) {
+            b.keep.extend(
+                kids.iter()
+                    .zip(masks)
+                    .filter(|(_, &m)| m >> lane & 1 != 0)
+                    .map(|(&c, _)| c),
+            );
+        } else if rad > 0.0 && p.op != 0 {
             kept(plan, p, kids, vals, rad, scale, &mut b.spans, &mut b.keep);
         } else {
             b.keep.extend_from_slice(kids);
@@ -1146,6 +1166,59 @@ fn prune(part: &Part, vals: Vals, r: f32, scale: f32, b: &mut Buffers) {
         k.order.extend_from_slice(&b.keep);
         k.radii.resize(k.order.len(), child_rad);
     }
+}
+
+/// [`kept`] for a root union in the 64 children of a split at once, eight
+/// children a batch (`vals` as the lanes left them: batch, item, lane), the
+/// same operations in each lane: `masks[batch * n + j]` has bit `lane` set
+/// where that child keeps the root's child `j` (of `n`). False, and nothing
+/// written, where the root is not a union of several children.
+fn root_masks(part: &Part, vals: &[f32], r: f32, scale: f32, masks: &mut Vec<u8>) -> bool {
+    const _: () = assert!(LANES <= 8, "a lane a bit of a byte");
+    let (plan, p) = (&part.plan[..], part.plan[0]);
+    if !matches!(p.op, op::UNION | op::SMOOTH_UNION) {
+        return false;
+    }
+    let kids = part.outline.children(0);
+    let items = part.outline.items.len();
+    let floor = 1e-6 * scale;
+    masks.clear();
+    masks.resize(64 / LANES * kids.len(), 0);
+    for (batch, lanes) in vals.chunks_exact(items * LANES).enumerate() {
+        let value = |c: u32| -> &[f32; LANES] {
+            let at = c as usize * LANES;
+            lanes[at..at + LANES].try_into().expect("one value a lane")
+        };
+        let span = |c: u32, v: f32| {
+            let e = plan[c as usize].lip * r;
+            e + MARGIN * (v.abs() + e) + floor
+        };
+        let mut finite = [true; LANES];
+        let mut hi = [f32::INFINITY; LANES];
+        for &c in kids {
+            let v = value(c);
+            for l in 0..LANES {
+                finite[l] &= v[l].is_finite();
+                hi[l] = hi[l].min(v[l] + span(c, v[l]));
+            }
+        }
+        let out = &mut masks[batch * kids.len()..(batch + 1) * kids.len()];
+        for (m, &c) in out.iter_mut().zip(kids) {
+            let v = value(c);
+            for l in 0..LANES {
+                let lo = v[l] - span(c, v[l]);
+                let stays = if p.op == op::UNION {
+                    lo <= hi[l]
+                } else {
+                    lo < hi[l] + p.reach
+                };
+                if stays || !finite[l] {
+                    *m |= 1 << l;
+                }
+            }
+        }
+    }
+    true
 }
 
 /// The children of an operator (`p`, of two or more children) that can
