@@ -838,6 +838,17 @@ impl Vals<'_> {
     }
 }
 
+/// What a split cell's run of its program found at a child's centre.
+struct At<'a> {
+    /// Every item's value.
+    vals: Vals<'a>,
+    /// The program's value.
+    value: f32,
+    /// The root union's test, where [`root_masks`] made it: the split's
+    /// bytes for the child's batch, and the child's bit.
+    root: Option<(&'a [u8], u32)>,
+}
+
 /// What a build thread reuses from cell to cell.
 #[derive(Default)]
 struct Scratch {
@@ -924,14 +935,14 @@ impl Ctx<'_> {
         parent: &Part,
         (origin, size): (Vec3, Vec3),
         level: u32,
-        at: Option<(Vals, f32, Option<(&[u8], u32)>)>,
+        at: Option<At>,
         memo: &mut Vec<Memo>,
         scratch: &mut Scratch,
     ) -> Built {
         let centre = origin + 0.5 * size;
         let r = 0.5 * size.length();
         let (v, vals, root) = match at {
-            Some((vals, v, root)) => (v, vals, root),
+            Some(At { vals, value, root }) => (value, vals, root),
             None => {
                 scratch.vals.clear();
                 scratch.vals.resize(parent.outline.items.len(), f32::NAN);
@@ -1050,7 +1061,11 @@ impl Ctx<'_> {
                     stride: LANES,
                 };
                 let root = roots_kept.then(|| (&masks[(i / LANES) * nk..(i / LANES + 1) * nk], (i % LANES) as u32));
-                let at = (v, roots[i], root);
+                let at = At {
+                    vals: v,
+                    value: roots[i],
+                    root,
+                };
                 self.build_cell(
                     &part,
                     self.child_box(origin, size, i as u32),
