@@ -1380,3 +1380,31 @@ impl CompiledSdf {
         self.run::<S>(&self.program, p, c)
     }
 }
+
+#[cfg(test)]
+mod by_hash_tests {
+    use super::ByHash;
+
+    /// Programs that share a hash are chained, and each is found by its own
+    /// content, not by the hash alone.
+    #[test]
+    fn programs_sharing_a_hash_are_told_apart() {
+        let mut by = ByHash::default();
+        // (hash, content), stored as `Arena::add` does: found, or added.
+        let mut stored: Vec<u32> = Vec::new();
+        let mut ids = Vec::new();
+        for (hash, content) in [(1u64, 7u32), (2, 9), (1, 7), (1, 11), (1, 12)] {
+            let id = by.find(hash, |i| stored[i as usize] == content).unwrap_or_else(|| {
+                let id = stored.len() as u32;
+                by.add(hash, id);
+                stored.push(content);
+                id
+            });
+            ids.push(id);
+        }
+        assert_eq!(ids, [0, 1, 0, 2, 3]);
+        assert_eq!(by.find(1, |i| stored[i as usize] == 9), None, "9 has another hash");
+        assert_eq!(by.find(2, |i| stored[i as usize] == 9), Some(1));
+        assert_eq!(by.find(3, |_| true), None);
+    }
+}
