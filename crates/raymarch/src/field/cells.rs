@@ -704,9 +704,7 @@ impl Arena {
     /// The number of `p`, which evaluates `leaves` primitives: an identical
     /// program's if one came before.
     fn add(&mut self, sdf: &CompiledSdf, p: program::Program, leaves: usize) -> u32 {
-        let mut h = rustc_hash::FxHasher::default();
-        h.write(bytemuck::cast_slice(&p.code));
-        let hash = h.finish();
+        let hash = fx_hash(&p.code);
         if let Some(i) = self.by_hash.find(hash, |i| self.code(i) == &p.code[..]) {
             return i;
         }
@@ -800,10 +798,11 @@ struct Memo {
     leaves: usize,
 }
 
-/// A hash of the items a pruning kept.
-fn order_hash(order: &[u32]) -> u64 {
+/// FxHash of a slice's bytes: the items a pruning kept ([`Memo`]), a
+/// program's instructions ([`Arena`]).
+fn fx_hash<T: bytemuck::Pod>(words: &[T]) -> u64 {
     let mut h = rustc_hash::FxHasher::default();
-    h.write(bytemuck::cast_slice(order));
+    h.write(bytemuck::cast_slice(words));
     h.finish()
 }
 
@@ -995,7 +994,7 @@ impl Ctx<'_> {
             }
         };
         // A sibling kept the same children: the same program.
-        let key = order_hash(&b.kept.order);
+        let key = fx_hash(&b.kept.order);
         let same = memo.iter().find(|m| m.hash == key && m.order == b.kept.order);
         if let Some(m) = same.filter(|m| !(may_split && long(m.leaves))) {
             return leaf(m.id);
@@ -1102,12 +1101,8 @@ fn child_divisor(sdf: &CompiledSdf, node: u32) -> f32 {
     match n.op {
         op::TRANSFORM => {
             let k = &n.params;
-            let s = k[7].abs().min(k[8].abs()).min(k[9].abs());
-            if s > 0.0 {
-                s
-            } else {
-                0.0
-            }
+            // 0 (whole) for a zero scale, and for NaN.
+            k[7].abs().min(k[8].abs()).min(k[9].abs()).max(0.0)
         }
         op::TWIST | op::BEND | op::REPEAT => 0.0,
         _ => 1.0,
@@ -1146,9 +1141,8 @@ impl Kept {
 
 /// The items of `part`'s outline that can change their parent's value in
 /// the ball of radius `r` around the centre whose values are `vals`, into
-/// `b.kept`.
-/// `root`, where the root is a union, holds its test's answers already
-/// ([`root_masks`]: one byte a child, and this cell's bit).
+/// `b.kept`. `root`, where the root is a union, holds its test's answers
+/// already ([`root_masks`]: one byte a child, and this cell's bit).
 fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32, b: &mut Buffers) {
     let (outline, plan) = (&part.outline, &part.plan[..]);
     let k = &mut b.kept;
@@ -1183,6 +1177,26 @@ fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32
     }
 }
 
+/// How far a child's value `v` can move in a ball of radius `r`: `lip·r`,
+/// plus a margin for f32 rounding ([`kept`] and [`root_masks`] alike).
+#[inline(always)]
+fn span(lip: f32, r: f32, v: f32, floor: f32) -> f32 {
+    let e = lip * r;
+    e + MARGIN * (v.abs() + e) + floor
+}
+
+/// Whether a union's child whose value can fall to `lo` in the ball can
+/// win (a hard union) or blend (a smooth one, of this reach) there, where
+/// some child stays at or below `hi`.
+#[inline(always)]
+fn union_keeps(hard: bool, reach: f32, lo: f32, hi: f32) -> bool {
+    if hard {
+        lo <= hi
+    } else {
+        lo < hi + reach
+    }
+}
+
 /// [`kept`] for a root union in the 64 children of a split at once, eight
 /// children a batch (`vals` as the lanes left them: batch, item, lane), the
 /// same operations in each lane: `masks[batch * n + j]` has bit `lane` set
@@ -1197,6 +1211,7 @@ fn root_masks(part: &Part, vals: &[f32], r: f32, scale: f32, masks: &mut Vec<u8>
     let kids = part.outline.children(0);
     let items = part.outline.items.len();
     let floor = 1e-6 * scale;
+    let hard = p.op == op::UNION;
     masks.clear();
     masks.resize(64 / LANES * kids.len(), 0);
     for (batch, lanes) in vals.chunks_exact(items * LANES).enumerate() {
@@ -1204,10 +1219,7 @@ fn root_masks(part: &Part, vals: &[f32], r: f32, scale: f32, masks: &mut Vec<u8>
             let at = c as usize * LANES;
             lanes[at..at + LANES].try_into().expect("one value a lane")
         };
-        let span = |c: u32, v: f32| {
-            let e = plan[c as usize].lip * r;
-            e + MARGIN * (v.abs() + e) + floor
-        };
+        let span = |c: u32, v: f32| span(plan[c as usize].lip, r, v, floor);
         let mut finite = [true; LANES];
         let mut hi = [f32::INFINITY; LANES];
         for &c in kids {
@@ -1221,12 +1233,10 @@ fn root_masks(part: &Part, vals: &[f32], r: f32, scale: f32, masks: &mut Vec<u8>
         for (m, &c) in out.iter_mut().zip(kids) {
             let v = value(c);
             for l in 0..LANES {
+                // `union_keeps`, written out: called here, the loop took
+                // 3 % more of the build's instructions.
                 let lo = v[l] - span(c, v[l]);
-                let stays = if p.op == op::UNION {
-                    lo <= hi[l]
-                } else {
-                    lo < hi[l] + p.reach
-                };
+                let stays = if hard { lo <= hi[l] } else { lo < hi[l] + p.reach };
                 if stays || !finite[l] {
                     *m |= 1 << l;
                 }
@@ -1259,8 +1269,7 @@ fn kept(
         let v = vals.get(c);
         finite &= v.is_finite();
         let v = if j > 0 && cutters { -v } else { v };
-        let e = plan[c as usize].lip * r;
-        (v, e + MARGIN * (v.abs() + e) + floor)
+        (v, span(plan[c as usize].lip, r, v, floor))
     }));
     if !finite {
         keep.extend_from_slice(kids);
@@ -1272,9 +1281,7 @@ fn kept(
         op::UNION | op::SMOOTH_UNION => {
             let hi = spans.iter().map(|&(v, e)| v + e).fold(f32::INFINITY, f32::min);
             for (&kid, &(v, e)) in kids.iter().zip(spans) {
-                let lo = v - e;
-                let stays = if p.op == op::UNION { lo <= hi } else { lo < hi + reach };
-                if stays {
+                if union_keeps(p.op == op::UNION, reach, v - e, hi) {
                     keep.push(kid);
                 }
             }
