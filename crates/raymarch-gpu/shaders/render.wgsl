@@ -179,6 +179,7 @@ struct State {
     t_prev: f32,
     d_prev: f32,
     t_end: f32,
+    clear_at: u32,      // the step from which the clearance test may run again
     omega: f32,
     steps: u32,
     hit: u32,
@@ -389,6 +390,175 @@ fn refine_take(dn: f32) -> bool {
     return true;
 }
 
+// ---------------------------------------------------------------- clearance
+// The bounds of the scene's program over a box (field/interval.rs): each
+// value an interval (lo, hi); the booleans and blends at their operands'
+// bounds, the primitives by their formulas' interval extensions.
+
+// length(max(q, 0)) + min(max(q), 0) for q from lo to hi.
+fn iv_box_q(lo: vec3<f32>, hi: vec3<f32>) -> vec2<f32> {
+    return vec2<f32>(length(max(lo, vec3<f32>(0.0))) + min(max3(lo), 0.0),
+                     length(max(hi, vec3<f32>(0.0))) + min(max3(hi), 0.0));
+}
+
+fn iv_box_q2(lo: vec2<f32>, hi: vec2<f32>) -> vec2<f32> {
+    return vec2<f32>(length(max(lo, vec2<f32>(0.0))) + min(max(lo.x, lo.y), 0.0),
+                     length(max(hi, vec2<f32>(0.0))) + min(max(hi.x, hi.y), 0.0));
+}
+
+// Primitive ni over the box of centre c and half extents e of its frame.
+fn iv_primitive(ni: u32, c: vec3<f32>, e: vec3<f32>) -> vec2<f32> {
+    let n = nodes[ni];
+    let a = abs(c);
+    let alo = max(a - e, vec3<f32>(0.0));
+    let ahi = a + e;
+    if n.op == PRIM_PLANE {
+        let v = dot(n.k0.xyz, c) - n.k0.w;
+        let w = dot(abs(n.k0.xyz), e);
+        return vec2<f32>(v - w, v + w);
+    }
+    if n.op == PRIM_SPHERE {
+        return vec2<f32>(length(alo), length(ahi)) - n.k0.x;
+    }
+    if n.op == PRIM_BOX {
+        return iv_box_q(alo - n.k0.xyz, ahi - n.k0.xyz);
+    }
+    if n.op == PRIM_ROUND_BOX {
+        let q = n.k0.xyz - vec3<f32>(n.k0.w);
+        return iv_box_q(alo - q, ahi - q) - n.k0.w;
+    }
+    if n.op == PRIM_INFINITE_CYLINDER {
+        return vec2<f32>(length(alo.xz), length(ahi.xz)) - n.k0.x;
+    }
+    // PRIM_CYLINDER
+    return iv_box_q2(vec2<f32>(length(alo.xz) - n.k0.x, alo.y - n.k0.y),
+                     vec2<f32>(length(ahi.xz) - n.k0.x, ahi.y - n.k0.y));
+}
+
+// d raised to the box distance of (bmin, bmax) where it is positive: per
+// axis the gap is convex, least at the box's middle clamped into the box
+// (lo, hi), greatest at an end.
+fn iv_raise(bmin: vec3<f32>, bmax: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>, d: vec2<f32>) -> vec2<f32> {
+    let mid = clamp(0.5 * (bmin + bmax), lo, hi);
+    let near = length(max(max(bmin - mid, mid - bmax), vec3<f32>(0.0)));
+    let far = length(max(max(max(bmin - lo, lo - bmax), max(bmin - hi, hi - bmax)), vec3<f32>(0.0)));
+    var r = d;
+    if near > 0.0 {
+        r.x = max(r.x, near);
+    }
+    if far > 0.0 {
+        r.y = max(r.y, far);
+    }
+    return r;
+}
+
+fn iv_abs(d: vec2<f32>) -> vec2<f32> {
+    if d.x >= 0.0 {
+        return d;
+    }
+    if d.y <= 0.0 {
+        return vec2<f32>(-d.y, -d.x);
+    }
+    return vec2<f32>(0.0, max(d.y, -d.x));
+}
+
+// The binary smooth union's value (accel::blend_pair).
+fn iv_pair(a: f32, b: f32, k: f32, cubic: bool) -> f32 {
+    let lo = min(a, b);
+    let hi = max(a, b);
+    if lo == inf() {
+        return inf();
+    }
+    var support = 4.0;
+    if cubic {
+        support = 6.0;
+    }
+    if hi < lo + support * k {
+        return smin(lo, hi, k, cubic).x;
+    }
+    return lo;
+}
+
+// The lower bound of the scene's program over the box of the segment a..b
+// (Marcher::clear), when params.flags has P_CLEAR (field::interval::bounded).
+fn clear_lo(a: vec3<f32>, b: vec3<f32>) -> f32 {
+    var vals: array<vec2<f32>, CLEAR_VALUES>;
+    var cs: array<vec3<f32>, CLEAR_POINTS>;
+    var es: array<vec3<f32>, CLEAR_POINTS>;
+    var v = 0u;
+    var q = 0u;
+    var c = 0.5 * (a + b);
+    var e = 0.5 * abs(b - a);
+    for (var pc = 0u; pc < params.code_len; pc += 1u) {
+        let ins = prog[pc];
+        let k = ins.x & 0xffu;
+        let ni = ins.y;
+        let n = nodes[ni];
+        if k == K_LEAF {
+            vals[v] = iv_primitive(ni, c, e);
+            v += 1u;
+        } else if k == K_PUSH {
+            // A transform: the centre maps, the extents through |R⁻¹| / |s|.
+            cs[q] = c;
+            es[q] = e;
+            q += 1u;
+            let s = vec3<f32>(n.k1.w, n.k2.x, n.k2.y);
+            let x = abs(quat_rotate(n.k0, vec3<f32>(1.0, 0.0, 0.0)));
+            let y = abs(quat_rotate(n.k0, vec3<f32>(0.0, 1.0, 0.0)));
+            let z = abs(quat_rotate(n.k0, vec3<f32>(0.0, 0.0, 1.0)));
+            c = quat_rotate(n.k0, c - n.k1.xyz) / s;
+            e = (x * e.x + y * e.y + z * e.z) / abs(s);
+        } else if k == K_POP {
+            q -= 1u;
+            c = cs[q];
+            e = es[q];
+            vals[v - 1u] = vals[v - 1u] * n.k2.z;
+        } else if k == K_POST {
+            let child = nodes[indices[n.first]];
+            var d = vals[v - 1u];
+            if (child.flags & FLAG_EXACT) == 0u {
+                d = iv_raise(child.bmin.xyz, child.bmax.xyz, c - e, c + e, d);
+            }
+            if n.op == OP_ONION {
+                d = iv_abs(d);
+            }
+            vals[v - 1u] = d - n.k0.x;
+        } else if k == K_RAISE {
+            vals[v - 1u] = iv_raise(n.bmin.xyz, n.bmax.xyz, c - e, c + e, vals[v - 1u]);
+        } else if k == K_MIN || k == K_SMOOTH2 || k == K_COMBINE {
+            v -= 1u;
+            let x = vals[v - 1u];
+            let y = vals[v];
+            let cubic = n.k0.y > 0.5;
+            var r = vec2<f32>(min(x.x, y.x), min(x.y, y.y));
+            if k == K_SMOOTH2 {
+                r = vec2<f32>(iv_pair(x.x, y.x, n.k0.x, cubic), iv_pair(x.y, y.y, n.k0.x, cubic));
+            } else if k == K_COMBINE {
+                if n.op == OP_INTERSECT {
+                    r = max(x, y);
+                } else if n.op == OP_SUBTRACT {
+                    r = max(x, -y.yx);
+                } else if n.op == OP_SMOOTH_INTERSECT {
+                    r = vec2<f32>(smax(x.x, y.x, n.k0.x, cubic).x, smax(x.y, y.y, n.k0.x, cubic).x);
+                } else if n.op == OP_SMOOTH_SUBTRACT {
+                    r = vec2<f32>(smax(x.x, -y.y, n.k0.x, cubic).x, smax(x.y, -y.x, n.k0.x, cubic).x);
+                } else {
+                    // xor: max(min(a, b), -max(a, b)).
+                    r = max(min(x, y), -max(x, y).yx);
+                }
+            }
+            vals[v - 1u] = r;
+        } else if k == K_EMPTY {
+            vals[v] = vec2<f32>(inf());
+            v += 1u;
+        }
+    }
+    if v == 0u {
+        return inf();
+    }
+    return vals[0].x;
+}
+
 // One transition of the pixel's state machine (it may ask for a distance).
 fn advance(i: u32, j: u32) {
     let n_samples = params.samples;
@@ -430,6 +600,7 @@ fn advance(i: u32, j: u32) {
             return;
         }
         st.t_end = min(span.y, params.march.z);
+        st.clear_at = 2u;
         st.t = t_in;
         st.t_prev = st.t;
         st.d_prev = 0.0;
@@ -484,9 +655,20 @@ fn advance(i: u32, j: u32) {
             st.ph = PH_HIT;
             return;
         } else {
-            st.t_prev = st.t;
+            let closing = dd < CLEAR_FALL * st.d_prev;
+            let t = st.t;
+            st.t_prev = t;
             st.d_prev = dd;
             st.t += st.omega * dd;
+            if (params.flags & P_CLEAR) != 0u && st.steps >= st.clear_at && !closing && dd < CLEAR_NEAR * footprint(t) {
+                // Marcher::clear: the rest of the ray stays above the footprint.
+                let lo = clear_lo(at(ray, t), at(ray, st.t_end)) * params.misc.x;
+                if lo - CLEAR_MARGIN * (abs(lo) + abs(st.t_end)) > footprint(st.t_end) {
+                    st.ph = PH_HIT;
+                    return;
+                }
+                st.clear_at = st.steps + CLEAR_GAP;
+            }
         }
         if st.steps >= max_steps {
             st.ph = PH_HIT;

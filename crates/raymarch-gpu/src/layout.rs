@@ -286,6 +286,8 @@ pub const P_AOVS: u32 = 4;
 pub const P_ACCEL: u32 = 8;
 /// Shader flag: refine hits onto the surface (`Marcher::refine`).
 pub const P_REFINE: u32 = 16;
+/// Shader flag: the march tries the clearance test (`Marcher::clear`).
+pub const P_CLEAR: u32 = 32;
 
 /// The uniform block: camera, settings and environment, 416 bytes (see
 /// `shaders/scene.wgsl` for the meaning of each lane).
@@ -445,6 +447,11 @@ pub fn set_program(p: &mut Params, sdf: &CompiledSdf) {
     p.items_base = (sdf.links.len() + sdf.accels.always.len()) as u32;
     p.spans_base = spans_base(sdf);
     p.code_len = sdf.program.code.len() as u32;
+    if raymarch::field::interval::bounded(sdf, &sdf.program) {
+        p.flags |= P_CLEAR;
+    } else {
+        p.flags &= !P_CLEAR;
+    }
     if walks_bvh(sdf) {
         p.flags |= P_ACCEL;
     } else {

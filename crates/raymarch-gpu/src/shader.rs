@@ -7,7 +7,7 @@ use crate::error::GpuError;
 use crate::layout::{StackLimits, BLEND_CAP, MAX_LIT, MESH_STACK, SAMPLE_WORDS, WORKGROUP};
 use raymarch::compile::program::kind;
 use raymarch::compile::{flag, INHERIT, NO_ACCEL};
-use raymarch::field::cells;
+use raymarch::field::{cells, interval};
 use raymarch::op;
 use raymarch::render::march;
 use std::fmt::Write;
@@ -118,6 +118,13 @@ fn header(l: &StackLimits) -> String {
     let _ = writeln!(h, "const REFINE_STRETCH: f32 = {:?};", march::REFINE_STRETCH);
     let _ = writeln!(h, "const REFINE_TOLERANCE: f32 = {:e};", march::REFINE_TOLERANCE);
     let _ = writeln!(h, "const REFINE_FALL: f32 = {:?};", march::REFINE_FALL);
+    // The clearance test's (raymarch::render::march).
+    let _ = writeln!(h, "const CLEAR_NEAR: f32 = {:?};", march::CLEAR_NEAR);
+    let _ = writeln!(h, "const CLEAR_FALL: f32 = {:?};", march::CLEAR_FALL);
+    let _ = writeln!(h, "const CLEAR_GAP: u32 = {}u;", march::CLEAR_GAP);
+    let _ = writeln!(h, "const CLEAR_MARGIN: f32 = {:e};", march::CLEAR_MARGIN);
+    let _ = writeln!(h, "const CLEAR_VALUES: u32 = {}u;", interval::MAX_VALUES);
+    let _ = writeln!(h, "const CLEAR_POINTS: u32 = {}u;", interval::MAX_POINTS);
     // The outside test's relative margin (raymarch::field::cells).
     let _ = writeln!(h, "const CELL_MARGIN: f32 = {:e};", cells::MARGIN);
     h.push_str("const PI: f32 = 3.14159265358979;\n\n");

@@ -8,6 +8,7 @@
 
 pub mod cells;
 mod eval;
+pub mod interval;
 pub mod lanes;
 #[cfg(test)]
 mod tests;

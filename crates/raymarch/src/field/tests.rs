@@ -240,8 +240,116 @@ fn check_lanes(cells: &CompiledSdf, seed: u64, batches: usize) -> Result<(), Tes
     Ok(())
 }
 
+/// A random binary tree of `n` leaves of the operators
+/// [`super::interval::bounded`] takes: every boolean and smooth blend of two,
+/// rounds and onions, over primitives under transforms, on a plane at times.
+fn bounded_tree(seed: u64, n: usize) -> Sdf {
+    let mut r = Rng::new(seed);
+    let mut pool: Vec<Sdf> = (0..n)
+        .map(|_| {
+            let s = match r.below(4) {
+                0 => Sdf::sphere(r.range(0.2, 0.8)),
+                1 => Sdf::cuboid(Vec3::new(r.range(0.1, 0.6), r.range(0.1, 0.6), r.range(0.1, 0.6))),
+                2 => Sdf::cylinder(r.range(0.1, 0.4), r.range(0.2, 0.6)),
+                _ => Sdf::cuboid(Vec3::splat(r.range(0.2, 0.5))).round(r.range(0.01, 0.1)),
+            };
+            let s = s.translate(1.5 * r.in_ball());
+            if r.chance(0.3) {
+                s.rotate(r.rotation())
+            } else if r.chance(0.2) {
+                s.scale(Vec3::splat(r.range(0.5, 2.0)))
+            } else {
+                s
+            }
+        })
+        .collect();
+    if n > 1 && r.chance(0.3) {
+        pool[0] = Sdf::plane(r.in_ball().normalize_or(Vec3::Y), r.range(-1.0, 1.0));
+    }
+    while pool.len() > 1 {
+        let b = pool.pop().unwrap();
+        let a = pool.swap_remove(r.below(pool.len()));
+        let k = r.range(0.02, 0.3);
+        // Mostly the newest subtree first, as a left fold: the value stack
+        // of a right-deep tree grows with it, past what is bounded.
+        let kids = if r.chance(0.9) { vec![b, a] } else { vec![a, b] };
+        pool.push(match r.below(9) {
+            0 => Sdf::Union(kids),
+            1 => Sdf::SmoothUnion {
+                k,
+                blend: blend(&mut r),
+                children: kids,
+            },
+            2 => Sdf::Intersect(kids),
+            3 => Sdf::Subtract(kids),
+            4 => Sdf::Xor(kids),
+            5 => Sdf::SmoothIntersect {
+                k,
+                blend: blend(&mut r),
+                children: kids,
+            },
+            6 => Sdf::SmoothSubtract {
+                k,
+                blend: blend(&mut r),
+                children: kids,
+            },
+            7 => Sdf::Union(kids).round(r.range(0.0, 0.1)),
+            _ => Sdf::Union(kids).onion(r.range(0.02, 0.1)).translate(0.2 * r.in_ball()),
+        });
+    }
+    pool.pop().unwrap()
+}
+
+/// Boxes about the scene, thin ones (a ray's stretch) among them: where
+/// the program is bounded, its bounds hold its value at points of the box.
+fn check_intervals(sdf: &CompiledSdf, seed: u64, boxes: usize) -> Result<(), TestCaseError> {
+    let scene = sdf.bounds();
+    let around = if scene.is_finite() && !scene.is_empty() {
+        scene.inflate(0.2 * scene.extent().max_element())
+    } else {
+        crate::geom::Aabb::new(Vec3::splat(-5.0), Vec3::splat(5.0))
+    };
+    let mut r = Rng::new(seed ^ 0x1a7e);
+    let mut c = Counters::default();
+    for i in 0..boxes {
+        let centre = around.min + Vec3::new(r.unit(), r.unit(), r.unit()) * around.extent();
+        let reach = around.extent().max_element() * r.range(0.001, 0.3);
+        let half = if i % 2 == 0 {
+            // A ray's stretch: a segment in a random direction.
+            (reach * r.in_ball()).abs()
+        } else {
+            reach * Vec3::new(r.unit(), r.unit(), r.unit())
+        };
+        let b = crate::geom::Aabb::new(centre - half, centre + half);
+        let iv = sdf.interval(&sdf.program.code, &b);
+        prop_assert!(iv.lo <= iv.hi, "{:?} over {:?}", iv, b);
+        for _ in 0..24 {
+            let p = b.min + Vec3::new(r.unit(), r.unit(), r.unit()) * (b.max - b.min);
+            let d = sdf.distance(p, &mut c);
+            let tol = 1e-4 * (1.0 + d.abs());
+            prop_assert!(
+                d >= iv.lo - tol && d <= iv.hi + tol,
+                "f = {} outside {:?} at {:?} in {:?}",
+                d,
+                iv,
+                p,
+                b
+            );
+        }
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(config(24))]
+
+    #[test]
+    fn intervals_hold_the_field(seed in any::<u64>(), n in 1usize..17) {
+        let sdf = compile(&bounded_tree(seed, n), AccelKind::Naive);
+        // Rarely, a right-leaning tree's values outgrow the stack.
+        prop_assume!(super::interval::bounded(&sdf, &sdf.program));
+        check_intervals(&sdf, seed, 200)?;
+    }
 
     #[test]
     fn pruned_programs_equal_the_full_program(seed in any::<u64>(), n in 2usize..400, chain in any::<bool>()) {

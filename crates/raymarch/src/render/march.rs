@@ -13,6 +13,13 @@
 //! surfaces in two or three. Every candidate is evaluated before it is kept,
 //! and the hit is always an evaluated point on the outside, so the normal,
 //! the material and the shadow origin are taken outside the surface.
+//!
+//! A ray that runs close beside a face, or through a hole, without closing
+//! in creeps on in steps of its distance. Where the scene's program is small
+//! and bounded ([`crate::field::interval`]), such a walk tries the clearance
+//! test ([`Marcher::clear`]): bounds of the field over the rest of the ray
+//! that stay above the footprint make it a miss at once. It changes no
+//! image, only the step counts of those misses.
 
 use super::camera::Ray;
 use crate::accel::Counters;
@@ -24,7 +31,7 @@ use crate::field::lanes::LANES;
 /// of a whole tile gained nothing more).
 pub const FLIGHT: usize = 8 * LANES;
 use crate::field::cells::finite_extent;
-use crate::field::{CompiledSdf, Step};
+use crate::field::{interval, CompiledSdf, Step};
 use crate::geom::Aabb;
 use crate::op;
 use crate::sdf::Blend;
@@ -65,6 +72,8 @@ struct Walk {
     omega: f32,
     steps: u32,
     t_end: f32,
+    // The step from which the walk may try the clearance test again.
+    clear_at: u32,
 }
 
 /// A hit's refinement part-way ([`Marcher::refine`]): the march's hit
@@ -375,6 +384,17 @@ impl Approach {
     }
 }
 
+/// The clearance test ([`Marcher::clear`]) runs where a walk's distance is
+/// below this many footprints (it passes near a surface)...
+pub const CLEAR_NEAR: f32 = 64.0;
+/// ... and above this fraction of the distance before (it is not closing
+/// in on the surface, which sphere tracing reaches in a few steps).
+pub const CLEAR_FALL: f32 = 0.9;
+/// After a failed test, a walk takes this many steps before the next.
+pub const CLEAR_GAP: u32 = 8;
+/// Relative margin for f32 rounding in the clearance test.
+pub const CLEAR_MARGIN: f32 = 1e-4;
+
 /// Sphere tracing parameters.
 #[derive(Clone, Copy, Debug)]
 pub struct Marcher<'a> {
@@ -394,6 +414,9 @@ pub struct Marcher<'a> {
     pub refine: bool,
     /// Where rays start in a grounded scene ([`Approach`]).
     pub approach: Option<Approach>,
+    /// Whether the march tries the clearance test ([`Marcher::clear`]):
+    /// the scene's program is bounded ([`interval::bounded`]).
+    pub clearance: bool,
 }
 
 /// Entry and exit distances of `ray` through box `b`, if it crosses it.
@@ -439,6 +462,7 @@ impl<'a> Marcher<'a> {
             bounds: sdf.bounds(),
             refine: true,
             approach: Approach::of(sdf),
+            clearance: interval::bounded(sdf, &sdf.program),
         }
     }
 
@@ -566,6 +590,7 @@ impl<'a> Marcher<'a> {
                 omega: self.omega,
                 steps: 0,
                 t_end: t_out.min(self.max_distance),
+                clear_at: 2,
             }),
             _ => Err(Hit::miss(0)),
         }
@@ -629,13 +654,32 @@ impl<'a> Marcher<'a> {
             if t > w.t_end {
                 return miss(w.steps);
             }
+            let closing = d < CLEAR_FALL * w.d_prev;
             (w.t_prev, w.d_prev) = (t, d);
             w.t = t + w.omega * d;
+            if self.clearance && w.steps >= w.clear_at && !closing && d < CLEAR_NEAR * fp.at(t) {
+                if self.clear(ray, fp, t, w.t_end) {
+                    return miss(w.steps);
+                }
+                w.clear_at = w.steps + CLEAR_GAP;
+            }
         }
         if w.steps >= self.max_steps {
             return miss(w.steps);
         }
         None
+    }
+
+    /// The clearance test: whether the field's bounds over the rest of
+    /// `ray`, from `t` to `t_end` ([`CompiledSdf::interval`]), stay above
+    /// the footprint (largest at `t_end`), so that no sample there could
+    /// pass the hit test: the ray is a miss, as sphere tracing would find
+    /// it, however close it runs beside a face or through a hole (where
+    /// sphere tracing creeps on in steps of that distance).
+    fn clear(&self, ray: &Ray, fp: &Footprint, t: f32, t_end: f32) -> bool {
+        let b = Aabb::new(ray.at(t), ray.at(t)).grow(ray.at(t_end));
+        let lo = self.sdf.interval(&self.sdf.program.code, &b).lo * self.step_scale;
+        lo - CLEAR_MARGIN * (lo.abs() + t_end.abs()) > fp.at(t_end)
     }
 
     /// The hit where `stop` leaves `ray`, its refinement run here.
