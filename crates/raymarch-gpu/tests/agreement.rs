@@ -101,6 +101,47 @@ fn features(projection: &str) -> String {
     scene.to_string()
 }
 
+/// The CPU's film and the GPU's of `sdf`, with the AOVs.
+fn films(
+    g: &mut raymarch_gpu::GpuRenderer,
+    scene: &raymarch::scene::Scene,
+    sdf: &raymarch::field::CompiledSdf,
+    s: &raymarch::render::RenderSettings,
+) -> (raymarch::render::Film, raymarch::render::Film) {
+    let opts = raymarch::render::RenderOptions {
+        aovs: true,
+        ..Default::default()
+    };
+    let (cpu, _) = raymarch::render::render(scene, sdf, s, &opts).unwrap();
+    (cpu, g.render(scene, sdf, s, true).unwrap().0)
+}
+
+/// The common CSG scene of `../shared/peers`, orthographic from above.
+const CREEPING: &str = include_str!("../../raymarch/tests/data/creeping.json");
+
+/// The clearance test runs on the GPU as on the CPU: on the common scene,
+/// where it ends the creeping misses, the step counts are equal on all but
+/// a few pixels (a bound at the margin may fall either way).
+#[test]
+fn the_clearance_test_matches_the_cpu() {
+    let Some(mut g) = gpu() else { return };
+    let scene = raymarch::scene::parse(CREEPING).unwrap();
+    let s = at_size(&scene, 96, 96);
+    for accel in [AccelKind::Naive, AccelKind::Cells] {
+        let sdf = scene.compile(accel);
+        assert!(raymarch::field::interval::bounded(&sdf, &sdf.program));
+        let (cpu, film) = films(&mut g, &scene, &sdf, &s);
+        let a = compare(&cpu, &film);
+        let equal = cpu.steps.iter().zip(&film.steps).filter(|(x, y)| x == y).count();
+        assert!(a.ok(), "{accel}: {a}");
+        assert!(
+            equal as f64 >= 0.999 * cpu.steps.len() as f64,
+            "{accel}: {equal} of {} step counts equal",
+            cpu.steps.len()
+        );
+    }
+}
+
 #[test]
 fn built_scenes_match_the_cpu() {
     let Some(mut g) = gpu() else { return };
@@ -110,6 +151,9 @@ fn built_scenes_match_the_cpu() {
         ("blob-60".into(), raymarch::generate::generate(Family::Blob, 60, 3)),
         ("city-150".into(), raymarch::generate::generate(Family::City, 150, 4)),
     ];
+    // The common CSG scene (../shared/peers): rays beside the box's faces
+    // and through the hole end as misses by the clearance test, on both.
+    cases.push(("creeping".into(), CREEPING.into()));
     // No shadows and no AO, one sample: the AOVs come from the only ray.
     let mut plain: serde_json::Value = serde_json::from_str(&cases[0].1).unwrap();
     plain["render"] = json!({"samples": 1, "shadows": false, "ao": false});
@@ -186,17 +230,7 @@ fn smooth_meshes_match_the_cpu() {
     let mut bad = Vec::new();
     for accel in [AccelKind::Naive, AccelKind::Bvh] {
         let sdf = smooth.compile(accel);
-        let (cpu, _) = raymarch::render::render(
-            &smooth,
-            &sdf,
-            &s,
-            &raymarch::render::RenderOptions {
-                aovs: true,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        let (gpu_film, _) = g.render(&smooth, &sdf, &s, true).unwrap();
+        let (cpu, gpu_film) = films(&mut g, &smooth, &sdf, &s);
         let a = compare(&cpu, &gpu_film);
         let both: Vec<usize> = (0..cpu.depth.len())
             .filter(|&k| cpu.depth[k].is_finite() && gpu_film.depth[k].is_finite())

@@ -378,6 +378,52 @@ fn a_lipschitz_bound_above_one_scales_the_step() {
     assert!(h2.steps > h1.steps, "{} vs {}", h2.steps, h1.steps);
 }
 
+/// The common CSG scene of `../shared/peers` (two spheres and a box minus
+/// a cylinder, orthographic from above): rays run beside the box's faces
+/// and through the hole.
+const CREEPING: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/creeping.json"));
+
+/// The clearance test changes no hit, only the steps of misses: every
+/// ray stops where it stops without it, bit for bit, in fewer steps or as
+/// many; the creeping misses take far fewer.
+#[test]
+fn the_clearance_test_changes_no_hit() {
+    let scene = crate::scene::parse(CREEPING).unwrap();
+    for accel in [AccelKind::Naive, AccelKind::Cells] {
+        let sdf = scene.compile(accel);
+        let on = Marcher::new(&sdf, 512, 100.0, 1.0);
+        assert!(on.clearance, "the common scene's program is bounded");
+        let off = Marcher { clearance: false, ..on };
+        let (w, h) = (96, 96);
+        let (angle, size) = scene.camera.pixel_footprint(h);
+        let fp = Footprint { angle, size };
+        let frame = scene.camera.frame();
+        let (mut steps_on, mut steps_off) = (0, 0);
+        for i in 0..w * h {
+            let ray = scene
+                .camera
+                .ray(&frame, (i % w) as f32 + 0.5, (i / w) as f32 + 0.5, w, h);
+            let a = on.march(&ray, &fp, &mut Default::default());
+            let b = off.march(&ray, &fp, &mut Default::default());
+            assert_eq!(
+                (a.hit, a.t.to_bits(), a.refine),
+                (b.hit, b.t.to_bits(), b.refine),
+                "ray {i}"
+            );
+            assert!(a.steps <= b.steps, "ray {i}: {} steps against {}", a.steps, b.steps);
+            if a.hit {
+                assert_eq!(a.steps, b.steps, "ray {i} hit");
+            }
+            steps_on += a.steps;
+            steps_off += b.steps;
+        }
+        assert!(
+            5 * steps_on < 4 * steps_off,
+            "{accel}: {steps_on} steps against {steps_off}"
+        );
+    }
+}
+
 /// Rays traced together (64 in flight, their points evaluated on lanes)
 /// stop where each stops traced alone, bit for bit, and so do shadow rays:
 /// on a generated forest (binary smooth unions, cells) and on the showcase
