@@ -169,10 +169,12 @@ pub const BOUNDED_PRIMITIVES: [u32; 6] = [
 ];
 
 /// Most values and points a bounded program holds at once: its stacks stay
-/// in registers (the GPU's `clear_lo` has the same).
-pub const MAX_VALUES: u32 = 8;
+/// in registers (the GPU's `clear_lo` has the same, and every scene's
+/// kernel carries them). A small scene's left folds need two values and one
+/// point.
+pub const MAX_VALUES: u32 = 4;
 /// See [`MAX_VALUES`].
-pub const MAX_POINTS: u32 = 4;
+pub const MAX_POINTS: u32 = 2;
 /// Programs of at most this many primitives are bounded for the clearance
 /// test: each test runs the whole program once.
 pub const MAX_LEAVES: usize = 16;
