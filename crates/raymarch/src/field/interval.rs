@@ -183,21 +183,28 @@ pub const MAX_LEAVES: usize = 16;
 /// [`MAX_LEAVES`] primitives, its stacks within [`MAX_VALUES`] and
 /// [`MAX_POINTS`], and only instructions with a bound here and on the GPU.
 pub fn bounded(sdf: &CompiledSdf, prog: &Program) -> bool {
-    let fits = prog.depths.values <= MAX_VALUES && prog.depths.points <= MAX_POINTS;
+    if prog.depths.values > MAX_VALUES || prog.depths.points > MAX_POINTS {
+        return false;
+    }
+    // Stops at the first primitive past the limit: a large scene is not
+    // read through (the march asks once a frame).
     let mut leaves = 0;
-    let each = prog.code.iter().all(|ins| {
+    for ins in &prog.code {
         let n = &sdf.nodes[ins.node as usize];
-        match ins.kind() {
+        let ok = match ins.kind() {
             kind::LEAF => {
                 leaves += 1;
-                BOUNDED_PRIMITIVES.contains(&n.op)
+                leaves <= MAX_LEAVES && BOUNDED_PRIMITIVES.contains(&n.op)
             }
             kind::PUSH | kind::POP => n.op == op::TRANSFORM,
             kind::POST | kind::RAISE | kind::MIN | kind::SMOOTH2 | kind::COMBINE | kind::GROUP | kind::EMPTY => true,
             _ => false,
+        };
+        if !ok {
+            return false;
         }
-    });
-    fits && each && leaves <= MAX_LEAVES
+    }
+    true
 }
 
 impl CompiledSdf {
