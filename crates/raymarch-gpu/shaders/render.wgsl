@@ -655,20 +655,20 @@ fn advance(i: u32, j: u32) {
             st.ph = PH_HIT;
             return;
         } else {
-            let closing = dd < CLEAR_FALL * st.d_prev;
-            let t = st.t;
-            st.t_prev = t;
-            st.d_prev = dd;
-            st.t += st.omega * dd;
-            if (params.flags & P_CLEAR) != 0u && st.steps >= st.clear_at && !closing && dd < CLEAR_NEAR * footprint(t) {
-                // Marcher::clear: the rest of the ray stays above the footprint.
-                let lo = clear_lo(at(ray, t), at(ray, st.t_end)) * params.misc.x;
+            // Marcher::clear, near a surface and not closing in: the rest of
+            // the ray stays above the footprint.
+            if (params.flags & P_CLEAR) != 0u && st.steps >= st.clear_at && dd < CLEAR_NEAR * footprint(st.t)
+                && !(dd < CLEAR_FALL * st.d_prev) {
+                let lo = clear_lo(at(ray, st.t), at(ray, st.t_end)) * params.misc.x;
                 if lo - CLEAR_MARGIN * (abs(lo) + abs(st.t_end)) > footprint(st.t_end) {
                     st.ph = PH_HIT;
                     return;
                 }
                 st.clear_at = st.steps + CLEAR_GAP;
             }
+            st.t_prev = st.t;
+            st.d_prev = dd;
+            st.t += st.omega * dd;
         }
         if st.steps >= max_steps {
             st.ph = PH_HIT;

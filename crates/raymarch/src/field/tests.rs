@@ -25,6 +25,11 @@ fn leaf(r: &mut Rng, spread: f32) -> Sdf {
             radius: r.range(0.05, 0.3),
         })),
     };
+    placed(r, s, spread)
+}
+
+/// `s` under a random translation within `spread`, and at times a rotation or a scale.
+fn placed(r: &mut Rng, s: Sdf, spread: f32) -> Sdf {
     let s = s.translate(spread * r.in_ball());
     if r.chance(0.3) {
         s.rotate(r.rotation())
@@ -253,14 +258,7 @@ fn bounded_tree(seed: u64, n: usize) -> Sdf {
                 2 => Sdf::cylinder(r.range(0.1, 0.4), r.range(0.2, 0.6)),
                 _ => Sdf::cuboid(Vec3::splat(r.range(0.2, 0.5))).round(r.range(0.01, 0.1)),
             };
-            let s = s.translate(1.5 * r.in_ball());
-            if r.chance(0.3) {
-                s.rotate(r.rotation())
-            } else if r.chance(0.2) {
-                s.scale(Vec3::splat(r.range(0.5, 2.0)))
-            } else {
-                s
-            }
+            placed(&mut r, s, 1.5)
         })
         .collect();
     if n > 1 && r.chance(0.3) {

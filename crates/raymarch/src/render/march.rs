@@ -654,15 +654,15 @@ impl<'a> Marcher<'a> {
             if t > w.t_end {
                 return miss(w.steps);
             }
-            let closing = d < CLEAR_FALL * w.d_prev;
-            (w.t_prev, w.d_prev) = (t, d);
-            w.t = t + w.omega * d;
-            if self.clearance && w.steps >= w.clear_at && !closing && d < CLEAR_NEAR * fp.at(t) {
+            // Near a surface and not closing in (d_prev is the last sample's).
+            if self.clearance && w.steps >= w.clear_at && d < CLEAR_NEAR * fp.at(t) && !(d < CLEAR_FALL * w.d_prev) {
                 if self.clear(ray, fp, t, w.t_end) {
                     return miss(w.steps);
                 }
                 w.clear_at = w.steps + CLEAR_GAP;
             }
+            (w.t_prev, w.d_prev) = (t, d);
+            w.t = t + w.omega * d;
         }
         if w.steps >= self.max_steps {
             return miss(w.steps);
