@@ -8,7 +8,7 @@
 
 use crate::BenchError;
 use raymarch::field::CompiledSdf;
-use raymarch::render::{self, RenderOptions, RenderSettings, RenderStats};
+use raymarch::render::{self, Film, RenderOptions, RenderSettings, RenderStats};
 use raymarch::scene::Scene;
 pub use raymarch_gpu::BackendKind;
 use raymarch_gpu::{choose_backend, Auto, AutoNotice, GpuRenderer, GpuScene};
@@ -50,8 +50,15 @@ pub trait Backend {
     /// spent (the GPU upload), reported apart from frame time. A scene the
     /// backend cannot render is [`BenchError::Unsupported`]: the case is skipped.
     fn prepare(&mut self, job: &Job) -> Result<f64, BenchError>;
-    /// Renders one frame of the prepared scene.
-    fn frame(&mut self, job: &Job) -> Result<BenchFrame, BenchError>;
+    /// Renders one frame of the prepared scene; with `timing`, it also
+    /// measures its time by phase ([`Backend::times_phases`]).
+    fn frame(&mut self, job: &Job, timing: bool) -> Result<BenchFrame, BenchError>;
+    /// Whether a frame with `timing` measures time by phase. Its clock reads
+    /// cost time, so the timed frames run without it, and one more frame
+    /// gives the phases.
+    fn times_phases(&self) -> bool {
+        false
+    }
     /// Whether an animated scene is posed again (and its cells re-pruned)
     /// before each timed frame; a backend that uploads the scene once in
     /// [`Backend::prepare`] keeps one pose.
@@ -82,10 +89,11 @@ pub fn start(kind: BackendKind) -> Result<(Box<dyn Backend>, Option<String>), Be
     }
 }
 
-/// The CPU renderer, with time by phase switched on.
+/// The CPU renderer. Its frames reuse one film, as a frame loop does.
 #[derive(Debug)]
 pub struct CpuBackend {
     cpu: String,
+    film: Film,
 }
 
 impl CpuBackend {
@@ -93,6 +101,7 @@ impl CpuBackend {
     pub fn new() -> CpuBackend {
         CpuBackend {
             cpu: crate::machine::cpu_model(),
+            film: Film::new(0, 0),
         }
     }
 }
@@ -128,15 +137,19 @@ impl Backend for CpuBackend {
         true
     }
 
-    fn frame(&mut self, job: &Job) -> Result<BenchFrame, BenchError> {
+    fn times_phases(&self) -> bool {
+        true
+    }
+
+    fn frame(&mut self, job: &Job, timing: bool) -> Result<BenchFrame, BenchError> {
         let opts = RenderOptions {
             threads: job.threads,
             aovs: false,
-            timing: true,
+            timing,
             ..Default::default()
         };
-        render::render(job.scene, job.sdf, job.settings, &opts)
-            .map(|(_, stats)| BenchFrame {
+        render::render_into(job.scene, job.sdf, job.settings, &opts, &mut self.film)
+            .map(|stats| BenchFrame {
                 stats,
                 device_seconds: None,
             })
@@ -190,7 +203,7 @@ impl Backend for GpuBackend {
         Ok(seconds)
     }
 
-    fn frame(&mut self, job: &Job) -> Result<BenchFrame, BenchError> {
+    fn frame(&mut self, job: &Job, _timing: bool) -> Result<BenchFrame, BenchError> {
         let s = self
             .scene
             .as_ref()

@@ -196,7 +196,7 @@ pub fn run_on(
                     Err(e) => return Err(e),
                 };
                 for _ in 0..config.warmup {
-                    backend.frame(&job)?;
+                    backend.frame(&job, false)?;
                 }
                 // An animation re-prunes its cells every frame: each timed
                 // frame poses the scene 1/24 s later, and that is its
@@ -219,7 +219,7 @@ pub fn run_on(
                         settings: &settings,
                         threads,
                     };
-                    let mut f = backend.frame(&job)?;
+                    let mut f = backend.frame(&job, false)?;
                     f.stats.wall_seconds += posed;
                     pruning += posed;
                     device_ms.extend(f.device_seconds.map(ms));
@@ -229,10 +229,18 @@ pub fn run_on(
                     sdf.set_time(settings.time);
                 }
                 let runs_ms: Vec<f64> = frames.iter().map(|f| ms(f.wall_seconds)).collect();
-                let mut phases = Phases::default();
-                for f in &frames {
-                    phases += f.phases;
-                }
+                // Time by phase from one more frame, with the clock on.
+                let phases = if backend.times_phases() {
+                    let job = Job {
+                        scene: &loaded.scene,
+                        sdf: &sdf,
+                        settings: &settings,
+                        threads,
+                    };
+                    backend.frame(&job, true)?.stats.phases
+                } else {
+                    Phases::default()
+                };
                 let k = 1e3 / frames.len() as f64;
                 let last = frames.last().expect("runs >= 1");
                 let counts = Counts {
@@ -265,11 +273,11 @@ pub fn run_on(
                     runs_ms,
                     phases_ms: PhasesMs {
                         pruning: pruning * k,
-                        primary: phases.primary * k,
-                        normals: phases.normals * k,
-                        shadows: phases.shadows * k,
-                        ao: phases.ao * k,
-                        shading: phases.shading * k,
+                        primary: ms(phases.primary),
+                        normals: ms(phases.normals),
+                        shadows: ms(phases.shadows),
+                        ao: ms(phases.ao),
+                        shading: ms(phases.shading),
                     },
                     evals_per_ray: ratio(counts.evals, counts.rays()),
                     steps_per_ray: ratio(counts.steps(), counts.rays()),

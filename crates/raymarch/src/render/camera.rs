@@ -78,6 +78,9 @@ pub struct CameraFrame {
     pub right: Vec3,
     /// Unit true up: right × forward.
     pub up: Vec3,
+    /// Half the image plane's height: at distance 1 (perspective,
+    /// tan(fov_y / 2)) or in world units (orthographic, height / 2).
+    pub half_height: f32,
 }
 
 /// A ray: origin and unit direction.
@@ -128,7 +131,16 @@ impl Camera {
         let forward = (self.look_at - self.position).normalize();
         let right = forward.cross(self.up).normalize();
         let up = right.cross(forward);
-        CameraFrame { forward, right, up }
+        let half_height = match self.projection {
+            Projection::Perspective => (self.fov_y.to_radians() * 0.5).tan(),
+            Projection::Orthographic => self.height * 0.5,
+        };
+        CameraFrame {
+            forward,
+            right,
+            up,
+            half_height,
+        }
     }
 
     /// The ray through image position (x, y) in pixels (x right, y down), for
@@ -140,7 +152,7 @@ impl Camera {
         let v = 1.0 - 2.0 * y / h as f32;
         match self.projection {
             Projection::Perspective => {
-                let t = (self.fov_y.to_radians() * 0.5).tan();
+                let t = f.half_height;
                 let dir = (f.forward + u * t * aspect * f.right + v * t * f.up).normalize();
                 Ray {
                     origin: self.position,
@@ -148,7 +160,7 @@ impl Camera {
                 }
             }
             Projection::Orthographic => {
-                let hh = self.height * 0.5;
+                let hh = f.half_height;
                 let origin = self.position + u * hh * aspect * f.right + v * hh * f.up;
                 Ray { origin, dir: f.forward }
             }

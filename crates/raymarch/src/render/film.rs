@@ -93,6 +93,14 @@ impl Film {
         }
     }
 
+    /// Makes the film `width` × `height`, keeping its memory (and contents)
+    /// when that is already its size, else cleared as [`Film::new`].
+    pub fn resize(&mut self, width: u32, height: u32) {
+        if (self.width, self.height) != (width, height) {
+            *self = Film::new(width, height);
+        }
+    }
+
     /// The tone-mapped 8-bit sRGB image, RGB interleaved.
     pub fn to_srgb8(&self) -> Vec<u8> {
         self.color.iter().flat_map(|&c| to_srgb8(c)).collect()

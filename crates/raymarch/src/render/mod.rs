@@ -202,14 +202,38 @@ pub(crate) struct Integrator<'a> {
     footprint: Footprint,
     marcher: Marcher<'a>,
     timing: bool,
+    /// Each sample's offset in its pixel: a grid of ⌈√n⌉ columns.
+    offsets: Vec<(f32, f32)>,
 }
 
-/// A pixel's result: colour and, from the centre ray, the AOVs.
-pub(crate) struct PixelOut {
-    pub color: Vec3,
-    pub depth: f32,
-    pub normal: Vec3,
-    pub steps: u32,
+/// A band of the film that one render task writes: `BAND` rows (fewer at
+/// the bottom) of each layer, `width` pixels a row.
+pub(crate) struct BandOut<'f> {
+    pub color: &'f mut [Vec3],
+    pub depth: &'f mut [f32],
+    pub normal: &'f mut [Vec3],
+    pub steps: &'f mut [u32],
+    pub width: u32,
+}
+
+/// The buffers of one block's rays, hits and shading, kept by a render task
+/// and reused block after block (a frame allocates them once a task, not
+/// once a block).
+#[derive(Default)]
+pub(crate) struct BandBuffers {
+    rays: Vec<Ray>,
+    hits: Vec<Hit>,
+    centres: Vec<Ray>,
+    centre_hits: Vec<Hit>,
+    at: Vec<(Vec3, f32)>,
+    taps: shade::Taps,
+    gradients: Vec<Vec3>,
+    surfs: Vec<Option<Surf>>,
+    aos: Vec<f32>,
+    ao_rays: Vec<usize>,
+    ao_at: Vec<(Vec3, Vec3)>,
+    ao: Vec<f32>,
+    sh: BandShading,
 }
 
 impl<'a> Integrator<'a> {
@@ -231,14 +255,16 @@ impl<'a> Integrator<'a> {
                 ..Marcher::new(sdf, settings.max_steps, settings.max_distance, settings.over_relaxation)
             },
             timing,
+            offsets: sample_offsets(settings.samples),
         }
     }
 
-    /// Renders the pixels `x0..x1` of rows `y0..y1` (a band of a tile) into
-    /// `px`, row by row: the mean radiance of each pixel's samples, and the
-    /// AOVs. The band's primary rays are traced together
-    /// ([`Marcher::march_all`]), then the hits' normal taps, their shadow
-    /// rays and their AO taps, each all together; then each ray is shaded.
+    /// Renders the pixels `x0..x1` of rows `y0..y1` (a block of `out`'s
+    /// band, whose first row is `y0`) into `out`: the mean radiance of each
+    /// pixel's samples, and the AOVs. The block's primary rays are traced
+    /// together ([`Marcher::march_all`]), then the hits' normal taps, their
+    /// shadow rays and their AO taps, each all together; then each ray is
+    /// shaded. Every pixel of the block is written, in all four layers.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn pixels(
         &self,
@@ -248,81 +274,97 @@ impl<'a> Integrator<'a> {
         y1: u32,
         aovs: bool,
         st: &mut TileStats,
-        px: &mut Vec<PixelOut>,
+        b: &mut BandBuffers,
+        out: &mut BandOut,
     ) {
+        let BandBuffers {
+            rays,
+            hits,
+            centres,
+            centre_hits,
+            at,
+            taps,
+            gradients,
+            surfs,
+            aos,
+            ao_rays,
+            ao_at,
+            ao,
+            sh,
+        } = b;
         let n = self.settings.samples;
-        let cols = (n as f32).sqrt().ceil() as u32;
-        let rows = n.div_ceil(cols);
         let (w, h) = (self.settings.width, self.settings.height);
-        let npx = ((x1 - x0) * (y1 - y0)) as usize;
-        let mut rays = Vec::with_capacity(npx * n as usize);
+        rays.clear();
         for j in y0..y1 {
             for i in x0..x1 {
-                for k in 0..n {
-                    let sx = ((k % cols) as f32 + 0.5) / cols as f32;
-                    let sy = ((k / cols) as f32 + 0.5) / rows as f32;
+                for &(sx, sy) in &self.offsets {
                     rays.push(self.camera.ray(&self.frame, i as f32 + sx, j as f32 + sy, w, h));
                 }
             }
         }
-        let mut hits = vec![Hit::miss(0); rays.len()];
+        hits.clear();
+        hits.resize(rays.len(), Hit::miss(0));
         let start = self.timing.then(Instant::now);
-        self.marcher
-            .march_all(&rays, &self.footprint, &mut hits, &mut st.counters);
+        self.marcher.march_all(rays, &self.footprint, hits, &mut st.counters);
         if let Some(t) = start {
             st.phases.primary += t.elapsed().as_secs_f64();
         }
-        for hit in &hits {
+        for hit in hits.iter() {
             st.primary_rays += 1;
             st.primary_steps += hit.steps as u64;
             st.refine_steps += hit.refine as u64;
         }
         // With several samples, the AOVs come from a ray through the
         // pixel's centre, traced apart (not counted as a primary ray).
-        let centres: Vec<(Ray, Hit)> = if aovs && n > 1 {
-            let mut rays = Vec::with_capacity(npx);
+        centres.clear();
+        centre_hits.clear();
+        if aovs && n > 1 {
             for j in y0..y1 {
                 for i in x0..x1 {
-                    rays.push(self.camera.ray(&self.frame, i as f32 + 0.5, j as f32 + 0.5, w, h));
+                    centres.push(self.camera.ray(&self.frame, i as f32 + 0.5, j as f32 + 0.5, w, h));
                 }
             }
-            let mut hits = vec![Hit::miss(0); rays.len()];
+            centre_hits.resize(centres.len(), Hit::miss(0));
             self.marcher
-                .march_all(&rays, &self.footprint, &mut hits, &mut Counters::default());
-            rays.into_iter().zip(hits).collect()
-        } else {
-            Vec::new()
-        };
+                .march_all(centres, &self.footprint, centre_hits, &mut Counters::default());
+        }
         // Each hit's normal, surface and lights, its AO and its shadow rays,
-        // each for the whole band at once; then each ray's colour.
+        // each for the whole block at once; then each ray's colour.
         let base = st.shaded;
         st.shaded += rays.len() as u64;
-        let mut sh = BandShading::default();
+        sh.lit.clear();
+        sh.shadows.clear();
         let start = self.timing.then(Instant::now);
-        let at: Vec<(Vec3, f32)> = (rays.iter().zip(&hits).filter(|(_, hit)| hit.hit))
-            .map(|(ray, hit)| (ray.at(hit.t), self.normal_step(hit)))
-            .collect();
-        let mut gradients = shade::normals(self.sdf, &at, &mut st.counters).into_iter();
+        at.clear();
+        at.extend(
+            (rays.iter().zip(hits.iter()).filter(|(_, hit)| hit.hit))
+                .map(|(ray, hit)| (ray.at(hit.t), self.normal_step(hit))),
+        );
+        shade::normals(self.sdf, at, taps, gradients, &mut st.counters);
         if let Some(t) = start {
             st.phases.normals += t.elapsed().as_secs_f64();
         }
-        let surfs: Vec<Option<Surf>> = (rays.iter().zip(&hits).enumerate())
-            .map(|(r, (ray, hit))| {
-                let gradient = hit.hit.then(|| gradients.next()).flatten();
-                self.surface_lights(ray, hit, gradient, base + r as u64, st, &mut sh)
-            })
-            .collect();
+        surfs.clear();
+        let mut next = gradients.iter();
+        for (r, (ray, hit)) in rays.iter().zip(hits.iter()).enumerate() {
+            let gradient = if hit.hit { next.next().copied() } else { None };
+            surfs.push(self.surface_lights(ray, hit, gradient, base + r as u64, st, sh));
+        }
         let start = self.timing.then(Instant::now);
-        let mut aos = vec![1.0; rays.len()];
+        aos.clear();
+        aos.resize(rays.len(), 1.0);
         if self.settings.ao {
-            let (lit, at): (Vec<usize>, Vec<(Vec3, Vec3)>) = (rays.iter().zip(&hits).zip(&surfs).enumerate())
-                .filter_map(|(r, ((ray, hit), s))| s.as_ref().map(|s| (r, (ray.at(hit.t), s.n))))
-                .unzip();
-            for (r, ao) in lit
-                .into_iter()
-                .zip(shade::ambient_occlusions(self.sdf, &at, &mut st.counters))
-            {
-                aos[r] = ao;
+            ao_rays.clear();
+            ao_at.clear();
+            for (r, ((ray, hit), s)) in rays.iter().zip(hits.iter()).zip(surfs.iter()).enumerate() {
+                if let Some(s) = s {
+                    ao_rays.push(r);
+                    ao_at.push((ray.at(hit.t), s.n));
+                }
+            }
+            shade::ambient_occlusions(self.sdf, ao_at, taps, ao, &mut st.counters);
+            for (&r, &a) in ao_rays.iter().zip(ao.iter()) {
+                aos[r] = a;
             }
         }
         if let Some(t) = start {
@@ -338,39 +380,38 @@ impl<'a> Integrator<'a> {
             st.shadow_steps += s.result().1 as u64;
         }
         let per = n as usize;
-        for (x, (rays, hits)) in rays.chunks(per).zip(hits.chunks(per)).enumerate() {
+        let tw = (x1 - x0) as usize;
+        let (width, x0) = (out.width as usize, x0 as usize);
+        let film_at = (0..(y1 - y0) as usize).flat_map(|j| (0..tw).map(move |i| j * width + x0 + i));
+        for ((x, (rays, hits)), idx) in rays.chunks(per).zip(hits.chunks(per)).enumerate().zip(film_at) {
             let mut sum = Vec3::ZERO;
-            let mut out = PixelOut {
-                color: Vec3::ZERO,
-                depth: f32::INFINITY,
-                normal: Vec3::ZERO,
-                steps: 0,
-            };
-            for (k, (ray, &hit)) in rays.iter().zip(hits).enumerate() {
+            for (k, (ray, hit)) in rays.iter().zip(hits).enumerate() {
                 let r = x * per + k;
-                sum += self.radiance(ray, hit, &surfs[r], aos[r], &sh, base + r as u64, st);
-                if k == 0 && n == 1 {
-                    self.fill_aov(&mut out, ray, hit, surfs[r].as_ref().map(|s| s.n));
-                }
+                sum += self.radiance(ray, *hit, &surfs[r], aos[r], sh, base + r as u64, st);
             }
-            if let Some((ray, hit)) = centres.get(x) {
+            out.color[idx] = sum * (self.settings.exposure / n as f32);
+            let aov = if n == 1 {
+                Some((&rays[0], hits[0], surfs[x].as_ref().map(|s| s.n)))
+            } else if let Some((ray, hit)) = centres.get(x).zip(centre_hits.get(x)) {
                 let mut c = Counters::default();
                 let nrm = hit.hit.then(|| {
                     let gradient = shade::normal(self.sdf, ray.at(hit.t), self.normal_step(hit), &mut c);
                     self.surface_at(ray, hit, gradient, &mut c).0
                 });
-                self.fill_aov(&mut out, ray, *hit, nrm);
-            }
-            out.color = sum * (self.settings.exposure / n as f32);
-            px.push(out);
-        }
-    }
-
-    fn fill_aov(&self, out: &mut PixelOut, ray: &Ray, hit: Hit, nrm: Option<Vec3>) {
-        out.steps = hit.steps;
-        if hit.hit {
-            out.depth = self.camera.depth(&self.frame, ray, hit.t);
-            out.normal = nrm.unwrap_or(Vec3::ZERO);
+                Some((ray, *hit, nrm))
+            } else {
+                None
+            };
+            let (depth, normal, steps) = match aov {
+                Some((ray, hit, nrm)) if hit.hit => (
+                    self.camera.depth(&self.frame, ray, hit.t),
+                    nrm.unwrap_or(Vec3::ZERO),
+                    hit.steps,
+                ),
+                Some((_, hit, _)) => (f32::INFINITY, Vec3::ZERO, hit.steps),
+                None => (f32::INFINITY, Vec3::ZERO, 0),
+            };
+            (out.depth[idx], out.normal[idx], out.steps[idx]) = (depth, normal, steps);
         }
     }
 
@@ -486,6 +527,20 @@ impl<'a> Integrator<'a> {
     }
 }
 
+/// The offsets in its pixel of each of `n` samples: the cell centres of a
+/// grid of ⌈√n⌉ columns and as many rows as they need, row by row.
+fn sample_offsets(n: u32) -> Vec<(f32, f32)> {
+    let cols = (n as f32).sqrt().ceil() as u32;
+    let rows = n.div_ceil(cols);
+    (0..n)
+        .map(|k| {
+            let sx = ((k % cols) as f32 + 0.5) / cols as f32;
+            let sy = ((k / cols) as f32 + 0.5) / rows as f32;
+            (sx, sy)
+        })
+        .collect()
+}
+
 /// A light that may reach a hit: its direction, its radiance there, and
 /// its shadow ray in [`BandShading::shadows`] (or [`NO_SHADOW`]).
 type LitBy = (Vec3, Vec3, usize);
@@ -516,12 +571,29 @@ pub fn render<'a>(
     settings: &RenderSettings,
     opts: &RenderOptions,
 ) -> Result<(Film, RenderStats), RenderError> {
+    let mut film = Film::new(0, 0);
+    let stats = render_into(stage, sdf, settings, opts, &mut film)?;
+    Ok((film, stats))
+}
+
+/// [`render`] into `film`, which keeps its memory from frame to frame when
+/// its size stays the same (a frame loop's film: the bench's, the
+/// viewer's). It is resized to the settings' size, and every pixel of its
+/// four layers is written. After an error its contents are unspecified.
+pub fn render_into<'a>(
+    stage: impl Into<Stage<'a>>,
+    sdf: &'a CompiledSdf,
+    settings: &RenderSettings,
+    opts: &RenderOptions,
+    film: &mut Film,
+) -> Result<RenderStats, RenderError> {
     settings.validate().map_err(|(f, m)| RenderError::Settings(f, m))?;
     let stage = stage.into();
     stage.camera.validate().map_err(|(f, m)| RenderError::Camera(f, m))?;
     let start = Instant::now();
     let integrator = Integrator::new(stage, sdf, settings, opts.timing);
-    let (film, mut stats, threads) = tiles::render_tiles(&integrator, settings.width, settings.height, opts)?;
+    film.resize(settings.width, settings.height);
+    let (mut stats, threads) = tiles::render_tiles(&integrator, film, opts)?;
     stats.width = settings.width;
     stats.height = settings.height;
     stats.samples = settings.samples;
@@ -529,7 +601,7 @@ pub fn render<'a>(
     stats.accel = sdf.accels.kind.to_string();
     stats.wall_seconds = start.elapsed().as_secs_f64();
     stats.cells = sdf.cells.as_ref().map(|c| c.stats);
-    Ok((film, stats))
+    Ok(stats)
 }
 
 #[cfg(test)]

@@ -25,12 +25,34 @@ pub fn normal(sdf: &CompiledSdf, p: Vec3, h: f32, c: &mut Counters) -> Vec3 {
     tetra_normal(&d)
 }
 
-/// [`normal`] at each `(p, h)` of `at`, every tap evaluated together.
-pub fn normals(sdf: &CompiledSdf, at: &[(Vec3, f32)], c: &mut Counters) -> Vec<Vec3> {
-    let taps: Vec<Vec3> = at.iter().flat_map(|&(p, h)| TETRA.map(|k| p + k * h)).collect();
-    let mut d = vec![0.0; taps.len()];
-    sdf.distances(&taps, &mut d, c);
-    d.chunks(4).map(tetra_normal).collect()
+/// Tap points and their distances: the buffers of [`normals`] and
+/// [`ambient_occlusions`], kept by the caller from call to call.
+#[derive(Default)]
+pub struct Taps {
+    points: Vec<Vec3>,
+    d: Vec<f32>,
+}
+
+impl Taps {
+    /// Evaluates `points`, filled by `fill`, together; their distances.
+    fn run(&mut self, sdf: &CompiledSdf, c: &mut Counters, fill: impl FnOnce(&mut Vec<Vec3>)) -> &[f32] {
+        self.points.clear();
+        fill(&mut self.points);
+        self.d.clear();
+        self.d.resize(self.points.len(), 0.0);
+        sdf.distances(&self.points, &mut self.d, c);
+        &self.d
+    }
+}
+
+/// [`normal`] at each `(p, h)` of `at` into `out`, every tap evaluated
+/// together.
+pub fn normals(sdf: &CompiledSdf, at: &[(Vec3, f32)], taps: &mut Taps, out: &mut Vec<Vec3>, c: &mut Counters) {
+    let d = taps.run(sdf, c, |ps| {
+        ps.extend(at.iter().flat_map(|&(p, h)| TETRA.map(|k| p + k * h)))
+    });
+    out.clear();
+    out.extend(d.chunks(4).map(tetra_normal));
 }
 
 /// The normal from the four taps' distances.
@@ -148,25 +170,30 @@ pub fn soft_shadows(sdf: &CompiledSdf, rays: &mut [Shadow], c: &mut Counters) {
 }
 
 /// Ambient occlusion from five taps along the normal at each `(p, n)` of
-/// `at`, every tap evaluated together
+/// `at`, into `out`, every tap evaluated together
 /// (iq, <https://iquilezles.org/articles/nvscene2008/rwwtt.pdf>). 1 is open.
 // iq calcAO: h_i = 0.01 + 0.12 i/4; occ += (h_i - d(p + h_i n)) · 0.95^i; 1 - 3 occ
-pub fn ambient_occlusions(sdf: &CompiledSdf, at: &[(Vec3, Vec3)], c: &mut Counters) -> Vec<f32> {
+pub fn ambient_occlusions(
+    sdf: &CompiledSdf,
+    at: &[(Vec3, Vec3)],
+    taps: &mut Taps,
+    out: &mut Vec<f32>,
+    c: &mut Counters,
+) {
     let h: [f32; 5] = std::array::from_fn(|i| 0.01 + 0.12 * i as f32 / 4.0);
-    let taps: Vec<Vec3> = at.iter().flat_map(|&(p, n)| h.map(|h| p + n * h)).collect();
-    let mut d = vec![0.0; taps.len()];
-    sdf.distances(&taps, &mut d, c);
-    d.chunks(5)
-        .map(|d| {
-            let mut occ = 0.0;
-            let mut sca = 1.0;
-            for (h, d) in h.into_iter().zip(d) {
-                occ += (h - d) * sca;
-                sca *= 0.95;
-            }
-            (1.0 - 3.0 * occ).clamp(0.0, 1.0)
-        })
-        .collect()
+    let d = taps.run(sdf, c, |ps| {
+        ps.extend(at.iter().flat_map(|&(p, n)| h.map(|h| p + n * h)))
+    });
+    out.clear();
+    out.extend(d.chunks(5).map(|d| {
+        let mut occ = 0.0;
+        let mut sca = 1.0;
+        for (h, d) in h.into_iter().zip(d) {
+            occ += (h - d) * sca;
+            sca *= 0.95;
+        }
+        (1.0 - 3.0 * occ).clamp(0.0, 1.0)
+    }));
 }
 
 /// Reflected radiance for one light: Lambert diffuse plus a GGX specular

@@ -286,6 +286,47 @@ fn thread_count_does_not_change_a_bit() {
 }
 
 #[test]
+fn a_reused_film_is_written_whole() {
+    // One film rendered into again, by another scene and with and without
+    // AOVs, holds what a fresh film gets, bit for bit in every layer: no
+    // pixel keeps the frame before's colour, depth, normal or steps. The
+    // size (83 × 37) leaves part blocks and part bands at the edges.
+    let (root, _) = depth_scene();
+    let near = scene_of(root.translate(Vec3::new(0.0, 0.0, 1.0)), Camera::default());
+    let far = scene_of(Sdf::sphere(0.3), Camera::default());
+    let sdfs = [near.compile(AccelKind::Naive), far.compile(AccelKind::Naive)];
+    let layers = |f: &Film| -> (Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>) {
+        let v3 = |v: &[Vec3]| v.iter().flat_map(|c| c.to_array()).map(f32::to_bits).collect();
+        (
+            v3(&f.color),
+            f.depth.iter().map(|d| d.to_bits()).collect(),
+            v3(&f.normal),
+            f.steps.clone(),
+        )
+    };
+    let mut film = Film::new(0, 0);
+    for (samples, aovs) in [(1, true), (4, true), (4, false), (1, false)] {
+        let s = RenderSettings {
+            width: 83,
+            height: 37,
+            samples,
+            ..Default::default()
+        };
+        let opts = RenderOptions {
+            threads: 2,
+            aovs,
+            ..Default::default()
+        };
+        for (scene, sdf) in [(&near, &sdfs[0]), (&far, &sdfs[1])] {
+            render_into(scene, sdf, &s, &opts, &mut film).unwrap();
+            let (fresh, _) = render(scene, sdf, &s, &opts).unwrap();
+            assert_eq!(layers(&film), layers(&fresh), "{samples} spp, aovs {aovs}");
+        }
+    }
+    assert!(film.depth.iter().any(|d| d.is_finite()) && film.depth.iter().any(|d| d.is_infinite()));
+}
+
+#[test]
 fn supersampling_averages_a_stratified_grid() {
     // Half the pixel covered by a large box edge: 4 spp gives an intermediate value.
     let cam = Camera {

@@ -1,15 +1,18 @@
-//! Tiles scheduled on a rayon pool.
+//! The image in bands of rows, scheduled on a rayon pool, each written
+//! straight into the film.
 
-use super::{Film, Integrator, RenderError, RenderOptions, RenderStats, TileStats};
+use super::{BandBuffers, BandOut, Film, Integrator, RenderError, RenderOptions, RenderStats, TileStats};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
-/// Tile side in pixels.
+/// Width in pixels of the blocks whose rays are traced together.
 pub const TILE: u32 = 16;
 
-/// Rows of a tile traced together (their primary and shadow rays in one
-/// stream, [`super::Integrator::pixels`]).
+/// Rows of a block traced together (their primary and shadow rays in one
+/// stream, [`super::Integrator::pixels`]). A render task takes these rows
+/// across the whole image, block by block, and writes them into its slice
+/// of the film.
 pub const BAND: u32 = 4;
 
 /// The pool of `threads` threads (0: one a core), made on first use and
@@ -31,75 +34,62 @@ fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, RenderError> {
     Ok(p)
 }
 
+/// Renders every pixel of `film` (all four of its layers are written) and
+/// returns the stats and the threads used.
 pub(crate) fn render_tiles(
     it: &Integrator,
-    w: u32,
-    h: u32,
+    film: &mut Film,
     opts: &RenderOptions,
-) -> Result<(Film, RenderStats, usize), RenderError> {
-    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE))
-        .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE)))
-        .collect();
+) -> Result<(RenderStats, usize), RenderError> {
+    let (w, h) = (film.width, film.height);
     let total = w as u64 * h as u64;
     let done = AtomicU64::new(0);
     let pool = pool(opts.threads)?;
     let threads = pool.current_num_threads();
     let cancelled = || opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
-    let results: Vec<Option<(Vec<super::PixelOut>, TileStats)>> = pool.install(|| {
-        tiles
-            .par_iter()
-            .map(|&(x0, y0)| {
-                if cancelled() {
-                    return None;
-                }
-                let mut st = TileStats::default();
-                let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
-                let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
-                // Rows in bands, checked for cancellation between them: one
-                // tile of many samples and steps can take long.
-                for j in (y0..y1).step_by(BAND as usize) {
-                    if cancelled() {
-                        return None;
+    let rows = (BAND * w) as usize;
+    let f = film;
+    let results: Vec<Option<TileStats>> = pool.install(|| {
+        (f.color.par_chunks_mut(rows).zip(f.depth.par_chunks_mut(rows)))
+            .zip(f.normal.par_chunks_mut(rows).zip(f.steps.par_chunks_mut(rows)))
+            .enumerate()
+            .map_init(
+                BandBuffers::default,
+                |buffers, (k, ((color, depth), (normal, steps)))| {
+                    let mut st = TileStats::default();
+                    let mut out = BandOut {
+                        color,
+                        depth,
+                        normal,
+                        steps,
+                        width: w,
+                    };
+                    let y0 = k as u32 * BAND;
+                    let y1 = (y0 + BAND).min(h);
+                    // Checked for cancellation block by block: one block of
+                    // many samples and steps can take long.
+                    for x0 in (0..w).step_by(TILE as usize) {
+                        if cancelled() {
+                            return None;
+                        }
+                        it.pixels(x0, (x0 + TILE).min(w), y0, y1, opts.aovs, &mut st, buffers, &mut out);
                     }
-                    it.pixels(x0, x1, j, (j + BAND).min(y1), opts.aovs, &mut st, &mut px);
-                }
-                let n = done.fetch_add(px.len() as u64, Ordering::Relaxed) + px.len() as u64;
-                if let Some(p) = opts.progress {
-                    p(n, total);
-                }
-                Some((px, st))
-            })
+                    let px = ((y1 - y0) * w) as u64;
+                    let n = done.fetch_add(px, Ordering::Relaxed) + px;
+                    if let Some(p) = opts.progress {
+                        p(n, total);
+                    }
+                    Some(st)
+                },
+            )
             .collect()
     });
     if cancelled() || results.iter().any(Option::is_none) {
         return Err(RenderError::Cancelled);
     }
     let mut stats = RenderStats::default();
-    for (_, st) in results.iter().flatten() {
+    for st in results.iter().flatten() {
         stats.add_tile(st);
     }
-    // The tiles into the film, a row of tiles (TILE rows of the film) a task.
-    let mut film = Film::new(w, h);
-    let (row, cols) = ((TILE * w) as usize, w.div_ceil(TILE) as usize);
-    let f = &mut film;
-    pool.install(|| {
-        (f.color.par_chunks_mut(row).zip(f.depth.par_chunks_mut(row)))
-            .zip(f.normal.par_chunks_mut(row).zip(f.steps.par_chunks_mut(row)))
-            .zip(results.par_chunks(cols))
-            .for_each(|(((color, depth), (normal, steps)), tiles)| {
-                for (tx, r) in tiles.iter().enumerate() {
-                    let (px, _) = r.as_ref().expect("checked above");
-                    let x0 = tx as u32 * TILE;
-                    let tw = (x0 + TILE).min(w) - x0;
-                    for (k, p) in px.iter().enumerate() {
-                        let idx = (k as u32 / tw * w + x0 + k as u32 % tw) as usize;
-                        color[idx] = p.color;
-                        depth[idx] = p.depth;
-                        normal[idx] = p.normal;
-                        steps[idx] = p.steps;
-                    }
-                }
-            });
-    });
-    Ok((film, stats, threads))
+    Ok((stats, threads))
 }
