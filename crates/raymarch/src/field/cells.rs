@@ -454,7 +454,7 @@ fn program_of(e: CellEntry) -> u32 {
 /// normal depends on the point). A blend of one material with itself is
 /// that material exactly ([`crate::material::Material::mix`]), so it is the
 /// material wherever `code` runs.
-fn one_material(sdf: &CompiledSdf, code: &[Instr]) -> u32 {
+pub(crate) fn one_material(sdf: &CompiledSdf, code: &[Instr]) -> u32 {
     let mut one = None;
     for ins in code.iter().filter(|i| matches!(i.kind(), kind::LEAF | kind::EMPTY)) {
         let n = &sdf.nodes[ins.node as usize];

@@ -121,13 +121,14 @@ impl CompiledSdf {
 
     /// The blended material and smooth meshes' shading normal at `p`:
     /// [`CompiledSdf::surface`]'s, without its evaluation where all the
-    /// primitives of `p`'s cell program have one material and none is a
-    /// smooth mesh ([`super::cells::Cells::material`]): any blend of them is
-    /// that material, as it is.
+    /// primitives of the scene ([`CompiledSdf::material`]), or of `p`'s cell
+    /// program ([`super::cells::Cells::material`]), have one material and
+    /// none is a smooth mesh: any blend of them is that material, as it is.
     pub fn surface_sample(&self, p: Vec3, c: &mut Counters) -> Surface {
-        let one = self
-            .grid()
-            .and_then(|cells| cells.program_at(p).and_then(|i| cells.material(i)));
+        let one = Some(self.material).filter(|&m| m != super::cells::MIXED).or_else(|| {
+            self.grid()
+                .and_then(|cells| cells.program_at(p).and_then(|i| cells.material(i)))
+        });
         match one {
             Some(m) => Surface::leaf(&self.materials, m),
             None => self.surface(p, c).1,

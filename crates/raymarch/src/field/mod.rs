@@ -39,6 +39,11 @@ pub struct CompiledSdf {
     pub program: Program,
     /// The program pruned per cell of space ([`AccelKind::Cells`]).
     pub cells: Option<Box<Cells>>,
+    /// The whole program's one material, where all its primitives have the
+    /// same and none is a smooth mesh ([`cells::MIXED`] otherwise): then it
+    /// is the material everywhere, and a hit's surface needs no evaluation
+    /// ([`CompiledSdf::surface_sample`]).
+    pub material: u32,
 }
 
 impl Deref for CompiledSdf {
@@ -84,7 +89,9 @@ impl CompiledSdf {
             accels: Accels::new(kind),
             program,
             cells: None,
+            material: cells::MIXED,
         };
+        out.material = cells::one_material(&out, &out.program.code);
         out.build_accels(kind);
         out
     }
