@@ -34,9 +34,9 @@ pub struct RenderOptions<'a> {
     pub threads: usize,
     /// Fill the depth, normal and step AOVs (from the pixel-centre ray).
     pub aovs: bool,
-    /// Measure time by phase (costs a few clock reads per sample).
+    /// Measure time by phase (costs six clock reads a block of rays).
     pub timing: bool,
-    /// Called with (pixels done, pixels total) after each tile.
+    /// Called with (pixels done, pixels total) after each band of rows.
     pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
     /// Set to stop the render; it then returns [`RenderError::Cancelled`].
     pub cancel: Option<&'a AtomicBool>,
@@ -59,21 +59,19 @@ pub enum RenderError {
     Threads(usize, String),
 }
 
-/// Time by phase, in seconds summed over the worker threads (what runs for
-/// a whole band of rays at once, the march, the normals' taps, the shadow
-/// rays and AO, is timed band by band; the rest per ray, sampled: one
-/// primary ray in eight is timed and counted eight times).
+/// Time by phase, in seconds summed over the worker threads, each timed
+/// block by block (a block's rays go through each phase together).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Phases {
     /// Marching primary rays.
     pub primary: f64,
-    /// Normals and the material at the hit.
+    /// Normals, the material at the hit and the lights that may reach it.
     pub normals: f64,
     /// Soft-shadow rays.
     pub shadows: f64,
     /// Ambient occlusion.
     pub ao: f64,
-    /// The BRDF, fog, sky and tone mapping.
+    /// The BRDF, fog and sky, and writing the film.
     pub shading: f64,
 }
 
@@ -149,30 +147,23 @@ pub(crate) struct TileStats {
     primary_steps: u64,
     shadow_steps: u64,
     refine_steps: u64,
-    /// Primary rays shaded so far (the clock samples by this number).
-    shaded: u64,
     counters: Counters,
     phases: Phases,
 }
 
-/// With timing on, one primary ray in this many is timed phase by phase and
-/// counted this many times: reading the clock six times a ray cost about a
-/// tenth of a small scene's frame, and one ray in eight still 2.8 % of the
-/// common scene's (the first column of every other row of a tile now).
-const TIMED_EVERY: u64 = 32;
-
-/// Reads the clock between phases when timing is on and this ray is sampled.
+/// Reads the clock between phases when timing is on.
 struct Clock(Option<Instant>);
 
 impl Clock {
-    fn new(on: bool, ray: u64) -> Clock {
-        Clock((on && ray.is_multiple_of(TIMED_EVERY)).then(Instant::now))
+    fn new(on: bool) -> Clock {
+        Clock(on.then(Instant::now))
     }
+    /// Adds the time since the last lap to `into`.
     #[inline]
     fn lap(&mut self, into: &mut f64) {
         if let Some(t) = self.0 {
             let now = Instant::now();
-            *into += (now - t).as_secs_f64() * TIMED_EVERY as f64;
+            *into += (now - t).as_secs_f64();
             self.0 = Some(now);
         }
     }
@@ -294,6 +285,7 @@ impl<'a> Integrator<'a> {
         } = b;
         let n = self.settings.samples;
         let (w, h) = (self.settings.width, self.settings.height);
+        let mut clock = Clock::new(self.timing);
         rays.clear();
         for j in y0..y1 {
             for i in x0..x1 {
@@ -304,11 +296,7 @@ impl<'a> Integrator<'a> {
         }
         hits.clear();
         hits.resize(rays.len(), Hit::miss(0));
-        let start = self.timing.then(Instant::now);
         self.marcher.march_all(rays, &self.footprint, hits, &mut st.counters);
-        if let Some(t) = start {
-            st.phases.primary += t.elapsed().as_secs_f64();
-        }
         for hit in hits.iter() {
             st.primary_rays += 1;
             st.primary_steps += hit.steps as u64;
@@ -328,29 +316,24 @@ impl<'a> Integrator<'a> {
             self.marcher
                 .march_all(centres, &self.footprint, centre_hits, &mut Counters::default());
         }
+        clock.lap(&mut st.phases.primary);
         // Each hit's normal, surface and lights, its AO and its shadow rays,
         // each for the whole block at once; then each ray's colour.
-        let base = st.shaded;
-        st.shaded += rays.len() as u64;
         sh.lit.clear();
         sh.shadows.clear();
-        let start = self.timing.then(Instant::now);
         at.clear();
         at.extend(
             (rays.iter().zip(hits.iter()).filter(|(_, hit)| hit.hit))
                 .map(|(ray, hit)| (ray.at(hit.t), self.normal_step(hit))),
         );
         shade::normals(self.sdf, at, taps, gradients, &mut st.counters);
-        if let Some(t) = start {
-            st.phases.normals += t.elapsed().as_secs_f64();
-        }
         surfs.clear();
         let mut next = gradients.iter();
-        for (r, (ray, hit)) in rays.iter().zip(hits.iter()).enumerate() {
+        for (ray, hit) in rays.iter().zip(hits.iter()) {
             let gradient = if hit.hit { next.next().copied() } else { None };
-            surfs.push(self.surface_lights(ray, hit, gradient, base + r as u64, st, sh));
+            surfs.push(self.surface_lights(ray, hit, gradient, st, sh));
         }
-        let start = self.timing.then(Instant::now);
+        clock.lap(&mut st.phases.normals);
         aos.clear();
         aos.resize(rays.len(), 1.0);
         if self.settings.ao {
@@ -367,14 +350,9 @@ impl<'a> Integrator<'a> {
                 aos[r] = a;
             }
         }
-        if let Some(t) = start {
-            st.phases.ao += t.elapsed().as_secs_f64();
-        }
-        let start = self.timing.then(Instant::now);
+        clock.lap(&mut st.phases.ao);
         shade::soft_shadows(self.sdf, &mut sh.shadows, &mut st.counters);
-        if let Some(t) = start {
-            st.phases.shadows += t.elapsed().as_secs_f64();
-        }
+        clock.lap(&mut st.phases.shadows);
         for s in &sh.shadows {
             st.shadow_rays += 1;
             st.shadow_steps += s.result().1 as u64;
@@ -387,7 +365,7 @@ impl<'a> Integrator<'a> {
             let mut sum = Vec3::ZERO;
             for (k, (ray, hit)) in rays.iter().zip(hits).enumerate() {
                 let r = x * per + k;
-                sum += self.radiance(ray, *hit, &surfs[r], aos[r], sh, base + r as u64, st);
+                sum += self.radiance(ray, *hit, &surfs[r], aos[r], sh);
             }
             out.color[idx] = sum * (self.settings.exposure / n as f32);
             let aov = if n == 1 {
@@ -413,6 +391,7 @@ impl<'a> Integrator<'a> {
             };
             (out.depth[idx], out.normal[idx], out.steps[idx]) = (depth, normal, steps);
         }
+        clock.lap(&mut st.phases.shading);
     }
 
     /// The tetrahedron normal's step at a hit: half its footprint.
@@ -432,18 +411,16 @@ impl<'a> Integrator<'a> {
     /// miss: no `gradient`, the hit's tetrahedron normal), and the lights
     /// that may reach it, appended to `sh.lit`; with shadows, each one's
     /// shadow ray is appended to `sh.shadows` (traced later, together with
-    /// the rest of the band's). `i` numbers the ray for the clock.
+    /// the rest of the band's).
     fn surface_lights(
         &self,
         ray: &Ray,
         hit: &Hit,
         gradient: Option<Vec3>,
-        i: u64,
         st: &mut TileStats,
         sh: &mut BandShading,
     ) -> Option<Surf> {
         let gradient = gradient?;
-        let mut clock = Clock::new(self.timing, i);
         st.hits += 1;
         let p = ray.at(hit.t);
         let eps = self.footprint.at(hit.t);
@@ -465,7 +442,6 @@ impl<'a> Integrator<'a> {
             }
             sh.lit.push((l, radiance, shadow));
         }
-        clock.lap(&mut st.phases.normals);
         Some(Surf {
             n,
             m,
@@ -475,23 +451,10 @@ impl<'a> Integrator<'a> {
 
     /// Radiance along one primary ray that the march stopped at `hit`, with
     /// its surface and lights from [`Integrator::surface_lights`] and its
-    /// shadow rays traced. `i` numbers the ray for the clock.
-    #[allow(clippy::too_many_arguments)]
-    fn radiance(
-        &self,
-        ray: &Ray,
-        hit: Hit,
-        surf: &Option<Surf>,
-        ao: f32,
-        sh: &BandShading,
-        i: u64,
-        st: &mut TileStats,
-    ) -> Vec3 {
-        let mut clock = Clock::new(self.timing, i);
+    /// shadow rays traced.
+    fn radiance(&self, ray: &Ray, hit: Hit, surf: &Option<Surf>, ao: f32, sh: &BandShading) -> Vec3 {
         let Some(Surf { n, m, lit: ref lights }) = *surf else {
-            let sky = self.env.sky(ray.dir);
-            clock.lap(&mut st.phases.shading);
-            return sky;
+            return self.env.sky(ray.dir);
         };
         let mut direct = Vec3::ZERO;
         let mut lit = [(Vec3::ZERO, Vec3::ZERO); 8];
@@ -522,7 +485,6 @@ impl<'a> Integrator<'a> {
         if fog < 1.0 {
             color = self.env.fog_color.unwrap_or(self.env.horizon).lerp(color, fog);
         }
-        clock.lap(&mut st.phases.shading);
         color
     }
 }
