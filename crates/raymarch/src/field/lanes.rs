@@ -108,13 +108,67 @@ impl LaneStacks {
 }
 
 /// What [`CompiledSdf::distances`] reuses from call to call on a thread:
-/// its sort keys, those of the points the full program answers, and the
-/// lanes' stacks.
+/// its keys (and their grouped copy), those of the points the full program
+/// answers, and the lanes' stacks.
 #[derive(Default)]
 struct Scratch {
     keys: Vec<u64>,
+    grouped: Vec<u64>,
     full: Vec<u64>,
     stacks: LaneStacks,
+}
+
+/// Most programs one call of [`CompiledSdf::distances`] groups its points
+/// by counting ([`group_keys`]); with more it sorts them.
+const GROUPS: usize = 32;
+
+/// Orders `keys` (program << 32 | point) so that each program's points are
+/// together, in increasing order, as sorting would (the programs in the
+/// order they first appear): by counting, where the points run at most
+/// [`GROUPS`] programs, the usual case (a block's rays and taps lie close
+/// together), else by sorting. `out` is a buffer it swaps with `keys`.
+fn group_keys(keys: &mut Vec<u64>, out: &mut Vec<u64>) {
+    let mut ids = [0u32; GROUPS];
+    let mut counts = [0u32; GROUPS];
+    let (mut n, mut last) = (0, 0);
+    for &k in keys.iter() {
+        let id = (k >> 32) as u32;
+        if n > 0 && ids[last] == id {
+            counts[last] += 1;
+            continue;
+        }
+        match ids[..n].iter().position(|&i| i == id) {
+            Some(g) => last = g,
+            None if n == GROUPS => {
+                keys.sort_unstable();
+                return;
+            }
+            None => {
+                (ids[n], counts[n], last) = (id, 0, n);
+                n += 1;
+            }
+        }
+        counts[last] += 1;
+    }
+    if n <= 1 {
+        return;
+    }
+    let mut at = [0u32; GROUPS];
+    for g in 1..n {
+        at[g] = at[g - 1] + counts[g - 1];
+    }
+    out.clear();
+    out.resize(keys.len(), 0);
+    last = 0;
+    for &k in keys.iter() {
+        let id = (k >> 32) as u32;
+        if ids[last] != id {
+            last = ids[..n].iter().position(|&i| i == id).expect("counted above");
+        }
+        out[at[last] as usize] = k;
+        at[last] += 1;
+    }
+    std::mem::swap(keys, out);
 }
 
 /// A repetition in progress on every lane: each lane's cells and their
@@ -155,6 +209,7 @@ thread_local! {
     static SCRATCH: RefCell<Scratch> = const {
         RefCell::new(Scratch {
             keys: Vec::new(),
+            grouped: Vec::new(),
             full: Vec::new(),
             stacks: LaneStacks::EMPTY,
         })
@@ -211,7 +266,7 @@ pub fn lane_safe(code: &[Instr]) -> bool {
 
 impl CompiledSdf {
     /// Distances at `ps`, bit for bit [`CompiledSdf::distance`] at each.
-    /// With cells, the points are sorted by the program they run (their
+    /// With cells, the points are grouped by the program they run (their
     /// cell's, or outside the grid the full one), and the points of one
     /// program run it together, [`LANES`] at a time: the more points in one
     /// call, the fuller the lanes.
@@ -231,7 +286,12 @@ impl CompiledSdf {
 
     /// [`CompiledSdf::distances`] with `scratch`.
     fn sorted_lanes(&self, cells: &Cells, ps: &[Vec3], out: &mut [f32], scratch: &mut Scratch, c: &mut Counters) {
-        let Scratch { keys, full, stacks } = scratch;
+        let Scratch {
+            keys,
+            grouped,
+            full,
+            stacks,
+        } = scratch;
         // (program << 32 | point): a cell's program, OUTSIDE for a point
         // outside the grid that the unbounded children alone may answer, or
         // FULL for the full program.
@@ -247,7 +307,7 @@ impl CompiledSdf {
             };
             keys.push(id << 32 | i as u64);
         }
-        keys.sort_unstable();
+        group_keys(keys, grouped);
         for run in keys.chunk_by(|a, b| a >> 32 == b >> 32) {
             match run[0] >> 32 {
                 FULL => full.extend_from_slice(run),
@@ -527,5 +587,50 @@ impl CompiledSdf {
             trace.after(pc as u32, st.vals.last());
         }
         st.vals.pop().unwrap_or([f32::INFINITY; LANES])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accel::testing::Rng;
+
+    /// Grouping gives what sorting gives, up to the order of the programs:
+    /// the same keys, each program's points together and in increasing
+    /// order, with few programs (counted) and with more than [`GROUPS`]
+    /// (sorted), runs of one program and scattered ones.
+    #[test]
+    fn grouping_keeps_each_programs_points_in_order() {
+        let mut r = Rng::new(7);
+        let mut out = Vec::new();
+        for programs in [1, 2, 5, GROUPS, GROUPS + 1, 200] {
+            for len in [0, 1, 7, 64, 320] {
+                let mut keys: Vec<u64> = Vec::with_capacity(len);
+                let mut id = 0;
+                for i in 0..len as u64 {
+                    if r.chance(0.3) {
+                        id = r.below(programs) as u64 + if r.chance(0.1) { u32::MAX as u64 - 1 } else { 0 };
+                    }
+                    keys.push(id << 32 | i);
+                }
+                let mut sorted = keys.clone();
+                sorted.sort_unstable();
+                group_keys(&mut keys, &mut out);
+                let mut again = keys.clone();
+                again.sort_unstable();
+                assert_eq!(again, sorted, "a permutation ({programs} programs, {len} keys)");
+                let runs: Vec<&[u64]> = keys.chunk_by(|a, b| a >> 32 == b >> 32).collect();
+                let mut ids: Vec<u64> = runs.iter().map(|run| run[0] >> 32).collect();
+                ids.sort_unstable();
+                let n = ids.len();
+                ids.dedup();
+                assert_eq!(
+                    ids.len(),
+                    n,
+                    "each program in one run ({programs} programs, {len} keys)"
+                );
+                assert!(runs.iter().all(|run| run.is_sorted()), "points in order");
+            }
+        }
     }
 }
