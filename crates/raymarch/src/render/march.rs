@@ -419,34 +419,29 @@ pub struct Marcher<'a> {
     pub clearance: bool,
 }
 
-/// Entry and exit distances of `ray` through box `b`, if it crosses it.
+/// Entry and exit distances of `ray` through box `b`, if it crosses it
+/// (the slab test, the three axes in the lanes of one register). The ray
+/// starts at t = 0.
 #[inline]
 pub fn ray_box(ray: &Ray, b: &Aabb) -> Option<(f32, f32)> {
-    let inv = ray.dir.recip().to_array();
-    let (o, min, max) = (ray.origin.to_array(), b.min.to_array(), b.max.to_array());
-    let mut t0 = 0.0f32;
-    let mut t1 = f32::INFINITY;
-    for a in 0..3 {
-        let (lo, hi) = (min[a], max[a]);
-        if inv[a].is_infinite() {
-            // Parallel to the slab: inside it or never.
-            if o[a] < lo || o[a] > hi {
-                return None;
-            }
-            continue;
-        }
-        let (mut ta, mut tb) = ((lo - o[a]) * inv[a], (hi - o[a]) * inv[a]);
-        if ta > tb {
-            std::mem::swap(&mut ta, &mut tb);
-        }
-        // NaN (inf − inf) cannot occur: origins are finite.
-        t0 = t0.max(ta);
-        t1 = t1.min(tb);
-        if t0 > t1 {
-            return None;
-        }
+    use glam::Vec3A;
+    let (o, d) = (Vec3A::from(ray.origin), Vec3A::from(ray.dir));
+    let (min, max) = (Vec3A::from(b.min), Vec3A::from(b.max));
+    let inv = d.recip();
+    // An axis the ray runs parallel to (an infinite inverse) bounds nothing
+    // when the origin is within its slab, and else leaves no crossing.
+    let parallel = !inv.is_finite_mask();
+    if (parallel & (o.cmplt(min) | o.cmpgt(max))).any() {
+        return None;
     }
-    Some((t0, t1))
+    // Origins are finite, so no inf − inf: NaN only on parallel axes, whose
+    // lanes are replaced.
+    let (ta, tb) = ((min - o) * inv, (max - o) * inv);
+    let near = Vec3A::select(parallel, Vec3A::NEG_INFINITY, ta.min(tb));
+    let far = Vec3A::select(parallel, Vec3A::INFINITY, ta.max(tb));
+    let t0 = near.max_element().max(0.0);
+    let t1 = far.min_element();
+    (t0 <= t1).then_some((t0, t1))
 }
 
 impl<'a> Marcher<'a> {

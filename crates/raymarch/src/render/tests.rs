@@ -609,3 +609,43 @@ fn no_footprint_test_passes_before_the_approach_starts() {
         );
     }
 }
+
+#[test]
+fn ray_box_finds_where_a_ray_crosses_a_box() {
+    // Against the points of the ray: the midpoint of the span is inside the
+    // box (or on it), points just outside the span along the ray are not,
+    // and a miss has no point inside among many; rays parallel to a face,
+    // starting inside, or with the box behind them included.
+    let mut r = crate::accel::testing::Rng::new(3);
+    let b = crate::geom::Aabb::new(Vec3::new(-1.0, -0.5, -2.0), Vec3::new(1.5, 0.5, 0.25));
+    let inside = |p: Vec3| (p.cmpge(b.min - 1e-4) & p.cmple(b.max + 1e-4)).all();
+    let strictly = |p: Vec3| (p.cmpgt(b.min + 1e-4) & p.cmplt(b.max - 1e-4)).all();
+    let mut spans = 0;
+    for i in 0..4000 {
+        let origin = Vec3::new(r.range(-4.0, 4.0), r.range(-4.0, 4.0), r.range(-4.0, 4.0));
+        let mut dir = Vec3::new(r.range(-1.0, 1.0), r.range(-1.0, 1.0), r.range(-1.0, 1.0));
+        // A quarter of the rays run parallel to one or two axes' slabs.
+        if i % 4 == 0 {
+            dir[r.below(3)] = 0.0;
+        }
+        if i % 16 == 0 {
+            dir[r.below(3)] = 0.0;
+        }
+        let Some(dir) = dir.try_normalize() else { continue };
+        let ray = Ray { origin, dir };
+        match march::ray_box(&ray, &b) {
+            Some((t0, t1)) => {
+                spans += 1;
+                assert!(0.0 <= t0 && t0 <= t1, "{ray:?}: {t0} {t1}");
+                assert!(inside(ray.at(0.5 * (t0 + t1))), "{ray:?}: {t0} {t1}");
+                assert!(t0 == 0.0 || !strictly(ray.at(t0 - 1e-3)), "{ray:?}: enters at {t0}");
+                assert!(!strictly(ray.at(t1 + 1e-3)), "{ray:?}: leaves at {t1}");
+            }
+            None => {
+                let seen = (0..2000).map(|k| k as f32 * 0.01).find(|&t| strictly(ray.at(t)));
+                assert!(seen.is_none(), "{ray:?} misses, but is inside at t = {seen:?}");
+            }
+        }
+    }
+    assert!(spans > 200, "{spans} rays cross the box");
+}
