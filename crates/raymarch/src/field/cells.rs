@@ -148,16 +148,20 @@ pub struct Cells {
     /// its distance away): what [`Cells::outside`] is tested against.
     pub finite: Aabb,
     /// The program of every finest cell (x fastest, then y, then z) where
-    /// the grid has at most [`FINEST_LEVELS`] levels, else empty: what
-    /// [`Cells::program_at`] reads in one load instead of walking the
-    /// levels (the CPU's lookup; the GPU walks [`Cells::entries`]).
-    pub finest: Vec<u32>,
+    /// the grid has at most [`FINEST_LEVELS`] levels and at most 65,536
+    /// programs, else empty: what [`Cells::program_at`] reads in one load
+    /// instead of walking the levels (the CPU's lookup; the GPU walks
+    /// [`Cells::entries`]). Two bytes a cell keep 64³ cells in half a MiB,
+    /// a second-level cache's size: the common scene's frame took 2.3 %
+    /// less than with four (and 1.2 % more with one byte where its programs
+    /// fit, after a branch on the width).
+    pub finest: Vec<u16>,
     /// What the build did.
     pub stats: CellStats,
 }
 
 /// Grids of at most this many levels keep [`Cells::finest`] (64³ cells,
-/// 1 MiB).
+/// 512 KiB).
 pub const FINEST_LEVELS: u32 = 3;
 
 /// Figures of one build.
@@ -220,7 +224,7 @@ impl Cells {
         if !self.finest.is_empty() {
             let u = self.finest_cell(p)?;
             let s = 2 * self.levels;
-            return Some(self.finest[(u.x | u.y << s | u.z << (2 * s)) as usize]);
+            return Some(self.finest[(u.x | u.y << s | u.z << (2 * s)) as usize] as u32);
         }
         self.leaf(p).map(|(e, _, _)| program_of(e))
     }
@@ -257,7 +261,7 @@ impl Cells {
                     todo.push((e.value as usize, l + 1, at));
                     continue;
                 }
-                let id = program_of(e);
+                let id = program_of(e) as u16;
                 for z in at.z..at.z + side {
                     for y in at.y..at.y + side {
                         let row = (z as usize * n + y as usize) * n;
@@ -428,11 +432,11 @@ impl Cells {
         out.stats.programs = out.programs.len() as u64;
         out.stats.full_leaves = full_leaves;
         out.stats.mean_leaves = leaves_sum as f64 / out.stats.program_cells.max(1) as f64;
-        if levels <= FINEST_LEVELS {
+        if levels <= FINEST_LEVELS && out.programs.len() <= 1 << 16 {
             out.fill_finest();
         }
         out.stats.bytes =
-            (out.entries.len() * 8 + out.code.len() * 8 + out.programs.len() * 12 + out.finest.len() * 4) as u64;
+            (out.entries.len() * 8 + out.code.len() * 8 + out.programs.len() * 12 + out.finest.len() * 2) as u64;
         out.stats.seconds = start.elapsed().as_secs_f64();
         out
     }
