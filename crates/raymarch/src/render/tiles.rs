@@ -7,13 +7,13 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// Width in pixels of the blocks whose rays are traced together.
-pub const TILE: u32 = 16;
+pub const TILE: u32 = 8;
 
 /// Rows of a block traced together (their primary and shadow rays in one
 /// stream, [`super::Integrator::pixels`]). A render task takes these rows
 /// across the whole image, block by block, and writes them into its slice
 /// of the film.
-pub const BAND: u32 = 4;
+pub const BAND: u32 = 8;
 
 /// The pool of `threads` threads (0: one a core), made on first use and
 /// kept: the frames of an animation, a bench or a viewer reuse its threads,
