@@ -148,8 +148,8 @@ pub fn render(r: &Results) -> String {
     let _ = writeln!(
         out,
         "\nThread-milliseconds of one more frame after the timed ones, rendered with the clock on (the timed \
-         frames run without it, since its reads cost time), summed over the worker threads (what runs per ray \
-         is sampled: one primary ray in 32 is timed phase by phase): {}. \
+         frames run without it, since its reads cost time), summed over the worker threads, each phase timed \
+         block by block of rays: {}. \
          Pruning is the wall-clock time of re-pruning the cells for a timed frame's pose, averaged (an animated scene \
          with the cells accelerator on the CPU; it counts in the frame time); a static scene's cells are \
          built once, in the accel build time.",
