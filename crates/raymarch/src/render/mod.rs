@@ -225,6 +225,8 @@ pub(crate) struct BandBuffers {
     ao_at: Vec<(Vec3, Vec3)>,
     ao: Vec<f32>,
     sh: BandShading,
+    /// Each ray's radiance.
+    radiance: Vec<Vec3>,
 }
 
 impl<'a> Integrator<'a> {
@@ -282,6 +284,7 @@ impl<'a> Integrator<'a> {
             ao_at,
             ao,
             sh,
+            radiance,
         } = b;
         let n = self.settings.samples;
         let (w, h) = (self.settings.width, self.settings.height);
@@ -357,39 +360,61 @@ impl<'a> Integrator<'a> {
             st.shadow_rays += 1;
             st.shadow_steps += s.result().1 as u64;
         }
-        let per = n as usize;
-        let tw = (x1 - x0) as usize;
-        let (width, x0) = (out.width as usize, x0 as usize);
-        let film_at = (0..(y1 - y0) as usize).flat_map(|j| (0..tw).map(move |i| j * width + x0 + i));
-        for ((x, (rays, hits)), idx) in rays.chunks(per).zip(hits.chunks(per)).enumerate().zip(film_at) {
-            let mut sum = Vec3::ZERO;
-            for (k, (ray, hit)) in rays.iter().zip(hits).enumerate() {
-                let r = x * per + k;
-                sum += self.radiance(ray, *hit, &surfs[r], aos[r], sh);
+        // Each ray's radiance: the sky where it missed; its lights, the
+        // ambient term and emission, through the fog, where it hit.
+        radiance.clear();
+        radiance.extend(rays.iter().map(|ray| self.env.sky(ray.dir)));
+        for (r, s) in surfs.iter().enumerate() {
+            let Some(s) = s else { continue };
+            let mut direct = Vec3::ZERO;
+            for &(l, e, shadow) in &sh.lit[s.lit.clone()] {
+                let vis = if shadow == NO_SHADOW {
+                    1.0
+                } else {
+                    sh.shadows[shadow].result().0
+                };
+                if vis > 0.0 {
+                    direct += shade::brdf(&s.m, s.n, -rays[r].dir, l) * (e * vis);
+                }
             }
-            out.color[idx] = sum * (self.settings.exposure / n as f32);
-            let aov = if n == 1 {
-                Some((&rays[0], hits[0], surfs[x].as_ref().map(|s| s.n)))
-            } else if let Some((ray, hit)) = centres.get(x).zip(centre_hits.get(x)) {
-                let mut c = Counters::default();
-                let nrm = hit.hit.then(|| {
-                    let gradient = shade::normal(self.sdf, ray.at(hit.t), self.normal_step(hit), &mut c);
-                    self.surface_at(ray, hit, gradient, &mut c).0
-                });
-                Some((ray, *hit, nrm))
-            } else {
-                None
-            };
-            let (depth, normal, steps) = match aov {
-                Some((ray, hit, nrm)) if hit.hit => (
-                    self.camera.depth(&self.frame, ray, hit.t),
-                    nrm.unwrap_or(Vec3::ZERO),
-                    hit.steps,
-                ),
-                Some((_, hit, _)) => (f32::INFINITY, Vec3::ZERO, hit.steps),
-                None => (f32::INFINITY, Vec3::ZERO, 0),
-            };
-            (out.depth[idx], out.normal[idx], out.steps[idx]) = (depth, normal, steps);
+            radiance[r] = self.surface_radiance(direct, hits[r].t, s, aos[r]);
+        }
+        let per = n as usize;
+        let scale = self.settings.exposure / n as f32;
+        let tw = (x1 - x0) as usize;
+        let width = out.width as usize;
+        for j in 0..(y1 - y0) as usize {
+            let row = j * width + x0 as usize;
+            for i in 0..tw {
+                let (x, idx) = (j * tw + i, row + i);
+                let mut sum = Vec3::ZERO;
+                for &c in &radiance[x * per..(x + 1) * per] {
+                    sum += c;
+                }
+                out.color[idx] = sum * scale;
+                let aov = if n == 1 {
+                    Some((&rays[x], hits[x], surfs[x].as_ref().map(|s| s.n)))
+                } else if let Some((ray, hit)) = centres.get(x).zip(centre_hits.get(x)) {
+                    let mut c = Counters::default();
+                    let nrm = hit.hit.then(|| {
+                        let gradient = shade::normal(self.sdf, ray.at(hit.t), self.normal_step(hit), &mut c);
+                        self.surface_at(ray, hit, gradient, &mut c).0
+                    });
+                    Some((ray, *hit, nrm))
+                } else {
+                    None
+                };
+                let (depth, normal, steps) = match aov {
+                    Some((ray, hit, nrm)) if hit.hit => (
+                        self.camera.depth(&self.frame, ray, hit.t),
+                        nrm.unwrap_or(Vec3::ZERO),
+                        hit.steps,
+                    ),
+                    Some((_, hit, _)) => (f32::INFINITY, Vec3::ZERO, hit.steps),
+                    None => (f32::INFINITY, Vec3::ZERO, 0),
+                };
+                (out.depth[idx], out.normal[idx], out.steps[idx]) = (depth, normal, steps);
+            }
         }
         clock.lap(&mut st.phases.shading);
     }
@@ -449,39 +474,15 @@ impl<'a> Integrator<'a> {
         })
     }
 
-    /// Radiance along one primary ray that the march stopped at `hit`, with
-    /// its surface and lights from [`Integrator::surface_lights`] and its
-    /// shadow rays traced.
-    fn radiance(&self, ray: &Ray, hit: Hit, surf: &Option<Surf>, ao: f32, sh: &BandShading) -> Vec3 {
-        let Some(Surf { n, m, lit: ref lights }) = *surf else {
-            return self.env.sky(ray.dir);
-        };
-        let mut direct = Vec3::ZERO;
-        let mut lit = [(Vec3::ZERO, Vec3::ZERO); 8];
-        let mut nlit = 0;
-        for &(l, radiance, shadow) in &sh.lit[lights.clone()] {
-            let vis = if shadow == NO_SHADOW {
-                1.0
-            } else {
-                sh.shadows[shadow].result().0
-            };
-            if vis > 0.0 {
-                if nlit < lit.len() {
-                    lit[nlit] = (l, radiance * vis);
-                    nlit += 1;
-                } else {
-                    direct += shade::brdf(&m, n, -ray.dir, l) * radiance * vis;
-                }
-            }
-        }
-
-        for &(l, e) in &lit[..nlit] {
-            direct += shade::brdf(&m, n, -ray.dir, l) * e;
-        }
+    /// Radiance from a primary ray's hit at distance `t` with surface `s`
+    /// and AO `ao`, given `direct`, its lights' reflected radiance: plus the
+    /// ambient term and emission, through the fog.
+    fn surface_radiance(&self, direct: Vec3, t: f32, s: &Surf, ao: f32) -> Vec3 {
+        let (n, m) = (s.n, &s.m);
         let ambient =
             self.env.sky(n) * (self.env.ambient * ao * (0.5 + 0.5 * n.y)) * m.color * (1.0 - 0.5 * m.metallic);
         let mut color = direct + ambient + m.emission;
-        let fog = shade::fog_transmittance(self.env.fog_density, hit.t);
+        let fog = shade::fog_transmittance(self.env.fog_density, t);
         if fog < 1.0 {
             color = self.env.fog_color.unwrap_or(self.env.horizon).lerp(color, fog);
         }

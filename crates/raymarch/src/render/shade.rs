@@ -49,7 +49,10 @@ impl Taps {
 /// together.
 pub fn normals(sdf: &CompiledSdf, at: &[(Vec3, f32)], taps: &mut Taps, out: &mut Vec<Vec3>, c: &mut Counters) {
     let d = taps.run(sdf, c, |ps| {
-        ps.extend(at.iter().flat_map(|&(p, h)| TETRA.map(|k| p + k * h)))
+        ps.reserve(4 * at.len());
+        for &(p, h) in at {
+            ps.extend(TETRA.iter().map(|&k| p + k * h));
+        }
     });
     out.clear();
     out.extend(d.chunks(4).map(tetra_normal));
@@ -182,7 +185,10 @@ pub fn ambient_occlusions(
 ) {
     let h: [f32; 5] = std::array::from_fn(|i| 0.01 + 0.12 * i as f32 / 4.0);
     let d = taps.run(sdf, c, |ps| {
-        ps.extend(at.iter().flat_map(|&(p, n)| h.map(|h| p + n * h)))
+        ps.reserve(5 * at.len());
+        for &(p, n) in at {
+            ps.extend(h.iter().map(|&h| p + n * h));
+        }
     });
     out.clear();
     out.extend(d.chunks(5).map(|d| {
