@@ -94,7 +94,9 @@ impl App {
         }
     }
 
-    pub(super) fn cpu_render(&mut self, width: u32, height: u32, div: u32) -> Result<Film, ViewError> {
+    /// Renders the window's `width` × `height` divided by `div` into
+    /// `film` (whose memory a frame of the same size reuses).
+    pub(super) fn cpu_render(&mut self, width: u32, height: u32, div: u32, film: &mut Film) -> Result<(), ViewError> {
         let (rw, rh) = (width.div_ceil(div), height.div_ceil(div));
         let settings = self.settings(rw, rh, div == 1);
         let opts = RenderOptions {
@@ -102,10 +104,10 @@ impl App {
             ..Default::default()
         };
         let start = Instant::now();
-        let (film, _) =
-            render::render(&self.scene, &self.sdf, &settings, &opts).map_err(|e| ViewError::Frame(e.to_string()))?;
+        render::render_into(&self.scene, &self.sdf, &settings, &opts, film)
+            .map_err(|e| ViewError::Frame(e.to_string()))?;
         self.render_seconds = start.elapsed().as_secs_f64();
-        Ok(film)
+        Ok(())
     }
 
     /// One CPU frame: coarse while the view changes, twice finer each
@@ -127,7 +129,14 @@ impl App {
         };
         self.dirty = false;
         if div > 0 {
-            let film = self.cpu_render(w, h, div)?;
+            // The last film's memory, for a frame of its size (a failed
+            // frame leaves none shown).
+            let last = match &mut self.renderer {
+                Some(Renderer::Cpu(cpu)) => cpu.film.take(),
+                _ => None,
+            };
+            let mut film = last.map_or_else(|| Film::new(0, 0), |(f, _)| f);
+            self.cpu_render(w, h, div, &mut film)?;
             if let Some(Renderer::Cpu(cpu)) = &mut self.renderer {
                 cpu.film = Some((film, div));
             }
@@ -204,7 +213,8 @@ impl App {
             Some(Renderer::Cpu(cpu)) => match &cpu.film {
                 Some((f, 1)) if !self.dirty && f.width == w && f.height == h => f.clone(),
                 _ => {
-                    let f = self.cpu_render(w, h, 1)?;
+                    let mut f = Film::new(0, 0);
+                    self.cpu_render(w, h, 1, &mut f)?;
                     if let Some(Renderer::Cpu(cpu)) = &mut self.renderer {
                         cpu.film = Some((f.clone(), 1));
                     }
