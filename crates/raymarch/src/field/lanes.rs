@@ -299,13 +299,26 @@ impl CompiledSdf {
         const OUTSIDE: u64 = FULL - 1;
         keys.clear();
         full.clear();
+        let mut one = true;
         for (i, &p) in ps.iter().enumerate() {
             let id = match cells.program_at(p) {
                 Some(id) => id as u64,
                 None if cells.outside.is_empty() => FULL,
                 None => OUTSIDE,
             };
+            one &= keys.first().is_none_or(|&k| k >> 32 == id);
             keys.push(id << 32 | i as u64);
+        }
+        // Most calls (nine in ten on the common scene) have every point in
+        // cells of one program: they run it on the points as they come.
+        if one && keys.first().is_some_and(|&k| k >> 32 < OUTSIDE) {
+            let code = cells.program((keys[0] >> 32) as u32);
+            for (ps, out) in ps.chunks(LANES).zip(out.chunks_mut(LANES)) {
+                let k = ps.len();
+                let v = self.exec_lanes(code, Pts::from_fn(|l| ps[l.min(k - 1)]), k as u64, stacks, &mut (), c);
+                out.copy_from_slice(&v[..k]);
+            }
+            return;
         }
         group_keys(keys, grouped);
         for run in keys.chunk_by(|a, b| a >> 32 == b >> 32) {

@@ -199,7 +199,9 @@ fn check_cells(
 /// Points evaluated together on lanes give what each gives alone, bit for
 /// bit: a cell's program at eight points anywhere (one to eight lanes
 /// filled), and [`CompiledSdf::distances`] at clusters of nearby points
-/// (most share a cell) mixed with far ones (other cells, outside the grid).
+/// (most share a cell) mixed with far ones (other cells, outside the grid)
+/// in every other batch; the rest are clusters alone, which most often run
+/// one program on every point (the call's one-program path).
 fn check_lanes(cells: &CompiledSdf, seed: u64, batches: usize) -> Result<(), TestCaseError> {
     use super::lanes::{lane_safe, LANES};
     let g: &Cells = cells.cells.as_deref().unwrap();
@@ -211,7 +213,7 @@ fn check_lanes(cells: &CompiledSdf, seed: u64, batches: usize) -> Result<(), Tes
         let h = g.size.length() * [1e-4, 1e-2, 0.1][b % 3];
         let ps: Vec<Vec3> = (0..1 + b % (2 * LANES + 3))
             .map(|i| {
-                if i % 5 == 4 {
+                if i % 5 == 4 && b % 2 == 0 {
                     point(&mut r)
                 } else {
                     centre + h * r.in_ball()
