@@ -321,44 +321,49 @@ impl<'a> Integrator<'a> {
         }
         clock.lap(&mut st.phases.primary);
         // Each hit's normal, surface and lights, its AO and its shadow rays,
-        // each for the whole block at once; then each ray's colour.
+        // each for the whole block at once (a block of misses has none);
+        // then each ray's colour.
         sh.lit.clear();
         sh.shadows.clear();
-        at.clear();
-        at.extend(
-            (rays.iter().zip(hits.iter()).filter(|(_, hit)| hit.hit))
-                .map(|(ray, hit)| (ray.at(hit.t), self.normal_step(hit))),
-        );
-        shade::normals(self.sdf, at, taps, gradients, &mut st.counters);
         surfs.clear();
-        let mut next = gradients.iter();
-        for (ray, hit) in rays.iter().zip(hits.iter()) {
-            let gradient = if hit.hit { next.next().copied() } else { None };
-            surfs.push(self.surface_lights(ray, hit, gradient, st, sh));
-        }
-        clock.lap(&mut st.phases.normals);
-        aos.clear();
-        aos.resize(rays.len(), 1.0);
-        if self.settings.ao {
-            ao_rays.clear();
-            ao_at.clear();
-            for (r, ((ray, hit), s)) in rays.iter().zip(hits.iter()).zip(surfs.iter()).enumerate() {
-                if let Some(s) = s {
-                    ao_rays.push(r);
-                    ao_at.push((ray.at(hit.t), s.n));
+        if !hits.iter().any(|h| h.hit) {
+            surfs.resize_with(rays.len(), || None);
+        } else {
+            at.clear();
+            at.extend(
+                (rays.iter().zip(hits.iter()).filter(|(_, hit)| hit.hit))
+                    .map(|(ray, hit)| (ray.at(hit.t), self.normal_step(hit))),
+            );
+            shade::normals(self.sdf, at, taps, gradients, &mut st.counters);
+            let mut next = gradients.iter();
+            for (ray, hit) in rays.iter().zip(hits.iter()) {
+                let gradient = if hit.hit { next.next().copied() } else { None };
+                surfs.push(self.surface_lights(ray, hit, gradient, st, sh));
+            }
+            clock.lap(&mut st.phases.normals);
+            aos.clear();
+            aos.resize(rays.len(), 1.0);
+            if self.settings.ao {
+                ao_rays.clear();
+                ao_at.clear();
+                for (r, ((ray, hit), s)) in rays.iter().zip(hits.iter()).zip(surfs.iter()).enumerate() {
+                    if let Some(s) = s {
+                        ao_rays.push(r);
+                        ao_at.push((ray.at(hit.t), s.n));
+                    }
+                }
+                shade::ambient_occlusions(self.sdf, ao_at, taps, ao, &mut st.counters);
+                for (&r, &a) in ao_rays.iter().zip(ao.iter()) {
+                    aos[r] = a;
                 }
             }
-            shade::ambient_occlusions(self.sdf, ao_at, taps, ao, &mut st.counters);
-            for (&r, &a) in ao_rays.iter().zip(ao.iter()) {
-                aos[r] = a;
+            clock.lap(&mut st.phases.ao);
+            shade::soft_shadows(self.sdf, &mut sh.shadows, &mut st.counters);
+            clock.lap(&mut st.phases.shadows);
+            for s in &sh.shadows {
+                st.shadow_rays += 1;
+                st.shadow_steps += s.result().1 as u64;
             }
-        }
-        clock.lap(&mut st.phases.ao);
-        shade::soft_shadows(self.sdf, &mut sh.shadows, &mut st.counters);
-        clock.lap(&mut st.phases.shadows);
-        for s in &sh.shadows {
-            st.shadow_rays += 1;
-            st.shadow_steps += s.result().1 as u64;
         }
         // Each ray's radiance: the sky where it missed; its lights, the
         // ambient term and emission, through the fog, where it hit.
@@ -379,41 +384,52 @@ impl<'a> Integrator<'a> {
             }
             radiance[r] = self.surface_radiance(direct, hits[r].t, s, aos[r]);
         }
+        // The film, row by row: each pixel's mean radiance, and the AOVs of
+        // its ray (one sample) or of the ray through its centre.
         let per = n as usize;
         let scale = self.settings.exposure / n as f32;
         let tw = (x1 - x0) as usize;
         let width = out.width as usize;
+        let (aov_rays, aov_hits) = if n == 1 {
+            (&rays[..], &hits[..])
+        } else {
+            (&centres[..], &centre_hits[..])
+        };
         for j in 0..(y1 - y0) as usize {
-            let row = j * width + x0 as usize;
-            for i in 0..tw {
-                let (x, idx) = (j * tw + i, row + i);
+            let film = j * width + x0 as usize..j * width + x0 as usize + tw;
+            let px = j * tw..(j + 1) * tw;
+            let samples = radiance[px.start * per..px.end * per].chunks(per);
+            for (c, rad) in out.color[film.clone()].iter_mut().zip(samples) {
                 let mut sum = Vec3::ZERO;
-                for &c in &radiance[x * per..(x + 1) * per] {
-                    sum += c;
+                for &r in rad {
+                    sum += r;
                 }
-                out.color[idx] = sum * scale;
-                let aov = if n == 1 {
-                    Some((&rays[x], hits[x], surfs[x].as_ref().map(|s| s.n)))
-                } else if let Some((ray, hit)) = centres.get(x).zip(centre_hits.get(x)) {
-                    let mut c = Counters::default();
-                    let nrm = hit.hit.then(|| {
+                *c = sum * scale;
+            }
+            let (depth, normal, steps) = (
+                &mut out.depth[film.clone()],
+                &mut out.normal[film.clone()],
+                &mut out.steps[film],
+            );
+            let Some((rays, hits)) = aov_rays.get(px.clone()).zip(aov_hits.get(px.clone())) else {
+                depth.fill(f32::INFINITY);
+                normal.fill(Vec3::ZERO);
+                steps.fill(0);
+                continue;
+            };
+            for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
+                (depth[i], normal[i], steps[i]) = if !hit.hit {
+                    (f32::INFINITY, Vec3::ZERO, hit.steps)
+                } else {
+                    let nrm = if n == 1 {
+                        surfs[px.start + i].as_ref().map_or(Vec3::ZERO, |s| s.n)
+                    } else {
+                        let mut c = Counters::default();
                         let gradient = shade::normal(self.sdf, ray.at(hit.t), self.normal_step(hit), &mut c);
                         self.surface_at(ray, hit, gradient, &mut c).0
-                    });
-                    Some((ray, *hit, nrm))
-                } else {
-                    None
+                    };
+                    (self.camera.depth(&self.frame, ray, hit.t), nrm, hit.steps)
                 };
-                let (depth, normal, steps) = match aov {
-                    Some((ray, hit, nrm)) if hit.hit => (
-                        self.camera.depth(&self.frame, ray, hit.t),
-                        nrm.unwrap_or(Vec3::ZERO),
-                        hit.steps,
-                    ),
-                    Some((_, hit, _)) => (f32::INFINITY, Vec3::ZERO, hit.steps),
-                    None => (f32::INFINITY, Vec3::ZERO, 0),
-                };
-                (out.depth[idx], out.normal[idx], out.steps[idx]) = (depth, normal, steps);
             }
         }
         clock.lap(&mut st.phases.shading);

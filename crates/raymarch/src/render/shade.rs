@@ -140,6 +140,9 @@ impl Shadow {
 /// next. Each ray's result is what it gets traced alone (the distances are
 /// the same bit for bit).
 pub fn soft_shadows(sdf: &CompiledSdf, rays: &mut [Shadow], c: &mut Counters) {
+    if rays.is_empty() {
+        return;
+    }
     let mut lane = [usize::MAX; FLIGHT];
     let mut next = 0;
     loop {
