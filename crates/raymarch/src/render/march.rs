@@ -594,7 +594,7 @@ impl<'a> Marcher<'a> {
     /// One step of the trace: `step` is the field's answer at the walk's
     /// point. Returns the hit or miss where the ray stops, or the
     /// refinement of its hit still to run.
-    #[inline]
+    #[inline(always)]
     fn advance(&self, ray: &Ray, fp: &Footprint, w: &mut Walk, step: Step, c: &mut Counters) -> Option<Stop> {
         let miss = |steps| Some(Stop::Done(Hit::miss(steps)));
         let mut d = step.d * self.step_scale;
