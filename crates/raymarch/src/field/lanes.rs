@@ -310,15 +310,11 @@ impl CompiledSdf {
             keys.push(id << 32 | i as u64);
         }
         // Most calls (nine in ten on the common scene) have every point in
-        // cells of one program: they run it on the points as they come.
+        // cells of one program: they run it on the points in order, with no
+        // grouping.
         if one && keys.first().is_some_and(|&k| k >> 32 < OUTSIDE) {
             let code = cells.program((keys[0] >> 32) as u32);
-            for (ps, out) in ps.chunks(LANES).zip(out.chunks_mut(LANES)) {
-                let k = ps.len();
-                let v = self.exec_lanes(code, Pts::from_fn(|l| ps[l.min(k - 1)]), k as u64, stacks, &mut (), c);
-                out.copy_from_slice(&v[..k]);
-            }
-            return;
+            return self.run_groups(code, true, false, keys, ps, out, stacks, c);
         }
         group_keys(keys, grouped);
         for run in keys.chunk_by(|a, b| a >> 32 == b >> 32) {

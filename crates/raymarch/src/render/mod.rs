@@ -368,9 +368,8 @@ impl<'a> Integrator<'a> {
         // Each ray's radiance: the sky where it missed; its lights, the
         // ambient term and emission, through the fog, where it hit.
         radiance.clear();
-        radiance.extend(rays.iter().map(|ray| self.env.sky(ray.dir)));
-        for (r, s) in surfs.iter().enumerate() {
-            let Some(s) = s else { continue };
+        radiance.extend(rays.iter().zip(surfs.iter()).enumerate().map(|(r, (ray, s))| {
+            let Some(s) = s else { return self.env.sky(ray.dir) };
             let mut direct = Vec3::ZERO;
             for &(l, e, shadow) in &sh.lit[s.lit.clone()] {
                 let vis = if shadow == NO_SHADOW {
@@ -379,11 +378,11 @@ impl<'a> Integrator<'a> {
                     sh.shadows[shadow].result().0
                 };
                 if vis > 0.0 {
-                    direct += shade::brdf(&s.m, s.n, -rays[r].dir, l) * (e * vis);
+                    direct += shade::brdf(&s.m, s.n, -ray.dir, l) * (e * vis);
                 }
             }
-            radiance[r] = self.surface_radiance(direct, hits[r].t, s, aos[r]);
-        }
+            self.surface_radiance(direct, hits[r].t, s, aos[r])
+        }));
         // The film, row by row: each pixel's mean radiance, and the AOVs of
         // its ray (one sample) or of the ray through its centre.
         let per = n as usize;
