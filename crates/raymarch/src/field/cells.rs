@@ -324,8 +324,14 @@ impl Cells {
                 ..Cells::default()
             };
         };
-        // The grid: the primitives' box with room for the blends and for
-        // what lies just around the objects (a ground beneath them).
+        // The grid: the primitives' box, cut to the finite children's (a
+        // subtracted primitive's box may reach far beyond the surface), with
+        // room for the blends and for what lies just around the objects (a
+        // ground beneath them).
+        let leaves_box = match finite_box(tree).map_or(leaves_box, |f| leaves_box.intersect(f)) {
+            b if b.is_empty() => leaves_box,
+            b => b,
+        };
         let bounds = leaves_box.inflate(bulge + 0.1 * (leaves_box.max - leaves_box.min).max_element());
         // Cubic cells are not needed; a little growth keeps the surface off
         // the grid's faces.

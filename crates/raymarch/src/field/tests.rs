@@ -420,6 +420,35 @@ fn empty_cells_near_the_surface_keep_short_programs() {
     );
 }
 
+/// The grid covers where the surface can be: a long cylinder subtracted
+/// from a small union (the common CSG scene of `../shared/peers/`) does not
+/// stretch it along the cylinder, whose box is twenty times the surface's
+/// (the grid was 24 units deep for a surface 1 deep, its cells 0.38 long).
+#[test]
+fn a_subtracted_primitive_does_not_stretch_the_grid() {
+    let text = r#"{"camera": {"position": [0, 0, 5], "look_at": [0, 0, 0]}, "root": {"subtract": [
+        {"union": [
+            {"sphere": {"radius": 0.5}, "translate": [-0.6, 0, 0]},
+            {"sphere": {"radius": 0.5}, "translate": [0.6, 0, 0]},
+            {"box": {"half_size": [0.4, 0.4, 0.4]}}]},
+        {"cylinder": {"radius": 0.2, "half_height": 10}, "rotate": {"axis": [1, 0, 0], "degrees": 90}}]}}"#;
+    let scene = crate::scene::parse(text).unwrap();
+    let naive = scene.compile(AccelKind::Naive);
+    let cells = scene.compile(AccelKind::Cells);
+    let g = cells.cells.as_deref().unwrap();
+    // The root's box (the union's: [-1.1, 1.1] × [-0.5, 0.5]²), with the
+    // grid's margin of a tenth of its extent and the little growth.
+    let root = cells.bounds();
+    let room = root.inflate(0.11 * root.extent().max_element());
+    assert!(
+        room.contains(g.origin) && room.contains(g.origin + g.size),
+        "grid {:?} + {:?} beyond {room:?}",
+        g.origin,
+        g.size
+    );
+    check_cells(&naive, &cells, 7, 3000).unwrap();
+}
+
 #[test]
 fn thousands_of_nodes_and_depth_a_thousand() {
     for (seed, n, chain) in [(1, 3000, false), (2, 400, true)] {
