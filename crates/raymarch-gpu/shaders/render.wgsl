@@ -559,6 +559,87 @@ fn clear_lo(a: vec3<f32>, b: vec3<f32>) -> f32 {
     return vals[0].x;
 }
 
+// Marcher::start: the walk of ray r, (t_in, 0 or 1 when it has one, t_end).
+fn walk_span(r: Ray) -> vec3<f32> {
+    let span = ray_box(r, params.march_min.xyz, params.march_max.xyz);
+    var t_in = span.x;
+    if params.approach_min.w > 0.0 {
+        t_in = max(t_in, approach_start(r));
+    }
+    if span.x > span.y || t_in >= inf() {
+        return vec3<f32>(0.0, -1.0, 0.0);
+    }
+    return vec3<f32>(t_in, 1.0, min(span.y, params.march.z));
+}
+
+// Marcher::block_misses, for the workgroup's tile (the CPU's 8x8 block):
+// the box of every walk of its sample rays (x) and of its centre rays (y),
+// and whether the program's bound over it stays above the footprint at the
+// farthest walk's end. Every invocation of the workgroup calls it.
+const WG_N: u32 = WG_X * WG_Y;
+var<workgroup> wg_lo: array<vec3<f32>, 2u * WG_N>;
+var<workgroup> wg_hi: array<vec3<f32>, 2u * WG_N>;
+var<workgroup> wg_end: array<f32, 2u * WG_N>;
+var<workgroup> wg_clear: array<u32, 2>;
+var<private> block_clear: vec2<bool>;
+
+fn grow_walk(r: Ray, lo: ptr<function, vec3<f32>>, hi: ptr<function, vec3<f32>>, t_end: ptr<function, f32>) {
+    let w = walk_span(r);
+    if w.y > 0.0 {
+        let a = at(r, w.x);
+        let b = at(r, w.z);
+        *lo = min(min(*lo, a), b);
+        *hi = max(max(*hi, a), b);
+        *t_end = max(*t_end, w.z);
+    }
+}
+
+fn block_test(li: u32, i: u32, j: u32, inside: bool) {
+    var lo = vec3<f32>(inf());
+    var hi = vec3<f32>(-inf());
+    var t_end = 0.0;
+    var clo = lo;
+    var chi = hi;
+    var ct_end = 0.0;
+    if inside {
+        for (var k = 0u; k < params.samples; k++) {
+            let sx = (f32(k % params.cols) + 0.5) / f32(params.cols);
+            let sy = (f32(k / params.cols) + 0.5) / f32(params.rows);
+            grow_walk(camera_ray(f32(i) + sx, f32(j) + sy), &lo, &hi, &t_end);
+        }
+        if (params.flags & P_AOVS) != 0u && params.samples > 1u {
+            grow_walk(camera_ray(f32(i) + 0.5, f32(j) + 0.5), &clo, &chi, &ct_end);
+        }
+    }
+    wg_lo[li] = lo;
+    wg_hi[li] = hi;
+    wg_end[li] = t_end;
+    wg_lo[li + WG_N] = clo;
+    wg_hi[li + WG_N] = chi;
+    wg_end[li + WG_N] = ct_end;
+    workgroupBarrier();
+    if li < 2u {
+        var blo = vec3<f32>(inf());
+        var bhi = vec3<f32>(-inf());
+        var bend = 0.0;
+        for (var t = li * WG_N; t < (li + 1u) * WG_N; t++) {
+            blo = min(blo, wg_lo[t]);
+            bhi = max(bhi, wg_hi[t]);
+            bend = max(bend, wg_end[t]);
+        }
+        var clear = 0u;
+        if all(blo <= bhi) {
+            let v = clear_lo(blo, bhi) * params.misc.x;
+            if v - CLEAR_MARGIN * (abs(v) + abs(bend)) > footprint(bend) {
+                clear = 1u;
+            }
+        }
+        wg_clear[li] = clear;
+    }
+    workgroupBarrier();
+    block_clear = vec2<bool>(wg_clear[0] != 0u, wg_clear[1] != 0u);
+}
+
 // One transition of the pixel's state machine (it may ask for a distance).
 fn advance(i: u32, j: u32) {
     let n_samples = params.samples;
@@ -590,18 +671,15 @@ fn advance(i: u32, j: u32) {
         st.ray_d = ray.d;
         st.hit = 0u;
         st.steps = 0u;
-        let span = ray_box(ray, params.march_min.xyz, params.march_max.xyz);
-        var t_in = span.x;
-        if params.approach_min.w > 0.0 {
-            t_in = max(t_in, approach_start(ray));
-        }
-        if span.x > span.y || t_in >= inf() {
+        let walk = walk_span(ray);
+        // The block test cleared this ray's tile: a miss at no step.
+        if walk.y < 0.0 || (k < n_samples && block_clear.x) || (k == n_samples && block_clear.y) {
             st.ph = PH_HIT;
             return;
         }
-        st.t_end = min(span.y, params.march.z);
+        st.t_end = walk.z;
         st.clear_at = 2u;
-        st.t = t_in;
+        st.t = walk.x;
         st.t_prev = st.t;
         st.d_prev = 0.0;
         st.omega = params.march.w;
@@ -873,10 +951,15 @@ fn advance(i: u32, j: u32) {
 }
 
 @compute @workgroup_size(WG_X, WG_Y, 1)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let i = gid.x;
     let j = gid.y + params.row_offset;
-    if i >= params.width || j >= params.height {
+    let inside = i < params.width && j < params.height;
+    block_clear = vec2<bool>(false);
+    if (params.flags & P_CLEAR) != 0u && (params.flags & P_BLOCK) != 0u {
+        block_test(li, i, j, inside);
+    }
+    if !inside {
         return;
     }
     slot = (j - params.row_offset) * params.width + i;

@@ -131,6 +131,7 @@ const P_AOVS: u32 = 4u;
 const P_ACCEL: u32 = 8u;
 const P_REFINE: u32 = 16u;
 const P_CLEAR: u32 = 32u;
+const P_BLOCK: u32 = 64u;
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> nodes: array<Node>;

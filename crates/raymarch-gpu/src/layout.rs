@@ -203,8 +203,9 @@ pub fn program_buffer(sdf: &CompiledSdf) -> Vec<u8> {
 /// Lights whose BRDF is added after ambient occlusion, as on the CPU
 /// (`Integrator::radiance` keeps eight); more are added as they are found.
 pub const MAX_LIT: u32 = 8;
-/// Threads per workgroup along x and y.
-pub const WORKGROUP: (u32, u32) = (8, 8);
+/// Threads per workgroup along x and y: a workgroup is a block of the CPU's
+/// pixels, which take the clearance test together ([`P_BLOCK`]).
+pub const WORKGROUP: (u32, u32) = (raymarch::render::TILE, raymarch::render::BAND);
 
 /// A material as the shader reads it: [`Material`]'s fields in declaration
 /// order, 32 bytes.
@@ -288,6 +289,10 @@ pub const P_ACCEL: u32 = 8;
 pub const P_REFINE: u32 = 16;
 /// Shader flag: the march tries the clearance test (`Marcher::clear`).
 pub const P_CLEAR: u32 = 32;
+/// Shader flag: the dispatch's workgroups are the CPU's blocks (8x8 tiles
+/// aligned to the image), so that they may take the clearance test together
+/// (`Marcher::block_misses`).
+pub const P_BLOCK: u32 = 64;
 
 /// The uniform block: camera, settings and environment, 416 bytes (see
 /// `shaders/scene.wgsl` for the meaning of each lane).

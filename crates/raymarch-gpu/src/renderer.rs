@@ -383,6 +383,9 @@ impl GpuRenderer {
             let rows = s.band_rows.min(h - row0);
             let mut p = s.params;
             p.row_offset = row0;
+            if row0 % layout::WORKGROUP.1 == 0 {
+                p.flags |= layout::P_BLOCK;
+            }
             if aovs {
                 p.flags |= layout::P_AOVS;
             }

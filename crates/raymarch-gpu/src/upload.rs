@@ -125,6 +125,12 @@ impl GpuScene {
         if bindings.stacks == Stacks::Scratch {
             band_rows = band_rows.min((MAX_SCRATCH_SLOTS / w).max(1));
         }
+        // Whole workgroups of rows, so that every band's workgroups are the
+        // CPU's blocks (layout::P_BLOCK).
+        let wg = layout::WORKGROUP.1 as u64;
+        if band_rows > wg {
+            band_rows -= band_rows % wg;
+        }
         if band_rows == 0 {
             return Err(GpuError::BufferLimit {
                 buffer: "pixels",

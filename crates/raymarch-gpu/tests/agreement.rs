@@ -119,15 +119,25 @@ fn films(
 /// The common CSG scene of `../shared/peers`, orthographic from above.
 const CREEPING: &str = include_str!("../../raymarch/tests/data/creeping.json");
 
-/// The clearance test runs on the GPU as on the CPU: on the common scene,
-/// where it ends the creeping misses, the step counts are equal on all but
-/// a few pixels (a bound at the margin may fall either way).
+/// The clearance test runs on the GPU as on the CPU, ray by ray and block
+/// by block (a workgroup is a CPU block, `Marcher::block_misses`): on the
+/// common scene, where it ends the creeping misses and clears the tiles
+/// beside the shape at no step, the step counts are equal on all but a few
+/// pixels (a bound at the margin may fall either way; at 96×96 the CPU
+/// clears 8 blocks, 512 pixels, whose rays would each take a step without
+/// the block test). Supersampled, the samples' rays and the centre rays of
+/// the AOVs are cleared apart.
 #[test]
 fn the_clearance_test_matches_the_cpu() {
     let Some(mut g) = gpu() else { return };
     let scene = raymarch::scene::parse(CREEPING).unwrap();
-    let s = at_size(&scene, 96, 96);
-    for accel in [AccelKind::Naive, AccelKind::Cells] {
+    let mut four = at_size(&scene, 40, 40);
+    four.samples = 4;
+    for (accel, s) in [
+        (AccelKind::Naive, at_size(&scene, 96, 96)),
+        (AccelKind::Cells, at_size(&scene, 96, 96)),
+        (AccelKind::Cells, four),
+    ] {
         let sdf = scene.compile(accel);
         assert!(raymarch::field::interval::bounded(&sdf, &sdf.program));
         let (cpu, film) = films(&mut g, &scene, &sdf, &s);

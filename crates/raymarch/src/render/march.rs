@@ -673,8 +673,32 @@ impl<'a> Marcher<'a> {
     /// it, however close it runs beside a face or through a hole (where
     /// sphere tracing creeps on in steps of that distance).
     fn clear(&self, ray: &Ray, fp: &Footprint, t: f32, t_end: f32) -> bool {
-        let b = Aabb::new(ray.at(t), ray.at(t)).grow(ray.at(t_end));
-        let lo = self.sdf.interval(&self.sdf.program.code, &b).lo * self.step_scale;
+        self.clears(&Aabb::new(ray.at(t), ray.at(t)).grow(ray.at(t_end)), fp, t_end)
+    }
+
+    /// The clearance test for a block of rays at once, before their first
+    /// step (a tile's primary rays; the GPU tests its workgroup's alike):
+    /// whether the field's bounds over the box of every ray's walk, from its
+    /// start to its end, stay above the footprint at the farthest end. Then
+    /// each ray of the block is a miss, at no step.
+    pub fn block_misses(&self, rays: &[Ray], fp: &Footprint) -> bool {
+        if !self.clearance {
+            return false;
+        }
+        let (mut b, mut t_end) = (Aabb::EMPTY, 0.0f32);
+        for ray in rays {
+            if let Ok(w) = self.start(ray, fp) {
+                b = b.grow(ray.at(w.t)).grow(ray.at(w.t_end));
+                t_end = t_end.max(w.t_end);
+            }
+        }
+        !b.is_empty() && self.clears(&b, fp, t_end)
+    }
+
+    /// Whether the field's bound over `b` stays above the footprint at
+    /// `t_end`, the farthest that any sample in it can be.
+    fn clears(&self, b: &Aabb, fp: &Footprint, t_end: f32) -> bool {
+        let lo = self.sdf.interval(&self.sdf.program.code, b).lo * self.step_scale;
         lo - CLEAR_MARGIN * (lo.abs() + t_end.abs()) > fp.at(t_end)
     }
 

@@ -18,6 +18,7 @@ pub use film::Film;
 pub use light::{Environment, Light};
 pub use march::{Footprint, Hit, Marcher};
 pub use settings::RenderSettings;
+pub use tiles::{BAND, TILE};
 
 use crate::accel::Counters;
 use crate::field::CompiledSdf;
@@ -299,7 +300,9 @@ impl<'a> Integrator<'a> {
         }
         hits.clear();
         hits.resize(rays.len(), Hit::miss(0));
-        self.marcher.march_all(rays, &self.footprint, hits, &mut st.counters);
+        if !self.marcher.block_misses(rays, &self.footprint) {
+            self.marcher.march_all(rays, &self.footprint, hits, &mut st.counters);
+        }
         for hit in hits.iter() {
             st.primary_rays += 1;
             st.primary_steps += hit.steps as u64;
@@ -316,8 +319,10 @@ impl<'a> Integrator<'a> {
                 }
             }
             centre_hits.resize(centres.len(), Hit::miss(0));
-            self.marcher
-                .march_all(centres, &self.footprint, centre_hits, &mut Counters::default());
+            if !self.marcher.block_misses(centres, &self.footprint) {
+                self.marcher
+                    .march_all(centres, &self.footprint, centre_hits, &mut Counters::default());
+            }
         }
         clock.lap(&mut st.phases.primary);
         // Each hit's normal, surface and lights, its AO and its shadow rays,

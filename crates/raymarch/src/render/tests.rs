@@ -465,6 +465,47 @@ fn the_clearance_test_changes_no_hit() {
     }
 }
 
+/// The clearance test of a block of rays (an 8×8 tile's, as
+/// [`Integrator::pixels`] runs it before the block's march) clears only
+/// blocks whose every ray misses, traced alone without the test; on the
+/// common scene it clears most of the blocks whose rays enter the scene's
+/// box and miss, and none of those with a hit.
+#[test]
+fn a_block_clears_only_where_every_ray_misses() {
+    let scene = crate::scene::parse(CREEPING).unwrap();
+    let sdf = scene.compile(AccelKind::Cells);
+    let on = Marcher::new(&sdf, 512, 100.0, 1.0);
+    let off = Marcher { clearance: false, ..on };
+    let (w, h) = (96u32, 96u32);
+    let (angle, size) = scene.camera.pixel_footprint(h);
+    let fp = Footprint { angle, size };
+    let frame = scene.camera.frame();
+    let (mut cleared, mut missed, mut entered) = (0, 0, 0);
+    for (bx, by) in (0..w / 8).flat_map(|x| (0..h / 8).map(move |y| (x, y))) {
+        let rays: Vec<Ray> = (0..64)
+            .map(|k| {
+                let (i, j) = (bx * 8 + k % 8, by * 8 + k / 8);
+                scene.camera.ray(&frame, i as f32 + 0.5, j as f32 + 0.5, w, h)
+            })
+            .collect();
+        let alone: Vec<Hit> = rays
+            .iter()
+            .map(|r| off.march(r, &fp, &mut Default::default()))
+            .collect();
+        let misses = alone.iter().all(|h| !h.hit);
+        let enter = alone.iter().any(|h| h.steps > 0);
+        let clear = on.block_misses(&rays, &fp);
+        assert!(!clear || misses, "block ({bx}, {by}) cleared with a hit");
+        missed += (misses && enter) as u32;
+        entered += enter as u32;
+        cleared += clear as u32;
+    }
+    assert!(
+        entered > missed && 2 * cleared > missed,
+        "{cleared} blocks cleared of {missed} that enter the box and miss ({entered} enter it)"
+    );
+}
+
 /// Rays traced together (64 in flight, their points evaluated on lanes)
 /// stop where each stops traced alone, bit for bit, and so do shadow rays:
 /// on a generated forest (binary smooth unions, cells) and on the showcase
