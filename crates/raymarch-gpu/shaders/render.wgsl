@@ -36,15 +36,7 @@ fn footprint(t: f32) -> f32 {
 // entry into the near box grown by twice the footprint at the box's far
 // side, whichever comes first; +inf when it meets neither.
 fn approach_start(r: Ray) -> f32 {
-    let n = params.ground.xyz;
-    let above = dot(r.o, n) - params.ground.w;
-    let towards = dot(r.d, n);
-    var t_ground = inf();
-    if above <= 0.0 {
-        t_ground = 0.0;
-    } else if towards < 0.0 {
-        t_ground = -above / towards;
-    }
+    let t_ground = ground_root(r);
     let lo = params.approach_min.xyz;
     let hi = params.approach_max.xyz;
     let far = length(r.o - (lo + hi) * 0.5) + 0.5 * length(hi - lo);
@@ -68,6 +60,33 @@ fn approach_shadow_end(r: Ray) -> f32 {
         return 0.0;
     }
     return span.y;
+}
+
+// march::Approach::leave: where the ray leaves the near box grown by twice
+// the footprint at t_end (0 when it never enters it), and where it meets the
+// ground (+inf when it heads up); past the exit only the ground remains.
+fn approach_leave(r: Ray, t_end: f32) -> vec2<f32> {
+    let grow = 2.0 * footprint(t_end) / params.misc.x;
+    let span = ray_box(r, params.approach_min.xyz - vec3<f32>(grow), params.approach_max.xyz + vec3<f32>(grow));
+    var exit = 0.0;
+    if span.x <= span.y {
+        exit = span.y;
+    }
+    return vec2<f32>(exit, ground_root(r));
+}
+
+// march::Approach::ground_root: where the ray meets the ground (0 from below
+// it, +inf when it heads up).
+fn ground_root(r: Ray) -> f32 {
+    let n = params.ground.xyz;
+    let above = dot(r.o, n) - params.ground.w;
+    let towards = dot(r.d, n);
+    if above <= 0.0 {
+        return 0.0;
+    } else if towards < 0.0 {
+        return -above / towards;
+    }
+    return inf();
 }
 
 // march::ray_box: entry and exit distances, or x > y when the ray misses.
@@ -180,6 +199,8 @@ struct State {
     d_prev: f32,
     t_end: f32,
     clear_at: u32,      // the step from which the clearance test may run again
+    t_leave: f32,       // march::Approach::leave: where the ray leaves the near box,
+    t_ground: f32,      // and where it then meets the ground
     omega: f32,
     steps: u32,
     hit: u32,
@@ -678,6 +699,13 @@ fn advance(i: u32, j: u32) {
             return;
         }
         st.t_end = walk.z;
+        st.t_leave = inf();
+        st.t_ground = inf();
+        if params.approach_min.w > 0.0 {
+            let leave = approach_leave(ray, st.t_end);
+            st.t_leave = leave.x;
+            st.t_ground = leave.y;
+        }
         st.clear_at = 2u;
         st.t = walk.x;
         st.t_prev = st.t;
@@ -747,6 +775,16 @@ fn advance(i: u32, j: u32) {
             st.t_prev = st.t;
             st.d_prev = dd;
             st.t += st.omega * dd;
+        }
+        if st.t > st.t_leave {
+            // Past the near box only the ground remains: straight to it, unrelaxed.
+            if st.t_ground > st.t_end {
+                st.ph = PH_HIT;
+                return;
+            }
+            st.t = max(st.t, st.t_ground);
+            st.omega = 1.0;
+            st.t_leave = inf();
         }
         if st.steps >= max_steps {
             st.ph = PH_HIT;

@@ -74,6 +74,10 @@ struct Walk {
     t_end: f32,
     // The step from which the walk may try the clearance test again.
     clear_at: u32,
+    // In a grounded scene, where the ray leaves the near box for good and
+    // where it then meets the ground ([`Approach::leave`]).
+    leave: f32,
+    ground: f32,
 }
 
 /// A hit's refinement part-way ([`Marcher::refine`]): the march's hit
@@ -356,20 +360,37 @@ impl Approach {
     /// comes first; infinite when it meets neither. `step_scale` is the
     /// march's (1/L).
     pub fn start(&self, ray: &Ray, fp: &Footprint, step_scale: f32) -> f32 {
+        let t_ground = self.ground_root(ray);
+        let far = (ray.origin - self.near.center()).length() + 0.5 * self.near.extent().length();
+        let grow = 2.0 * fp.at(far) / step_scale;
+        let t_near = ray_box(ray, &self.near.inflate(grow)).map_or(f32::INFINITY, |(t0, _)| t0);
+        t_ground.min(t_near)
+    }
+
+    /// Where `ray`, whose walk ends at `t_end`, leaves the near box grown
+    /// by twice the footprint at `t_end` (at once when it never enters it),
+    /// and where it meets the ground (infinite when it heads up). Past
+    /// that exit the finite children stay above every footprint the walk
+    /// tests, and the root's blend has no reach: only the ground can be met.
+    pub fn leave(&self, ray: &Ray, fp: &Footprint, step_scale: f32, t_end: f32) -> (f32, f32) {
+        let grow = 2.0 * fp.at(t_end) / step_scale;
+        let exit = ray_box(ray, &self.near.inflate(grow)).map_or(0.0, |(_, t1)| t1);
+        (exit, self.ground_root(ray))
+    }
+
+    /// Where `ray` meets the ground: 0 from below it, infinite when it
+    /// heads up.
+    fn ground_root(&self, ray: &Ray) -> f32 {
         let (n, h) = self.ground;
         let above = ray.origin.dot(n) - h;
         let towards = ray.dir.dot(n);
-        let t_ground = if above <= 0.0 {
+        if above <= 0.0 {
             0.0
         } else if towards < 0.0 {
             -above / towards
         } else {
             f32::INFINITY
-        };
-        let far = (ray.origin - self.near.center()).length() + 0.5 * self.near.extent().length();
-        let grow = 2.0 * fp.at(far) / step_scale;
-        let t_near = ray_box(ray, &self.near.inflate(grow)).map_or(f32::INFINITY, |(t0, _)| t0);
-        t_ground.min(t_near)
+        }
     }
 
     /// Where a shadow ray may end, as it ends at the exit of a finite
@@ -578,15 +599,24 @@ impl<'a> Marcher<'a> {
             None => Some((t_in, t_out)),
         });
         match span {
-            Some((t_in, t_out)) if self.max_steps > 0 => Ok(Walk {
-                t: t_in,
-                t_prev: t_in,
-                d_prev: 0.0,
-                omega: self.omega,
-                steps: 0,
-                t_end: t_out.min(self.max_distance),
-                clear_at: 2,
-            }),
+            Some((t_in, t_out)) if self.max_steps > 0 => {
+                let t_end = t_out.min(self.max_distance);
+                let (leave, ground) = match &self.approach {
+                    Some(a) => a.leave(ray, fp, self.step_scale, t_end),
+                    None => (f32::INFINITY, f32::INFINITY),
+                };
+                Ok(Walk {
+                    t: t_in,
+                    t_prev: t_in,
+                    d_prev: 0.0,
+                    omega: self.omega,
+                    steps: 0,
+                    t_end,
+                    clear_at: 2,
+                    leave,
+                    ground,
+                })
+            }
             _ => Err(Hit::miss(0)),
         }
     }
@@ -659,6 +689,14 @@ impl<'a> Marcher<'a> {
             }
             (w.t_prev, w.d_prev) = (t, d);
             w.t = t + w.omega * d;
+        }
+        if w.t > w.leave {
+            // Past the near box only the ground remains: straight to it
+            // (its sample there decides the hit, as any other), unrelaxed.
+            if w.ground > w.t_end {
+                return miss(w.steps);
+            }
+            (w.t, w.omega, w.leave) = (w.t.max(w.ground), 1.0, f32::INFINITY);
         }
         if w.steps >= self.max_steps {
             return miss(w.steps);

@@ -643,6 +643,32 @@ fn no_footprint_test_passes_before_the_approach_starts() {
                 );
             }
         }
+        // Past where a ray leaves the near box, likewise: nothing but the
+        // ground's own value passes the footprint test, so the walk may go
+        // straight to the ground's root.
+        let mut left = 0;
+        for (i, ray) in rays.iter().enumerate() {
+            let t_end = 4.0 * r + (ray.origin - c).length();
+            let (exit, ground) = a.leave(ray, &fp, 1.0, t_end);
+            let end = ground.min(t_end);
+            left += (exit < end) as u32;
+            for k in 1..1000 {
+                let t = exit + (end - exit) * k as f32 / 1000.0;
+                if !(t < end) {
+                    break;
+                }
+                let p = ray.at(t);
+                let f = sdf.distance(p, &mut Default::default());
+                assert!(
+                    f > 0.0 && (f >= fp.at(t) || f == p.dot(n_g) - h_g),
+                    "{family:?}: ray {i} at t = {t} (f = {f}) past its exit {exit}, before the ground {ground}"
+                );
+            }
+        }
+        assert!(
+            left as usize > rays.len() / 4,
+            "{family:?}: {left} rays leave the near box"
+        );
         let to_box = (scene.camera.position - c).length() - 0.5 * r;
         assert!(
             skipped > 0.5 * to_box,
