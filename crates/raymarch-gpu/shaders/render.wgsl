@@ -596,7 +596,8 @@ fn walk_span(r: Ray) -> vec3<f32> {
 // Marcher::block_misses, for the workgroup's tile (the CPU's 8x8 block):
 // the box of every walk of its sample rays (x) and of its centre rays (y),
 // and whether the program's bound over it stays above the footprint at the
-// farthest walk's end. Every invocation of the workgroup calls it.
+// farthest walk's end. Every invocation of the workgroup calls it, or none
+// (not in a grounded scene: its walks' box reaches the ground).
 const WG_N: u32 = WG_X * WG_Y;
 var<workgroup> wg_lo: array<vec3<f32>, 2u * WG_N>;
 var<workgroup> wg_hi: array<vec3<f32>, 2u * WG_N>;
@@ -994,7 +995,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
     let j = gid.y + params.row_offset;
     let inside = i < params.width && j < params.height;
     block_clear = vec2<bool>(false);
-    if (params.flags & P_CLEAR) != 0u && (params.flags & P_BLOCK) != 0u {
+    if (params.flags & P_CLEAR) != 0u && (params.flags & P_BLOCK) != 0u && params.approach_min.w <= 0.0 {
         block_test(li, i, j, inside);
     }
     if !inside {

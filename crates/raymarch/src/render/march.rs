@@ -718,9 +718,10 @@ impl<'a> Marcher<'a> {
     /// step (a tile's primary rays; the GPU tests its workgroup's alike):
     /// whether the field's bounds over the box of every ray's walk, from its
     /// start to its end, stay above the footprint at the farthest end. Then
-    /// each ray of the block is a miss, at no step.
+    /// each ray of the block is a miss, at no step. Not in a grounded
+    /// scene: the box of its walks reaches the ground, which no bound clears.
     pub fn block_misses(&self, rays: &[Ray], fp: &Footprint) -> bool {
-        if !self.clearance {
+        if !self.clearance || self.approach.is_some() {
             return false;
         }
         let (mut b, mut t_end) = (Aabb::EMPTY, 0.0f32);
