@@ -590,6 +590,7 @@ impl<'a> Marcher<'a> {
 
     /// Where `ray` starts: its entry into the scene's box (or its
     /// [`Approach`]), or its miss when it has none (or no steps).
+    #[inline(always)]
     fn start(&self, ray: &Ray, fp: &Footprint) -> Result<Walk, Hit> {
         let span = ray_box(ray, &self.bounds.inflate(1e-3)).and_then(|(t_in, t_out)| match &self.approach {
             Some(a) => {
