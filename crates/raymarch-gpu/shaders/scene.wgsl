@@ -125,13 +125,8 @@ struct Pixel {
     steps: u32,
 }
 
-const P_SHADOWS: u32 = 1u;
-const P_AO: u32 = 2u;
-const P_AOVS: u32 = 4u;
-const P_ACCEL: u32 = 8u;
-const P_REFINE: u32 = 16u;
-const P_CLEAR: u32 = 32u;
-const P_BLOCK: u32 = 64u;
+// The flags of params.flags (P_SHADOWS, P_AO, ...) come with the header,
+// from layout.rs.
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> nodes: array<Node>;

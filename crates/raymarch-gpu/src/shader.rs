@@ -4,7 +4,7 @@
 //! distance with material), and the render kernel.
 
 use crate::error::GpuError;
-use crate::layout::{StackLimits, BLEND_CAP, MAX_LIT, MESH_STACK, SAMPLE_WORDS, WORKGROUP};
+use crate::layout::{self, StackLimits, BLEND_CAP, MAX_LIT, MESH_STACK, SAMPLE_WORDS, WORKGROUP};
 use raymarch::compile::program::kind;
 use raymarch::compile::{flag, INHERIT, NO_ACCEL};
 use raymarch::field::{cells, interval};
@@ -102,6 +102,13 @@ fn header(l: &StackLimits) -> String {
         ("MESH_STACK", MESH_STACK),
         ("SAMPLE_WORDS", SAMPLE_WORDS),
         ("PRIM_LAST", op::primitives().len() as u32 + 1),
+        ("P_SHADOWS", layout::P_SHADOWS),
+        ("P_AO", layout::P_AO),
+        ("P_AOVS", layout::P_AOVS),
+        ("P_ACCEL", layout::P_ACCEL),
+        ("P_REFINE", layout::P_REFINE),
+        ("P_CLEAR", layout::P_CLEAR),
+        ("P_BLOCK", layout::P_BLOCK),
     ];
     consts.extend(scratch_layout(l));
     let kinds: Vec<(String, u32)> = KINDS.iter().map(|(n, v)| (format!("K_{n}"), *v)).collect();
