@@ -580,6 +580,17 @@ fn clear_lo(a: vec3<f32>, b: vec3<f32>) -> f32 {
     return vals[0].x;
 }
 
+// Pixel (i, j)'s ray k: a sample of the stratified grid, or past the
+// samples the ray through its centre (the AOVs' when supersampling).
+fn pixel_ray(i: u32, j: u32, k: u32) -> Ray {
+    if k < params.samples {
+        let sx = (f32(k % params.cols) + 0.5) / f32(params.cols);
+        let sy = (f32(k / params.cols) + 0.5) / f32(params.rows);
+        return camera_ray(f32(i) + sx, f32(j) + sy);
+    }
+    return camera_ray(f32(i) + 0.5, f32(j) + 0.5);
+}
+
 // Marcher::start: the walk of ray r, (t_in, 0 or 1 when it has one, t_end).
 fn walk_span(r: Ray) -> vec3<f32> {
     let span = ray_box(r, params.march_min.xyz, params.march_max.xyz);
@@ -625,12 +636,10 @@ fn block_test(li: u32, i: u32, j: u32, inside: bool) {
     var ct_end = 0.0;
     if inside {
         for (var k = 0u; k < params.samples; k++) {
-            let sx = (f32(k % params.cols) + 0.5) / f32(params.cols);
-            let sy = (f32(k / params.cols) + 0.5) / f32(params.rows);
-            grow_walk(camera_ray(f32(i) + sx, f32(j) + sy), &lo, &hi, &t_end);
+            grow_walk(pixel_ray(i, j, k), &lo, &hi, &t_end);
         }
         if (params.flags & P_AOVS) != 0u && params.samples > 1u {
-            grow_walk(camera_ray(f32(i) + 0.5, f32(j) + 0.5), &clo, &chi, &ct_end);
+            grow_walk(pixel_ray(i, j, params.samples), &clo, &chi, &ct_end);
         }
     }
     wg_lo[li] = lo;
@@ -682,13 +691,7 @@ fn advance(i: u32, j: u32) {
             st.ph = PH_END;
             return;
         }
-        if k < n_samples {
-            let sx = (f32(k % params.cols) + 0.5) / f32(params.cols);
-            let sy = (f32(k / params.cols) + 0.5) / f32(params.rows);
-            ray = camera_ray(f32(i) + sx, f32(j) + sy);
-        } else {
-            ray = camera_ray(f32(i) + 0.5, f32(j) + 0.5);
-        }
+        ray = pixel_ray(i, j, k);
         st.ray_o = ray.o;
         st.ray_d = ray.d;
         st.hit = 0u;
