@@ -612,11 +612,30 @@ struct Plan {
     /// What the node's radius is divided by for its children's
     /// ([`child_divisor`]); 0 where the node is pruned as a whole unit.
     div: f32,
+    /// How deep a binary smooth union's blend can dig below its nearer
+    /// child (its k), else 0.
+    dip: f32,
+    /// How the node's cap maps to its one child's ([`Through`]).
+    through: Through,
+    /// Whether the item's subtree, through caps, reaches an operator whose
+    /// children are pruned: only there does a cap ([`prune`]) matter.
+    deep: bool,
+}
+
+/// How an item's cap (a value above which the root no longer depends on
+/// the item's value, [`prune`]) maps to its one child's: the child's value
+/// `c` gives the item `c·scale + add` or more, so the child's cap is
+/// `(cap − add) / scale`; `None` where the item's value is no such map of
+/// its child's (an onion, a repetition, a twist).
+#[derive(Clone, Copy)]
+enum Through {
+    None,
+    Map { scale: f32, add: f32 },
 }
 
 /// The [`Plan`] of every item of `outline`.
 fn plan(sdf: &CompiledSdf, outline: &Outline) -> Vec<Plan> {
-    outline
+    let mut plan: Vec<Plan> = outline
         .items
         .iter()
         .map(|it| {
@@ -637,9 +656,23 @@ fn plan(sdf: &CompiledSdf, outline: &Outline) -> Vec<Plan> {
                 op,
                 reach,
                 div: child_divisor(sdf, it.node),
+                dip: if n.op == op::SMOOTH_UNION && it.count == 2 {
+                    n.params[0].max(0.0)
+                } else {
+                    0.0
+                },
+                through: through(n),
+                deep: false,
             }
         })
-        .collect()
+        .collect();
+    // Children come after their parents (breadth first).
+    for i in (0..plan.len()).rev() {
+        let kids = outline.children(i as u32);
+        plan[i].deep = plan[i].op != 0
+            || (matches!(plan[i].through, Through::Map { .. }) && kids.len() == 1 && plan[kids[0] as usize].deep);
+    }
+    plan
 }
 
 enum Built {
@@ -880,6 +913,7 @@ struct Scratch {
 struct Buffers {
     spans: Vec<(f32, f32)>,
     keep: Vec<u32>,
+    keep_caps: Vec<f32>,
     kept: Kept,
     pruned: Outline,
     collapse_queue: Vec<(u32, u32)>,
@@ -1092,6 +1126,20 @@ impl Ctx<'_> {
     }
 }
 
+/// [`Plan::through`] of a node with one child.
+fn through(n: &crate::compile::Node) -> Through {
+    let k = &n.params;
+    match n.op {
+        // The value is the child's times the distance factor.
+        op::TRANSFORM if k[10] > 0.0 && k[10].is_finite() => Through::Map { scale: k[10], add: 0.0 },
+        // The child's value at a mapped point.
+        op::ELONGATE | op::MIRROR => Through::Map { scale: 1.0, add: 0.0 },
+        // The child's value (raised, so no lower) less the radius.
+        op::ROUND if k[0].is_finite() => Through::Map { scale: 1.0, add: -k[0] },
+        _ => Through::None,
+    }
+}
+
 /// The Lipschitz bound of an item's value as its parent sees it (a raised
 /// value is also 1-Lipschitz in its box distance).
 fn lip_of(sdf: &CompiledSdf, it: &Item) -> f32 {
@@ -1129,6 +1177,9 @@ struct Kept {
     counts: Vec<u32>,
     /// Each item's ball radius in its frame (0: copied whole).
     radii: Vec<f32>,
+    /// Each item's cap: where its value is above it, anywhere in the cell,
+    /// the root's value does not depend on it ([`prune`]).
+    caps: Vec<f32>,
 }
 
 impl Kept {
@@ -1149,25 +1200,47 @@ impl Kept {
     }
 }
 
-/// The items of `part`'s outline that can change their parent's value in
-/// the ball of radius `r` around the centre whose values are `vals`, into
+/// The items of `part`'s outline that can change the root's value in the
+/// ball of radius `r` around the centre whose values are `vals`, into
 /// `b.kept`. `root`, where the root is a union, holds its test's answers
 /// already ([`root_masks`]: one byte a child, and this cell's bit).
+///
+/// Each item kept carries a cap: a value above which, at any point of the
+/// cell, the root's value no longer depends on the item's (the root's is
+/// +∞). A hard union's child is dropped where it stays above its cap, or
+/// above another child everywhere in the cell; its cap is the least of its
+/// parent's and the other children's highest values. A binary smooth union
+/// `smin(a, b)` is `b` exactly where `a ≥ b + reach`, and digs at most k
+/// below `min(a, b)`; so where `a` stays above `cap + reach + k`, either it
+/// is out of reach or both operands, and the blend, stay above the cap
+/// (and where `b` stays above `cap + k` everywhere, `a` above `cap + k`
+/// is enough): `a`'s cap is the lesser of that and `b`'s highest value
+/// plus the reach. Through a one-child map (a transform, an elongation, a
+/// mirror, a round) the cap maps back; anything else gives its children
+/// none. So in a left chain of unions (`((t₁ ∪ t₂) ∪ t₃) ∪ …`) the trees
+/// before a near one are compared with every later tree, not only with
+/// the next, as in an n-ary union; a pairwise test keeps the whole prefix
+/// wherever the chain's running minimum falls by less than the cell's
+/// size from one tree to the next.
 fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32, b: &mut Buffers) {
     let (outline, plan) = (&part.outline, &part.plan[..]);
+    let floor = 1e-6 * scale;
     let k = &mut b.kept;
     k.order.clear();
     k.counts.clear();
     k.radii.clear();
+    k.caps.clear();
     k.order.push(0);
     k.radii.push(r);
+    k.caps.push(f32::INFINITY);
     let mut head = 0;
     while head < k.order.len() {
-        let (old, rad) = (k.order[head], k.radii[head]);
+        let (old, rad, cap) = (k.order[head], k.radii[head], k.caps[head]);
         head += 1;
         let kids = outline.children(old);
         let p = plan[old as usize];
         b.keep.clear();
+        b.keep_caps.clear();
         if let Some((masks, lane)) = root.filter(|_| old == 0) {
             b.keep.extend(
                 kids.iter()
@@ -1175,15 +1248,102 @@ fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32
                     .filter(|(_, &m)| m >> lane & 1 != 0)
                     .map(|(&c, _)| c),
             );
+            b.keep_caps.resize(b.keep.len(), f32::INFINITY);
+            if b.keep.iter().any(|&c| plan[c as usize].deep) {
+                // The root has no cap: its children's come from each other.
+                spans_of(plan, p, kids, vals, rad, floor, &mut b.spans);
+                if let Some(tops) = tops(&b.spans) {
+                    let mut j = 0;
+                    for (i, &c) in kids.iter().enumerate() {
+                        if b.keep.get(j) == Some(&c) {
+                            b.keep_caps[j] = child_cap(p, &b.spans, tops, i, cap);
+                            j += 1;
+                        }
+                    }
+                }
+            }
         } else if rad > 0.0 && p.op != 0 {
-            kept(plan, p, kids, vals, rad, scale, &mut b.spans, &mut b.keep);
+            kept(
+                plan,
+                p,
+                kids,
+                vals,
+                rad,
+                floor,
+                cap,
+                &mut b.spans,
+                &mut b.keep,
+                &mut b.keep_caps,
+            );
         } else {
             b.keep.extend_from_slice(kids);
+            let c = match p.through {
+                Through::Map { scale, add } if rad > 0.0 && kids.len() == 1 => {
+                    let c = (cap - add) / scale;
+                    c + MARGIN * c.abs()
+                }
+                _ => f32::INFINITY,
+            };
+            b.keep_caps.resize(kids.len(), c);
         }
         let child_rad = if p.div > 0.0 { rad / p.div } else { 0.0 };
         k.counts.push(b.keep.len() as u32);
         k.order.extend_from_slice(&b.keep);
         k.radii.resize(k.order.len(), child_rad);
+        k.caps.extend_from_slice(&b.keep_caps);
+    }
+}
+
+/// Each child's value at the centre (negated for a cutter) and how far it
+/// can move in the ball, margin included, into `spans`; false where a
+/// value is not finite.
+fn spans_of(plan: &[Plan], p: Plan, kids: &[u32], vals: Vals, r: f32, floor: f32, spans: &mut Vec<(f32, f32)>) -> bool {
+    let cutters = matches!(p.op, op::SUBTRACT | op::SMOOTH_SUBTRACT);
+    spans.clear();
+    let mut finite = true;
+    spans.extend(kids.iter().enumerate().map(|(j, &c)| {
+        let v = vals.get(c);
+        finite &= v.is_finite();
+        let v = if j > 0 && cutters { -v } else { v };
+        (v, span(plan[c as usize].lip, r, v, floor))
+    }));
+    finite
+}
+
+/// The least highest value of the children (`v + e` of their spans), its
+/// child, and the next least: (hi₁, its index, hi₂). None for no children.
+fn tops(spans: &[(f32, f32)]) -> Option<(f32, usize, f32)> {
+    let mut t = (f32::INFINITY, usize::MAX, f32::INFINITY);
+    for (i, &(v, e)) in spans.iter().enumerate() {
+        let hi = v + e;
+        if hi < t.0 {
+            t = (hi, i, t.0);
+        } else if hi < t.2 {
+            t.2 = hi;
+        }
+    }
+    (t.1 != usize::MAX).then_some(t)
+}
+
+/// The cap of child `i` of a union `p` whose own cap is `cap` ([`prune`]),
+/// from its children's spans and their [`tops`]; +∞ for other operators.
+#[inline]
+fn child_cap(p: Plan, spans: &[(f32, f32)], (hi1, i1, hi2): (f32, usize, f32), i: usize, cap: f32) -> f32 {
+    let others = if i == i1 { hi2 } else { hi1 };
+    match p.op {
+        op::UNION => cap.min(others),
+        op::SMOOTH_UNION if spans.len() == 2 => {
+            // Where the other operand stays above cap + k, so does the
+            // blend wherever this one does: the cap rises by k alone.
+            let (v, e) = spans[1 - i];
+            let c = if v - e > cap + p.dip {
+                cap + p.dip
+            } else {
+                cap + p.reach + p.dip
+            };
+            (c + MARGIN * c.abs()).min(others + p.reach)
+        }
+        _ => f32::INFINITY,
     }
 }
 
@@ -1193,18 +1353,6 @@ fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32
 fn span(lip: f32, r: f32, v: f32, floor: f32) -> f32 {
     let e = lip * r;
     e + MARGIN * (v.abs() + e) + floor
-}
-
-/// Whether a union's child whose value can fall to `lo` in the ball can
-/// win (a hard union) or blend (a smooth one, of this reach) there, where
-/// some child stays at or below `hi`.
-#[inline(always)]
-fn union_keeps(hard: bool, reach: f32, lo: f32, hi: f32) -> bool {
-    if hard {
-        lo <= hi
-    } else {
-        lo < hi + reach
-    }
 }
 
 /// [`kept`] for a root union in the 64 children of a split at once, eight
@@ -1243,8 +1391,7 @@ fn root_masks(part: &Part, vals: &[f32], r: f32, scale: f32, masks: &mut Vec<u8>
         for (m, &c) in out.iter_mut().zip(kids) {
             let v = value(c);
             for l in 0..LANES {
-                // `union_keeps`, written out: called here, the loop took
-                // 3 % more of the build's instructions.
+                // A union's test (`kept`), for every lane.
                 let lo = v[l] - span(c, v[l]);
                 let stays = if hard { lo <= hi[l] } else { lo < hi[l] + p.reach };
                 if stays || !finite[l] {
@@ -1257,7 +1404,8 @@ fn root_masks(part: &Part, vals: &[f32], r: f32, scale: f32, masks: &mut Vec<u8>
 }
 
 /// The children of an operator (`p`, of two or more children) that can
-/// change its value in the cell.
+/// change the root's value in the cell, and their caps, where the
+/// operator's is `cap` ([`prune`]).
 #[allow(clippy::too_many_arguments)]
 fn kept(
     plan: &[Plan],
@@ -1265,34 +1413,34 @@ fn kept(
     kids: &[u32],
     vals: Vals,
     r: f32,
-    scale: f32,
+    floor: f32,
+    cap: f32,
     spans: &mut Vec<(f32, f32)>,
     keep: &mut Vec<u32>,
+    caps: &mut Vec<f32>,
 ) {
-    // Each child's value at the centre (negated for a cutter) and how far it
-    // can move in the cell, margin included.
-    let cutters = matches!(p.op, op::SUBTRACT | op::SMOOTH_SUBTRACT);
-    let floor = 1e-6 * scale;
-    spans.clear();
-    let mut finite = true;
-    spans.extend(kids.iter().enumerate().map(|(j, &c)| {
-        let v = vals.get(c);
-        finite &= v.is_finite();
-        let v = if j > 0 && cutters { -v } else { v };
-        (v, span(plan[c as usize].lip, r, v, floor))
-    }));
-    if !finite {
+    if !spans_of(plan, p, kids, vals, r, floor, spans) {
         keep.extend_from_slice(kids);
+        caps.resize(kids.len(), f32::INFINITY);
         return;
     }
     let reach = p.reach;
     let spans = &spans[..];
     match p.op {
         op::UNION | op::SMOOTH_UNION => {
-            let hi = spans.iter().map(|&(v, e)| v + e).fold(f32::INFINITY, f32::min);
-            for (&kid, &(v, e)) in kids.iter().zip(spans) {
-                if union_keeps(p.op == op::UNION, reach, v - e, hi) {
+            let tops @ (_, i1, _) = tops(spans).expect("an operator of two or more children");
+            for (i, (&kid, &(v, e))) in kids.iter().zip(spans).enumerate() {
+                let c = child_cap(p, spans, tops, i, cap);
+                // The nearest child stays whatever the cap (were the cap
+                // below it all, rounding would be to blame).
+                let stays = if p.op == op::UNION {
+                    v - e <= c
+                } else {
+                    v - e < c.min(tops.0 + reach)
+                };
+                if stays || i == i1 {
                     keep.push(kid);
+                    caps.push(c);
                 }
             }
         }
@@ -1303,6 +1451,7 @@ fn kept(
                     keep.push(kid);
                 }
             }
+            caps.resize(keep.len(), f32::INFINITY);
         }
         _ => {
             // Smooth intersection and subtraction fold left: an operand
@@ -1314,6 +1463,7 @@ fn kept(
                     lo = lo.max(v - e);
                 }
             }
+            caps.resize(keep.len(), f32::INFINITY);
         }
     }
 }

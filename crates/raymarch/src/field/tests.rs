@@ -389,6 +389,54 @@ fn a_deep_chain_prunes_to_a_few_primitives_a_cell() {
     );
 }
 
+/// A grid of spheres joined row by row as a left chain of binary unions
+/// (the form `forest`'s trees take) prunes as well as the same spheres in
+/// one n-ary union: the spheres before a near one are tested against every
+/// later sphere through the caps, not only against the next. A pairwise
+/// test keeps the whole prefix wherever the chain's running minimum falls
+/// by less than the cell's size from one sphere to the next. Here, with
+/// hard unions, the chain keeps exactly the n-ary union's 1.81 primitives
+/// a cell (2.13 with the pairwise test); with one union in four smooth, 2.27
+/// (2.90 with the pairwise test).
+#[test]
+fn a_left_chain_of_unions_prunes_as_an_n_ary_union() {
+    let mut r = Rng::new(3);
+    let spheres: Vec<Sdf> = (0..256)
+        .map(|i| {
+            let at = Vec3::new((i % 16) as f32, 0.0, (i / 16) as f32) + 0.2 * r.in_ball();
+            Sdf::sphere(r.range(0.25, 0.4)).translate(at)
+        })
+        .collect();
+    let flat = compile(&Sdf::Union(spheres.clone()), AccelKind::Cells);
+    let flat = flat.cells.as_ref().unwrap().stats.mean_leaves;
+    for smooth in [0.0, 0.25] {
+        let chain = spheres
+            .iter()
+            .cloned()
+            .reduce(|a, b| {
+                if r.chance(smooth) {
+                    Sdf::SmoothUnion {
+                        k: 0.05,
+                        blend: Blend::Quadratic,
+                        children: vec![a, b],
+                    }
+                } else {
+                    Sdf::Union(vec![a, b])
+                }
+            })
+            .unwrap();
+        let cells = compile(&chain, AccelKind::Cells);
+        check_cells(&compile(&chain, AccelKind::Naive), &cells, 11, 4000).unwrap();
+        let mean = cells.cells.as_ref().unwrap().stats.mean_leaves;
+        let most = if smooth == 0.0 { flat * (1.0 + 1e-9) } else { 1.3 * flat };
+        assert!(
+            mean <= most,
+            "{}: the chain keeps {mean} primitives a cell, the n-ary union {flat}",
+            if smooth == 0.0 { "hard" } else { "one in four smooth" }
+        );
+    }
+}
+
 /// The tracer's steps towards a surface run the programs of the empty cells
 /// near it, which are refined while they stay long (`cells::EMPTY_NEAR`):
 /// on a forest of binary smooth unions, a point within a cell's diagonal of
