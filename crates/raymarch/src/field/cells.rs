@@ -356,12 +356,7 @@ impl Cells {
                 ..Cells::default()
             };
         }
-        let root = Part {
-            plan: plan(sdf, &outline),
-            outline,
-            code: prog.code,
-            marks,
-        };
+        let root = Part::new(sdf, outline, prog.code, marks);
         let ctx = Ctx {
             sdf,
             lip: tree.lipschitz().max(1e-6),
@@ -597,6 +592,27 @@ struct Part {
     code: Vec<Instr>,
     marks: Marks,
     plan: Vec<Plan>,
+    /// What the caps ([`prune`]) read of every item, where an operator
+    /// below the root has children to prune (else empty: no cap matters).
+    caps: Vec<Capping>,
+}
+
+impl Part {
+    fn new(sdf: &CompiledSdf, outline: Outline, code: Vec<Instr>, marks: Marks) -> Part {
+        let plan = plan(sdf, &outline);
+        let caps = if plan.iter().skip(1).any(|p| p.op != 0) {
+            capping(sdf, &outline, &plan)
+        } else {
+            Vec::new()
+        };
+        Part {
+            outline,
+            code,
+            marks,
+            plan,
+            caps,
+        }
+    }
 }
 
 /// What [`prune`] reads of an item's node, gathered once a split (its 64
@@ -612,13 +628,19 @@ struct Plan {
     /// What the node's radius is divided by for its children's
     /// ([`child_divisor`]); 0 where the node is pruned as a whole unit.
     div: f32,
+}
+
+/// What the caps ([`prune`]) read of an item's node, apart from its
+/// [`Plan`] (which a flat union's cells read alone).
+#[derive(Clone, Copy)]
+struct Capping {
     /// How deep a binary smooth union's blend can dig below its nearer
     /// child (its k), else 0.
     dip: f32,
     /// How the node's cap maps to its one child's ([`Through`]).
     through: Through,
     /// Whether the item's subtree, through caps, reaches an operator whose
-    /// children are pruned: only there does a cap ([`prune`]) matter.
+    /// children are pruned: only there does a cap matter.
     deep: bool,
 }
 
@@ -635,7 +657,7 @@ enum Through {
 
 /// The [`Plan`] of every item of `outline`.
 fn plan(sdf: &CompiledSdf, outline: &Outline) -> Vec<Plan> {
-    let mut plan: Vec<Plan> = outline
+    outline
         .items
         .iter()
         .map(|it| {
@@ -656,6 +678,19 @@ fn plan(sdf: &CompiledSdf, outline: &Outline) -> Vec<Plan> {
                 op,
                 reach,
                 div: child_divisor(sdf, it.node),
+            }
+        })
+        .collect()
+}
+
+/// The [`Capping`] of every item of `outline`, whose plan is `plan`.
+fn capping(sdf: &CompiledSdf, outline: &Outline, plan: &[Plan]) -> Vec<Capping> {
+    let mut caps: Vec<Capping> = outline
+        .items
+        .iter()
+        .map(|it| {
+            let n = &sdf.nodes[it.node as usize];
+            Capping {
                 dip: if n.op == op::SMOOTH_UNION && it.count == 2 {
                     n.params[0].max(0.0)
                 } else {
@@ -667,12 +702,12 @@ fn plan(sdf: &CompiledSdf, outline: &Outline) -> Vec<Plan> {
         })
         .collect();
     // Children come after their parents (breadth first).
-    for i in (0..plan.len()).rev() {
+    for i in (0..caps.len()).rev() {
         let kids = outline.children(i as u32);
-        plan[i].deep = plan[i].op != 0
-            || (matches!(plan[i].through, Through::Map { .. }) && kids.len() == 1 && plan[kids[0] as usize].deep);
+        caps[i].deep = plan[i].op != 0
+            || (matches!(caps[i].through, Through::Map { .. }) && kids.len() == 1 && caps[kids[0] as usize].deep);
     }
-    plan
+    caps
 }
 
 enum Built {
@@ -1059,12 +1094,7 @@ impl Ctx<'_> {
             });
             return leaf(id);
         }
-        let part = Part {
-            plan: plan(self.sdf, outline),
-            outline: outline.clone(),
-            code: p.code,
-            marks,
-        };
+        let part = Part::new(self.sdf, outline.clone(), p.code, marks);
         // The 64 children's centres run the part's program together, eight
         // at a time (bit for bit the scalar run), every item's value kept.
         let items = part.outline.items.len();
@@ -1225,6 +1255,9 @@ impl Kept {
 fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32, b: &mut Buffers) {
     let (outline, plan) = (&part.outline, &part.plan[..]);
     let floor = 1e-6 * scale;
+    // Caps matter only below the root (whose own is +∞): none to keep in
+    // a flat union.
+    let (capping, caps) = (&part.caps[..], !part.caps.is_empty());
     let k = &mut b.kept;
     k.order.clear();
     k.counts.clear();
@@ -1235,7 +1268,8 @@ fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32
     k.caps.push(f32::INFINITY);
     let mut head = 0;
     while head < k.order.len() {
-        let (old, rad, cap) = (k.order[head], k.radii[head], k.caps[head]);
+        let (old, rad) = (k.order[head], k.radii[head]);
+        let cap = if caps { k.caps[head] } else { f32::INFINITY };
         head += 1;
         let kids = outline.children(old);
         let p = plan[old as usize];
@@ -1248,21 +1282,27 @@ fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32
                     .filter(|(_, &m)| m >> lane & 1 != 0)
                     .map(|(&c, _)| c),
             );
-            b.keep_caps.resize(b.keep.len(), f32::INFINITY);
-            if b.keep.iter().any(|&c| plan[c as usize].deep) {
-                // The root has no cap: its children's come from each other.
-                spans_of(plan, p, kids, vals, rad, floor, &mut b.spans);
-                if let Some(tops) = tops(&b.spans) {
-                    let mut j = 0;
-                    for (i, &c) in kids.iter().enumerate() {
-                        if b.keep.get(j) == Some(&c) {
-                            b.keep_caps[j] = child_cap(p, &b.spans, tops, i, cap);
-                            j += 1;
+            if caps {
+                b.keep_caps.resize(b.keep.len(), f32::INFINITY);
+                if b.keep.iter().any(|&c| capping[c as usize].deep) {
+                    // The root has no cap: its children's come from each other.
+                    spans_of(plan, p, kids, vals, rad, floor, &mut b.spans);
+                    if let Some(tops) = tops(&b.spans) {
+                        let mut j = 0;
+                        for (i, &c) in kids.iter().enumerate() {
+                            if b.keep.get(j) == Some(&c) {
+                                b.keep_caps[j] = child_cap(p, capping[old as usize].dip, &b.spans, tops, i, cap);
+                                j += 1;
+                            }
                         }
                     }
                 }
             }
         } else if rad > 0.0 && p.op != 0 {
+            let (dip, caps) = match caps {
+                true => (capping[old as usize].dip, Some(&mut b.keep_caps)),
+                false => (0.0, None),
+            };
             kept(
                 plan,
                 p,
@@ -1270,27 +1310,31 @@ fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32
                 vals,
                 rad,
                 floor,
-                cap,
+                (cap, dip),
                 &mut b.spans,
                 &mut b.keep,
-                &mut b.keep_caps,
+                caps,
             );
         } else {
             b.keep.extend_from_slice(kids);
-            let c = match p.through {
-                Through::Map { scale, add } if rad > 0.0 && kids.len() == 1 => {
-                    let c = (cap - add) / scale;
-                    c + MARGIN * c.abs()
-                }
-                _ => f32::INFINITY,
-            };
-            b.keep_caps.resize(kids.len(), c);
+            if caps {
+                let c = match capping[old as usize].through {
+                    Through::Map { scale, add } if rad > 0.0 && kids.len() == 1 => {
+                        let c = (cap - add) / scale;
+                        c + MARGIN * c.abs()
+                    }
+                    _ => f32::INFINITY,
+                };
+                b.keep_caps.resize(kids.len(), c);
+            }
         }
         let child_rad = if p.div > 0.0 { rad / p.div } else { 0.0 };
         k.counts.push(b.keep.len() as u32);
         k.order.extend_from_slice(&b.keep);
         k.radii.resize(k.order.len(), child_rad);
-        k.caps.extend_from_slice(&b.keep_caps);
+        if caps {
+            k.caps.extend_from_slice(&b.keep_caps);
+        }
     }
 }
 
@@ -1326,9 +1370,10 @@ fn tops(spans: &[(f32, f32)]) -> Option<(f32, usize, f32)> {
 }
 
 /// The cap of child `i` of a union `p` whose own cap is `cap` ([`prune`]),
+/// and whose blend digs `dip` at most ([`Capping::dip`]; 0 where no cap matters),
 /// from its children's spans and their [`tops`]; +∞ for other operators.
 #[inline]
-fn child_cap(p: Plan, spans: &[(f32, f32)], (hi1, i1, hi2): (f32, usize, f32), i: usize, cap: f32) -> f32 {
+fn child_cap(p: Plan, dip: f32, spans: &[(f32, f32)], (hi1, i1, hi2): (f32, usize, f32), i: usize, cap: f32) -> f32 {
     let others = if i == i1 { hi2 } else { hi1 };
     match p.op {
         op::UNION => cap.min(others),
@@ -1336,10 +1381,10 @@ fn child_cap(p: Plan, spans: &[(f32, f32)], (hi1, i1, hi2): (f32, usize, f32), i
             // Where the other operand stays above cap + k, so does the
             // blend wherever this one does: the cap rises by k alone.
             let (v, e) = spans[1 - i];
-            let c = if v - e > cap + p.dip {
-                cap + p.dip
+            let c = if v - e > cap + dip {
+                cap + dip
             } else {
-                cap + p.reach + p.dip
+                cap + p.reach + dip
             };
             (c + MARGIN * c.abs()).min(others + p.reach)
         }
@@ -1405,7 +1450,7 @@ fn root_masks(part: &Part, vals: &[f32], r: f32, scale: f32, masks: &mut Vec<u8>
 
 /// The children of an operator (`p`, of two or more children) that can
 /// change the root's value in the cell, and their caps, where the
-/// operator's is `cap` ([`prune`]).
+/// operator's is `cap` and its blend digs `dip` at most ([`child_cap`]).
 #[allow(clippy::too_many_arguments)]
 fn kept(
     plan: &[Plan],
@@ -1414,14 +1459,19 @@ fn kept(
     vals: Vals,
     r: f32,
     floor: f32,
-    cap: f32,
+    (cap, dip): (f32, f32),
     spans: &mut Vec<(f32, f32)>,
     keep: &mut Vec<u32>,
-    caps: &mut Vec<f32>,
+    mut caps: Option<&mut Vec<f32>>,
 ) {
+    let no_caps = |caps: Option<&mut Vec<f32>>, n: usize| {
+        if let Some(caps) = caps {
+            caps.resize(n, f32::INFINITY);
+        }
+    };
     if !spans_of(plan, p, kids, vals, r, floor, spans) {
         keep.extend_from_slice(kids);
-        caps.resize(kids.len(), f32::INFINITY);
+        no_caps(caps, kids.len());
         return;
     }
     let reach = p.reach;
@@ -1430,7 +1480,7 @@ fn kept(
         op::UNION | op::SMOOTH_UNION => {
             let tops @ (_, i1, _) = tops(spans).expect("an operator of two or more children");
             for (i, (&kid, &(v, e))) in kids.iter().zip(spans).enumerate() {
-                let c = child_cap(p, spans, tops, i, cap);
+                let c = child_cap(p, dip, spans, tops, i, cap);
                 // The nearest child stays whatever the cap (were the cap
                 // below it all, rounding would be to blame).
                 let stays = if p.op == op::UNION {
@@ -1440,7 +1490,9 @@ fn kept(
                 };
                 if stays || i == i1 {
                     keep.push(kid);
-                    caps.push(c);
+                    if let Some(caps) = caps.as_deref_mut() {
+                        caps.push(c);
+                    }
                 }
             }
         }
@@ -1451,7 +1503,7 @@ fn kept(
                     keep.push(kid);
                 }
             }
-            caps.resize(keep.len(), f32::INFINITY);
+            no_caps(caps, keep.len());
         }
         _ => {
             // Smooth intersection and subtraction fold left: an operand
@@ -1463,7 +1515,7 @@ fn kept(
                     lo = lo.max(v - e);
                 }
             }
-            caps.resize(keep.len(), f32::INFINITY);
+            no_caps(caps, keep.len());
         }
     }
 }
