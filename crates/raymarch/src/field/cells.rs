@@ -648,7 +648,7 @@ struct Capping {
 /// the item's value, [`prune`]) maps to its one child's: the child's value
 /// `c` gives the item `c·scale + add` or more, so the child's cap is
 /// `(cap − add) / scale`; `None` where the item's value is no such map of
-/// its child's (an onion, a repetition, a twist).
+/// its child's (an onion, a repetition, a twist), or where none is taken.
 #[derive(Clone, Copy)]
 enum Through {
     None,
@@ -1160,12 +1160,10 @@ impl Ctx<'_> {
 fn through(n: &crate::compile::Node) -> Through {
     let k = &n.params;
     match n.op {
-        // The value is the child's times the distance factor.
+        // The value is the child's times the distance factor. (An
+        // elongation, a mirror or a round would map too, but no test
+        // puts an operator with children to prune beneath one.)
         op::TRANSFORM if k[10] > 0.0 && k[10].is_finite() => Through::Map { scale: k[10], add: 0.0 },
-        // The child's value at a mapped point.
-        op::ELONGATE | op::MIRROR => Through::Map { scale: 1.0, add: 0.0 },
-        // The child's value (raised, so no lower) less the radius.
-        op::ROUND if k[0].is_finite() => Through::Map { scale: 1.0, add: -k[0] },
         _ => Through::None,
     }
 }
@@ -1245,9 +1243,8 @@ impl Kept {
 /// is out of reach or both operands, and the blend, stay above the cap
 /// (and where `b` stays above `cap + k` everywhere, `a` above `cap + k`
 /// is enough): `a`'s cap is the lesser of that and `b`'s highest value
-/// plus the reach. Through a one-child map (a transform, an elongation, a
-/// mirror, a round) the cap maps back; anything else gives its children
-/// none. So in a left chain of unions (`((t₁ ∪ t₂) ∪ t₃) ∪ …`) the trees
+/// plus the reach. Through a transform the cap maps back to the child's
+/// frame; anything else gives its children none. So in a left chain of unions (`((t₁ ∪ t₂) ∪ t₃) ∪ …`) the trees
 /// before a near one are compared with every later tree, not only with
 /// the next, as in an n-ary union; a pairwise test keeps the whole prefix
 /// wherever the chain's running minimum falls by less than the cell's
