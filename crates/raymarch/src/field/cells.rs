@@ -637,22 +637,14 @@ struct Capping {
     /// How deep a binary smooth union's blend can dig below its nearer
     /// child (its k), else 0.
     dip: f32,
-    /// How the node's cap maps to its one child's ([`Through`]).
-    through: Through,
+    /// The distance factor of a transform, by which its cap maps to its
+    /// child's (`cap / scale`); 0 for any other node, whose children get no
+    /// cap from it (an elongation, a mirror or a round would map too, but
+    /// no test puts an operator with children to prune beneath one).
+    scale: f32,
     /// Whether the item's subtree, through caps, reaches an operator whose
     /// children are pruned: only there does a cap matter.
     deep: bool,
-}
-
-/// How an item's cap (a value above which the root no longer depends on
-/// the item's value, [`prune`]) maps to its one child's: the child's value
-/// `c` gives the item `c·scale + add` or more, so the child's cap is
-/// `(cap − add) / scale`; `None` where the item's value is no such map of
-/// its child's (an onion, a repetition, a twist), or where none is taken.
-#[derive(Clone, Copy)]
-enum Through {
-    None,
-    Map { scale: f32, add: f32 },
 }
 
 /// The [`Plan`] of every item of `outline`.
@@ -696,7 +688,10 @@ fn capping(sdf: &CompiledSdf, outline: &Outline, plan: &[Plan]) -> Vec<Capping> 
                 } else {
                     0.0
                 },
-                through: through(n),
+                scale: match n.op {
+                    op::TRANSFORM if n.params[10] > 0.0 && n.params[10].is_finite() => n.params[10],
+                    _ => 0.0,
+                },
                 deep: false,
             }
         })
@@ -704,8 +699,7 @@ fn capping(sdf: &CompiledSdf, outline: &Outline, plan: &[Plan]) -> Vec<Capping> 
     // Children come after their parents (breadth first).
     for i in (0..caps.len()).rev() {
         let kids = outline.children(i as u32);
-        caps[i].deep = plan[i].op != 0
-            || (matches!(caps[i].through, Through::Map { .. }) && kids.len() == 1 && caps[kids[0] as usize].deep);
+        caps[i].deep = plan[i].op != 0 || (caps[i].scale > 0.0 && kids.len() == 1 && caps[kids[0] as usize].deep);
     }
     caps
 }
@@ -1156,18 +1150,6 @@ impl Ctx<'_> {
     }
 }
 
-/// [`Plan::through`] of a node with one child.
-fn through(n: &crate::compile::Node) -> Through {
-    let k = &n.params;
-    match n.op {
-        // The value is the child's times the distance factor. (An
-        // elongation, a mirror or a round would map too, but no test
-        // puts an operator with children to prune beneath one.)
-        op::TRANSFORM if k[10] > 0.0 && k[10].is_finite() => Through::Map { scale: k[10], add: 0.0 },
-        _ => Through::None,
-    }
-}
-
 /// The Lipschitz bound of an item's value as its parent sees it (a raised
 /// value is also 1-Lipschitz in its box distance).
 fn lip_of(sdf: &CompiledSdf, it: &Item) -> f32 {
@@ -1244,11 +1226,12 @@ impl Kept {
 /// (and where `b` stays above `cap + k` everywhere, `a` above `cap + k`
 /// is enough): `a`'s cap is the lesser of that and `b`'s highest value
 /// plus the reach. Through a transform the cap maps back to the child's
-/// frame; anything else gives its children none. So in a left chain of unions (`((t₁ ∪ t₂) ∪ t₃) ∪ …`) the trees
-/// before a near one are compared with every later tree, not only with
-/// the next, as in an n-ary union; a pairwise test keeps the whole prefix
-/// wherever the chain's running minimum falls by less than the cell's
-/// size from one tree to the next.
+/// frame; anything else gives its children none. So in a left chain of
+/// unions (`((t₁ ∪ t₂) ∪ t₃) ∪ …`) the trees before a near one are
+/// compared with every later tree, not only with the next, as in an n-ary
+/// union; a pairwise test keeps the whole prefix wherever the chain's
+/// running minimum falls by less than the cell's size from one tree to the
+/// next.
 fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32, b: &mut Buffers) {
     let (outline, plan) = (&part.outline, &part.plan[..]);
     let floor = 1e-6 * scale;
@@ -1315,12 +1298,13 @@ fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32
         } else {
             b.keep.extend_from_slice(kids);
             if caps {
-                let c = match capping[old as usize].through {
-                    Through::Map { scale, add } if rad > 0.0 && kids.len() == 1 => {
-                        let c = (cap - add) / scale;
-                        c + MARGIN * c.abs()
-                    }
-                    _ => f32::INFINITY,
+                // A transform's value is its child's times its scale.
+                let scale = capping[old as usize].scale;
+                let c = if scale > 0.0 && rad > 0.0 && kids.len() == 1 {
+                    let c = cap / scale;
+                    c + MARGIN * c.abs()
+                } else {
+                    f32::INFINITY
                 };
                 b.keep_caps.resize(kids.len(), c);
             }
