@@ -370,7 +370,7 @@ impl Cells {
             .map_init(Scratch::default, |scratch, i| {
                 let cell = ctx.child_box(origin, size, i);
                 let top = ctx.build_cell(&root, cell, 0, None, &mut Vec::new(), scratch);
-                Local::lay_out(top, std::mem::take(&mut scratch.arena))
+                Local::take(top, scratch)
             })
             .collect();
         let mut out = Cells {
@@ -385,49 +385,7 @@ impl Cells {
             finite,
             ..Cells::default()
         };
-        // The tasks' blocks one after another, their programs numbered
-        // across the grid (identical ones once: only those whose hashes
-        // agree are compared).
-        out.code.reserve(tops.iter().map(|t| t.arena.code.len()).sum());
-        let mut by_hash = ByHash::default();
-        let mut leaves_sum = 0u64;
-        for (t, top) in tops.into_iter().enumerate() {
-            let arena = &top.arena;
-            let ids: Vec<u32> = (0..arena.progs.len() as u32)
-                .map(|i| {
-                    let (p, code) = (arena.progs[i as usize], arena.code(i));
-                    by_hash.find(p.hash, |g| out.program(g) == code).unwrap_or_else(|| {
-                        let g = out.programs.len() as u32;
-                        by_hash.add(p.hash, g);
-                        out.depths = max_depths(out.depths, p.depths);
-                        out.programs.push([out.code.len() as u32, code.len() as u32]);
-                        out.materials.push(p.material);
-                        out.code.extend_from_slice(code);
-                        g
-                    })
-                })
-                .collect();
-            let offset = out.entries.len() as u32;
-            let global = |e: CellEntry| match e.tag & TAG_KIND {
-                SPLIT => CellEntry {
-                    value: e.value + offset,
-                    ..e
-                },
-                PROGRAM => CellEntry {
-                    value: ids[e.value as usize],
-                    ..e
-                },
-                _ => CellEntry {
-                    tag: EMPTY | ids[(e.tag >> 2) as usize] << 2,
-                    ..e
-                },
-            };
-            out.entries[t] = global(top.root);
-            out.entries.extend(top.entries.iter().map(|&e| global(e)));
-            out.stats.empty_cells += top.empty_cells;
-            out.stats.program_cells += top.program_cells;
-            leaves_sum += top.leaves_sum;
-        }
+        let leaves_sum = merge(&tops, &mut out);
         out.full_lanes = super::lanes::lane_safe(&sdf.program.code);
         out.outside_lanes = super::lanes::lane_safe(&out.outside);
         out.stats.programs = out.programs.len() as u64;
@@ -441,6 +399,125 @@ impl Cells {
         out.stats.seconds = start.elapsed().as_secs_f64();
         out
     }
+}
+
+/// Shards of [`merge`]'s search for identical programs, by hash.
+const SHARDS: u64 = 16;
+
+/// Places the tasks' blocks one after another in `out.entries` (after
+/// level 0's 64) and their programs in `out.code`, numbered across the grid
+/// with identical ones stored once; returns the program cells' primitive
+/// evaluations. Each program's first identical one, in task order, is
+/// searched for in parallel, a shard of hashes a thread (only programs
+/// whose hashes agree are compared); then the numbering runs in task order,
+/// as a serial merge's would, and each task's blocks and programs are
+/// copied into place in parallel.
+fn merge(tops: &[Local], out: &mut Cells) -> u64 {
+    const NEW: u64 = u64::MAX;
+    let at = |t: usize, i: u32| (t as u64) << 32 | i as u64;
+    let code = |a: u64| tops[(a >> 32) as usize].arena.code(a as u32);
+    let shard = |hash: u64| hash >> (64 - SHARDS.trailing_zeros());
+    // (program, its first identical one) for every program that repeats one.
+    let repeats: Vec<(u64, u64)> = (0..SHARDS)
+        .into_par_iter()
+        .flat_map_iter(|s| {
+            let mut by_hash = ByHash::default();
+            let mut seen: Vec<u64> = Vec::new();
+            let mut repeats = Vec::new();
+            for (t, top) in tops.iter().enumerate() {
+                for (i, p) in top.arena.progs.iter().enumerate() {
+                    if shard(p.hash) != s {
+                        continue;
+                    }
+                    let here = at(t, i as u32);
+                    match by_hash.find(p.hash, |j| code(seen[j as usize]) == code(here)) {
+                        Some(j) => repeats.push((here, seen[j as usize])),
+                        None => {
+                            by_hash.add(p.hash, seen.len() as u32);
+                            seen.push(here);
+                        }
+                    }
+                }
+            }
+            repeats
+        })
+        .collect();
+    let mut ids: Vec<Vec<u64>> = tops.iter().map(|t| vec![NEW; t.arena.progs.len()]).collect();
+    for &(here, first) in &repeats {
+        ids[(here >> 32) as usize][here as u32 as usize] = first;
+    }
+    // Numbered in task order; each task's new programs follow each other.
+    let mut code_len = 0usize;
+    let mut spans = Vec::with_capacity(tops.len());
+    for (t, top) in tops.iter().enumerate() {
+        let (start, first_new) = (code_len, out.programs.len() as u64);
+        for (i, p) in top.arena.progs.iter().enumerate() {
+            let first = ids[t][i];
+            ids[t][i] = if first == NEW {
+                let g = out.programs.len() as u64;
+                out.depths = max_depths(out.depths, p.depths);
+                out.programs.push([code_len as u32, p.len]);
+                out.materials.push(p.material);
+                code_len += p.len as usize;
+                g
+            } else {
+                ids[(first >> 32) as usize][first as u32 as usize]
+            };
+        }
+        spans.push((code_len - start, first_new));
+    }
+    out.code = vec![Instr::default(); code_len];
+    let blocks: usize = tops.iter().map(|t| t.entries.len()).sum();
+    out.entries.resize(64 + blocks, CellEntry::default());
+    let (roots, mut rest_entries) = out.entries.split_at_mut(64);
+    let mut rest_code = &mut out.code[..];
+    let mut work = Vec::with_capacity(tops.len());
+    let mut offset = 64u32;
+    for (t, top) in tops.iter().enumerate() {
+        let (e, r) = std::mem::take(&mut rest_entries).split_at_mut(top.entries.len());
+        let (c, rc) = std::mem::take(&mut rest_code).split_at_mut(spans[t].0);
+        (rest_entries, rest_code) = (r, rc);
+        work.push((t, offset, spans[t].1, e, c));
+        offset += top.entries.len() as u32;
+    }
+    let global = |ids: &[u64], offset: u32, e: CellEntry| match e.tag & TAG_KIND {
+        SPLIT => CellEntry {
+            value: e.value + offset,
+            ..e
+        },
+        PROGRAM => CellEntry {
+            value: ids[e.value as usize] as u32,
+            ..e
+        },
+        _ => CellEntry {
+            tag: EMPTY | (ids[(e.tag >> 2) as usize] as u32) << 2,
+            ..e
+        },
+    };
+    for (t, top) in tops.iter().enumerate() {
+        let offset = work[t].1;
+        roots[t] = global(&ids[t], offset, top.root);
+    }
+    let ids = &ids;
+    // A task's new programs: numbered from its first new one (a task
+    // repeats none of its own, [`Arena::add`]).
+    work.into_par_iter()
+        .for_each(|(t, offset, first_new, entries, mut code)| {
+            let top = &tops[t];
+            for (e, &b) in entries.iter_mut().zip(&top.entries) {
+                *e = global(&ids[t], offset, b);
+            }
+            for (i, p) in top.arena.progs.iter().enumerate() {
+                if ids[t][i] >= first_new {
+                    let (c, r) = std::mem::take(&mut code).split_at_mut(p.len as usize);
+                    c.copy_from_slice(top.arena.code(i as u32));
+                    code = r;
+                }
+            }
+        });
+    out.stats.empty_cells += tops.iter().map(|t| t.empty_cells).sum::<u64>();
+    out.stats.program_cells += tops.iter().map(|t| t.program_cells).sum::<u64>();
+    tops.iter().map(|t| t.leaves_sum).sum()
 }
 
 /// The program a leaf entry answers with: a program cell's, or the one an
@@ -704,14 +781,6 @@ fn capping(sdf: &CompiledSdf, outline: &Outline, plan: &[Plan]) -> Vec<Capping> 
     caps
 }
 
-enum Built {
-    /// No surface: the bound, and the cell's pruned program (exact queries).
-    Empty(f32, u32),
-    Program(u32),
-    /// A refined cell: its children.
-    Split(Vec<Built>),
-}
-
 /// Where a chain of [`ByHash`] ends.
 const END: u32 = u32::MAX;
 
@@ -809,57 +878,23 @@ struct Local {
 }
 
 impl Local {
-    /// Lays out `top`'s subtree, whose programs are `arena`'s.
-    fn lay_out(top: Built, arena: Arena) -> Local {
-        let mut l = Local {
-            root: CellEntry::default(),
-            entries: Vec::new(),
-            arena,
-            empty_cells: 0,
-            program_cells: 0,
-            leaves_sum: 0,
-        };
-        // (where the entry goes, None for the root; the cell)
-        let mut pending: Vec<(Option<usize>, Built)> = vec![(None, top)];
-        while let Some((at, b)) = pending.pop() {
-            let e = match b {
-                Built::Empty(bound, id) => {
-                    l.empty_cells += 1;
-                    CellEntry {
-                        tag: EMPTY | id << 2,
-                        value: bound.to_bits(),
-                    }
-                }
-                Built::Program(id) => {
-                    l.program_cells += 1;
-                    l.leaves_sum += l.arena.progs[id as usize].leaves as u64;
-                    CellEntry {
-                        tag: PROGRAM,
-                        value: id,
-                    }
-                }
-                Built::Split(kids) => {
-                    let first = l.entries.len();
-                    l.entries.resize(first + 64, CellEntry::default());
-                    pending.extend(kids.into_iter().enumerate().map(|(i, k)| (Some(first + i), k)));
-                    CellEntry {
-                        tag: SPLIT,
-                        value: first as u32,
-                    }
-                }
-            };
-            match at {
-                Some(i) => l.entries[i] = e,
-                None => l.root = e,
-            }
+    /// The task's cells as `build_cell` left them in `scratch`, whose root entry is `root`.
+    fn take(root: CellEntry, scratch: &mut Scratch) -> Local {
+        Local {
+            root,
+            entries: std::mem::take(&mut scratch.entries),
+            arena: std::mem::take(&mut scratch.arena),
+            empty_cells: std::mem::take(&mut scratch.empty_cells),
+            program_cells: std::mem::take(&mut scratch.program_cells),
+            leaves_sum: std::mem::take(&mut scratch.leaves_sum),
         }
-        l
     }
 }
 
 /// A program that a child of a split cell built, and the items of its
 /// parent's outline that its pruning kept ([`Kept::order`], which determine
-/// the pruned outline): a sibling whose pruning keeps the same items (most
+/// the pruned outline; in a flat union the root's children kept, which
+/// determine the rest, [`Buffers::key`]): a sibling whose pruning keeps the same items (most
 /// of a split's 64 keep one of a few sets) takes it without laying out,
 /// collapsing, emitting and hashing its outline again.
 struct Memo {
@@ -935,6 +970,12 @@ struct Scratch {
     buffers: Buffers,
     /// The programs of the task being built.
     arena: Arena,
+    /// Its blocks of 64 entries (a split's value counts from the first).
+    entries: Vec<CellEntry>,
+    /// Its counts of cells, and its program cells' primitive evaluations.
+    empty_cells: u64,
+    program_cells: u64,
+    leaves_sum: u64,
 }
 
 /// The pruning's work lists and outputs ([`prune`], [`collapse_into`]).
@@ -947,6 +988,20 @@ struct Buffers {
     pruned: Outline,
     collapse_queue: Vec<(u32, u32)>,
     collapsed: Outline,
+    /// The root's children kept, in a flat union ([`Ctx::build_cell`]).
+    root_kept: Vec<u32>,
+}
+
+impl Buffers {
+    /// What identifies a cell's pruned outline among its siblings' ([`Memo`]):
+    /// in a flat union the root's children kept, else every item kept.
+    fn key(&self, flat: bool) -> &[u32] {
+        if flat {
+            &self.root_kept
+        } else {
+            &self.kept.order
+        }
+    }
 }
 
 struct Ctx<'a> {
@@ -1010,7 +1065,7 @@ impl Ctx<'_> {
         at: Option<At>,
         memo: &mut Vec<Memo>,
         scratch: &mut Scratch,
-    ) -> Built {
+    ) -> CellEntry {
         let centre = origin + 0.5 * size;
         let r = 0.5 * size.length();
         let (v, vals, root) = match at {
@@ -1044,7 +1099,19 @@ impl Ctx<'_> {
         let reach = self.lip * r;
         let margin = MARGIN * (v.abs() + reach) + 1e-6 * self.scale;
         let b = &mut scratch.buffers;
-        prune(parent, vals, root, r, self.scale, b);
+        // In a flat union (no item below the root prunes its children),
+        // the root's test alone says what the pruning keeps: the memo's key,
+        // found before the pruning runs.
+        let flat = root.filter(|_| parent.caps.is_empty());
+        match flat {
+            Some((masks, lane)) => {
+                b.root_kept.clear();
+                let kids = parent.outline.children(0).iter().zip(masks);
+                b.root_kept
+                    .extend(kids.filter(|(_, &m)| m >> lane & 1 != 0).map(|(&c, _)| c));
+            }
+            None => prune(parent, vals, root, r, self.scale, b),
+        }
         let empty = v.abs() > reach + margin;
         // A cell with surface is refined while its program evaluates more
         // than one primitive; an empty cell near the surface while its
@@ -1057,20 +1124,33 @@ impl Ctx<'_> {
                 n > SPLIT_LEAVES
             }
         };
-        let leaf = |id: u32| {
+        let leaf = |scratch: &mut Scratch, id: u32| {
             if empty {
                 // The bound, and the pruned program for exact queries.
                 let b = v.abs() - reach - margin;
-                Built::Empty(if v > 0.0 { b } else { -b }, id)
+                scratch.empty_cells += 1;
+                CellEntry {
+                    tag: EMPTY | id << 2,
+                    value: (if v > 0.0 { b } else { -b }).to_bits(),
+                }
             } else {
-                Built::Program(id)
+                scratch.program_cells += 1;
+                scratch.leaves_sum += scratch.arena.progs[id as usize].leaves as u64;
+                CellEntry {
+                    tag: PROGRAM,
+                    value: id,
+                }
             }
         };
         // A sibling kept the same children: the same program.
-        let key = fx_hash(&b.kept.order);
-        let same = memo.iter().find(|m| m.hash == key && m.order == b.kept.order);
+        let key = fx_hash(b.key(flat.is_some()));
+        let same = memo.iter().find(|m| m.hash == key && m.order == b.key(flat.is_some()));
         if let Some(m) = same.filter(|m| !(may_split && long(m.leaves))) {
-            return leaf(m.id);
+            let id = m.id;
+            return leaf(scratch, id);
+        }
+        if flat.is_some() {
+            prune(parent, vals, root, r, self.scale, b);
         }
         b.kept.lay_out(&parent.outline, &mut b.pruned);
         collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
@@ -1082,11 +1162,11 @@ impl Ctx<'_> {
             let id = scratch.arena.add(self.sdf, p, n);
             memo.push(Memo {
                 hash: key,
-                order: b.kept.order.clone(),
+                order: b.key(flat.is_some()).to_vec(),
                 id,
                 leaves: n,
             });
-            return leaf(id);
+            return leaf(scratch, id);
         }
         let part = Part::new(self.sdf, outline.clone(), p.code, marks);
         // The 64 children's centres run the part's program together, eight
@@ -1120,8 +1200,10 @@ impl Ctx<'_> {
         let nk = part.outline.children(0).len();
         let mut memo = std::mem::take(&mut scratch.memos[level as usize]);
         memo.clear();
-        let kids = (0..64)
-            .map(|i| {
+        let first = scratch.entries.len();
+        scratch.entries.resize(first + 64, CellEntry::default());
+        for i in 0..64 {
+            let e = {
                 let batch = (i / LANES) * items * LANES;
                 let v = Vals {
                     v: &vals[batch + i % LANES..batch + items * LANES],
@@ -1141,12 +1223,16 @@ impl Ctx<'_> {
                     &mut memo,
                     scratch,
                 )
-            })
-            .collect();
+            };
+            scratch.entries[first + i] = e;
+        }
         scratch.child_vals[level as usize] = vals;
         scratch.root_masks[level as usize] = masks;
         scratch.memos[level as usize] = memo;
-        Built::Split(kids)
+        CellEntry {
+            tag: SPLIT,
+            value: first as u32,
+        }
     }
 }
 
@@ -1403,27 +1489,34 @@ fn root_masks(part: &Part, vals: &[f32], r: f32, scale: f32, masks: &mut Vec<u8>
             let at = c as usize * LANES;
             lanes[at..at + LANES].try_into().expect("one value a lane")
         };
-        let span = |c: u32, v: f32| span(plan[c as usize].lip, r, v, floor);
+        // Branch-free lane loops, which the compiler vectorises: `span`'s
+        // operations, `a < b` selects for the least.
+        let spans = |c: u32, v: &[f32; LANES]| -> [f32; LANES] {
+            let e = plan[c as usize].lip * r;
+            std::array::from_fn(|l| e + MARGIN * (v[l].abs() + e) + floor)
+        };
         let mut finite = [true; LANES];
         let mut hi = [f32::INFINITY; LANES];
         for &c in kids {
-            let v = value(c);
+            let (v, e) = (value(c), spans(c, value(c)));
             for l in 0..LANES {
                 finite[l] &= v[l].is_finite();
-                hi[l] = hi[l].min(v[l] + span(c, v[l]));
+                let h = v[l] + e[l];
+                hi[l] = if h < hi[l] { h } else { hi[l] };
             }
         }
+        // A union's test (`kept`), for every lane.
+        let bound: [f32; LANES] = std::array::from_fn(|l| if hard { hi[l] } else { hi[l] + p.reach });
         let out = &mut masks[batch * kids.len()..(batch + 1) * kids.len()];
         for (m, &c) in out.iter_mut().zip(kids) {
-            let v = value(c);
+            let (v, e) = (value(c), spans(c, value(c)));
+            let mut bits = 0u8;
             for l in 0..LANES {
-                // A union's test (`kept`), for every lane.
-                let lo = v[l] - span(c, v[l]);
-                let stays = if hard { lo <= hi[l] } else { lo < hi[l] + p.reach };
-                if stays || !finite[l] {
-                    *m |= 1 << l;
-                }
+                let lo = v[l] - e[l];
+                let stays = if hard { lo <= bound[l] } else { lo < bound[l] };
+                bits |= ((stays || !finite[l]) as u8) << l;
             }
+            *m = bits;
         }
     }
     true
