@@ -950,9 +950,9 @@ struct At<'a> {
     vals: Vals<'a>,
     /// The program's value.
     value: f32,
-    /// The root union's test, where [`root_masks`] made it: the split's
-    /// bytes for the child's batch, and the child's bit.
-    root: Option<(&'a [u8], u32)>,
+    /// The root union's children that the child keeps, where [`root_lists`]
+    /// made them.
+    root: Option<&'a [u32]>,
 }
 
 /// What a build thread reuses from cell to cell.
@@ -964,8 +964,8 @@ struct Scratch {
     /// Per level: the programs a split cell's children built so far.
     memos: [Vec<Memo>; 6],
     /// Per level: which of the root union's children each of a split
-    /// cell's children keeps ([`root_masks`]).
-    root_masks: [Vec<u8>; 6],
+    /// cell's children keeps ([`root_lists`]).
+    root_lists: [RootLists; 6],
     stacks: super::Stacks<()>,
     buffers: Buffers,
     /// The programs of the task being built.
@@ -988,20 +988,6 @@ struct Buffers {
     pruned: Outline,
     collapse_queue: Vec<(u32, u32)>,
     collapsed: Outline,
-    /// The root's children kept, in a flat union ([`Ctx::build_cell`]).
-    root_kept: Vec<u32>,
-}
-
-impl Buffers {
-    /// What identifies a cell's pruned outline among its siblings' ([`Memo`]):
-    /// in a flat union the root's children kept, else every item kept.
-    fn key(&self, flat: bool) -> &[u32] {
-        if flat {
-            &self.root_kept
-        } else {
-            &self.kept.order
-        }
-    }
 }
 
 struct Ctx<'a> {
@@ -1100,17 +1086,11 @@ impl Ctx<'_> {
         let margin = MARGIN * (v.abs() + reach) + 1e-6 * self.scale;
         let b = &mut scratch.buffers;
         // In a flat union (no item below the root prunes its children),
-        // the root's test alone says what the pruning keeps: the memo's key,
-        // found before the pruning runs.
+        // the root's children kept say what the pruning keeps: the memo's
+        // key ([`Memo`]), before the pruning runs.
         let flat = root.filter(|_| parent.caps.is_empty());
-        match flat {
-            Some((masks, lane)) => {
-                b.root_kept.clear();
-                let kids = parent.outline.children(0).iter().zip(masks);
-                b.root_kept
-                    .extend(kids.filter(|(_, &m)| m >> lane & 1 != 0).map(|(&c, _)| c));
-            }
-            None => prune(parent, vals, root, r, self.scale, b),
+        if flat.is_none() {
+            prune(parent, vals, root, r, self.scale, b);
         }
         let empty = v.abs() > reach + margin;
         // A cell with surface is refined while its program evaluates more
@@ -1143,12 +1123,14 @@ impl Ctx<'_> {
             }
         };
         // A sibling kept the same children: the same program.
-        let key = fx_hash(b.key(flat.is_some()));
-        let same = memo.iter().find(|m| m.hash == key && m.order == b.key(flat.is_some()));
+        let key_slice = flat.unwrap_or(&b.kept.order);
+        let key = fx_hash(key_slice);
+        let same = memo.iter().find(|m| m.hash == key && m.order == key_slice);
         if let Some(m) = same.filter(|m| !(may_split && long(m.leaves))) {
             let id = m.id;
             return leaf(scratch, id);
         }
+        let order = key_slice.to_vec();
         if flat.is_some() {
             prune(parent, vals, root, r, self.scale, b);
         }
@@ -1162,7 +1144,7 @@ impl Ctx<'_> {
             let id = scratch.arena.add(self.sdf, p, n);
             memo.push(Memo {
                 hash: key,
-                order: b.key(flat.is_some()).to_vec(),
+                order,
                 id,
                 leaves: n,
             });
@@ -1194,10 +1176,9 @@ impl Ctx<'_> {
                 .run_lanes_traced(&part.code, &centres, out, &mut rec, &mut Counters::default());
         }
         // The root union's test for the children, eight at a time.
-        let mut masks = std::mem::take(&mut scratch.root_masks[level as usize]);
+        let mut lists = std::mem::take(&mut scratch.root_lists[level as usize]);
         let child_r = 0.5 * self.child_box(origin, size, 0).1.length();
-        let roots_kept = root_masks(&part, &vals, child_r, self.scale, &mut masks);
-        let nk = part.outline.children(0).len();
+        let roots_kept = root_lists(&part, &vals, child_r, self.scale, &mut lists);
         let mut memo = std::mem::take(&mut scratch.memos[level as usize]);
         memo.clear();
         let first = scratch.entries.len();
@@ -1209,7 +1190,7 @@ impl Ctx<'_> {
                     v: &vals[batch + i % LANES..batch + items * LANES],
                     stride: LANES,
                 };
-                let root = roots_kept.then(|| (&masks[(i / LANES) * nk..(i / LANES + 1) * nk], (i % LANES) as u32));
+                let root = roots_kept.then(|| lists.of(i));
                 let at = At {
                     vals: v,
                     value: roots[i],
@@ -1227,7 +1208,7 @@ impl Ctx<'_> {
             scratch.entries[first + i] = e;
         }
         scratch.child_vals[level as usize] = vals;
-        scratch.root_masks[level as usize] = masks;
+        scratch.root_lists[level as usize] = lists;
         scratch.memos[level as usize] = memo;
         CellEntry {
             tag: SPLIT,
@@ -1298,8 +1279,8 @@ impl Kept {
 
 /// The items of `part`'s outline that can change the root's value in the
 /// ball of radius `r` around the centre whose values are `vals`, into
-/// `b.kept`. `root`, where the root is a union, holds its test's answers
-/// already ([`root_masks`]: one byte a child, and this cell's bit).
+/// `b.kept`. `root`, where the root is a union, holds the children its
+/// test keeps already ([`root_lists`]).
 ///
 /// Each item kept carries a cap: a value above which, at any point of the
 /// cell, the root's value no longer depends on the item's (the root's is
@@ -1318,7 +1299,7 @@ impl Kept {
 /// union; a pairwise test keeps the whole prefix wherever the chain's
 /// running minimum falls by less than the cell's size from one tree to the
 /// next.
-fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32, b: &mut Buffers) {
+fn prune(part: &Part, vals: Vals, root: Option<&[u32]>, r: f32, scale: f32, b: &mut Buffers) {
     let (outline, plan) = (&part.outline, &part.plan[..]);
     let floor = 1e-6 * scale;
     // Caps matter only below the root (whose own is +∞): none to keep in
@@ -1341,13 +1322,8 @@ fn prune(part: &Part, vals: Vals, root: Option<(&[u8], u32)>, r: f32, scale: f32
         let p = plan[old as usize];
         b.keep.clear();
         b.keep_caps.clear();
-        if let Some((masks, lane)) = root.filter(|_| old == 0) {
-            b.keep.extend(
-                kids.iter()
-                    .zip(masks)
-                    .filter(|(_, &m)| m >> lane & 1 != 0)
-                    .map(|(&c, _)| c),
-            );
+        if let Some(list) = root.filter(|_| old == 0) {
+            b.keep.extend_from_slice(list);
             if caps {
                 b.keep_caps.resize(b.keep.len(), f32::INFINITY);
                 if b.keep.iter().any(|&c| capping[c as usize].deep) {
@@ -1460,20 +1436,34 @@ fn child_cap(p: Plan, dip: f32, spans: &[(f32, f32)], (hi1, i1, hi2): (f32, usiz
 }
 
 /// How far a child's value `v` can move in a ball of radius `r`: `lip·r`,
-/// plus a margin for f32 rounding ([`kept`] and [`root_masks`] alike).
+/// plus a margin for f32 rounding ([`kept`] and [`root_lists`] alike).
 #[inline(always)]
 fn span(lip: f32, r: f32, v: f32, floor: f32) -> f32 {
     let e = lip * r;
     e + MARGIN * (v.abs() + e) + floor
 }
 
+/// Which of the root union's children each of a split cell's 64 children
+/// keeps ([`root_lists`]): child `i`'s are `kids[start[i]..start[i + 1]]`.
+#[derive(Default)]
+struct RootLists {
+    kids: Vec<u32>,
+    start: Vec<u32>,
+    /// A batch's lanes' lists, as they fill.
+    lanes: [Vec<u32>; LANES],
+}
+
+impl RootLists {
+    fn of(&self, i: usize) -> &[u32] {
+        &self.kids[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+}
+
 /// [`kept`] for a root union in the 64 children of a split at once, eight
 /// children a batch (`vals` as the lanes left them: batch, item, lane), the
-/// same operations in each lane: `masks[batch * n + j]` has bit `lane` set
-/// where that child keeps the root's child `j` (of `n`). False, and nothing
-/// written, where the root is not a union of several children.
-fn root_masks(part: &Part, vals: &[f32], r: f32, scale: f32, masks: &mut Vec<u8>) -> bool {
-    const _: () = assert!(LANES <= 8, "a lane a bit of a byte");
+/// same operations in each lane, into `lists`. False, and nothing written,
+/// where the root is not a union of several children.
+fn root_lists(part: &Part, vals: &[f32], r: f32, scale: f32, lists: &mut RootLists) -> bool {
     let (plan, p) = (&part.plan[..], part.plan[0]);
     if !matches!(p.op, op::UNION | op::SMOOTH_UNION) {
         return false;
@@ -1482,9 +1472,9 @@ fn root_masks(part: &Part, vals: &[f32], r: f32, scale: f32, masks: &mut Vec<u8>
     let items = part.outline.items.len();
     let floor = 1e-6 * scale;
     let hard = p.op == op::UNION;
-    masks.clear();
-    masks.resize(64 / LANES * kids.len(), 0);
-    for (batch, lanes) in vals.chunks_exact(items * LANES).enumerate() {
+    lists.kids.clear();
+    lists.start.clear();
+    for lanes in vals.chunks_exact(items * LANES) {
         let value = |c: u32| -> &[f32; LANES] {
             let at = c as usize * LANES;
             lanes[at..at + LANES].try_into().expect("one value a lane")
@@ -1507,18 +1497,24 @@ fn root_masks(part: &Part, vals: &[f32], r: f32, scale: f32, masks: &mut Vec<u8>
         }
         // A union's test (`kept`), for every lane.
         let bound: [f32; LANES] = std::array::from_fn(|l| if hard { hi[l] } else { hi[l] + p.reach });
-        let out = &mut masks[batch * kids.len()..(batch + 1) * kids.len()];
-        for (m, &c) in out.iter_mut().zip(kids) {
+        for &c in kids {
             let (v, e) = (value(c), spans(c, value(c)));
-            let mut bits = 0u8;
-            for l in 0..LANES {
+            let stays: [bool; LANES] = std::array::from_fn(|l| {
                 let lo = v[l] - e[l];
-                let stays = if hard { lo <= bound[l] } else { lo < bound[l] };
-                bits |= ((stays || !finite[l]) as u8) << l;
+                (if hard { lo <= bound[l] } else { lo < bound[l] }) || !finite[l]
+            });
+            if stays.contains(&true) {
+                for (list, _) in lists.lanes.iter_mut().zip(stays).filter(|(_, s)| *s) {
+                    list.push(c);
+                }
             }
-            *m = bits;
+        }
+        for list in &mut lists.lanes {
+            lists.start.push(lists.kids.len() as u32);
+            lists.kids.append(list);
         }
     }
+    lists.start.push(lists.kids.len() as u32);
     true
 }
 

@@ -484,8 +484,13 @@ impl CompiledSdf {
                 kind::POP => {
                     let q = st.pts.pop().expect("a POP follows its PUSH");
                     let top = st.vals.last_mut().expect("a POP follows a value");
-                    for l in 0..LANES {
-                        top[l] = finish_point(node, q.at(l), top[l]);
+                    if node.op == op::TRANSFORM {
+                        // `finish_point`'s scale, matched once for the lanes.
+                        top.iter_mut().for_each(|d| *d *= k[10]);
+                    } else {
+                        for l in 0..LANES {
+                            top[l] = finish_point(node, q.at(l), top[l]);
+                        }
                     }
                     p = q;
                 }
