@@ -1,7 +1,7 @@
 //! Prints the cells' figures for scene files: `cargo run --example cellstats -- scenes/*.json`.
 //!
 //! With `--digest`, also a hash of what every finest cell's centre looks up
-//! (kind, bound, box and program): it does not depend on how the build lays
+//! (kind, bound, box and program, and the finest table's program): it does not depend on how the build lays
 //! out its blocks and numbers its programs, so a change to the build that
 //! must not change the cells keeps it.
 use raymarch::accel::AccelKind;
@@ -15,6 +15,8 @@ fn digest(c: &Cells) -> u64 {
         for y in 0..n {
             for x in 0..n {
                 let p = c.origin + (glam::Vec3::new(x as f32, y as f32, z as f32) + 0.5) * c.size / n as f32;
+                // The finest table's answer, then the levels'.
+                c.code_at(p).map(bytemuck::cast_slice::<_, u8>).hash(&mut h);
                 match c.lookup(p) {
                     Lookup::Empty(b, cell, code) => {
                         (0u8, b.to_bits(), cell.min.to_array().map(f32::to_bits)).hash(&mut h);

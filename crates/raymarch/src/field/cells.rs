@@ -246,30 +246,41 @@ impl Cells {
         Some(unsafe { UVec3::new(f.x.to_int_unchecked(), f.y.to_int_unchecked(), f.z.to_int_unchecked()) })
     }
 
-    /// Fills [`Cells::finest`] from the levels' entries.
+    /// Fills [`Cells::finest`] from the levels' entries, a z-layer of
+    /// level 0's cells (one contiguous quarter of the table) a task.
     fn fill_finest(&mut self) {
         let n = 1usize << (2 * self.levels);
-        self.finest = vec![0; n * n * n];
-        // (block, level, the block's first finest cell)
-        let mut todo = vec![(0usize, 0u32, UVec3::ZERO)];
-        while let Some((block, l, at)) = todo.pop() {
-            let side = 1u32 << (2 * (self.levels - 1 - l));
-            for i in 0..64u32 {
-                let at = at + UVec3::new(i & 3, (i >> 2) & 3, i >> 4) * side;
-                let e = self.entries[block + i as usize];
+        let mut finest = vec![0u16; n * n * n];
+        let layer = n / 4;
+        finest.par_chunks_mut(n * n * layer).enumerate().for_each(|(z, slab)| {
+            // (entry, its level, its first finest cell, z relative to the slab)
+            let mut todo: Vec<(CellEntry, u32, UVec3)> = (0..16u32)
+                .map(|i| {
+                    let at = UVec3::new(i & 3, i >> 2, 0) * layer as u32;
+                    (self.entries[(i + 16 * z as u32) as usize], 0, at)
+                })
+                .collect();
+            while let Some((e, l, at)) = todo.pop() {
+                let side = 1u32 << (2 * (self.levels - 1 - l));
                 if e.tag & TAG_KIND == SPLIT {
-                    todo.push((e.value as usize, l + 1, at));
+                    let block = e.value as usize;
+                    let quarter = side / 4;
+                    todo.extend((0..64u32).map(|i| {
+                        let at = at + UVec3::new(i & 3, (i >> 2) & 3, i >> 4) * quarter;
+                        (self.entries[block + i as usize], l + 1, at)
+                    }));
                     continue;
                 }
                 let id = program_of(e) as u16;
                 for z in at.z..at.z + side {
                     for y in at.y..at.y + side {
                         let row = (z as usize * n + y as usize) * n;
-                        self.finest[row + at.x as usize..row + (at.x + side) as usize].fill(id);
+                        slab[row + at.x as usize..row + (at.x + side) as usize].fill(id);
                     }
                 }
             }
-        }
+        });
+        self.finest = finest;
     }
 
     /// The leaf entry of `p`'s cell, its level and `p`'s finest cell
@@ -1027,8 +1038,9 @@ impl Trace for Recorder<'_> {
 impl LaneTrace for Recorder<'_> {
     #[inline]
     fn after(&mut self, pc: u32, top: Option<&Lane>) {
-        let top = top.copied().unwrap_or([f32::INFINITY; LANES]);
-        self.marked(pc, |vals, i| vals[i * LANES..(i + 1) * LANES].copy_from_slice(&top));
+        self.marked(pc, |vals, i| {
+            vals[i * LANES..(i + 1) * LANES].copy_from_slice(top.unwrap_or(&[f32::INFINITY; LANES]))
+        });
     }
 }
 

@@ -510,10 +510,10 @@ impl CompiledSdf {
                 kind::MIN => {
                     let b = st.vals.pop().expect("a fold has two values");
                     let top = st.vals.last_mut().expect("a fold has two values");
+                    // A select, which the compiler vectorises (the first
+                    // of equal values kept, as the scalar fold does).
                     for l in 0..LANES {
-                        if b[l] < top[l] {
-                            top[l] = b[l];
-                        }
+                        top[l] = if b[l] < top[l] { b[l] } else { top[l] };
                     }
                 }
                 kind::SMOOTH2 => {
