@@ -993,8 +993,6 @@ struct Scratch {
 #[derive(Default)]
 struct Buffers {
     spans: Vec<(f32, f32)>,
-    keep: Vec<u32>,
-    keep_caps: Vec<f32>,
     kept: Kept,
     pruned: Outline,
     collapse_queue: Vec<(u32, u32)>,
@@ -1322,9 +1320,17 @@ fn prune(part: &Part, vals: Vals, root: Option<&[u32]>, r: f32, scale: f32, b: &
     k.counts.clear();
     k.radii.clear();
     k.caps.clear();
+    // At most every item: no growth while the buffers are reused.
+    let n = outline.items.len();
+    k.order.reserve(n);
+    k.counts.reserve(n);
+    k.radii.reserve(n);
+    k.caps.reserve(n);
     k.order.push(0);
     k.radii.push(r);
     k.caps.push(f32::INFINITY);
+    // Each item's children kept are appended to `k.order` (and, with
+    // caps, theirs to `k.caps`, which stays beside it).
     let mut head = 0;
     while head < k.order.len() {
         let (old, rad) = (k.order[head], k.radii[head]);
@@ -1332,20 +1338,19 @@ fn prune(part: &Part, vals: Vals, root: Option<&[u32]>, r: f32, scale: f32, b: &
         head += 1;
         let kids = outline.children(old);
         let p = plan[old as usize];
-        b.keep.clear();
-        b.keep_caps.clear();
+        let start = k.order.len();
         if let Some(list) = root.filter(|_| old == 0) {
-            b.keep.extend_from_slice(list);
+            k.order.extend_from_slice(list);
             if caps {
-                b.keep_caps.resize(b.keep.len(), f32::INFINITY);
-                if b.keep.iter().any(|&c| capping[c as usize].deep) {
+                k.caps.resize(k.order.len(), f32::INFINITY);
+                if list.iter().any(|&c| capping[c as usize].deep) {
                     // The root has no cap: its children's come from each other.
                     spans_of(plan, p, kids, vals, rad, floor, &mut b.spans);
                     if let Some(tops) = tops(&b.spans) {
                         let mut j = 0;
                         for (i, &c) in kids.iter().enumerate() {
-                            if b.keep.get(j) == Some(&c) {
-                                b.keep_caps[j] = child_cap(p, capping[old as usize].dip, &b.spans, tops, i, cap);
+                            if list.get(j) == Some(&c) {
+                                k.caps[start + j] = child_cap(p, capping[old as usize].dip, &b.spans, tops, i, cap);
                                 j += 1;
                             }
                         }
@@ -1354,7 +1359,7 @@ fn prune(part: &Part, vals: Vals, root: Option<&[u32]>, r: f32, scale: f32, b: &
             }
         } else if rad > 0.0 && p.op != 0 {
             let (dip, caps) = match caps {
-                true => (capping[old as usize].dip, Some(&mut b.keep_caps)),
+                true => (capping[old as usize].dip, Some(&mut k.caps)),
                 false => (0.0, None),
             };
             kept(
@@ -1366,11 +1371,14 @@ fn prune(part: &Part, vals: Vals, root: Option<&[u32]>, r: f32, scale: f32, b: &
                 floor,
                 (cap, dip),
                 &mut b.spans,
-                &mut b.keep,
+                &mut k.order,
                 caps,
             );
         } else {
-            b.keep.extend_from_slice(kids);
+            match kids {
+                &[c] => k.order.push(c),
+                _ => k.order.extend_from_slice(kids),
+            }
             if caps {
                 // A transform's value is its child's times its scale.
                 let scale = capping[old as usize].scale;
@@ -1380,16 +1388,12 @@ fn prune(part: &Part, vals: Vals, root: Option<&[u32]>, r: f32, scale: f32, b: &
                 } else {
                     f32::INFINITY
                 };
-                b.keep_caps.resize(kids.len(), c);
+                k.caps.resize(k.order.len(), c);
             }
         }
         let child_rad = if p.div > 0.0 { rad / p.div } else { 0.0 };
-        k.counts.push(b.keep.len() as u32);
-        k.order.extend_from_slice(&b.keep);
+        k.counts.push((k.order.len() - start) as u32);
         k.radii.resize(k.order.len(), child_rad);
-        if caps {
-            k.caps.extend_from_slice(&b.keep_caps);
-        }
     }
 }
 
@@ -1546,6 +1550,7 @@ fn kept(
     keep: &mut Vec<u32>,
     mut caps: Option<&mut Vec<f32>>,
 ) {
+    // `keep` and `caps` are appended to, and stay side by side.
     let no_caps = |caps: Option<&mut Vec<f32>>, n: usize| {
         if let Some(caps) = caps {
             caps.resize(n, f32::INFINITY);
@@ -1553,7 +1558,7 @@ fn kept(
     };
     if !spans_of(plan, p, kids, vals, r, floor, spans) {
         keep.extend_from_slice(kids);
-        no_caps(caps, kids.len());
+        no_caps(caps, keep.len());
         return;
     }
     let reach = p.reach;
