@@ -247,20 +247,35 @@ pub struct Marks {
 /// Emits the program of `outline`. With `spans`, unions of more than two
 /// children get their entry in [`Program::spans`] (for the accelerators);
 /// with `marks`, the end of every item outside a repetition is recorded.
-pub fn emit(tree: &CompiledTree, outline: &Outline, spans: bool, mut marks: Option<&mut Marks>) -> Program {
+pub fn emit(tree: &CompiledTree, outline: &Outline, spans: bool, marks: Option<&mut Marks>) -> Program {
+    let mut p = Program::default();
+    emit_into(tree, outline, spans, marks, &mut p, &mut Vec::new());
+    p
+}
+
+/// [`emit`] into `p`, whose buffers (and the work stack's) are reused: for
+/// the cells' build, which emits a program a cell.
+pub fn emit_into(
+    tree: &CompiledTree,
+    outline: &Outline,
+    spans: bool,
+    mut marks: Option<&mut Marks>,
+    p: &mut Program,
+    stack: &mut Vec<(u32, u32, u32)>,
+) {
     // At most three instructions an item (enter or leaf, fold, raise) and
     // one more to finish an operator: reserved once, not grown.
-    let mut p = Program {
-        code: Vec::with_capacity(4 * outline.items.len()),
-        ..Program::default()
-    };
+    p.code.clear();
+    p.spans.clear();
+    p.code.reserve(4 * outline.items.len());
     if let Some(m) = marks.as_deref_mut() {
         m.at.reserve(outline.items.len());
     }
     let mut depth = Depths::default();
     let mut cur = Depths::default();
-    // (item, phase): phase 0 = enter, 1 + j = child j returned.
-    let mut stack: Vec<(u32, u32, u32)> = vec![(0, 0, NO_SPAN)];
+    // (item, phase, span): phase 0 = enter, 1 + j = child j returned.
+    stack.clear();
+    stack.push((0, 0, NO_SPAN));
     // Repetitions open (their items are not marked).
     let mut in_repeat = 0u32;
     let push_val = |cur: &mut Depths, depth: &mut Depths, n: i32| {
@@ -397,7 +412,6 @@ pub fn emit(tree: &CompiledTree, outline: &Outline, spans: bool, mut marks: Opti
         stack.pop();
     }
     p.depths = depth;
-    p
 }
 
 /// The first instruction of repetition `node`'s body (after its `REPEAT`).

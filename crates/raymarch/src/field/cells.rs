@@ -855,7 +855,7 @@ impl Arena {
 
     /// The number of `p`, which evaluates `leaves` primitives: an identical
     /// program's if one came before.
-    fn add(&mut self, sdf: &CompiledSdf, p: program::Program, leaves: usize) -> u32 {
+    fn add(&mut self, sdf: &CompiledSdf, p: &program::Program, leaves: usize) -> u32 {
         let hash = fx_hash(&p.code);
         if let Some(i) = self.by_hash.find(hash, |i| self.code(i) == &p.code[..]) {
             return i;
@@ -994,6 +994,9 @@ struct Scratch {
 struct Buffers {
     spans: Vec<(f32, f32)>,
     kept: Kept,
+    /// The program emitted last, and [`program::emit_into`]'s work stack.
+    program: program::Program,
+    emit_stack: Vec<(u32, u32, u32)>,
     pruned: Outline,
     collapse_queue: Vec<(u32, u32)>,
     collapsed: Outline,
@@ -1148,7 +1151,15 @@ impl Ctx<'_> {
         collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
         let outline = &b.collapsed;
         let mut marks = Marks::default();
-        let p = program::emit(&self.sdf.tree, outline, false, may_split.then_some(&mut marks));
+        let p = &mut b.program;
+        program::emit_into(
+            &self.sdf.tree,
+            outline,
+            false,
+            may_split.then_some(&mut marks),
+            p,
+            &mut b.emit_stack,
+        );
         let n = leaves(&p.code);
         if !(may_split && long(n)) {
             let id = scratch.arena.add(self.sdf, p, n);
@@ -1160,7 +1171,7 @@ impl Ctx<'_> {
             });
             return leaf(scratch, id);
         }
-        let part = Part::new(self.sdf, outline.clone(), p.code, marks);
+        let part = Part::new(self.sdf, outline.clone(), p.code.clone(), marks);
         // The 64 children's centres run the part's program together, eight
         // at a time (bit for bit the scalar run), every item's value kept.
         let items = part.outline.items.len();
@@ -1337,6 +1348,10 @@ fn prune(part: &Part, vals: Vals, root: Option<&[u32]>, r: f32, scale: f32, b: &
         let cap = if caps { k.caps[head] } else { f32::INFINITY };
         head += 1;
         let kids = outline.children(old);
+        if kids.is_empty() {
+            k.counts.push(0);
+            continue;
+        }
         let p = plan[old as usize];
         let start = k.order.len();
         if let Some(list) = root.filter(|_| old == 0) {
@@ -1404,12 +1419,12 @@ fn spans_of(plan: &[Plan], p: Plan, kids: &[u32], vals: Vals, r: f32, floor: f32
     let cutters = matches!(p.op, op::SUBTRACT | op::SMOOTH_SUBTRACT);
     spans.clear();
     let mut finite = true;
-    spans.extend(kids.iter().enumerate().map(|(j, &c)| {
+    for (j, &c) in kids.iter().enumerate() {
         let v = vals.get(c);
         finite &= v.is_finite();
         let v = if j > 0 && cutters { -v } else { v };
-        (v, span(plan[c as usize].lip, r, v, floor))
-    }));
+        spans.push((v, span(plan[c as usize].lip, r, v, floor)));
+    }
     finite
 }
 
