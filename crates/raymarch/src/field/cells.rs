@@ -1482,6 +1482,8 @@ struct RootLists {
     start: Vec<u32>,
     /// A batch's lanes' lists, as they fill.
     lanes: [Vec<u32>; LANES],
+    /// A batch's lower ends of the children's values in the cells.
+    lows: Vec<[f32; LANES]>,
 }
 
 impl RootLists {
@@ -1511,29 +1513,42 @@ fn root_lists(part: &Part, vals: &[f32], r: f32, scale: f32, lists: &mut RootLis
             lanes[at..at + LANES].try_into().expect("one value a lane")
         };
         // Branch-free lane loops, which the compiler vectorises: `span`'s
-        // operations, `a < b` selects for the least.
-        let spans = |c: u32, v: &[f32; LANES]| -> [f32; LANES] {
-            let e = plan[c as usize].lip * r;
-            std::array::from_fn(|l| e + MARGIN * (v[l].abs() + e) + floor)
-        };
+        // operations, `a < b` selects for the least; each child's lower
+        // ends kept for the test.
         let mut finite = [true; LANES];
         let mut hi = [f32::INFINITY; LANES];
+        lists.lows.clear();
         for &c in kids {
-            let (v, e) = (value(c), spans(c, value(c)));
+            let (v, e) = (value(c), plan[c as usize].lip * r);
+            let mut lo = [0.0; LANES];
             for l in 0..LANES {
+                let e = e + MARGIN * (v[l].abs() + e) + floor;
                 finite[l] &= v[l].is_finite();
-                let h = v[l] + e[l];
+                let h = v[l] + e;
                 hi[l] = if h < hi[l] { h } else { hi[l] };
+                lo[l] = v[l] - e;
             }
+            lists.lows.push(lo);
         }
         // A union's test (`kept`), for every lane.
         let bound: [f32; LANES] = std::array::from_fn(|l| if hard { hi[l] } else { hi[l] + p.reach });
-        for &c in kids {
-            let (v, e) = (value(c), spans(c, value(c)));
-            let stays: [bool; LANES] = std::array::from_fn(|l| {
-                let lo = v[l] - e[l];
-                (if hard { lo <= bound[l] } else { lo < bound[l] }) || !finite[l]
-            });
+        let all_finite = !finite.contains(&false);
+        for (&c, lo) in kids.iter().zip(&lists.lows) {
+            let mut stays = [false; LANES];
+            if hard {
+                for l in 0..LANES {
+                    stays[l] = lo[l] <= bound[l];
+                }
+            } else {
+                for l in 0..LANES {
+                    stays[l] = lo[l] < bound[l];
+                }
+            }
+            if !all_finite {
+                for l in 0..LANES {
+                    stays[l] |= !finite[l];
+                }
+            }
             if stays.contains(&true) {
                 for (list, _) in lists.lanes.iter_mut().zip(stays).filter(|(_, s)| *s) {
                     list.push(c);
