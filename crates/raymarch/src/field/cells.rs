@@ -25,7 +25,7 @@
 //! the full program runs.
 
 use super::lanes::{Lane, LaneTrace, LANES};
-use super::{CompiledSdf, Trace};
+use super::CompiledSdf;
 use crate::accel::Counters;
 use crate::compile::program::{self, kind, Depths, Instr, Item, Marks, Outline, NONE};
 use crate::compile::CompiledTree;
@@ -374,13 +374,17 @@ impl Cells {
             scale: size.length(),
             levels,
         };
-        // Level 0 in parallel: one task per cell, which also lays out its
-        // subtree and numbers its programs.
+        // The grid is split like a cell: its 64 level-0 cells' centres run
+        // the full program together, then one task per cell builds its
+        // subtree and numbers its programs, in parallel.
+        let (mut vals, mut roots, mut lists) = (Vec::new(), [0.0f32; 64], RootLists::default());
+        let listed = ctx.run_children(&root, (origin, size), &mut vals, &mut roots, &mut lists);
         let tops: Vec<Local> = (0..64u32)
             .into_par_iter()
             .map_init(Scratch::default, |scratch, i| {
                 let cell = ctx.child_box(origin, size, i);
-                let top = ctx.build_cell(&root, cell, 0, None, &mut Vec::new(), scratch);
+                let at = child_at(&root, &vals, &roots, listed.then_some(&lists), i as usize);
+                let top = ctx.build_cell(&root, cell, 0, at, &mut Vec::new(), scratch);
                 Local::take(top, scratch)
             })
             .collect();
@@ -969,7 +973,6 @@ struct At<'a> {
 /// What a build thread reuses from cell to cell.
 #[derive(Default)]
 struct Scratch {
-    vals: Vec<f32>,
     /// Per level: the item values of a split cell's 64 children.
     child_vals: [Vec<f32>; 6],
     /// Per level: the programs a split cell's children built so far.
@@ -977,7 +980,6 @@ struct Scratch {
     /// Per level: which of the root union's children each of a split
     /// cell's children keeps ([`root_lists`]).
     root_lists: [RootLists; 6],
-    stacks: super::Stacks<()>,
     buffers: Buffers,
     /// The programs of the task being built.
     arena: Arena,
@@ -1009,9 +1011,8 @@ struct Ctx<'a> {
     levels: u32,
 }
 
-/// Records item values at the marks of a program: one value an item for
-/// one point ([`Trace`]), or [`LANES`] of them for the lanes
-/// ([`LaneTrace`]: `vals[item * LANES + lane]`).
+/// Records item values at the marks of a program, [`LANES`] points at a
+/// time ([`LaneTrace`]: `vals[item * LANES + lane]`).
 struct Recorder<'a> {
     marks: &'a [(u32, u32)],
     at: usize,
@@ -1026,13 +1027,6 @@ impl Recorder<'_> {
             put(self.vals, self.marks[self.at].1 as usize);
             self.at += 1;
         }
-    }
-}
-
-impl Trace for Recorder<'_> {
-    #[inline]
-    fn after(&mut self, pc: u32, top: f32) {
-        self.marked(pc, |vals, i| vals[i] = top);
     }
 }
 
@@ -1053,6 +1047,43 @@ impl Ctx<'_> {
         (origin + ix * s, s)
     }
 
+    /// Runs `part`'s program at the 64 children's centres of the cell
+    /// `(origin, size)`, eight at a time on lanes (bit for bit the scalar
+    /// run), every item's value kept in `vals` (batch by batch, item by
+    /// item, lane by lane: child `i`'s are every LANES-th from its batch's
+    /// start plus its lane) and the program's in `roots`; and, where the
+    /// root is a union, which of its children each child keeps
+    /// ([`root_lists`], true).
+    fn run_children(
+        &self,
+        part: &Part,
+        (origin, size): (Vec3, Vec3),
+        vals: &mut Vec<f32>,
+        roots: &mut [f32; 64],
+        lists: &mut RootLists,
+    ) -> bool {
+        let items = part.outline.items.len();
+        vals.clear();
+        vals.resize(64 * items, f32::NAN);
+        for (batch, lanes) in vals.chunks_exact_mut(items * LANES).enumerate() {
+            let first = batch * LANES;
+            let centres: [Vec3; LANES] = std::array::from_fn(|l| {
+                let (o, s) = self.child_box(origin, size, (first + l) as u32);
+                o + 0.5 * s
+            });
+            let mut rec = Recorder {
+                marks: &part.marks.at,
+                at: 0,
+                vals: lanes,
+            };
+            let out = &mut roots[first..first + LANES];
+            self.sdf
+                .run_lanes_traced(&part.code, &centres, out, &mut rec, &mut Counters::default());
+        }
+        let child_r = 0.5 * self.child_box(origin, size, 0).1.length();
+        root_lists(part, vals, child_r, self.scale, lists)
+    }
+
     /// Builds the cell `(origin, size)` from its parent's program, whose
     /// item values at the cell's centre `at` gives (the parent ran its 64
     /// children's centres together), or this call finds (`None`).
@@ -1061,40 +1092,12 @@ impl Ctx<'_> {
         parent: &Part,
         (origin, size): (Vec3, Vec3),
         level: u32,
-        at: Option<At>,
+        at: At,
         memo: &mut Vec<Memo>,
         scratch: &mut Scratch,
     ) -> CellEntry {
-        let centre = origin + 0.5 * size;
         let r = 0.5 * size.length();
-        let (v, vals, root) = match at {
-            Some(At { vals, value, root }) => (value, vals, root),
-            None => {
-                scratch.vals.clear();
-                scratch.vals.resize(parent.outline.items.len(), f32::NAN);
-                let mut rec = Recorder {
-                    marks: &parent.marks.at,
-                    at: 0,
-                    vals: &mut scratch.vals,
-                };
-                let (v, ()) = self.sdf.run_with(
-                    &parent.code,
-                    &[],
-                    centre,
-                    &mut scratch.stacks,
-                    &mut Counters::default(),
-                    &mut rec,
-                );
-                (
-                    v,
-                    Vals {
-                        v: &scratch.vals[..],
-                        stride: 1,
-                    },
-                    None,
-                )
-            }
-        };
+        let At { vals, value: v, root } = at;
         let reach = self.lip * r;
         let margin = MARGIN * (v.abs() + reach) + 1e-6 * self.scale;
         let b = &mut scratch.buffers;
@@ -1172,60 +1175,24 @@ impl Ctx<'_> {
             return leaf(scratch, id);
         }
         let part = Part::new(self.sdf, outline.clone(), p.code.clone(), marks);
-        // The 64 children's centres run the part's program together, eight
-        // at a time (bit for bit the scalar run), every item's value kept.
-        let items = part.outline.items.len();
-        // Batch by batch, item by item, lane by lane: child `i`'s values
-        // are every LANES-th from its batch's start plus its lane.
         let mut vals = std::mem::take(&mut scratch.child_vals[level as usize]);
-        vals.clear();
-        vals.resize(64 * items, f32::NAN);
-        let mut roots = [0.0f32; 64];
-        for (batch, lanes) in vals.chunks_exact_mut(items * LANES).enumerate() {
-            let first = batch * LANES;
-            let centres: [Vec3; LANES] = std::array::from_fn(|l| {
-                let (o, s) = self.child_box(origin, size, (first + l) as u32);
-                o + 0.5 * s
-            });
-            let mut rec = Recorder {
-                marks: &part.marks.at,
-                at: 0,
-                vals: lanes,
-            };
-            let out = &mut roots[first..first + LANES];
-            self.sdf
-                .run_lanes_traced(&part.code, &centres, out, &mut rec, &mut Counters::default());
-        }
-        // The root union's test for the children, eight at a time.
         let mut lists = std::mem::take(&mut scratch.root_lists[level as usize]);
-        let child_r = 0.5 * self.child_box(origin, size, 0).1.length();
-        let roots_kept = root_lists(&part, &vals, child_r, self.scale, &mut lists);
+        let mut roots = [0.0f32; 64];
+        let listed = self.run_children(&part, (origin, size), &mut vals, &mut roots, &mut lists);
         let mut memo = std::mem::take(&mut scratch.memos[level as usize]);
         memo.clear();
         let first = scratch.entries.len();
         scratch.entries.resize(first + 64, CellEntry::default());
         for i in 0..64 {
-            let e = {
-                let batch = (i / LANES) * items * LANES;
-                let v = Vals {
-                    v: &vals[batch + i % LANES..batch + items * LANES],
-                    stride: LANES,
-                };
-                let root = roots_kept.then(|| lists.of(i));
-                let at = At {
-                    vals: v,
-                    value: roots[i],
-                    root,
-                };
-                self.build_cell(
-                    &part,
-                    self.child_box(origin, size, i as u32),
-                    level + 1,
-                    Some(at),
-                    &mut memo,
-                    scratch,
-                )
-            };
+            let at = child_at(&part, &vals, &roots, listed.then_some(&lists), i);
+            let e = self.build_cell(
+                &part,
+                self.child_box(origin, size, i as u32),
+                level + 1,
+                at,
+                &mut memo,
+                scratch,
+            );
             scratch.entries[first + i] = e;
         }
         scratch.child_vals[level as usize] = vals;
@@ -1235,6 +1202,20 @@ impl Ctx<'_> {
             tag: SPLIT,
             value: first as u32,
         }
+    }
+}
+
+/// What [`Ctx::run_children`] found at child `i`'s centre.
+fn child_at<'a>(part: &Part, vals: &'a [f32], roots: &[f32; 64], lists: Option<&'a RootLists>, i: usize) -> At<'a> {
+    let items = part.outline.items.len();
+    let batch = (i / LANES) * items * LANES;
+    At {
+        vals: Vals {
+            v: &vals[batch + i % LANES..batch + items * LANES],
+            stride: LANES,
+        },
+        value: roots[i],
+        root: lists.map(|l| l.of(i)),
     }
 }
 

@@ -87,19 +87,6 @@ impl Eval for Surface {
     }
 }
 
-/// Watches an evaluation: after each instruction, `pc` is the next one and
-/// `top` the value on top of the stack. The pruning pass records values with
-/// it; rendering uses `()`, which costs nothing.
-pub trait Trace {
-    /// Called after every instruction.
-    fn after(&mut self, pc: u32, top: f32);
-}
-
-impl Trace for () {
-    #[inline(always)]
-    fn after(&mut self, _: u32, _: f32) {}
-}
-
 impl CompiledSdf {
     /// Distance at `p`.
     #[inline]
@@ -168,40 +155,37 @@ impl CompiledSdf {
     /// Runs `prog` (the scene's program) at `p`.
     #[inline]
     pub fn run<S: Eval>(&self, prog: &Program, p: Vec3, c: &mut Counters) -> (f32, S) {
-        S::with_stacks(|st| self.run_with(&prog.code, &prog.spans, p, st, c, &mut ()))
+        S::with_stacks(|st| self.run_with(&prog.code, &prog.spans, p, st, c))
     }
 
     /// Runs a program with no spans (a cell's) at `p`.
     #[inline]
     pub fn run_code<S: Eval>(&self, code: &[Instr], p: Vec3, c: &mut Counters) -> (f32, S) {
-        S::with_stacks(|st| self.run_with(code, &[], p, st, c, &mut ()))
+        S::with_stacks(|st| self.run_with(code, &[], p, st, c))
     }
 
-    /// Runs the program `code` (with its `spans`) at `p` on the stacks `st`,
-    /// with `trace` watching.
-    #[allow(clippy::too_many_arguments)]
-    pub fn run_with<S: Sample, T: Trace>(
+    /// Runs the program `code` (with its `spans`) at `p` on the stacks `st`.
+    pub fn run_with<S: Sample>(
         &self,
         code: &[Instr],
         spans: &[u32],
         p: Vec3,
         st: &mut Stacks<S>,
         c: &mut Counters,
-        trace: &mut T,
     ) -> (f32, S) {
         st.vals.clear();
         st.pts.clear();
         st.blends.clear();
         st.reps.clear();
         let prog = Code { code, spans };
-        self.exec(prog, 0, code.len() as u32, p, st, c, trace, 0);
+        self.exec(prog, 0, code.len() as u32, p, st, c, 0);
         st.vals.pop().unwrap_or((f32::INFINITY, S::leaf(&self.materials, 0)))
     }
 
     /// Runs instructions `start..end` of `prog` at `p`; leaves one more
     /// value on the stack.
     #[allow(clippy::too_many_arguments)]
-    fn exec<S: Sample, T: Trace>(
+    fn exec<S: Sample>(
         &self,
         prog: Code<'_>,
         start: u32,
@@ -209,7 +193,6 @@ impl CompiledSdf {
         p: Vec3,
         st: &mut Stacks<S>,
         c: &mut Counters,
-        trace: &mut T,
         reentry: u32,
     ) {
         let code = prog.code;
@@ -309,7 +292,6 @@ impl CompiledSdf {
                             spans: &spans[2..],
                             p,
                             st: RefCell::new(&mut *st),
-                            trace: RefCell::new(&mut *trace),
                             reentry: reentry + 1,
                         };
                         let leaf = S::leaf(&self.materials, spans[0]);
@@ -324,7 +306,6 @@ impl CompiledSdf {
                         };
                         st.vals.push(v);
                         pc = spans[1];
-                        trace.after(pc, v.0);
                         continue;
                     }
                 }
@@ -374,7 +355,6 @@ impl CompiledSdf {
                     st.vals.push((f32::INFINITY, S::leaf(&self.materials, ins.arg())));
                 }
             }
-            trace.after(pc, st.vals.last().map_or(f32::INFINITY, |v| v.0));
         }
     }
 
@@ -394,7 +374,6 @@ impl CompiledSdf {
         };
         S::with_stacks(|st| {
             st.vals.clear();
-            let mut none = ();
             let kids = SpanChildren {
                 sdf: self,
                 prog,
@@ -402,7 +381,6 @@ impl CompiledSdf {
                 spans: &spans[2..],
                 p,
                 st: RefCell::new(st),
-                trace: RefCell::new(&mut none),
                 reentry: 1,
             };
             self.accels.query(n.accel, &kids, n.count, p, far, c, g);
@@ -586,18 +564,17 @@ pub(super) fn raise(child: &Node, p: Vec3, d: f32) -> f32 {
 
 /// The children of one accelerated union at one point, as the accelerators
 /// see them: each child is its span of the program.
-struct SpanChildren<'a, 's, 't, S, T> {
+struct SpanChildren<'a, 's, S> {
     sdf: &'a CompiledSdf,
     prog: Code<'a>,
     node: &'a Node,
     spans: &'a [u32],
     p: Vec3,
     st: RefCell<&'s mut Stacks<S>>,
-    trace: RefCell<&'t mut T>,
     reentry: u32,
 }
 
-impl<S: Sample, T: Trace> Children<S> for SpanChildren<'_, '_, '_, S, T> {
+impl<S: Sample> Children<S> for SpanChildren<'_, '_, S> {
     #[inline]
     fn child_box(&self, j: u32) -> Aabb {
         let c = self.sdf.links[(self.node.first + j) as usize];
@@ -606,10 +583,8 @@ impl<S: Sample, T: Trace> Children<S> for SpanChildren<'_, '_, '_, S, T> {
     #[inline]
     fn value(&self, j: u32, c: &mut Counters) -> (f32, S) {
         let mut st = self.st.borrow_mut();
-        let mut trace = self.trace.borrow_mut();
         let (a, b) = (self.spans[2 * j as usize], self.spans[2 * j as usize + 1]);
-        self.sdf
-            .exec(self.prog, a, b, self.p, &mut **st, c, &mut **trace, self.reentry);
+        self.sdf.exec(self.prog, a, b, self.p, &mut **st, c, self.reentry);
         st.vals.pop().expect("a child leaves its value")
     }
 }

@@ -194,7 +194,7 @@ impl LaneRepeat {
 
 /// What [`CompiledSdf::run_lanes_traced`] tells after every instruction:
 /// the next pc and the lanes' values on top of the stack (none when it is
-/// empty), as [`super::Trace`] does for one point.
+/// empty). The cells' build records values with it; `()` costs nothing.
 pub(crate) trait LaneTrace {
     /// Called after every instruction.
     fn after(&mut self, pc: u32, top: Option<&Lane>);

@@ -13,7 +13,7 @@ pub mod lanes;
 #[cfg(test)]
 mod tests;
 
-pub use eval::{Eval, Stacks, Step, Trace, MAX_REENTRY};
+pub use eval::{Eval, Stacks, Step, MAX_REENTRY};
 
 use crate::accel::{self, AccelKind, Accels, MIN_CHILDREN};
 use crate::compile::program::{self, Outline, Program};
