@@ -27,7 +27,7 @@
 use super::lanes::{Lane, LaneTrace, LANES};
 use super::CompiledSdf;
 use crate::accel::Counters;
-use crate::compile::program::{self, kind, Depths, Instr, Item, Marks, Outline, NONE};
+use crate::compile::program::{self, kind, Instr, Item, Marks, Outline, NONE};
 use crate::compile::CompiledTree;
 use crate::geom::Aabb;
 use crate::op;
@@ -122,8 +122,6 @@ pub struct Cells {
     /// and none is a smooth mesh (else [`MIXED`]): the material of every
     /// point the program answers, blended or not, as [`Cells::material`] says.
     pub materials: Vec<u32>,
-    /// The largest stack depths of any cell program.
-    pub depths: Depths,
     /// Whether an empty cell answers the tracer with its bound (true) or
     /// runs its program (false, the default: every value is then the full
     /// program's and the image is byte-identical to the naive one). With the
@@ -470,7 +468,6 @@ fn merge(tops: &[Local], out: &mut Cells) -> u64 {
             let first = ids[t][i];
             ids[t][i] = if first == NEW {
                 let g = out.programs.len() as u64;
-                out.depths = max_depths(out.depths, p.depths);
                 out.programs.push([code_len as u32, p.len]);
                 out.materials.push(p.material);
                 code_len += p.len as usize;
@@ -668,15 +665,6 @@ pub(crate) fn leaves(code: &[Instr]) -> usize {
     code.iter().filter(|i| i.kind() == kind::LEAF).count()
 }
 
-fn max_depths(a: Depths, b: Depths) -> Depths {
-    Depths {
-        values: a.values.max(b.values),
-        points: a.points.max(b.points),
-        blends: a.blends.max(b.blends),
-        repeats: a.repeats.max(b.repeats),
-    }
-}
-
 /// A cell's pruned tree, its program, where each item's value ends, and
 /// what the pruning needs of each item's node ([`Plan`]).
 struct Part {
@@ -687,23 +675,69 @@ struct Part {
     /// What the caps ([`prune`]) read of every item, where an operator
     /// below the root has children to prune (else empty: no cap matters).
     caps: Vec<Capping>,
+    /// Where the root is a hard union of several children and nothing
+    /// below it prunes (a flat union): each child's code, a range of
+    /// [`Part::code`], and its primitive evaluations, by item ([`Part::splice`]).
+    snips: Vec<(std::ops::Range<usize>, usize)>,
 }
 
 impl Part {
     fn new(sdf: &CompiledSdf, outline: Outline, code: Vec<Instr>, marks: Marks) -> Part {
         let plan = plan(sdf, &outline);
-        let caps = if plan.iter().skip(1).any(|p| p.op != 0) {
-            capping(sdf, &outline, &plan)
-        } else {
+        let flat = !plan.iter().skip(1).any(|p| p.op != 0);
+        let caps = if flat {
             Vec::new()
+        } else {
+            capping(sdf, &outline, &plan)
         };
+        let kids = outline.children(0);
+        let mut snips = Vec::new();
+        if flat && plan[0].op == op::UNION {
+            // The program is each child's code, a MIN after every child
+            // but the first, then the root's raise; a child's code ends
+            // where its value does (its mark).
+            let mut end = vec![usize::MAX; outline.items.len()];
+            for &(pc, item) in &marks.at {
+                end[item as usize] = pc as usize;
+            }
+            snips.resize(outline.items.len(), (0..0, 0));
+            let mut start = 0;
+            for (j, &c) in kids.iter().enumerate() {
+                let range = start..end[c as usize];
+                snips[c as usize] = (range.clone(), leaves(&code[range]));
+                start = end[c as usize] + usize::from(j > 0);
+            }
+        }
         Part {
             outline,
             code,
             marks,
             plan,
             caps,
+            snips,
         }
+    }
+
+    /// The program of this flat union's children `kept` (items, two or
+    /// more), into `code`, and its primitive evaluations: what emitting its
+    /// pruned outline gives (the children's code, each but the first
+    /// followed by a MIN, then the root's raise), spliced from the part's.
+    fn splice(&self, kept: &[u32], code: &mut Vec<Instr>) -> usize {
+        let root = self.outline.items[0];
+        code.clear();
+        let mut n = 0;
+        for (j, &c) in kept.iter().enumerate() {
+            let (range, leaves) = &self.snips[c as usize];
+            code.extend_from_slice(&self.code[range.clone()]);
+            if j > 0 {
+                code.push(Instr::new(kind::MIN, 0, root.node));
+            }
+            n += leaves;
+        }
+        if root.raise != NONE {
+            code.push(Instr::new(kind::RAISE, 0, root.raise));
+        }
+        n
     }
 }
 
@@ -833,7 +867,6 @@ impl ByHash {
 struct Prog {
     start: u32,
     len: u32,
-    depths: Depths,
     /// Primitive evaluations.
     leaves: u32,
     /// Its one material ([`one_material`]).
@@ -859,22 +892,21 @@ impl Arena {
 
     /// The number of `p`, which evaluates `leaves` primitives: an identical
     /// program's if one came before.
-    fn add(&mut self, sdf: &CompiledSdf, p: &program::Program, leaves: usize) -> u32 {
-        let hash = fx_hash(&p.code);
-        if let Some(i) = self.by_hash.find(hash, |i| self.code(i) == &p.code[..]) {
+    fn add(&mut self, sdf: &CompiledSdf, code: &[Instr], leaves: usize) -> u32 {
+        let hash = fx_hash(code);
+        if let Some(i) = self.by_hash.find(hash, |i| self.code(i) == code) {
             return i;
         }
         let id = self.progs.len() as u32;
         self.by_hash.add(hash, id);
         self.progs.push(Prog {
             start: self.code.len() as u32,
-            len: p.code.len() as u32,
-            depths: p.depths,
+            len: code.len() as u32,
             leaves: leaves as u32,
-            material: one_material(sdf, &p.code),
+            material: one_material(sdf, code),
             hash,
         });
-        self.code.extend_from_slice(&p.code);
+        self.code.extend_from_slice(code);
         id
     }
 }
@@ -1147,6 +1179,21 @@ impl Ctx<'_> {
             return leaf(scratch, id);
         }
         let order = key_slice.to_vec();
+        // A flat union's program spliced from its children's code, unless
+        // the cell splits (which needs its outline).
+        if let Some(kept) = flat.filter(|k| k.len() >= 2 && !parent.snips.is_empty()) {
+            let n = parent.splice(kept, &mut b.program.code);
+            if !(may_split && long(n)) {
+                let id = scratch.arena.add(self.sdf, &b.program.code, n);
+                memo.push(Memo {
+                    hash: key,
+                    order,
+                    id,
+                    leaves: n,
+                });
+                return leaf(scratch, id);
+            }
+        }
         if flat.is_some() {
             prune(parent, vals, root, r, self.scale, b);
         }
@@ -1165,7 +1212,7 @@ impl Ctx<'_> {
         );
         let n = leaves(&p.code);
         if !(may_split && long(n)) {
-            let id = scratch.arena.add(self.sdf, p, n);
+            let id = scratch.arena.add(self.sdf, &p.code, n);
             memo.push(Memo {
                 hash: key,
                 order,
