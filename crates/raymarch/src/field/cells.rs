@@ -1179,40 +1179,35 @@ impl Ctx<'_> {
             return leaf(scratch, id);
         }
         let order = key_slice.to_vec();
-        // A flat union's program spliced from its children's code, unless
-        // the cell splits (which needs its outline).
-        if let Some(kept) = flat.filter(|k| k.len() >= 2 && !parent.snips.is_empty()) {
-            let n = parent.splice(kept, &mut b.program.code);
-            if !(may_split && long(n)) {
-                let id = scratch.arena.add(self.sdf, &b.program.code, n);
-                memo.push(Memo {
-                    hash: key,
-                    order,
-                    id,
-                    leaves: n,
-                });
-                return leaf(scratch, id);
-            }
-        }
-        if flat.is_some() {
-            prune(parent, vals, root, r, self.scale, b);
-        }
-        b.kept.lay_out(&parent.outline, &mut b.pruned);
-        collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
-        let outline = &b.collapsed;
+        // A flat union's program is spliced from its children's code; any
+        // other, or one whose cell splits (which needs its outline), is
+        // emitted from the pruned outline.
         let mut marks = Marks::default();
-        let p = &mut b.program;
-        program::emit_into(
-            &self.sdf.tree,
-            outline,
-            false,
-            may_split.then_some(&mut marks),
-            p,
-            &mut b.emit_stack,
-        );
-        let n = leaves(&p.code);
+        let spliced = flat
+            .filter(|k| k.len() >= 2 && !parent.snips.is_empty())
+            .map(|kept| parent.splice(kept, &mut b.program.code));
+        let n = match spliced {
+            Some(n) if !(may_split && long(n)) => n,
+            _ => {
+                if flat.is_some() {
+                    prune(parent, vals, root, r, self.scale, b);
+                }
+                b.kept.lay_out(&parent.outline, &mut b.pruned);
+                collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
+                let marks = may_split.then_some(&mut marks);
+                program::emit_into(
+                    &self.sdf.tree,
+                    &b.collapsed,
+                    false,
+                    marks,
+                    &mut b.program,
+                    &mut b.emit_stack,
+                );
+                leaves(&b.program.code)
+            }
+        };
         if !(may_split && long(n)) {
-            let id = scratch.arena.add(self.sdf, &p.code, n);
+            let id = scratch.arena.add(self.sdf, &b.program.code, n);
             memo.push(Memo {
                 hash: key,
                 order,
@@ -1221,7 +1216,7 @@ impl Ctx<'_> {
             });
             return leaf(scratch, id);
         }
-        let part = Part::new(self.sdf, outline.clone(), p.code.clone(), marks);
+        let part = Part::new(self.sdf, b.collapsed.clone(), b.program.code.clone(), marks);
         let mut vals = std::mem::take(&mut scratch.child_vals[level as usize]);
         let mut lists = std::mem::take(&mut scratch.root_lists[level as usize]);
         let mut roots = [0.0f32; 64];
