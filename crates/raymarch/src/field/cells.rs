@@ -875,8 +875,8 @@ struct Prog {
 }
 
 /// One build task's distinct programs, one after another in one buffer,
-/// each hashed where it is built (in parallel), so that the serial merge of
-/// the tasks only compares the programs whose hashes agree.
+/// each hashed where it is built, so that [`merge`] only compares the
+/// programs whose hashes agree.
 #[derive(Default)]
 struct Arena {
     code: Vec<Instr>,
