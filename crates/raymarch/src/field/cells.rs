@@ -1535,17 +1535,16 @@ fn root_lists(part: &Part, vals: &[f32], r: f32, scale: f32, lists: &mut RootLis
             let at = c as usize * LANES;
             lanes[at..at + LANES].try_into().expect("one value a lane")
         };
-        // Branch-free lane loops, which the compiler vectorises: `span`'s
-        // operations, `a < b` selects for the least; each child's lower
-        // ends kept for the test.
+        // Branch-free lane loops, which the compiler vectorises: `a < b`
+        // selects for the least; each child's lower ends kept for the test.
         let mut finite = [true; LANES];
         let mut hi = [f32::INFINITY; LANES];
         lists.lows.clear();
         for &c in kids {
-            let (v, e) = (value(c), plan[c as usize].lip * r);
+            let (v, lip) = (value(c), plan[c as usize].lip);
             let mut lo = [0.0; LANES];
             for l in 0..LANES {
-                let e = e + MARGIN * (v[l].abs() + e) + floor;
+                let e = span(lip, r, v[l], floor);
                 finite[l] &= v[l].is_finite();
                 let h = v[l] + e;
                 hi[l] = if h < hi[l] { h } else { hi[l] };
