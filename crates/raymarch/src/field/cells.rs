@@ -382,7 +382,14 @@ impl Cells {
             .map_init(Scratch::default, |scratch, i| {
                 let cell = ctx.child_box(origin, size, i);
                 let at = child_at(&root, &vals, &roots, listed.then_some(&lists), i as usize);
-                let top = ctx.build_cell(&root, cell, 0, at, &mut Vec::new(), scratch);
+                let top = ctx.build_cell(
+                    &root,
+                    cell,
+                    0,
+                    at,
+                    (&mut Vec::new(), &mut KeptLanes::default()),
+                    scratch,
+                );
                 Local::take(top, scratch)
             })
             .collect();
@@ -976,30 +983,24 @@ impl Hasher for Prehashed {
     }
 }
 
-/// The item values of a program at one point: item `i`'s is `v[i * stride]`
-/// (a child's among the lanes' values, or one point's).
-#[derive(Clone, Copy)]
-struct Vals<'a> {
-    v: &'a [f32],
-    stride: usize,
-}
-
-impl Vals<'_> {
-    #[inline]
-    fn get(&self, i: u32) -> f32 {
-        self.v[i as usize * self.stride]
-    }
-}
-
 /// What a split cell's run of its program found at a child's centre.
 struct At<'a> {
-    /// Every item's value.
-    vals: Vals<'a>,
+    /// Every item's value at the centres of the child's batch of
+    /// [`LANES`] (item by item, lane by lane), and the child's lane.
+    vals: &'a [f32],
+    lane: usize,
     /// The program's value.
     value: f32,
-    /// The root union's children that the child keeps, where [`root_lists`]
-    /// made them.
-    root: Option<&'a [u32]>,
+    /// The root union's children that the batch's children keep, where
+    /// [`root_lists`] made them, and the batch's first child.
+    lists: Option<(&'a RootLists, usize)>,
+}
+
+impl<'a> At<'a> {
+    /// The root union's children that the child keeps, where [`root_lists`] made them.
+    fn root(&self) -> Option<&'a [u32]> {
+        self.lists.map(|(lists, first)| lists.of(first + self.lane))
+    }
 }
 
 /// What a build thread reuses from cell to cell.
@@ -1012,6 +1013,8 @@ struct Scratch {
     /// Per level: which of the root union's children each of a split
     /// cell's children keeps ([`root_lists`]).
     root_lists: [RootLists; 6],
+    /// Per level: what the pruning keeps in a batch of a split's children.
+    kept_lanes: [KeptLanes; 6],
     buffers: Buffers,
     /// The programs of the task being built.
     arena: Arena,
@@ -1026,7 +1029,6 @@ struct Scratch {
 /// The pruning's work lists and outputs ([`prune`], [`collapse_into`]).
 #[derive(Default)]
 struct Buffers {
-    spans: Vec<(f32, f32)>,
     kept: Kept,
     /// The program emitted last, and [`program::emit_into`]'s work stack.
     program: program::Program,
@@ -1079,6 +1081,20 @@ impl Ctx<'_> {
         (origin + ix * s, s)
     }
 
+    /// What the pruning of `part` keeps in the cell of `at` (radius `r`),
+    /// into `kept`: from `lanes`, where the child's batch was pruned
+    /// already, else pruning the child's lane (with `batch`, every lane of
+    /// the batch not pruned yet).
+    fn kept_at(&self, part: &Part, at: &At, r: f32, batch: bool, lanes: &mut KeptLanes, kept: &mut Kept) {
+        let bit = 1u8 << at.lane;
+        if lanes.done & bit == 0 {
+            let want = if batch { !lanes.done } else { bit };
+            prune(part, at.vals, at.lists, r, self.scale, want, lanes);
+            lanes.done |= want;
+        }
+        lanes.take(at.lane, kept);
+    }
+
     /// Runs `part`'s program at the 64 children's centres of the cell
     /// `(origin, size)`, eight at a time on lanes (bit for bit the scalar
     /// run), every item's value kept in `vals` (batch by batch, item by
@@ -1125,11 +1141,11 @@ impl Ctx<'_> {
         (origin, size): (Vec3, Vec3),
         level: u32,
         at: At,
-        memo: &mut Vec<Memo>,
+        (memo, lanes): (&mut Vec<Memo>, &mut KeptLanes),
         scratch: &mut Scratch,
     ) -> CellEntry {
         let r = 0.5 * size.length();
-        let At { vals, value: v, root } = at;
+        let (v, root) = (at.value, at.root());
         let reach = self.lip * r;
         let margin = MARGIN * (v.abs() + reach) + 1e-6 * self.scale;
         let b = &mut scratch.buffers;
@@ -1137,8 +1153,12 @@ impl Ctx<'_> {
         // the root's children kept say what the pruning keeps: the memo's
         // key ([`Memo`]), before the pruning runs.
         let flat = root.filter(|_| parent.caps.is_empty());
+        // Below level 0 (one task a cell), the first child of a batch to
+        // prune prunes the batch's, except in a flat union, whose children
+        // prune only to lay out an outline.
+        let batch = flat.is_none() && level > 0;
         if flat.is_none() {
-            prune(parent, vals, root, r, self.scale, b);
+            self.kept_at(parent, &at, r, batch, lanes, &mut b.kept);
         }
         let empty = v.abs() > reach + margin;
         // A cell with surface is refined while its program evaluates more
@@ -1190,7 +1210,7 @@ impl Ctx<'_> {
             Some(n) if !(may_split && long(n)) => n,
             _ => {
                 if flat.is_some() {
-                    prune(parent, vals, root, r, self.scale, b);
+                    self.kept_at(parent, &at, r, false, lanes, &mut b.kept);
                 }
                 b.kept.lay_out(&parent.outline, &mut b.pruned);
                 collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
@@ -1222,17 +1242,21 @@ impl Ctx<'_> {
         let mut roots = [0.0f32; 64];
         let listed = self.run_children(&part, (origin, size), &mut vals, &mut roots, &mut lists);
         let mut memo = std::mem::take(&mut scratch.memos[level as usize]);
+        let mut kept = std::mem::take(&mut scratch.kept_lanes[level as usize]);
         memo.clear();
         let first = scratch.entries.len();
         scratch.entries.resize(first + 64, CellEntry::default());
         for i in 0..64 {
+            if i % LANES == 0 {
+                kept.done = 0;
+            }
             let at = child_at(&part, &vals, &roots, listed.then_some(&lists), i);
             let e = self.build_cell(
                 &part,
                 self.child_box(origin, size, i as u32),
                 level + 1,
                 at,
-                &mut memo,
+                (&mut memo, &mut kept),
                 scratch,
             );
             scratch.entries[first + i] = e;
@@ -1240,6 +1264,7 @@ impl Ctx<'_> {
         scratch.child_vals[level as usize] = vals;
         scratch.root_lists[level as usize] = lists;
         scratch.memos[level as usize] = memo;
+        scratch.kept_lanes[level as usize] = kept;
         CellEntry {
             tag: SPLIT,
             value: first as u32,
@@ -1250,14 +1275,12 @@ impl Ctx<'_> {
 /// What [`Ctx::run_children`] found at child `i`'s centre.
 fn child_at<'a>(part: &Part, vals: &'a [f32], roots: &[f32; 64], lists: Option<&'a RootLists>, i: usize) -> At<'a> {
     let items = part.outline.items.len();
-    let batch = (i / LANES) * items * LANES;
+    let (first, lane) = (i - i % LANES, i % LANES);
     At {
-        vals: Vals {
-            v: &vals[batch + i % LANES..batch + items * LANES],
-            stride: LANES,
-        },
+        vals: &vals[first * items..(first + LANES) * items],
+        lane,
         value: roots[i],
-        root: lists.map(|l| l.of(i)),
+        lists: lists.map(|l| (l, first)),
     }
 }
 
@@ -1288,19 +1311,14 @@ fn child_divisor(sdf: &CompiledSdf, node: u32) -> f32 {
     }
 }
 
-/// What [`prune`] keeps of an outline: its items in the order of the
-/// pruned outline (breadth first from the root), each with the number of
-/// its children kept. Each item of a tree has one parent, so the items
-/// alone determine the pruned outline.
+/// What [`prune`] keeps of an outline for one cell: its items in the order
+/// of the pruned outline (breadth first from the root), each with the
+/// number of its children kept. Each item of a tree has one parent, so the
+/// items alone determine the pruned outline.
 #[derive(Default)]
 struct Kept {
     order: Vec<u32>,
     counts: Vec<u32>,
-    /// Each item's ball radius in its frame (0: copied whole).
-    radii: Vec<f32>,
-    /// Each item's cap: where its value is above it, anywhere in the cell,
-    /// the root's value does not depend on it ([`prune`]).
-    caps: Vec<f32>,
 }
 
 impl Kept {
@@ -1321,10 +1339,62 @@ impl Kept {
     }
 }
 
+/// What [`prune`] keeps for a batch of [`LANES`] children of a split, one
+/// child a lane: the union of their kept items, breadth first from the
+/// root (a breadth-first order restricted to one lane's items is that
+/// lane's own), each with the lanes that keep it, its children kept in
+/// each lane, its ball radius (the same in every lane: the children of a
+/// split have one size) and its cap in each lane.
+#[derive(Default)]
+struct KeptLanes {
+    /// Each item, the lanes that keep it (bit `l` for lane `l`), and its
+    /// place in `inner` ([`LEAF`] for a leaf, which has no children).
+    items: Vec<(u32, u8, u32)>,
+    /// Each inner item (in `items`' order): its place in `items`, its ball
+    /// radius, and its children kept in each lane.
+    inner: Vec<(u32, f32)>,
+    counts: Vec<[u32; LANES]>,
+    /// Each inner item's caps, where caps matter ([`Part::caps`]).
+    caps: Vec<Lane>,
+    /// The children's spans of the item being pruned ([`spans_of`]), and
+    /// the lanes keeping each of the root's children.
+    spans: Vec<(Lane, Lane)>,
+    masks: Vec<u8>,
+    /// The lanes of the batch pruned so far ([`Ctx::kept_at`]).
+    done: u8,
+}
+
+impl KeptLanes {
+    /// Lane `l`'s items, into `k`.
+    fn take(&self, l: usize, k: &mut Kept) {
+        k.order.clear();
+        k.counts.clear();
+        k.order.reserve(self.items.len());
+        k.counts.reserve(self.items.len());
+        for &(item, lanes, inner) in &self.items {
+            if lanes >> l & 1 != 0 {
+                k.order.push(item);
+                k.counts.push(if inner == LEAF {
+                    0
+                } else {
+                    self.counts[inner as usize][l]
+                });
+            }
+        }
+    }
+}
+
+/// [`KeptLanes::items`]' place of a leaf.
+const LEAF: u32 = u32::MAX;
+
 /// The items of `part`'s outline that can change the root's value in the
-/// ball of radius `r` around the centre whose values are `vals`, into
-/// `b.kept`. `root`, where the root is a union, holds the children its
-/// test keeps already ([`root_lists`]).
+/// ball of radius `r` around each lane's centre, for the lanes of `want`,
+/// into `out`. `vals` holds every item's values at the centres (item by
+/// item, lane by lane, as [`Ctx::run_children`] left a batch); `root`,
+/// where the root is a union, the children its test keeps already
+/// ([`root_lists`]) and the split's child in lane 0. Each lane does what a
+/// pruning of its cell alone would do, with the same operations: the batch
+/// shares the walk of the outline, the lookups and the bookkeeping.
 ///
 /// Each item kept carries a cap: a value above which, at any point of the
 /// cell, the root's value no longer depends on the item's (the root's is
@@ -1343,120 +1413,197 @@ impl Kept {
 /// union; a pairwise test keeps the whole prefix wherever the chain's
 /// running minimum falls by less than the cell's size from one tree to the
 /// next.
-fn prune(part: &Part, vals: Vals, root: Option<&[u32]>, r: f32, scale: f32, b: &mut Buffers) {
+fn prune(
+    part: &Part,
+    vals: &[f32],
+    root: Option<(&RootLists, usize)>,
+    r: f32,
+    scale: f32,
+    want: u8,
+    out: &mut KeptLanes,
+) {
     let (outline, plan) = (&part.outline, &part.plan[..]);
     let floor = 1e-6 * scale;
     // Caps matter only below the root (whose own is +∞): none to keep in
     // a flat union.
     let (capping, caps) = (&part.caps[..], !part.caps.is_empty());
-    let k = &mut b.kept;
-    k.order.clear();
-    k.counts.clear();
-    k.radii.clear();
-    k.caps.clear();
+    let KeptLanes {
+        items,
+        inner,
+        counts,
+        caps: item_caps,
+        spans,
+        masks,
+        ..
+    } = out;
+    items.clear();
+    inner.clear();
+    counts.clear();
+    item_caps.clear();
     // At most every item: no growth while the buffers are reused.
-    let n = outline.items.len();
-    k.order.reserve(n);
-    k.counts.reserve(n);
-    k.radii.reserve(n);
-    k.caps.reserve(n);
-    k.order.push(0);
-    k.radii.push(r);
-    k.caps.push(f32::INFINITY);
-    // Each item's children kept are appended to `k.order` (and, with
-    // caps, theirs to `k.caps`, which stays beside it).
+    items.reserve(outline.items.len());
+    if outline.items[0].count == 0 {
+        items.push((0, want, LEAF));
+        return;
+    }
+    items.push((0, want, 0));
+    inner.push((0, r));
+    if caps {
+        item_caps.push([f32::INFINITY; LANES]);
+    }
     let mut head = 0;
-    while head < k.order.len() {
-        let (old, rad) = (k.order[head], k.radii[head]);
-        let cap = if caps { k.caps[head] } else { f32::INFINITY };
+    while head < inner.len() {
+        let (at, rad) = inner[head];
+        let (old, lanes, _) = items[at as usize];
+        let cap = if caps { item_caps[head] } else { [f32::INFINITY; LANES] };
         head += 1;
         let kids = outline.children(old);
-        if kids.is_empty() {
-            k.counts.push(0);
-            continue;
-        }
+        let mut count = [0u32; LANES];
         let p = plan[old as usize];
-        let start = k.order.len();
-        if let Some(list) = root.filter(|_| old == 0) {
-            k.order.extend_from_slice(list);
-            if caps {
-                k.caps.resize(k.order.len(), f32::INFINITY);
-                if list.iter().any(|&c| capping[c as usize].deep) {
-                    // The root has no cap: its children's come from each other.
-                    spans_of(plan, p, kids, vals, rad, floor, &mut b.spans);
-                    if let Some(tops) = tops(&b.spans) {
-                        let mut j = 0;
-                        for (i, &c) in kids.iter().enumerate() {
-                            if list.get(j) == Some(&c) {
-                                k.caps[start + j] = child_cap(p, capping[old as usize].dip, &b.spans, tops, i, cap);
-                                j += 1;
-                            }
+        let child_rad = if p.div > 0.0 { rad / p.div } else { 0.0 };
+        let operands = |r| Operands {
+            plan,
+            p,
+            kids,
+            vals,
+            r,
+            floor,
+        };
+        {
+            // Appends child `c`, kept in `kept`'s lanes with caps `c_caps`.
+            let mut push = |c: u32, kept: u8, c_caps: Lane| {
+                if kept != 0 {
+                    if outline.items[c as usize].count == 0 {
+                        items.push((c, kept, LEAF));
+                    } else {
+                        items.push((c, kept, inner.len() as u32));
+                        inner.push((items.len() as u32 - 1, child_rad));
+                        if caps {
+                            item_caps.push(c_caps);
                         }
                     }
+                    let mut m = kept;
+                    while m != 0 {
+                        count[m.trailing_zeros() as usize] += 1;
+                        m &= m - 1;
+                    }
+                }
+            };
+            if let Some((lists, first)) = root.filter(|_| old == 0) {
+                let lists: [&[u32]; LANES] = std::array::from_fn(|l| lists.of(first + l));
+                // The root has no cap: its children's come from each other,
+                // in the lanes whose list holds a child that caps reach.
+                let deep: [bool; LANES] =
+                    std::array::from_fn(|l| caps && lists[l].iter().any(|&c| capping[c as usize].deep));
+                let mut tops_at = [None; LANES];
+                if deep.contains(&true) {
+                    spans_of(operands(rad), spans);
+                    for (l, t) in tops_at.iter_mut().enumerate() {
+                        *t = tops(spans, l).filter(|_| deep[l]);
+                    }
+                }
+                if lanes.count_ones() == 1 && !deep.contains(&true) {
+                    // One lane, no caps: its list.
+                    for &c in lists[lanes.trailing_zeros() as usize] {
+                        push(c, lanes, [f32::INFINITY; LANES]);
+                    }
+                } else {
+                    // An item's children are numbered together, in order.
+                    let base = kids[0];
+                    debug_assert!(kids.iter().enumerate().all(|(i, &c)| c == base + i as u32));
+                    masks.clear();
+                    masks.resize(kids.len(), 0);
+                    for l in (0..LANES).filter(|&l| lanes >> l & 1 != 0) {
+                        for &c in lists[l] {
+                            masks[(c - base) as usize] |= 1 << l;
+                        }
+                    }
+                    let dip = if caps { capping[old as usize].dip } else { 0.0 };
+                    for (i, (&c, &kept)) in kids.iter().zip(masks.iter()).enumerate() {
+                        let mut c_caps = [f32::INFINITY; LANES];
+                        for (l, t) in tops_at.iter().enumerate() {
+                            if let Some(t) = t.filter(|_| kept >> l & 1 != 0) {
+                                c_caps[l] = child_cap(p, dip, spans, l, t, i, cap[l]);
+                            }
+                        }
+                        push(c, kept, c_caps);
+                    }
+                }
+            } else if rad > 0.0 && p.op != 0 {
+                let dip = if caps { capping[old as usize].dip } else { 0.0 };
+                kept(operands(rad), (lanes, &cap, dip), spans, &mut push);
+            } else {
+                // A transform's value is its child's times its scale.
+                let scale = if caps { capping[old as usize].scale } else { 0.0 };
+                let c_caps = std::array::from_fn(|l| {
+                    if scale > 0.0 && rad > 0.0 && kids.len() == 1 {
+                        let c = cap[l] / scale;
+                        c + MARGIN * c.abs()
+                    } else {
+                        f32::INFINITY
+                    }
+                });
+                for &c in kids {
+                    push(c, lanes, c_caps);
                 }
             }
-        } else if rad > 0.0 && p.op != 0 {
-            let (dip, caps) = match caps {
-                true => (capping[old as usize].dip, Some(&mut k.caps)),
-                false => (0.0, None),
-            };
-            kept(
-                plan,
-                p,
-                kids,
-                vals,
-                rad,
-                floor,
-                (cap, dip),
-                &mut b.spans,
-                &mut k.order,
-                caps,
-            );
-        } else {
-            match kids {
-                &[c] => k.order.push(c),
-                _ => k.order.extend_from_slice(kids),
-            }
-            if caps {
-                // A transform's value is its child's times its scale.
-                let scale = capping[old as usize].scale;
-                let c = if scale > 0.0 && rad > 0.0 && kids.len() == 1 {
-                    let c = cap / scale;
-                    c + MARGIN * c.abs()
-                } else {
-                    f32::INFINITY
-                };
-                k.caps.resize(k.order.len(), c);
-            }
         }
-        let child_rad = if p.div > 0.0 { rad / p.div } else { 0.0 };
-        k.counts.push((k.order.len() - start) as u32);
-        k.radii.resize(k.order.len(), child_rad);
+        counts.push(count);
     }
 }
 
-/// Each child's value at the centre (negated for a cutter) and how far it
-/// can move in the ball, margin included, into `spans`; false where a
-/// value is not finite.
-fn spans_of(plan: &[Plan], p: Plan, kids: &[u32], vals: Vals, r: f32, floor: f32, spans: &mut Vec<(f32, f32)>) -> bool {
+/// An operator whose children [`prune`] tests in a batch's lanes: its
+/// plan `p` (in `plan`, the part's), its children, the batch's item
+/// values, the ball's radius in its frame and the margin's floor.
+#[derive(Clone, Copy)]
+struct Operands<'a> {
+    plan: &'a [Plan],
+    p: Plan,
+    kids: &'a [u32],
+    vals: &'a [f32],
+    r: f32,
+    floor: f32,
+}
+
+/// Each child's value at each lane's centre (negated for a cutter) and how
+/// far it can move in the ball, margin included, into `spans`; and the
+/// lanes where every value is finite (bit `l`).
+fn spans_of(o: Operands, spans: &mut Vec<(Lane, Lane)>) -> u8 {
+    let Operands {
+        plan,
+        p,
+        kids,
+        vals,
+        r,
+        floor,
+    } = o;
     let cutters = matches!(p.op, op::SUBTRACT | op::SMOOTH_SUBTRACT);
     spans.clear();
-    let mut finite = true;
+    let mut finite = [true; LANES];
     for (j, &c) in kids.iter().enumerate() {
-        let v = vals.get(c);
-        finite &= v.is_finite();
-        let v = if j > 0 && cutters { -v } else { v };
-        spans.push((v, span(plan[c as usize].lip, r, v, floor)));
+        let lip = plan[c as usize].lip;
+        let at = c as usize * LANES;
+        let mut v: Lane = vals[at..at + LANES].try_into().expect("one value a lane");
+        let mut e = [0.0; LANES];
+        for l in 0..LANES {
+            finite[l] &= v[l].is_finite();
+            if j > 0 && cutters {
+                v[l] = -v[l];
+            }
+            e[l] = span(lip, r, v[l], floor);
+        }
+        spans.push((v, e));
     }
-    finite
+    (0..LANES).fold(0, |m, l| m | u8::from(finite[l]) << l)
 }
 
-/// The least highest value of the children (`v + e` of their spans), its
-/// child, and the next least: (hi₁, its index, hi₂). None for no children.
-fn tops(spans: &[(f32, f32)]) -> Option<(f32, usize, f32)> {
+/// The least highest value of the children in lane `l` (`v + e` of their
+/// spans), its child, and the next least: (hi₁, its index, hi₂). None for
+/// no children.
+fn tops(spans: &[(Lane, Lane)], l: usize) -> Option<(f32, usize, f32)> {
     let mut t = (f32::INFINITY, usize::MAX, f32::INFINITY);
-    for (i, &(v, e)) in spans.iter().enumerate() {
-        let hi = v + e;
+    for (i, (v, e)) in spans.iter().enumerate() {
+        let hi = v[l] + e[l];
         if hi < t.0 {
             t = (hi, i, t.0);
         } else if hi < t.2 {
@@ -1466,18 +1613,27 @@ fn tops(spans: &[(f32, f32)]) -> Option<(f32, usize, f32)> {
     (t.1 != usize::MAX).then_some(t)
 }
 
-/// The cap of child `i` of a union `p` whose own cap is `cap` ([`prune`]),
-/// and whose blend digs `dip` at most ([`Capping::dip`]; 0 where no cap matters),
-/// from its children's spans and their [`tops`]; +∞ for other operators.
+/// The cap in lane `l` of child `i` of a union `p` whose own cap there is
+/// `cap` ([`prune`]), and whose blend digs `dip` at most
+/// ([`Capping::dip`]; 0 where no cap matters), from its children's spans
+/// and their [`tops`]; +∞ for other operators.
 #[inline]
-fn child_cap(p: Plan, dip: f32, spans: &[(f32, f32)], (hi1, i1, hi2): (f32, usize, f32), i: usize, cap: f32) -> f32 {
+fn child_cap(
+    p: Plan,
+    dip: f32,
+    spans: &[(Lane, Lane)],
+    l: usize,
+    (hi1, i1, hi2): (f32, usize, f32),
+    i: usize,
+    cap: f32,
+) -> f32 {
     let others = if i == i1 { hi2 } else { hi1 };
     match p.op {
         op::UNION => cap.min(others),
         op::SMOOTH_UNION if spans.len() == 2 => {
             // Where the other operand stays above cap + k, so does the
             // blend wherever this one does: the cap rises by k alone.
-            let (v, e) = spans[1 - i];
+            let (v, e) = (spans[1 - i].0[l], spans[1 - i].1[l]);
             let c = if v - e > cap + dip {
                 cap + dip
             } else {
@@ -1587,74 +1743,77 @@ fn root_lists(part: &Part, vals: &[f32], r: f32, scale: f32, lists: &mut RootLis
 }
 
 /// The children of an operator (`p`, of two or more children) that can
-/// change the root's value in the cell, and their caps, where the
-/// operator's is `cap` and its blend digs `dip` at most ([`child_cap`]).
-#[allow(clippy::too_many_arguments)]
+/// change the root's value in the cells of the lanes `lanes`, with their
+/// caps, where the operator's are `cap` and its blend digs `dip` at most
+/// ([`child_cap`]): each child, the lanes keeping it and its caps go to
+/// `push`, in order.
 fn kept(
-    plan: &[Plan],
-    p: Plan,
-    kids: &[u32],
-    vals: Vals,
-    r: f32,
-    floor: f32,
-    (cap, dip): (f32, f32),
-    spans: &mut Vec<(f32, f32)>,
-    keep: &mut Vec<u32>,
-    mut caps: Option<&mut Vec<f32>>,
+    o: Operands,
+    (lanes, cap, dip): (u8, &Lane, f32),
+    spans: &mut Vec<(Lane, Lane)>,
+    push: &mut impl FnMut(u32, u8, Lane),
 ) {
-    // `keep` and `caps` are appended to, and stay side by side.
-    let no_caps = |caps: Option<&mut Vec<f32>>, n: usize| {
-        if let Some(caps) = caps {
-            caps.resize(n, f32::INFINITY);
-        }
-    };
-    if !spans_of(plan, p, kids, vals, r, floor, spans) {
-        keep.extend_from_slice(kids);
-        no_caps(caps, keep.len());
-        return;
-    }
-    let reach = p.reach;
-    let spans = &spans[..];
+    const NONE: Lane = [f32::INFINITY; LANES];
+    let (p, kids) = (o.p, o.kids);
+    // Where a value is not finite, every child stays, with no cap.
+    let finite = spans_of(o, spans) & lanes;
+    let (rest, reach, spans) = (lanes & !finite, p.reach, &spans[..]);
     match p.op {
         op::UNION | op::SMOOTH_UNION => {
-            let tops @ (_, i1, _) = tops(spans).expect("an operator of two or more children");
-            for (i, (&kid, &(v, e))) in kids.iter().zip(spans).enumerate() {
-                let c = child_cap(p, dip, spans, tops, i, cap);
-                // The nearest child stays whatever the cap (were the cap
-                // below it all, rounding would be to blame).
-                let stays = if p.op == op::UNION {
-                    v - e <= c
-                } else {
-                    v - e < c.min(tops.0 + reach)
-                };
-                if stays || i == i1 {
-                    keep.push(kid);
-                    if let Some(caps) = caps.as_deref_mut() {
-                        caps.push(c);
+            let tops: [_; LANES] = std::array::from_fn(|l| {
+                (finite >> l & 1 != 0).then(|| tops(spans, l).expect("an operator of two or more children"))
+            });
+            for (i, (&kid, (v, e))) in kids.iter().zip(spans).enumerate() {
+                let (mut kept, mut caps) = (rest, NONE);
+                for (l, t) in tops.iter().enumerate() {
+                    let Some(t @ (hi1, i1, _)) = *t else { continue };
+                    let c = child_cap(p, dip, spans, l, t, i, cap[l]);
+                    // The nearest child stays whatever the cap (were the
+                    // cap below it all, rounding would be to blame).
+                    let stays = if p.op == op::UNION {
+                        v[l] - e[l] <= c
+                    } else {
+                        v[l] - e[l] < c.min(hi1 + reach)
+                    };
+                    if stays || i == i1 {
+                        kept |= 1 << l;
+                        caps[l] = c;
                     }
                 }
+                push(kid, kept, caps);
             }
         }
         op::INTERSECT | op::SUBTRACT => {
-            let lo = spans.iter().map(|&(v, e)| v - e).fold(f32::NEG_INFINITY, f32::max);
-            for (j, (&kid, &(v, e))) in kids.iter().zip(spans).enumerate() {
-                if (p.op == op::SUBTRACT && j == 0) || v + e >= lo {
-                    keep.push(kid);
+            let mut lo = [f32::NEG_INFINITY; LANES];
+            for (v, e) in spans {
+                for l in 0..LANES {
+                    lo[l] = lo[l].max(v[l] - e[l]);
                 }
             }
-            no_caps(caps, keep.len());
+            for (j, (&kid, (v, e))) in kids.iter().zip(spans).enumerate() {
+                let mut kept = rest;
+                for l in (0..LANES).filter(|&l| finite >> l & 1 != 0) {
+                    if (p.op == op::SUBTRACT && j == 0) || v[l] + e[l] >= lo[l] {
+                        kept |= 1 << l;
+                    }
+                }
+                push(kid, kept, NONE);
+            }
         }
         _ => {
             // Smooth intersection and subtraction fold left: an operand
             // drops out where it stays below every earlier one by the reach.
-            let mut lo = f32::NEG_INFINITY;
-            for (j, (&kid, &(v, e))) in kids.iter().zip(spans).enumerate() {
-                if j == 0 || v + e >= lo - reach {
-                    keep.push(kid);
-                    lo = lo.max(v - e);
+            let mut lo = [f32::NEG_INFINITY; LANES];
+            for (j, (&kid, (v, e))) in kids.iter().zip(spans).enumerate() {
+                let mut kept = rest;
+                for l in (0..LANES).filter(|&l| finite >> l & 1 != 0) {
+                    if j == 0 || v[l] + e[l] >= lo[l] - reach {
+                        kept |= 1 << l;
+                        lo[l] = lo[l].max(v[l] - e[l]);
+                    }
                 }
+                push(kid, kept, NONE);
             }
-            no_caps(caps, keep.len());
         }
     }
 }
