@@ -583,11 +583,20 @@ fn outside_program(sdf: &CompiledSdf, full: &Outline) -> (Vec<Instr>, f32) {
     if unbounded.is_empty() || unbounded.len() == full.items[0].count as usize {
         return (Vec::new(), 0.0);
     }
-    let mut o = full.clone();
-    o.items[0].first = o.kids.len() as u32;
-    o.items[0].count = unbounded.len() as u32;
-    o.kids.extend(unbounded);
-    let o = collapse(sdf, &o);
+    // The root with those children, and everything beneath them.
+    let mut k = Kept::default();
+    k.order.push(0);
+    k.counts.push(unbounded.len() as u32);
+    k.order.extend(unbounded);
+    let mut head = 1;
+    while head < k.order.len() {
+        let kids = full.children(k.order[head]);
+        k.counts.push(kids.len() as u32);
+        k.order.extend_from_slice(kids);
+        head += 1;
+    }
+    let mut o = Outline::default();
+    k.lay_out(sdf, full, (&mut Vec::new(), &mut Vec::new()), &mut o);
     let reach = if root.op == op::SMOOTH_UNION {
         Blend::from_code(root.params[1]).support() * root.params[0]
     } else {
@@ -1026,16 +1035,17 @@ struct Scratch {
     leaves_sum: u64,
 }
 
-/// The pruning's work lists and outputs ([`prune`], [`collapse_into`]).
+/// The pruning's work lists and outputs ([`prune`], [`Kept::lay_out`]).
 #[derive(Default)]
 struct Buffers {
     kept: Kept,
     /// The program emitted last, and [`program::emit_into`]'s work stack.
     program: program::Program,
     emit_stack: Vec<(u32, u32, u32)>,
+    /// The pruned outline ([`Kept::lay_out`]) and its work lists.
     pruned: Outline,
-    collapse_queue: Vec<(u32, u32)>,
-    collapsed: Outline,
+    firsts: Vec<u32>,
+    queue: Vec<(u32, u32)>,
 }
 
 struct Ctx<'a> {
@@ -1212,12 +1222,12 @@ impl Ctx<'_> {
                 if flat.is_some() {
                     self.kept_at(parent, &at, r, false, lanes, &mut b.kept);
                 }
-                b.kept.lay_out(&parent.outline, &mut b.pruned);
-                collapse_into(self.sdf, &b.pruned, &mut b.collapse_queue, &mut b.collapsed);
+                let work = (&mut b.firsts, &mut b.queue);
+                b.kept.lay_out(self.sdf, &parent.outline, work, &mut b.pruned);
                 let marks = may_split.then_some(&mut marks);
                 program::emit_into(
                     &self.sdf.tree,
-                    &b.collapsed,
+                    &b.pruned,
                     false,
                     marks,
                     &mut b.program,
@@ -1236,7 +1246,7 @@ impl Ctx<'_> {
             });
             return leaf(scratch, id);
         }
-        let part = Part::new(self.sdf, b.collapsed.clone(), b.program.code.clone(), marks);
+        let part = Part::new(self.sdf, b.pruned.clone(), b.program.code.clone(), marks);
         let mut vals = std::mem::take(&mut scratch.child_vals[level as usize]);
         let mut lists = std::mem::take(&mut scratch.root_lists[level as usize]);
         let mut roots = [0.0f32; 64];
@@ -1322,19 +1332,67 @@ struct Kept {
 }
 
 impl Kept {
-    /// The pruned outline of `outline`.
-    fn lay_out(&self, outline: &Outline, out: &mut Outline) {
+    /// The pruned outline of `outline`, into `out`, with every union and
+    /// smooth union left with one child replaced by that child: the raises
+    /// along such a chain all bound the same value, and the innermost box
+    /// lies inside the others, so the innermost raise is the one kept.
+    /// `firsts` and `queue` are its work lists.
+    fn lay_out(
+        &self,
+        sdf: &CompiledSdf,
+        outline: &Outline,
+        (firsts, queue): (&mut Vec<u32>, &mut Vec<(u32, u32)>),
+        out: &mut Outline,
+    ) {
+        // Where each kept item's children start in `order` (breadth first).
+        firsts.clear();
+        let mut next = 1u32;
+        for &count in &self.counts {
+            firsts.push(next);
+            next += count;
+        }
+        let item = |q: u32| &outline.items[self.order[q as usize] as usize];
+        let through = |mut q: u32| {
+            let mut raise = item(q).raise;
+            loop {
+                let it = item(q);
+                let n = &sdf.nodes[it.node as usize];
+                if !(matches!(n.op, op::UNION | op::SMOOTH_UNION) && self.counts[q as usize] == 1) {
+                    let mut out = *it;
+                    if out.raise == NONE {
+                        out.raise = raise;
+                    }
+                    return (q, out);
+                }
+                q = firsts[q as usize];
+                let r = item(q).raise;
+                if r != NONE {
+                    raise = r;
+                }
+            }
+        };
         out.items.clear();
         out.kids.clear();
-        let mut next = 1u32;
-        for (&old, &count) in self.order.iter().zip(&self.counts) {
-            out.items.push(Item {
-                first: out.kids.len() as u32,
-                count,
-                ..outline.items[old as usize]
-            });
-            out.kids.extend(next..next + count);
-            next += count;
+        let (q0, root) = through(0);
+        out.items.push(root);
+        queue.clear();
+        queue.push((q0, 0u32));
+        let mut head = 0;
+        while head < queue.len() {
+            let (q, new) = queue[head];
+            head += 1;
+            let first = out.kids.len() as u32;
+            let (start, count) = (firsts[q as usize], self.counts[q as usize]);
+            for c in start..start + count {
+                let (qc, item) = through(c);
+                let id = out.items.len() as u32;
+                out.kids.push(id);
+                out.items.push(item);
+                queue.push((qc, id));
+            }
+            let ni = &mut out.items[new as usize];
+            ni.first = first;
+            ni.count = count;
         }
     }
 }
@@ -1815,61 +1873,6 @@ fn kept(
                 push(kid, kept, NONE);
             }
         }
-    }
-}
-
-/// Replaces every union and smooth union left with one child by that child:
-/// the raises along the chain all bound the same value, and the innermost
-/// box lies inside the others, so the innermost raise is the one kept.
-fn collapse(sdf: &CompiledSdf, o: &Outline) -> Outline {
-    let mut out = Outline::default();
-    collapse_into(sdf, o, &mut Vec::new(), &mut out);
-    out
-}
-
-/// [`collapse`] into `out`, with `queue` for its work list.
-fn collapse_into(sdf: &CompiledSdf, o: &Outline, queue: &mut Vec<(u32, u32)>, out: &mut Outline) {
-    let through = |mut i: u32| {
-        let mut raise = o.items[i as usize].raise;
-        loop {
-            let it = &o.items[i as usize];
-            let n = &sdf.nodes[it.node as usize];
-            if !(matches!(n.op, op::UNION | op::SMOOTH_UNION) && it.count == 1) {
-                let mut out = *it;
-                if out.raise == NONE {
-                    out.raise = raise;
-                }
-                return (i, out);
-            }
-            i = o.kids[it.first as usize];
-            let r = o.items[i as usize].raise;
-            if r != NONE {
-                raise = r;
-            }
-        }
-    };
-    out.items.clear();
-    out.kids.clear();
-    let (r0, root) = through(0);
-    out.items.push(root);
-    queue.clear();
-    queue.push((r0, 0u32));
-    let mut head = 0;
-    while head < queue.len() {
-        let (old, new) = queue[head];
-        head += 1;
-        let first = out.kids.len() as u32;
-        let kids = o.children(old);
-        for &c in kids {
-            let (oc, item) = through(c);
-            let id = out.items.len() as u32;
-            out.kids.push(id);
-            out.items.push(item);
-            queue.push((oc, id));
-        }
-        let ni = &mut out.items[new as usize];
-        ni.first = first;
-        ni.count = kids.len() as u32;
     }
 }
 
