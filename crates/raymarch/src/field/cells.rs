@@ -1553,13 +1553,10 @@ fn prune(
                 // in the lanes whose list holds a child that caps reach.
                 let deep: [bool; LANES] =
                     std::array::from_fn(|l| caps && lists[l].iter().any(|&c| capping[c as usize].deep));
-                let mut tops_at = [None; LANES];
-                if deep.contains(&true) {
+                let tops = deep.contains(&true).then(|| {
                     spans_of(operands(rad), spans);
-                    for (l, t) in tops_at.iter_mut().enumerate() {
-                        *t = tops(spans, l).filter(|_| deep[l]);
-                    }
-                }
+                    tops(spans)
+                });
                 if lanes.count_ones() == 1 && !deep.contains(&true) {
                     // One lane, no caps: its list.
                     for &c in lists[lanes.trailing_zeros() as usize] {
@@ -1579,9 +1576,12 @@ fn prune(
                     let dip = if caps { capping[old as usize].dip } else { 0.0 };
                     for (i, (&c, &kept)) in kids.iter().zip(masks.iter()).enumerate() {
                         let mut c_caps = [f32::INFINITY; LANES];
-                        for (l, t) in tops_at.iter().enumerate() {
-                            if let Some(t) = t.filter(|_| kept >> l & 1 != 0) {
-                                c_caps[l] = child_cap(p, dip, spans, l, t, i, cap[l]);
+                        if let Some(t) = &tops {
+                            let caps = child_caps(p, dip, spans, t, i, &cap);
+                            for l in 0..LANES {
+                                if deep[l] && t.i1[l] != u32::MAX {
+                                    c_caps[l] = caps[l];
+                                }
                             }
                         }
                         push(c, kept, c_caps);
@@ -1655,52 +1655,71 @@ fn spans_of(o: Operands, spans: &mut Vec<(Lane, Lane)>) -> u8 {
     (0..LANES).fold(0, |m, l| m | u8::from(finite[l]) << l)
 }
 
-/// The least highest value of the children in lane `l` (`v + e` of their
-/// spans), its child, and the next least: (hi₁, its index, hi₂). None for
-/// no children.
-fn tops(spans: &[(Lane, Lane)], l: usize) -> Option<(f32, usize, f32)> {
-    let mut t = (f32::INFINITY, usize::MAX, f32::INFINITY);
+/// The least highest value of the children in each lane (`v + e` of their
+/// spans), its child, and the next least: (hi₁, its index, hi₂); the index
+/// is `u32::MAX` in a lane where no value is below +∞. Branch-free lane
+/// loops, which the compiler vectorises.
+fn tops(spans: &[(Lane, Lane)]) -> Tops {
+    let mut t = Tops {
+        hi1: [f32::INFINITY; LANES],
+        i1: [u32::MAX; LANES],
+        hi2: [f32::INFINITY; LANES],
+    };
     for (i, (v, e)) in spans.iter().enumerate() {
-        let hi = v[l] + e[l];
-        if hi < t.0 {
-            t = (hi, i, t.0);
-        } else if hi < t.2 {
-            t.2 = hi;
+        for l in 0..LANES {
+            let hi = v[l] + e[l];
+            let (below1, below2) = (hi < t.hi1[l], hi < t.hi2[l]);
+            t.hi2[l] = if below1 {
+                t.hi1[l]
+            } else if below2 {
+                hi
+            } else {
+                t.hi2[l]
+            };
+            t.hi1[l] = if below1 { hi } else { t.hi1[l] };
+            t.i1[l] = if below1 { i as u32 } else { t.i1[l] };
         }
     }
-    (t.1 != usize::MAX).then_some(t)
+    t
 }
 
-/// The cap in lane `l` of child `i` of a union `p` whose own cap there is
-/// `cap` ([`prune`]), and whose blend digs `dip` at most
-/// ([`Capping::dip`]; 0 where no cap matters), from its children's spans
-/// and their [`tops`]; +∞ for other operators.
+/// What [`tops`] finds in each lane.
+struct Tops {
+    hi1: Lane,
+    i1: [u32; LANES],
+    hi2: Lane,
+}
+
+/// The caps in each lane of child `i` of a union `p` whose own are `cap`
+/// ([`prune`]), and whose blend digs `dip` at most ([`Capping::dip`]; 0
+/// where no cap matters), from its children's spans and their [`tops`];
+/// +∞ for other operators.
 #[inline]
-fn child_cap(
-    p: Plan,
-    dip: f32,
-    spans: &[(Lane, Lane)],
-    l: usize,
-    (hi1, i1, hi2): (f32, usize, f32),
-    i: usize,
-    cap: f32,
-) -> f32 {
-    let others = if i == i1 { hi2 } else { hi1 };
+fn child_caps(p: Plan, dip: f32, spans: &[(Lane, Lane)], t: &Tops, i: usize, cap: &Lane) -> Lane {
+    let others: Lane = std::array::from_fn(|l| if t.i1[l] == i as u32 { t.hi2[l] } else { t.hi1[l] });
+    let mut c = [f32::INFINITY; LANES];
     match p.op {
-        op::UNION => cap.min(others),
+        op::UNION => {
+            for l in 0..LANES {
+                c[l] = cap[l].min(others[l]);
+            }
+        }
         op::SMOOTH_UNION if spans.len() == 2 => {
             // Where the other operand stays above cap + k, so does the
             // blend wherever this one does: the cap rises by k alone.
-            let (v, e) = (spans[1 - i].0[l], spans[1 - i].1[l]);
-            let c = if v - e > cap + dip {
-                cap + dip
-            } else {
-                cap + p.reach + dip
-            };
-            (c + MARGIN * c.abs()).min(others + p.reach)
+            let (v, e) = &spans[1 - i];
+            for l in 0..LANES {
+                let x = if v[l] - e[l] > cap[l] + dip {
+                    cap[l] + dip
+                } else {
+                    cap[l] + p.reach + dip
+                };
+                c[l] = (x + MARGIN * x.abs()).min(others[l] + p.reach);
+            }
         }
-        _ => f32::INFINITY,
+        _ => {}
     }
+    c
 }
 
 /// How far a child's value `v` can move in a ball of radius `r`: `lip·r`,
@@ -1818,27 +1837,24 @@ fn kept(
     let (rest, reach, spans) = (lanes & !finite, p.reach, &spans[..]);
     match p.op {
         op::UNION | op::SMOOTH_UNION => {
-            let tops: [_; LANES] = std::array::from_fn(|l| {
-                (finite >> l & 1 != 0).then(|| tops(spans, l).expect("an operator of two or more children"))
-            });
+            let t = tops(spans);
             for (i, (&kid, (v, e))) in kids.iter().zip(spans).enumerate() {
-                let (mut kept, mut caps) = (rest, NONE);
-                for (l, t) in tops.iter().enumerate() {
-                    let Some(t @ (hi1, i1, _)) = *t else { continue };
-                    let c = child_cap(p, dip, spans, l, t, i, cap[l]);
-                    // The nearest child stays whatever the cap (were the
-                    // cap below it all, rounding would be to blame).
-                    let stays = if p.op == op::UNION {
-                        v[l] - e[l] <= c
-                    } else {
-                        v[l] - e[l] < c.min(hi1 + reach)
-                    };
-                    if stays || i == i1 {
-                        kept |= 1 << l;
-                        caps[l] = c;
+                let c = child_caps(p, dip, spans, &t, i, cap);
+                // The nearest child stays whatever the cap (were the cap
+                // below it all, rounding would be to blame).
+                let mut stays = [false; LANES];
+                if p.op == op::UNION {
+                    for l in 0..LANES {
+                        stays[l] = v[l] - e[l] <= c[l] || t.i1[l] == i as u32;
+                    }
+                } else {
+                    for l in 0..LANES {
+                        stays[l] = v[l] - e[l] < c[l].min(t.hi1[l] + reach) || t.i1[l] == i as u32;
                     }
                 }
-                push(kid, kept, caps);
+                let kept = finite & (0..LANES).fold(0, |m, l| m | u8::from(stays[l]) << l);
+                let caps = std::array::from_fn(|l| if kept >> l & 1 != 0 { c[l] } else { f32::INFINITY });
+                push(kid, kept | rest, caps);
             }
         }
         op::INTERSECT | op::SUBTRACT => {
