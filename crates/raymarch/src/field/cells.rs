@@ -485,9 +485,10 @@ fn merge(tops: &[Local], out: &mut Cells) -> u64 {
         }
         spans.push((code_len - start, first_new));
     }
-    out.code = vec![Instr::default(); code_len];
+    // Zeroed pages, not filled: their first touch is the parallel copy's.
+    out.code = bytemuck::zeroed_vec(code_len);
     let blocks: usize = tops.iter().map(|t| t.entries.len()).sum();
-    out.entries.resize(64 + blocks, CellEntry::default());
+    out.entries = bytemuck::zeroed_vec(64 + blocks);
     let (roots, mut rest_entries) = out.entries.split_at_mut(64);
     let mut rest_code = &mut out.code[..];
     let mut work = Vec::with_capacity(tops.len());
