@@ -958,9 +958,9 @@ impl Local {
 /// A program that a child of a split cell built, and the items of its
 /// parent's outline that its pruning kept ([`Kept::order`], which determine
 /// the pruned outline; in a flat union the root's children kept, which
-/// determine the rest, [`Buffers::key`]): a sibling whose pruning keeps the same items (most
-/// of a split's 64 keep one of a few sets) takes it without laying out,
-/// collapsing, emitting and hashing its outline again.
+/// determine the rest, [`RootLists`]): a sibling whose pruning keeps the
+/// same items (most of a split's 64 keep one of a few sets) takes it
+/// without laying out, emitting and hashing its outline again.
 struct Memo {
     hash: u64,
     order: Vec<u32>,
@@ -1823,7 +1823,7 @@ fn root_lists(part: &Part, vals: &[f32], r: f32, scale: f32, lists: &mut RootLis
 /// The children of an operator (`p`, of two or more children) that can
 /// change the root's value in the cells of the lanes `lanes`, with their
 /// caps, where the operator's are `cap` and its blend digs `dip` at most
-/// ([`child_cap`]): each child, the lanes keeping it and its caps go to
+/// ([`child_caps`]): each child, the lanes keeping it and its caps go to
 /// `push`, in order.
 fn kept(
     o: Operands,
