@@ -1061,17 +1061,32 @@ struct Ctx<'a> {
 struct Recorder<'a> {
     marks: &'a [(u32, u32)],
     at: usize,
+    /// The next mark's instruction (`u32::MAX` past the last).
+    next: u32,
     vals: &'a mut [f32],
 }
 
-impl Recorder<'_> {
+impl<'a> Recorder<'a> {
+    fn new(marks: &'a [(u32, u32)], vals: &'a mut [f32]) -> Recorder<'a> {
+        Recorder {
+            marks,
+            at: 0,
+            next: marks.first().map_or(u32::MAX, |m| m.0),
+            vals,
+        }
+    }
+
     /// Each item whose value is complete before `pc`, with `put`.
     #[inline]
     fn marked(&mut self, pc: u32, mut put: impl FnMut(&mut [f32], usize)) {
+        if pc != self.next {
+            return;
+        }
         while self.at < self.marks.len() && self.marks[self.at].0 == pc {
             put(self.vals, self.marks[self.at].1 as usize);
             self.at += 1;
         }
+        self.next = self.marks.get(self.at).map_or(u32::MAX, |m| m.0);
     }
 }
 
@@ -1130,11 +1145,7 @@ impl Ctx<'_> {
                 let (o, s) = self.child_box(origin, size, (first + l) as u32);
                 o + 0.5 * s
             });
-            let mut rec = Recorder {
-                marks: &part.marks.at,
-                at: 0,
-                vals: lanes,
-            };
+            let mut rec = Recorder::new(&part.marks.at, lanes);
             let out = &mut roots[first..first + LANES];
             self.sdf
                 .run_lanes_traced(&part.code, &centres, out, &mut rec, &mut Counters::default());
