@@ -699,7 +699,7 @@ struct Part {
 }
 
 impl Part {
-    fn new(sdf: &CompiledSdf, outline: Outline, code: Vec<Instr>, marks: Marks) -> Part {
+    fn new(sdf: &CompiledSdf, outline: Outline, code: Vec<Instr>, mut marks: Marks) -> Part {
         let plan = plan(sdf, &outline);
         let flat = !plan.iter().skip(1).any(|p| p.op != 0);
         let caps = if flat {
@@ -724,6 +724,14 @@ impl Part {
                 snips[c as usize] = (range.clone(), leaves(&code[range]));
                 start = end[c as usize] + usize::from(j > 0);
             }
+        }
+        if flat && !kids.is_empty() {
+            // Only the root's test reads the values (of its children,
+            // numbered together): the split records those alone.
+            let first = kids[0];
+            debug_assert!(kids.iter().enumerate().all(|(i, &c)| c == first + i as u32));
+            let last = first + kids.len() as u32;
+            marks.at.retain(|&(_, item)| (first..last).contains(&item));
         }
         Part {
             outline,
