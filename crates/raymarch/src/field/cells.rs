@@ -728,8 +728,7 @@ impl Part {
         if flat && !kids.is_empty() {
             // Only the root's test reads the values (of its children,
             // numbered together): the split records those alone.
-            let first = kids[0];
-            debug_assert!(kids.iter().enumerate().all(|(i, &c)| c == first + i as u32));
+            let first = first_child(kids);
             let last = first + kids.len() as u32;
             marks.at.retain(|&(_, item)| (first..last).contains(&item));
         }
@@ -1428,8 +1427,8 @@ struct KeptLanes {
     /// Each item, the lanes that keep it (bit `l` for lane `l`), and its
     /// place in `inner` ([`LEAF`] for a leaf, which has no children).
     items: Vec<(u32, u8, u32)>,
-    /// Each inner item (in `items`' order): its place in `items`, its ball
-    /// radius, and its children kept in each lane.
+    /// Each inner item (in `items`' order): its place in `items` and its
+    /// ball radius; and its children kept in each lane.
     inner: Vec<(u32, f32)>,
     counts: Vec<[u32; LANES]>,
     /// Each inner item's caps, where caps matter ([`Part::caps`]).
@@ -1460,6 +1459,14 @@ impl KeptLanes {
             }
         }
     }
+}
+
+/// The first of an item's children (two or more, or one): in every
+/// outline, breadth first, an item's children are numbered together, in
+/// order, so child `i` is this plus `i`.
+fn first_child(kids: &[u32]) -> u32 {
+    debug_assert!(kids.iter().enumerate().all(|(i, &c)| c == kids[0] + i as u32));
+    kids[0]
 }
 
 /// [`KeptLanes::items`]' place of a leaf.
@@ -1539,6 +1546,8 @@ fn prune(
         let mut count = [0u32; LANES];
         let p = plan[old as usize];
         let child_rad = if p.div > 0.0 { rad / p.div } else { 0.0 };
+        // How deep a binary smooth union's blend digs, where caps matter.
+        let dip = if caps { capping[old as usize].dip } else { 0.0 };
         let operands = |r| Operands {
             plan,
             p,
@@ -1583,9 +1592,7 @@ fn prune(
                         push(c, lanes, [f32::INFINITY; LANES]);
                     }
                 } else {
-                    // An item's children are numbered together, in order.
-                    let base = kids[0];
-                    debug_assert!(kids.iter().enumerate().all(|(i, &c)| c == base + i as u32));
+                    let base = first_child(kids);
                     masks.clear();
                     masks.resize(kids.len(), 0);
                     for l in (0..LANES).filter(|&l| lanes >> l & 1 != 0) {
@@ -1593,7 +1600,6 @@ fn prune(
                             masks[(c - base) as usize] |= 1 << l;
                         }
                     }
-                    let dip = if caps { capping[old as usize].dip } else { 0.0 };
                     for (i, (&c, &kept)) in kids.iter().zip(masks.iter()).enumerate() {
                         let mut c_caps = [f32::INFINITY; LANES];
                         if let Some(t) = &tops {
@@ -1608,7 +1614,6 @@ fn prune(
                     }
                 }
             } else if rad > 0.0 && p.op != 0 {
-                let dip = if caps { capping[old as usize].dip } else { 0.0 };
                 kept(operands(rad), (lanes, &cap, dip), spans, &mut push);
             } else {
                 // A transform's value is its child's times its scale.
@@ -1850,7 +1855,7 @@ fn kept(
     spans: &mut Vec<(Lane, Lane)>,
     push: &mut impl FnMut(u32, u8, Lane),
 ) {
-    const NONE: Lane = [f32::INFINITY; LANES];
+    const NO_CAPS: Lane = [f32::INFINITY; LANES];
     let (p, kids) = (o.p, o.kids);
     // Where a value is not finite, every child stays, with no cap.
     let finite = spans_of(o, spans) & lanes;
@@ -1891,7 +1896,7 @@ fn kept(
                         kept |= 1 << l;
                     }
                 }
-                push(kid, kept, NONE);
+                push(kid, kept, NO_CAPS);
             }
         }
         _ => {
@@ -1906,7 +1911,7 @@ fn kept(
                         lo[l] = lo[l].max(v[l] - e[l]);
                     }
                 }
-                push(kid, kept, NONE);
+                push(kid, kept, NO_CAPS);
             }
         }
     }

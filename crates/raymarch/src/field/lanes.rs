@@ -35,10 +35,10 @@ use std::cell::RefCell;
 pub const LANES: usize = 8;
 
 /// A cell program longer than this (instructions) runs on lanes even for
-/// one point: `chain:1000`'s cells (about 300 instructions, a fifth of its
-/// lane runs one point alone) take about 10 % less time a frame so than
-/// through the scalar evaluator (docs/performance.md), where short programs
-/// gain nothing.
+/// one point: on `chain:1000`, where a fifth of the runs are a point alone
+/// with a program of about 400 instructions, a frame takes about 10 % less
+/// time so than through the scalar evaluator (docs/performance.md); short
+/// programs gain nothing.
 const LONG: usize = 64;
 
 /// One value per lane.
@@ -357,11 +357,12 @@ impl CompiledSdf {
         stacks: &mut LaneStacks,
         c: &mut Counters,
     ) {
-        // A point alone with a long cell program runs on lanes too.
-        let alone = full || !safe || code.len() <= LONG;
+        // A point alone runs on the scalar evaluator, unless its cell's
+        // program is long (and safe on lanes).
+        let scalar_alone = full || !safe || code.len() <= LONG;
         for group in keys.chunks(if safe { LANES } else { 1 }) {
             let at = |t: usize| (group[t.min(group.len() - 1)] & u32::MAX as u64) as usize;
-            if group.len() == 1 && alone {
+            if group.len() == 1 && scalar_alone {
                 let (i, p) = (at(0), ps[at(0)]);
                 out[i] = if full {
                     self.run::<()>(&self.program, p, c).0
