@@ -765,6 +765,28 @@ impl Part {
     }
 }
 
+/// Whether each item of `outline` sees the scene's point (no point map
+/// above it), into `world`.
+fn world_frames(sdf: &CompiledSdf, outline: &Outline, world: &mut Vec<bool>) {
+    world.clear();
+    world.resize(outline.items.len(), false);
+    if let Some(w) = world.first_mut() {
+        *w = true;
+    }
+    for (i, it) in outline.items.iter().enumerate() {
+        let op = sdf.nodes[it.node as usize].op;
+        let maps = matches!(
+            op,
+            op::TRANSFORM | op::ELONGATE | op::MIRROR | op::TWIST | op::BEND | op::REPEAT
+        );
+        if world[i] && !maps {
+            for &c in outline.children(i as u32) {
+                world[c as usize] = true;
+            }
+        }
+    }
+}
+
 /// What [`prune`] reads of an item's node, gathered once a split (its 64
 /// children prune the same outline) instead of once a child.
 #[derive(Clone, Copy)]
@@ -1054,6 +1076,22 @@ struct Buffers {
     pruned: Outline,
     firsts: Vec<u32>,
     queue: Vec<(u32, u32)>,
+    /// [`Ctx::drop_raises`]'s work list.
+    world: Vec<bool>,
+}
+
+impl Buffers {
+    /// Emits `pruned` into `program`, marked where `marks` is given.
+    fn emit(&mut self, tree: &CompiledTree, marks: Option<&mut Marks>) {
+        program::emit_into(
+            tree,
+            &self.pruned,
+            false,
+            marks,
+            &mut self.program,
+            &mut self.emit_stack,
+        );
+    }
 }
 
 struct Ctx<'a> {
@@ -1107,6 +1145,33 @@ impl LaneTrace for Recorder<'_> {
 }
 
 impl Ctx<'_> {
+    /// Leaves out of the split cell `(origin, size)`'s pruned outline the
+    /// raises that change nothing in it: those that compare the scene's
+    /// point (no point map above them) with a box that holds the cell,
+    /// grown by a margin for the lookup's rounding, where the box distance
+    /// is 0. Its children, which prune this outline (or splice its code),
+    /// drop them too, all alike ([`Memo`] holds a split's programs). Whether
+    /// any was dropped; `world` is a work list.
+    fn drop_raises(&self, pruned: &mut Outline, (origin, size): (Vec3, Vec3), world: &mut Vec<bool>) -> bool {
+        let grow = size * 1e-3 + Vec3::splat(1e-6 * self.scale);
+        let cell = Aabb::new(origin - grow, origin + size + grow);
+        let holds = |it: &Item| it.raise != NONE && self.sdf.nodes[it.raise as usize].bounds().contains_box(&cell);
+        // Most outlines have no such raise (a flat union of exact children
+        // has no raise at all): they need no frames.
+        if !pruned.items.iter().any(holds) {
+            return false;
+        }
+        world_frames(self.sdf, pruned, world);
+        let mut any = false;
+        for (it, &w) in pruned.items.iter_mut().zip(world.iter()) {
+            if w && holds(it) {
+                it.raise = NONE;
+                any = true;
+            }
+        }
+        any
+    }
+
     /// Child `i` (x fastest) of the 4×4×4 split of the box `(origin, size)`.
     fn child_box(&self, origin: Vec3, size: Vec3, i: u32) -> (Vec3, Vec3) {
         let s = size / 4.0;
@@ -1243,15 +1308,7 @@ impl Ctx<'_> {
                 }
                 let work = (&mut b.firsts, &mut b.queue);
                 b.kept.lay_out(self.sdf, &parent.outline, work, &mut b.pruned);
-                let marks = may_split.then_some(&mut marks);
-                program::emit_into(
-                    &self.sdf.tree,
-                    &b.pruned,
-                    false,
-                    marks,
-                    &mut b.program,
-                    &mut b.emit_stack,
-                );
+                b.emit(&self.sdf.tree, may_split.then_some(&mut marks));
                 leaves(&b.program.code)
             }
         };
@@ -1264,6 +1321,12 @@ impl Ctx<'_> {
                 leaves: n,
             });
             return leaf(scratch, id);
+        }
+        // The split's children run its program inside its box: the raises
+        // whose boxes hold it change nothing there.
+        if self.drop_raises(&mut b.pruned, (origin, size), &mut b.world) {
+            marks = Marks::default();
+            b.emit(&self.sdf.tree, Some(&mut marks));
         }
         let part = Part::new(self.sdf, b.pruned.clone(), b.program.code.clone(), marks);
         let mut vals = std::mem::take(&mut scratch.child_vals[level as usize]);

@@ -389,6 +389,58 @@ fn a_deep_chain_prunes_to_a_few_primitives_a_cell() {
     );
 }
 
+/// A split leaves out of its program the raises whose boxes hold it
+/// (`Ctx::drop_raises`). Along a chain of binary smooth unions, whose every
+/// prefix is raised to its box, the cells keep 0.64 of the raises that
+/// programs of their lengths cut from the full one would hold (1.18 without
+/// the drops: pruning drops leaves, not raises). Only a raise that compares
+/// the scene's point may go: under a translation, the boxes of a union of
+/// squashed spheres (bounds, raised) fall in the scene beside the spheres,
+/// and a split inside one of them that dropped its raise would answer
+/// below the full program on the spheres' side (checked: such a drop fails
+/// here, bit for bit).
+#[test]
+fn splits_drop_the_raises_that_change_nothing() {
+    use crate::compile::program::kind;
+    let raises = |code: &[crate::compile::program::Instr]| code.iter().filter(|i| i.kind() == kind::RAISE).count();
+    let chain = random_tree(5, 200, true);
+    let cells = compile(&chain, AccelKind::Cells);
+    check_cells(&compile(&chain, AccelKind::Naive), &cells, 5, 2000).unwrap();
+    let g = cells.cells.as_ref().unwrap();
+    let (mut kept, mut full) = (0, 0);
+    for i in 0..g.programs.len() as u32 {
+        kept += raises(g.program(i));
+        full += raises(&cells.program.code) * g.program(i).len() / cells.program.code.len();
+    }
+    assert!(
+        kept * 4 < full * 3,
+        "{kept} raises in the cells against {full} in as long full programs"
+    );
+
+    let mut r = Rng::new(9);
+    for _ in 0..6 {
+        let squashed = |r: &mut Rng| Vec3::new(r.range(1.4, 1.8), r.range(1.1, 1.4), r.range(1.1, 1.4));
+        let local = Sdf::Union(vec![
+            Sdf::sphere(1.0).scale(squashed(&mut r)),
+            Sdf::sphere(0.2)
+                .scale(squashed(&mut r))
+                .translate(Vec3::new(0.0, 0.0, 1.2)),
+        ]);
+        let sdf = Sdf::Union(vec![
+            local.translate(Vec3::new(r.range(0.3, 0.5), r.range(-0.1, 0.1), 0.0)),
+            Sdf::sphere(0.2).translate(Vec3::new(-1.8, 0.0, 0.0)),
+        ]);
+        let seed = r.below(1000) as u64;
+        check_cells(
+            &compile(&sdf, AccelKind::Naive),
+            &compile(&sdf, AccelKind::Cells),
+            seed,
+            20_000,
+        )
+        .unwrap();
+    }
+}
+
 /// A grid of spheres joined row by row as a left chain of binary unions
 /// (the form `forest`'s trees take) prunes as well as the same spheres in
 /// one n-ary union: the spheres before a near one are tested against every
