@@ -169,7 +169,7 @@ pub fn program_depths(sdf: &CompiledSdf, code: &[Instr], spans: &[u32]) -> Resul
                 eff[0] = (V, 1, 0);
             }
             kind::PUSH => {
-                if !matches!(n.op, op::TRANSFORM | op::ELONGATE | op::MIRROR | op::TWIST | op::BEND) {
+                if !op::maps_point(n.op) {
                     return bad("a point map on a node that maps no point");
                 }
                 eff[0] = (P, 1, 0);

@@ -240,6 +240,14 @@ pub fn is_leaf(code: u32) -> bool {
     is_primitive(code) || code == MESH
 }
 
+/// True when `code` maps the point for its one child (transform, elongate,
+/// mirror, twist, bend): the evaluators' PUSH and POP. A repetition maps it
+/// too, once a cell, through its own instructions.
+#[inline]
+pub fn maps_point(code: u32) -> bool {
+    matches!(code, TRANSFORM | ELONGATE | MIRROR | TWIST | BEND)
+}
+
 /// The row of the op whose scene-file key is `key`.
 pub fn by_key(key: &str) -> Option<&'static Op> {
     table().find(|o| o.key == key)

@@ -314,7 +314,7 @@ pub fn emit_into(
                         cur.blends += 1;
                         depth.blends = depth.blends.max(cur.blends);
                     }
-                    op::TRANSFORM | op::ELONGATE | op::MIRROR | op::TWIST | op::BEND => {
+                    code if op::maps_point(code) => {
                         p.code.push(Instr::new(kind::PUSH, 0, it.node));
                         cur.points += 1;
                         depth.points = depth.points.max(cur.points);
@@ -381,7 +381,7 @@ pub fn emit_into(
                     push_val(&mut cur, &mut depth, 1);
                     cur.blends -= 1;
                 }
-                op::TRANSFORM | op::ELONGATE | op::MIRROR | op::TWIST | op::BEND => {
+                code if op::maps_point(code) => {
                     p.code.push(Instr::new(kind::POP, 0, it.node));
                     cur.points -= 1;
                 }

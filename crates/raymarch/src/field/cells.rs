@@ -774,12 +774,8 @@ fn world_frames(sdf: &CompiledSdf, outline: &Outline, world: &mut Vec<bool>) {
         *w = true;
     }
     for (i, it) in outline.items.iter().enumerate() {
-        let op = sdf.nodes[it.node as usize].op;
-        let maps = matches!(
-            op,
-            op::TRANSFORM | op::ELONGATE | op::MIRROR | op::TWIST | op::BEND | op::REPEAT
-        );
-        if world[i] && !maps {
+        let code = sdf.nodes[it.node as usize].op;
+        if world[i] && !op::maps_point(code) && code != op::REPEAT {
             for &c in outline.children(i as u32) {
                 world[c as usize] = true;
             }

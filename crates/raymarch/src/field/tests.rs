@@ -407,10 +407,11 @@ fn splits_drop_the_raises_that_change_nothing() {
     let cells = compile(&chain, AccelKind::Cells);
     check_cells(&compile(&chain, AccelKind::Naive), &cells, 5, 2000).unwrap();
     let g = cells.cells.as_ref().unwrap();
+    let (whole, len) = (raises(&cells.program.code), cells.program.code.len());
     let (mut kept, mut full) = (0, 0);
     for i in 0..g.programs.len() as u32 {
         kept += raises(g.program(i));
-        full += raises(&cells.program.code) * g.program(i).len() / cells.program.code.len();
+        full += whole * g.program(i).len() / len;
     }
     assert!(
         kept * 4 < full * 3,
