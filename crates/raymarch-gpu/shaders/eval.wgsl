@@ -236,6 +236,13 @@ fn eval_step_V() -> bool {
             st.e_pc += 1u;
             leaf = ni;
             leaf_mat = arg;
+        } else if k == K_TRANSLATED {
+            // A translated primitive: PUSH, LEAF and POP in one.
+            st.e_pc += 1u;
+            leaf = ni + 1u;
+            leaf_mat = arg;
+            leaf_map = ni;
+            leaf_q = map_point(ni, st.e_p);
         } else if k == K_PUSH {
             let pc = st.e_pc + 1u;
             let l = prog[min(pc, st.e_end - 1u)];

@@ -518,6 +518,10 @@ fn clear_lo(a: vec3<f32>, b: vec3<f32>) -> f32 {
         if k == K_LEAF {
             vals[v] = iv_primitive(ni, c, e);
             v += 1u;
+        } else if k == K_TRANSLATED {
+            // A translated primitive: its leaf over the moved box.
+            vals[v] = iv_primitive(ni + 1u, c - n.k1.xyz, e);
+            v += 1u;
         } else if k == K_PUSH {
             // A transform: the centre maps, the extents through |R⁻¹| / |s|.
             cs[q] = c;

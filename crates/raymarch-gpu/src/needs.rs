@@ -11,7 +11,7 @@ use crate::error::GpuError;
 use crate::layout::{StackLimits, MESH_STACK};
 use raymarch::accel::AccelKind;
 use raymarch::compile::program::{kind, Depths, Instr};
-use raymarch::compile::NO_ACCEL;
+use raymarch::compile::{flag, NO_ACCEL};
 use raymarch::field::cells::{self, Cells};
 use raymarch::field::CompiledSdf;
 use raymarch::mesh::{SignMethod, TriMesh};
@@ -164,6 +164,14 @@ pub fn program_depths(sdf: &CompiledSdf, code: &[Instr], spans: &[u32]) -> Resul
             kind::LEAF | kind::EMPTY => {
                 if k == kind::LEAF && !op::is_leaf(n.op) {
                     return bad("a leaf instruction on an operator");
+                }
+                material(arg)?;
+                eff[0] = (V, 1, 0);
+            }
+            kind::TRANSLATED => {
+                let translation = n.op == op::TRANSFORM && n.flags & flag::TRANSLATE != 0;
+                if !translation || !nodes.get(ins.node as usize + 1).is_some_and(|l| op::is_leaf(l.op)) {
+                    return bad("a translated leaf on a node that is no translation of a leaf");
                 }
                 material(arg)?;
                 eff[0] = (V, 1, 0);

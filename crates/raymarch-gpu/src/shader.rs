@@ -48,6 +48,7 @@ const KINDS: &[(&str, u32)] = &[
     ("REPEAT", kind::REPEAT),
     ("REPEAT_NEXT", kind::REPEAT_NEXT),
     ("EMPTY", kind::EMPTY),
+    ("TRANSLATED", kind::TRANSLATED),
 ];
 
 /// Word offsets of each stack in one invocation's scratch slot, in the
@@ -266,7 +267,8 @@ mod tests {
                 assert!(EVAL.contains(&format!("k == {k} ")), "eval.wgsl has no case for {k}");
             }
         }
-        assert_eq!(KINDS.last().unwrap().1, kind::EMPTY);
+        // Every kind up to the last one defined.
+        assert_eq!(KINDS.last().unwrap().1, kind::TRANSLATED);
     }
 
     #[test]

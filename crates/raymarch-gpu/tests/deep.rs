@@ -68,10 +68,13 @@ fn a_10000_deep_chain_of_binary_smooth_unions_matches_the_cpu() {
         CompileLimits::default(),
     )
     .unwrap();
+    // Two value slots, and no point stack: each translated sphere is one
+    // instruction (TRANSLATED), then its fold and the prefix's raise.
     let d = sdf.program.depths;
     assert!(
-        sdf.program.code.len() > 30_000 && d.values == 2 && d.points == 1,
-        "{d:?}"
+        sdf.program.code.len() > 29_000 && d.values == 2 && d.points == 0,
+        "{} instructions, {d:?}",
+        sdf.program.code.len()
     );
     let scene = scene_with_camera();
     // An evaluation is 10,000 steps (SMOOTH2 and the next transformed

@@ -79,12 +79,14 @@ fn a_scene_deeper_than_the_stacks_is_refused_before_upload() {
     let mut s = raymarch::render::RenderSettings::default();
     (s.width, s.height) = (8, 8);
     // A right chain of subtractions holds one more value per level; nested
-    // point maps one point each; nested n-ary smooth unions one blend frame
-    // each; nested repetitions one repetition frame each.
+    // point maps one point each (a mirror innermost: a translated primitive
+    // is one instruction, with no point of its own); nested n-ary smooth
+    // unions one blend frame each; nested repetitions one repetition frame
+    // each.
     let values = |n| nested(n, |acc, i| small(i).subtract(acc));
     let points = |n| {
         nested(n, |acc, i| {
-            if i % 2 == 0 {
+            if i % 2 == 1 {
                 acc.translate(Vec3::X * 0.01)
             } else {
                 Sdf::Mirror([true, false, false], Box::new(acc))

@@ -61,6 +61,16 @@ pub mod kind {
     pub const REPEAT_NEXT: u32 = 13;
     /// Push "nothing": an empty union (arg: material).
     pub const EMPTY: u32 = 14;
+    /// Push the value of the leaf `node + 1` at the current point moved by
+    /// `node`'s translation: a translated primitive's PUSH, LEAF and POP in
+    /// one ([`translated_leaf`]; arg: material).
+    pub const TRANSLATED: u32 = 15;
+
+    /// Whether an instruction of kind `k` evaluates a primitive.
+    #[inline]
+    pub fn is_leaf(k: u32) -> bool {
+        k == LEAF || k == TRANSLATED
+    }
 }
 
 /// "No entry in [`Program::spans`]".
@@ -291,7 +301,14 @@ pub fn emit_into(
         let is_leaf = op::is_leaf(n.op);
         if j == 0 {
             // Enter.
-            if is_leaf {
+            if let Some(c) = translated_leaf(tree, outline, &it) {
+                p.code
+                    .push(Instr::new(kind::TRANSLATED, outline.items[c as usize].mat, it.node));
+                push_val(&mut cur, &mut depth, 1);
+                if let Some(m) = marks.as_deref_mut().filter(|_| in_repeat == 0) {
+                    m.at.push((p.code.len() as u32, c));
+                }
+            } else if is_leaf {
                 p.code.push(Instr::new(kind::LEAF, it.mat, it.node));
                 push_val(&mut cur, &mut depth, 1);
             } else if kids.is_empty() {
@@ -412,6 +429,22 @@ pub fn emit_into(
         stack.pop();
     }
     p.depths = depth;
+}
+
+/// The leaf item under item `it` where `it` is a pure translation of a
+/// primitive (not a mesh), its node the next one: what [`kind::TRANSLATED`]
+/// evaluates in one instruction, with the same operations (the point minus
+/// the offset, the primitive, no scale) and so the same bits.
+fn translated_leaf(tree: &CompiledTree, outline: &Outline, it: &Item) -> Option<u32> {
+    let n = &tree.nodes[it.node as usize];
+    if n.op != op::TRANSFORM || n.flags & super::flag::TRANSLATE == 0 || n.params[10] != 1.0 || it.count != 1 {
+        return None;
+    }
+    let c = outline.kids[it.first as usize];
+    let ci = &outline.items[c as usize];
+    let cn = &tree.nodes[ci.node as usize];
+    let fits = ci.node == it.node + 1 && ci.raise == NONE && op::is_leaf(cn.op) && cn.op != op::MESH;
+    fits.then_some(c)
 }
 
 /// The first instruction of repetition `node`'s body (after its `REPEAT`).

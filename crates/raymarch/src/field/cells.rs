@@ -558,7 +558,10 @@ fn program_of(e: CellEntry) -> u32 {
 /// material wherever `code` runs.
 pub(crate) fn one_material(sdf: &CompiledSdf, code: &[Instr]) -> u32 {
     let mut one = None;
-    for ins in code.iter().filter(|i| matches!(i.kind(), kind::LEAF | kind::EMPTY)) {
+    for ins in code
+        .iter()
+        .filter(|i| kind::is_leaf(i.kind()) || i.kind() == kind::EMPTY)
+    {
         let n = &sdf.nodes[ins.node as usize];
         let smooth_mesh = ins.kind() == kind::LEAF && n.op == op::MESH && n.params[1] > 0.5;
         if smooth_mesh || one.is_some_and(|m| m != ins.arg()) {
@@ -679,7 +682,7 @@ fn finite_box(tree: &CompiledTree) -> Option<Aabb> {
 
 /// The primitive evaluations (leaf instructions) of a program.
 pub(crate) fn leaves(code: &[Instr]) -> usize {
-    code.iter().filter(|i| i.kind() == kind::LEAF).count()
+    code.iter().filter(|i| kind::is_leaf(i.kind())).count()
 }
 
 /// A cell's pruned tree, its program, where each item's value ends, and

@@ -204,6 +204,15 @@ impl CompiledSdf {
             let k = &n.params;
             pc += 1;
             match ins.kind() {
+                kind::TRANSLATED => {
+                    c.evals += 1;
+                    let leaf = &self.nodes[ins.node as usize + 1];
+                    let q = p - Vec3::new(k[4], k[5], k[6]);
+                    st.vals.push((
+                        shape::eval(leaf.op, &leaf.params, q),
+                        S::leaf(&self.materials, ins.arg()),
+                    ));
+                }
                 kind::LEAF => {
                     c.evals += 1;
                     let s = S::leaf(&self.materials, ins.arg());

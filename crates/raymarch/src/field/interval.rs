@@ -192,9 +192,14 @@ pub fn bounded(sdf: &CompiledSdf, prog: &Program) -> bool {
     for ins in &prog.code {
         let n = &sdf.nodes[ins.node as usize];
         let ok = match ins.kind() {
-            kind::LEAF => {
+            kind::LEAF | kind::TRANSLATED => {
+                let leaf = if ins.kind() == kind::LEAF {
+                    n
+                } else {
+                    &sdf.nodes[ins.node as usize + 1]
+                };
                 leaves += 1;
-                leaves <= MAX_LEAVES && BOUNDED_PRIMITIVES.contains(&n.op)
+                leaves <= MAX_LEAVES && BOUNDED_PRIMITIVES.contains(&leaf.op)
             }
             kind::PUSH | kind::POP => n.op == op::TRANSFORM,
             kind::POST | kind::RAISE | kind::MIN | kind::SMOOTH2 | kind::COMBINE | kind::GROUP | kind::EMPTY => true,
@@ -227,6 +232,10 @@ impl CompiledSdf {
             match ins.kind() {
                 kind::LEAF => {
                     vals[v] = primitive(n, &b);
+                    v += 1;
+                }
+                kind::TRANSLATED => {
+                    vals[v] = primitive(&self.nodes[ins.node as usize + 1], &map_box(n, &b));
                     v += 1;
                 }
                 kind::PUSH => {

@@ -470,8 +470,19 @@ impl CompiledSdf {
             let node = &self.nodes[ins.node as usize];
             let k = &node.params;
             match ins.kind() {
-                kind::LEAF => {
+                kind::LEAF | kind::TRANSLATED => {
                     c.evals += n;
+                    // A translated primitive: its leaf at the moved points.
+                    let (node, k, p) = if ins.kind() == kind::TRANSLATED {
+                        let leaf = &self.nodes[ins.node as usize + 1];
+                        let mut q = p;
+                        for l in 0..LANES {
+                            (q.x[l], q.y[l], q.z[l]) = (p.x[l] - k[4], p.y[l] - k[5], p.z[l] - k[6]);
+                        }
+                        (leaf, &leaf.params, q)
+                    } else {
+                        (node, k, p)
+                    };
                     if node.op == op::MESH {
                         let mesh = &self.meshes[k[0] as usize];
                         // A mesh query is no arithmetic to vectorise: the

@@ -389,6 +389,60 @@ fn a_deep_chain_prunes_to_a_few_primitives_a_cell() {
     );
 }
 
+/// A primitive under a pure translation is one instruction
+/// ([`kind::TRANSLATED`]) that gives the primitive's own value at the
+/// moved point, bit for bit, alone and on lanes, and its box's bound; a
+/// rotated or scaled one keeps its point map (PUSH, POP).
+#[test]
+fn a_translated_primitive_is_one_instruction_with_the_primitives_bits() {
+    use crate::compile::program::kind;
+    use crate::sdf::shape;
+    let t = Vec3::new(0.3, -1.25, 2.0);
+    let h = Vec3::new(0.5, 0.25, 0.75);
+    let sdf = Sdf::smooth_union(
+        0.1,
+        vec![
+            Sdf::cuboid(h).translate(t),
+            Sdf::sphere(0.5).scale(Vec3::splat(2.0)),
+            Sdf::sphere(0.4).rotate(glam::Quat::from_rotation_y(0.7)),
+        ],
+    );
+    let c = compile(&sdf, AccelKind::Naive);
+    let code = &c.program.code;
+    let count = |k: u32| code.iter().filter(|i| i.kind() == k).count();
+    assert_eq!(
+        (count(kind::TRANSLATED), count(kind::PUSH), count(kind::POP)),
+        (1, 2, 2),
+        "{code:?}"
+    );
+    let moved = code.iter().position(|i| i.kind() == kind::TRANSLATED).unwrap();
+    let (cube, box_node) = (&code[moved..moved + 1], &c.nodes[code[moved].node as usize + 1]);
+    assert_eq!(box_node.op, crate::op::BOX);
+    let mut r = Rng::new(3);
+    let mut n = Counters::default();
+    let ps: Vec<Vec3> = (0..8).map(|_| t + 2.0 * r.in_ball()).collect();
+    let mut lanes = [0.0; 8];
+    c.run_lanes(cube, &ps, &mut lanes, &mut n);
+    for (&p, &l) in ps.iter().zip(&lanes) {
+        let want = shape::eval(box_node.op, &box_node.params, p - t);
+        assert_eq!(
+            c.run_code::<()>(cube, p, &mut n).0.to_bits(),
+            want.to_bits(),
+            "alone at {p:?}"
+        );
+        assert_eq!(l.to_bits(), want.to_bits(), "on lanes at {p:?}");
+    }
+    // Its bound over a box holds every value in the box.
+    let b = crate::geom::Aabb::new(t - 0.5 * h, t + 1.5 * h);
+    let i = c.interval(cube, &b);
+    for _ in 0..200 {
+        let p = b.min + Vec3::new(r.range(0.0, 1.0), r.range(0.0, 1.0), r.range(0.0, 1.0)) * b.extent();
+        let d = c.run_code::<()>(cube, p, &mut n).0;
+        assert!(i.lo <= d && d <= i.hi, "{d} at {p:?} outside {i:?}");
+    }
+    assert!(i.lo < 0.0 && i.hi > 0.0, "the box holds the surface: {i:?}");
+}
+
 /// A split leaves out of its program the raises whose boxes hold it
 /// (`Ctx::drop_raises`). Along a chain of binary smooth unions, whose every
 /// prefix is raised to its box, the cells keep 0.64 of the raises that
