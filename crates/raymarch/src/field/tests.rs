@@ -389,58 +389,72 @@ fn a_deep_chain_prunes_to_a_few_primitives_a_cell() {
     );
 }
 
-/// A primitive under a pure translation is one instruction
-/// ([`kind::TRANSLATED`]) that gives the primitive's own value at the
-/// moved point, bit for bit, alone and on lanes, and its box's bound; a
-/// rotated or scaled one keeps its point map (PUSH, POP).
+/// A primitive under a translation alone is one instruction
+/// ([`kind::TRANSLATED`]) that gives what its PUSH, LEAF and POP give, bit
+/// for bit, alone, on lanes and as a bound over a box, and the primitive's
+/// own value at the moved point; a rotated or scaled primitive and a
+/// translated union keep their point maps.
 #[test]
-fn a_translated_primitive_is_one_instruction_with_the_primitives_bits() {
-    use crate::compile::program::kind;
+fn a_translated_primitive_is_one_instruction_with_the_same_bits() {
+    use crate::compile::program::{kind, Instr};
     use crate::sdf::shape;
     let t = Vec3::new(0.3, -1.25, 2.0);
-    let h = Vec3::new(0.5, 0.25, 0.75);
     let sdf = Sdf::smooth_union(
         0.1,
         vec![
-            Sdf::cuboid(h).translate(t),
-            Sdf::sphere(0.5).scale(Vec3::splat(2.0)),
-            Sdf::sphere(0.4).rotate(glam::Quat::from_rotation_y(0.7)),
+            Sdf::cuboid(Vec3::new(0.5, 0.25, 0.75)).translate(t),
+            Sdf::sphere(0.5).scale(Vec3::new(2.0, 1.0, 0.5)),
+            Sdf::torus(0.5, 0.1).rotate(glam::Quat::from_rotation_y(0.7)),
+            Sdf::union(vec![Sdf::sphere(0.2), Sdf::sphere(0.3).translate(-t)]).translate(t),
         ],
     );
     let c = compile(&sdf, AccelKind::Naive);
     let code = &c.program.code;
     let count = |k: u32| code.iter().filter(|i| i.kind() == k).count();
+    // The box and the inner sphere; the scale, the rotation and the union's
+    // translation keep PUSH and POP.
     assert_eq!(
         (count(kind::TRANSLATED), count(kind::PUSH), count(kind::POP)),
-        (1, 2, 2),
+        (2, 3, 3),
         "{code:?}"
     );
-    let moved = code.iter().position(|i| i.kind() == kind::TRANSLATED).unwrap();
-    let (cube, box_node) = (&code[moved..moved + 1], &c.nodes[code[moved].node as usize + 1]);
-    assert_eq!(box_node.op, crate::op::BOX);
     let mut r = Rng::new(3);
     let mut n = Counters::default();
-    let ps: Vec<Vec3> = (0..8).map(|_| t + 2.0 * r.in_ball()).collect();
-    let mut lanes = [0.0; 8];
-    c.run_lanes(cube, &ps, &mut lanes, &mut n);
-    for (&p, &l) in ps.iter().zip(&lanes) {
-        let want = shape::eval(box_node.op, &box_node.params, p - t);
+    for ins in code.iter().filter(|i| i.kind() == kind::TRANSLATED) {
+        let fused = [*ins];
+        let apart = [
+            Instr::new(kind::PUSH, 0, ins.node),
+            Instr::new(kind::LEAF, ins.arg(), ins.node + 1),
+            Instr::new(kind::POP, 0, ins.node),
+        ];
+        let (leaf, k) = (&c.nodes[ins.node as usize + 1], &c.nodes[ins.node as usize].params);
+        let offset = Vec3::new(k[4], k[5], k[6]);
+        let ps: Vec<Vec3> = (0..8).map(|_| offset + 2.0 * r.in_ball()).collect();
+        let (mut one, mut three) = ([0.0; 8], [0.0; 8]);
+        c.run_lanes(&fused, &ps, &mut one, &mut n);
+        c.run_lanes(&apart, &ps, &mut three, &mut n);
+        for (l, &p) in ps.iter().enumerate() {
+            let want = shape::eval(leaf.op, &leaf.params, p - offset).to_bits();
+            let got = (
+                c.run_code::<()>(&fused, p, &mut n).0,
+                c.run_code::<()>(&apart, p, &mut n).0,
+            );
+            assert_eq!((got.0.to_bits(), got.1.to_bits()), (want, want), "alone at {p:?}");
+            assert_eq!(
+                (one[l].to_bits(), three[l].to_bits()),
+                (want, want),
+                "on lanes at {p:?}"
+            );
+        }
+        let b = crate::geom::Aabb::new(offset - 0.5, offset + 0.25);
+        let (i, j) = (c.interval(&fused, &b), c.interval(&apart, &b));
         assert_eq!(
-            c.run_code::<()>(cube, p, &mut n).0.to_bits(),
-            want.to_bits(),
-            "alone at {p:?}"
+            (i.lo.to_bits(), i.hi.to_bits()),
+            (j.lo.to_bits(), j.hi.to_bits()),
+            "{i:?} vs {j:?}"
         );
-        assert_eq!(l.to_bits(), want.to_bits(), "on lanes at {p:?}");
+        assert!(i.lo < 0.0 && i.hi > 0.0, "the box holds the surface: {i:?}");
     }
-    // Its bound over a box holds every value in the box.
-    let b = crate::geom::Aabb::new(t - 0.5 * h, t + 1.5 * h);
-    let i = c.interval(cube, &b);
-    for _ in 0..200 {
-        let p = b.min + Vec3::new(r.range(0.0, 1.0), r.range(0.0, 1.0), r.range(0.0, 1.0)) * b.extent();
-        let d = c.run_code::<()>(cube, p, &mut n).0;
-        assert!(i.lo <= d && d <= i.hi, "{d} at {p:?} outside {i:?}");
-    }
-    assert!(i.lo < 0.0 && i.hi > 0.0, "the box holds the surface: {i:?}");
 }
 
 /// A split leaves out of its program the raises whose boxes hold it
