@@ -230,7 +230,7 @@ fn eval_step_V() -> bool {
         let k = ins.x & 0xffu;
         let arg = ins.x >> 8u;
         let ni = ins.y;
-        if k == K_RAISE || k == K_MIN || k == K_OFFER || k == K_SMOOTH2 || k == K_COMBINE {
+        if k == K_RAISE || k == K_MIN || k == K_OFFER || k == K_SMOOTH2 || k == K_SMOOTH2_RAISED || k == K_COMBINE {
             // A fold: below.
         } else if k == K_LEAF {
             st.e_pc += 1u;
@@ -459,7 +459,7 @@ fn eval_step_V() -> bool {
         offer_i = fold.x >> 8u;
         offer_s = st.e_r0s; //@m
         vdrop_V();
-    } else if fk == K_SMOOTH2 {
+    } else if fk == K_SMOOTH2 || fk == K_SMOOTH2_RAISED {
         st.e_pc += 1u;
         var a: Val;
         var b: Val;
@@ -470,6 +470,13 @@ fn eval_step_V() -> bool {
         let r = blend2_V(fi, fold.x >> 8u, a, b);
         st.e_r1 = r.d;
         st.e_r1s = r.s; //@m
+        if fk == K_SMOOTH2_RAISED {
+            // Its RAISE in one: the blend raised to the node's box distance.
+            let bd = box_distance(nodes[fi].bmin.xyz, nodes[fi].bmax.xyz, st.e_p);
+            if bd > 0.0 {
+                st.e_r1 = max(st.e_r1, bd);
+            }
+        }
         vdrop_V();
     } else if fk == K_COMBINE {
         st.e_pc += 1u;

@@ -550,14 +550,17 @@ fn clear_lo(a: vec3<f32>, b: vec3<f32>) -> f32 {
             vals[v - 1u] = d - n.k0.x;
         } else if k == K_RAISE {
             vals[v - 1u] = iv_raise(n.bmin.xyz, n.bmax.xyz, c - e, c + e, vals[v - 1u]);
-        } else if k == K_MIN || k == K_SMOOTH2 || k == K_COMBINE {
+        } else if k == K_MIN || k == K_SMOOTH2 || k == K_SMOOTH2_RAISED || k == K_COMBINE {
             v -= 1u;
             let x = vals[v - 1u];
             let y = vals[v];
             let cubic = n.k0.y > 0.5;
             var r = vec2<f32>(min(x.x, y.x), min(x.y, y.y));
-            if k == K_SMOOTH2 {
+            if k == K_SMOOTH2 || k == K_SMOOTH2_RAISED {
                 r = vec2<f32>(iv_pair(x.x, y.x, n.k0.x, cubic), iv_pair(x.y, y.y, n.k0.x, cubic));
+                if k == K_SMOOTH2_RAISED {
+                    r = iv_raise(n.bmin.xyz, n.bmax.xyz, c - e, c + e, r);
+                }
             } else if k == K_COMBINE {
                 if n.op == OP_INTERSECT {
                     r = max(x, y);

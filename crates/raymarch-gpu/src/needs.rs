@@ -191,7 +191,7 @@ pub fn program_depths(sdf: &CompiledSdf, code: &[Instr], spans: &[u32]) -> Resul
             }
             kind::RAISE => eff[0] = (V, 0, 1),
             kind::MIN | kind::COMBINE => eff[0] = (V, -1, 2),
-            kind::SMOOTH2 => {
+            kind::SMOOTH2 | kind::SMOOTH2_RAISED => {
                 material(arg)?;
                 eff[0] = (V, -1, 2);
             }

@@ -49,6 +49,7 @@ const KINDS: &[(&str, u32)] = &[
     ("REPEAT_NEXT", kind::REPEAT_NEXT),
     ("EMPTY", kind::EMPTY),
     ("TRANSLATED", kind::TRANSLATED),
+    ("SMOOTH2_RAISED", kind::SMOOTH2_RAISED),
 ];
 
 /// Word offsets of each stack in one invocation's scratch slot, in the
@@ -268,7 +269,7 @@ mod tests {
             }
         }
         // Every kind up to the last one defined.
-        assert_eq!(KINDS.last().unwrap().1, kind::TRANSLATED);
+        assert_eq!(KINDS.last().unwrap().1, kind::SMOOTH2_RAISED);
     }
 
     #[test]

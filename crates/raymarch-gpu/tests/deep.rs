@@ -69,10 +69,11 @@ fn a_10000_deep_chain_of_binary_smooth_unions_matches_the_cpu() {
     )
     .unwrap();
     // Two value slots, and no point stack: each translated sphere is one
-    // instruction (TRANSLATED), then its fold and the prefix's raise.
+    // instruction (TRANSLATED), then its fold with the prefix's raise
+    // (SMOOTH2_RAISED).
     let d = sdf.program.depths;
     assert!(
-        sdf.program.code.len() > 29_000 && d.values == 2 && d.points == 0,
+        sdf.program.code.len() > 19_000 && d.values == 2 && d.points == 0,
         "{} instructions, {d:?}",
         sdf.program.code.len()
     );

@@ -65,6 +65,9 @@ pub mod kind {
     /// `node`'s translation: a translated primitive's PUSH, LEAF and POP in
     /// one ([`translated_leaf`]; arg: material).
     pub const TRANSLATED: u32 = 15;
+    /// [`SMOOTH2`], then its value raised to the box distance of `node`
+    /// (its [`RAISE`] in one).
+    pub const SMOOTH2_RAISED: u32 = 16;
 
     /// Whether an instruction of kind `k` evaluates a primitive.
     #[inline]
@@ -301,7 +304,12 @@ pub fn emit_into(
         let is_leaf = op::is_leaf(n.op);
         if j == 0 {
             // Enter.
-            if let Some(c) = translated_leaf(tree, outline, &it) {
+            let translated = if n.op == op::TRANSFORM {
+                translated_leaf(tree, outline, n, &it)
+            } else {
+                None
+            };
+            if let Some(c) = translated {
                 p.code
                     .push(Instr::new(kind::TRANSLATED, outline.items[c as usize].mat, it.node));
                 push_val(&mut cur, &mut depth, 1);
@@ -419,7 +427,13 @@ pub fn emit_into(
         }
         // The item is complete.
         if it.raise != NONE {
-            p.code.push(Instr::new(kind::RAISE, 0, it.raise));
+            match p.code.last_mut() {
+                // A binary smooth union raised to its own box.
+                Some(last) if last.kind() == kind::SMOOTH2 && last.node == it.raise => {
+                    *last = Instr::new(kind::SMOOTH2_RAISED, last.arg(), last.node);
+                }
+                _ => p.code.push(Instr::new(kind::RAISE, 0, it.raise)),
+            }
         }
         if let Some(m) = marks.as_deref_mut() {
             if in_repeat == 0 {
@@ -435,8 +449,8 @@ pub fn emit_into(
 /// primitive (not a mesh), its node the next one: what [`kind::TRANSLATED`]
 /// evaluates in one instruction, with the same operations (the point minus
 /// the offset, the primitive, no scale) and so the same bits.
-fn translated_leaf(tree: &CompiledTree, outline: &Outline, it: &Item) -> Option<u32> {
-    let n = &tree.nodes[it.node as usize];
+#[inline]
+fn translated_leaf(tree: &CompiledTree, outline: &Outline, n: &super::Node, it: &Item) -> Option<u32> {
     if n.op != op::TRANSFORM || n.flags & super::flag::TRANSLATE == 0 || n.params[10] != 1.0 || it.count != 1 {
         return None;
     }

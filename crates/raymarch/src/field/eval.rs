@@ -263,11 +263,18 @@ impl CompiledSdf {
                         *top = b;
                     }
                 }
-                kind::SMOOTH2 => {
+                kind::SMOOTH2 | kind::SMOOTH2_RAISED => {
                     let b = st.vals.pop().expect("a fold has two values");
                     let a = st.vals.pop().expect("a fold has two values");
                     let empty = S::leaf(&self.materials, ins.arg());
-                    st.vals.push(blend_pair(a, b, k[0], Blend::from_code(k[1]), empty));
+                    let mut v = blend_pair(a, b, k[0], Blend::from_code(k[1]), empty);
+                    if ins.kind() == kind::SMOOTH2_RAISED {
+                        let bd = n.bounds().distance(p);
+                        if bd > 0.0 {
+                            v.0 = v.0.max(bd);
+                        }
+                    }
+                    st.vals.push(v);
                 }
                 kind::COMBINE => {
                     let (e, t) = st.vals.pop().expect("a fold has two values");

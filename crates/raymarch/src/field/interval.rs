@@ -202,7 +202,14 @@ pub fn bounded(sdf: &CompiledSdf, prog: &Program) -> bool {
                 leaves <= MAX_LEAVES && BOUNDED_PRIMITIVES.contains(&leaf.op)
             }
             kind::PUSH | kind::POP => n.op == op::TRANSFORM,
-            kind::POST | kind::RAISE | kind::MIN | kind::SMOOTH2 | kind::COMBINE | kind::GROUP | kind::EMPTY => true,
+            kind::POST
+            | kind::RAISE
+            | kind::MIN
+            | kind::SMOOTH2
+            | kind::SMOOTH2_RAISED
+            | kind::COMBINE
+            | kind::GROUP
+            | kind::EMPTY => true,
             _ => false,
         };
         if !ok {
@@ -260,7 +267,7 @@ impl CompiledSdf {
                     *top = if n.op == op::ROUND { d } else { d.abs() }.shift(-k[0]);
                 }
                 kind::RAISE => vals[v - 1] = raise_by(n.bounds(), &b, vals[v - 1]),
-                kind::MIN | kind::SMOOTH2 | kind::COMBINE => {
+                kind::MIN | kind::SMOOTH2 | kind::SMOOTH2_RAISED | kind::COMBINE => {
                     v -= 1;
                     let (a, e) = (vals[v - 1], vals[v]);
                     let (kk, blend) = (k[0], Blend::from_code(k[1]));
@@ -269,6 +276,7 @@ impl CompiledSdf {
                     vals[v - 1] = match (ins.kind(), n.op) {
                         (kind::MIN, _) => Interval::monotone(a, e, f32::min),
                         (kind::SMOOTH2, _) => Interval::monotone(a, e, pair),
+                        (kind::SMOOTH2_RAISED, _) => raise_by(n.bounds(), &b, Interval::monotone(a, e, pair)),
                         (_, op::INTERSECT) => Interval::monotone(a, e, f32::max),
                         (_, op::SUBTRACT) => Interval::monotone(a, e.neg(), f32::max),
                         (_, op::SMOOTH_INTERSECT) => Interval::monotone(a, e, smax),

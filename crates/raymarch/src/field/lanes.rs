@@ -472,16 +472,19 @@ impl CompiledSdf {
             match ins.kind() {
                 kind::LEAF | kind::TRANSLATED => {
                     c.evals += n;
-                    // A translated primitive: its leaf at the moved points.
+                    // A translated primitive: its leaf at the moved points
+                    // (the points borrowed, not copied, for a leaf).
+                    let moved;
                     let (node, k, p) = if ins.kind() == kind::TRANSLATED {
                         let leaf = &self.nodes[ins.node as usize + 1];
-                        let mut q = p;
-                        for l in 0..LANES {
-                            (q.x[l], q.y[l], q.z[l]) = (p.x[l] - k[4], p.y[l] - k[5], p.z[l] - k[6]);
-                        }
-                        (leaf, &leaf.params, q)
+                        moved = Pts {
+                            x: std::array::from_fn(|l| p.x[l] - k[4]),
+                            y: std::array::from_fn(|l| p.y[l] - k[5]),
+                            z: std::array::from_fn(|l| p.z[l] - k[6]),
+                        };
+                        (leaf, &leaf.params, &moved)
                     } else {
-                        (node, k, p)
+                        (node, k, &p)
                     };
                     if node.op == op::MESH {
                         let mesh = &self.meshes[k[0] as usize];
@@ -493,7 +496,7 @@ impl CompiledSdf {
                         }
                         st.vals.push(v);
                     } else {
-                        let mut v = Values(&p, [0.0; LANES]);
+                        let mut v = Values(p, [0.0; LANES]);
                         shape::eval_each(node.op, k, &mut v);
                         st.vals.push(v.1);
                     }
@@ -537,10 +540,13 @@ impl CompiledSdf {
                         top[l] = if b[l] < top[l] { b[l] } else { top[l] };
                     }
                 }
-                kind::SMOOTH2 => {
+                kind::SMOOTH2 | kind::SMOOTH2_RAISED => {
                     let b = st.vals.pop().expect("a fold has two values");
                     let top = st.vals.last_mut().expect("a fold has two values");
                     smooth2_lanes(top, &b, k[0], Blend::from_code(k[1]));
+                    if ins.kind() == kind::SMOOTH2_RAISED {
+                        raise_lanes(top, &p, &node.bounds());
+                    }
                 }
                 kind::COMBINE => {
                     let e = st.vals.pop().expect("a fold has two values");

@@ -457,6 +457,54 @@ fn a_translated_primitive_is_one_instruction_with_the_same_bits() {
     }
 }
 
+/// A binary smooth union raised to its box is one instruction
+/// ([`kind::SMOOTH2_RAISED`]) that gives what its SMOOTH2 and RAISE give,
+/// bit for bit, alone, on lanes and as a bound over a box.
+#[test]
+fn a_raised_smooth_pair_is_one_instruction_with_the_same_bits() {
+    use crate::compile::program::{kind, Instr};
+    let mut r = Rng::new(5);
+    // A left chain: every prefix is a bound, raised to its box.
+    let mut chain = Sdf::sphere(0.3);
+    for _ in 0..6 {
+        chain = Sdf::smooth_union(0.2, vec![chain, Sdf::sphere(r.range(0.2, 0.4)).translate(r.in_ball())]);
+    }
+    let sdf = Sdf::union(vec![chain, Sdf::cuboid(Vec3::splat(0.2)).translate(Vec3::X * 2.0)]);
+    let c = compile(&sdf, AccelKind::Naive);
+    let fused = &c.program.code;
+    let apart: Vec<Instr> = fused
+        .iter()
+        .flat_map(|&i| match i.kind() {
+            kind::SMOOTH2_RAISED => vec![
+                Instr::new(kind::SMOOTH2, i.arg(), i.node),
+                Instr::new(kind::RAISE, 0, i.node),
+            ],
+            _ => vec![i],
+        })
+        .collect();
+    let raised = fused.iter().filter(|i| i.kind() == kind::SMOOTH2_RAISED).count();
+    assert_eq!((raised, apart.len() - fused.len()), (6, 6), "{fused:?}");
+    let mut n = Counters::default();
+    for _ in 0..16 {
+        let ps: Vec<Vec3> = (0..8).map(|_| 2.5 * r.in_ball()).collect();
+        let (mut one, mut two) = ([0.0; 8], [0.0; 8]);
+        c.run_lanes(fused, &ps, &mut one, &mut n);
+        c.run_lanes(&apart, &ps, &mut two, &mut n);
+        for (l, &p) in ps.iter().enumerate() {
+            let want = c.run_code::<()>(&apart, p, &mut n).0.to_bits();
+            assert_eq!(c.run_code::<()>(fused, p, &mut n).0.to_bits(), want, "alone at {p:?}");
+            assert_eq!((one[l].to_bits(), two[l].to_bits()), (want, want), "on lanes at {p:?}");
+        }
+        let b = crate::geom::Aabb::new(ps[0], ps[0]).union(crate::geom::Aabb::new(ps[1], ps[1]));
+        let (i, j) = (c.interval(fused, &b), c.interval(&apart, &b));
+        assert_eq!(
+            (i.lo.to_bits(), i.hi.to_bits()),
+            (j.lo.to_bits(), j.hi.to_bits()),
+            "{i:?} vs {j:?}"
+        );
+    }
+}
+
 /// A split leaves out of its program the raises whose boxes hold it
 /// (`Ctx::drop_raises`). Along a chain of binary smooth unions, whose every
 /// prefix is raised to its box, the cells keep 0.64 of the raises that
@@ -470,7 +518,11 @@ fn a_translated_primitive_is_one_instruction_with_the_same_bits() {
 #[test]
 fn splits_drop_the_raises_that_change_nothing() {
     use crate::compile::program::kind;
-    let raises = |code: &[crate::compile::program::Instr]| code.iter().filter(|i| i.kind() == kind::RAISE).count();
+    let raises = |code: &[crate::compile::program::Instr]| {
+        code.iter()
+            .filter(|i| matches!(i.kind(), kind::RAISE | kind::SMOOTH2_RAISED))
+            .count()
+    };
     let chain = random_tree(5, 200, true);
     let cells = compile(&chain, AccelKind::Cells);
     check_cells(&compile(&chain, AccelKind::Naive), &cells, 5, 2000).unwrap();
