@@ -207,11 +207,8 @@ impl CompiledSdf {
                 kind::TRANSLATED => {
                     c.evals += 1;
                     let leaf = &self.nodes[ins.node as usize + 1];
-                    let q = p - Vec3::new(k[4], k[5], k[6]);
-                    st.vals.push((
-                        shape::eval(leaf.op, &leaf.params, q),
-                        S::leaf(&self.materials, ins.arg()),
-                    ));
+                    let d = shape::eval(leaf.op, &leaf.params, map_point(n, p));
+                    st.vals.push((d, S::leaf(&self.materials, ins.arg())));
                 }
                 kind::LEAF => {
                     c.evals += 1;
@@ -250,10 +247,7 @@ impl CompiledSdf {
                 }
                 kind::RAISE => {
                     let top = st.vals.last_mut().expect("a RAISE follows a value");
-                    let bd = n.bounds().distance(p);
-                    if bd > 0.0 {
-                        top.0 = top.0.max(bd);
-                    }
+                    top.0 = raise_to_box(n, p, top.0);
                 }
                 kind::MIN => {
                     let b = st.vals.pop().expect("a fold has two values");
@@ -269,10 +263,7 @@ impl CompiledSdf {
                     let empty = S::leaf(&self.materials, ins.arg());
                     let mut v = blend_pair(a, b, k[0], Blend::from_code(k[1]), empty);
                     if ins.kind() == kind::SMOOTH2_RAISED {
-                        let bd = n.bounds().distance(p);
-                        if bd > 0.0 {
-                            v.0 = v.0.max(bd);
-                        }
+                        v.0 = raise_to_box(n, p, v.0);
                     }
                     st.vals.push(v);
                 }
@@ -570,12 +561,21 @@ pub(super) fn finish_point(n: &Node, p: Vec3, d: f32) -> f32 {
 #[inline]
 pub(super) fn raise(child: &Node, p: Vec3, d: f32) -> f32 {
     if child.flags & flag::EXACT == 0 {
-        let bd = child.bounds().distance(p);
-        if bd > 0.0 {
-            return d.max(bd);
-        }
+        raise_to_box(child, p, d)
+    } else {
+        d
     }
-    d
+}
+
+/// `d` raised to the box distance of `n` (`RAISE`): max(d, bd) where bd > 0.
+#[inline]
+fn raise_to_box(n: &Node, p: Vec3, d: f32) -> f32 {
+    let bd = n.bounds().distance(p);
+    if bd > 0.0 {
+        d.max(bd)
+    } else {
+        d
+    }
 }
 
 /// The children of one accelerated union at one point, as the accelerators
