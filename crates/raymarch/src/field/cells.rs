@@ -1548,11 +1548,11 @@ const LEAF: u32 = u32::MAX;
 /// +∞). A hard union's child is dropped where it stays above its cap, or
 /// above another child everywhere in the cell; its cap is the least of its
 /// parent's and the other children's highest values. A binary smooth union
-/// `smin(a, b)` is `b` exactly where `a ≥ b + reach`, and digs at most k
-/// below `min(a, b)`; so where `a` stays above `cap + reach + k`, either it
-/// is out of reach or both operands, and the blend, stay above the cap
-/// (and where `b` stays above `cap + k` everywhere, `a` above `cap + k`
-/// is enough): `a`'s cap is the lesser of that and `b`'s highest value
+/// `smin(a, b)` is `b` exactly where `a ≥ b + reach`, and rises with `a`;
+/// so `a` no longer matters where it stays above the value that is out of
+/// reach or lifts the blend above its cap, wherever `b` is in the cell
+/// ([`smooth_cap`]: at most `cap + reach`, `cap` itself where `b` stays a
+/// reach above it): `a`'s cap is the lesser of that and `b`'s highest value
 /// plus the reach. Through a transform the cap maps back to the child's
 /// frame; anything else gives its children none. So in a left chain of
 /// unions (`((t₁ ∪ t₂) ∪ t₃) ∪ …`) the trees before a near one are
@@ -1792,21 +1792,49 @@ fn child_caps(p: Plan, dip: f32, spans: &[(Lane, Lane)], t: &Tops, i: usize, cap
             }
         }
         op::SMOOTH_UNION if spans.len() == 2 => {
-            // Where the other operand stays above cap + k, so does the
-            // blend wherever this one does: the cap rises by k alone.
             let (v, e) = &spans[1 - i];
             for l in 0..LANES {
-                let x = if v[l] - e[l] > cap[l] + dip {
-                    cap[l] + dip
-                } else {
-                    cap[l] + p.reach + dip
-                };
+                let x = smooth_cap(cap[l], v[l] - e[l], dip, p.reach);
                 c[l] = (x + MARGIN * x.abs()).min(others[l] + p.reach);
             }
         }
         _ => {}
     }
     c
+}
+
+/// The value above which operand `a` of `smin(a, b)` (radius `k`, support
+/// `reach`) no longer changes the root, where the blend's own is `cap` and
+/// `b` stays above `lo`: at each point `a` above it is out of reach
+/// (`a ≥ b + reach`, the blend is `b` exactly) or lifts the blend above
+/// `cap`, and a larger `a` does too (the blend rises with `a`). With
+/// `g = lo − cap` and `b = cap + g` at its lowest (the blend rises with `b`):
+/// - `g ≥ reach`: `a ≥ cap` is out of reach or blends to at least `cap`
+///   (`a − k·h²` with `h = 1 − (b − a)/reach`, `(1 − h)·reach ≥ k·h²`);
+/// - `k < g < reach`: `a = cap + δ` blends to at least
+///   `cap + δ − k·(1 − (g − k)/reach)²` for `δ ≤ k`;
+/// - `0 < g ≤ k`: above `a ≥ b`, `b − k·h²` reaches `cap` at
+///   `a = b + reach·(1 − √((b − cap)/k))`, which falls as `b` rises from
+///   `cap + g` (up to `cap + k`, beyond which `cap + k` is enough);
+/// - `g ≤ 0`: where `b < cap` the blend stays below `cap`; only `a ≥ b +
+///   reach` drops it, so `cap + reach`.
+///
+/// The cubic blend (`h³`, support 6k) digs less than the quadratic's `h²`
+/// for the same `h ≤ 1`, so the same bounds hold for it. `dip` 0 (no caps)
+/// or an infinite `cap` gives `cap + reach`.
+#[inline]
+fn smooth_cap(cap: f32, lo: f32, k: f32, reach: f32) -> f32 {
+    let g = lo - cap;
+    if !(k > 0.0) || !cap.is_finite() || !(g > 0.0) {
+        cap + reach
+    } else if g >= reach {
+        cap
+    } else if g > k {
+        let h = 1.0 - (g - k) / reach;
+        cap + k * h * h
+    } else {
+        cap + g + reach * (1.0 - (g / k).sqrt())
+    }
 }
 
 /// How far a child's value `v` can move in a ball of radius `r`: `lip·r`,
@@ -2029,5 +2057,48 @@ mod by_hash_tests {
         assert_eq!(by.find(1, |i| stored[i as usize] == 9), None, "9 has another hash");
         assert_eq!(by.find(2, |i| stored[i as usize] == 9), Some(1));
         assert_eq!(by.find(3, |_| true), None);
+    }
+}
+
+#[cfg(test)]
+mod cap_tests {
+    use super::smooth_cap;
+    use crate::sdf::ops::{smin, Blend};
+
+    /// Wherever `a` stays at or above its cap, the blend is `b` exactly or
+    /// at least the blend's cap: brute force over caps, lower ends of `b`,
+    /// both blends, and values of `a` and `b` above them.
+    #[test]
+    fn an_operand_above_its_smooth_cap_cannot_change_the_blend_below_its_cap() {
+        let mut worst = f64::INFINITY;
+        for blend in [Blend::Quadratic, Blend::Cubic] {
+            let k = 0.25f32;
+            let reach = blend.support() * k;
+            for ci in 0..9 {
+                let cap = -1.0 + 0.25 * ci as f32;
+                for gi in -8..=120 {
+                    let lo = cap + 0.0625 * gi as f32 * k;
+                    let a_cap = smooth_cap(cap, lo, k, reach);
+                    assert!(a_cap <= cap + reach, "never above the old bound's cap + reach");
+                    for bi in 0..=60 {
+                        let b = lo + 0.05 * bi as f32 * k;
+                        for ai in 0..=60 {
+                            let a = a_cap + 0.05 * ai as f32 * k;
+                            let (f, _) = smin(a, b, k, blend);
+                            if a >= b + reach {
+                                assert_eq!(f, b, "out of reach, the blend is b");
+                                continue;
+                            }
+                            // Exact in the reals; f32 rounding stays far below
+                            // the pruning's margin.
+                            worst = worst.min((f - cap) as f64);
+                            assert!(f >= cap - 1e-5, "{blend:?} cap {cap} lo {lo} a {a} b {b}: {f}");
+                        }
+                    }
+                }
+            }
+        }
+        // The bound is tight: some pair blends to the cap itself.
+        assert!(worst < 1e-3, "{worst}");
     }
 }
