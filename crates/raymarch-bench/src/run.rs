@@ -207,8 +207,11 @@ pub fn run_on(
                 let mut pruning = 0.0;
                 for i in 0..config.runs {
                     let posed = if repose {
+                        // On the case's threads, as `raymarch render` poses.
                         let t = Instant::now();
-                        sdf.set_time(settings.time + (i + 1) as f32 / 24.0);
+                        let time = settings.time + (i + 1) as f32 / 24.0;
+                        raymarch::render::on_threads(threads, || sdf.set_time(time))
+                            .map_err(|e| BenchError::Render(e.to_string()))?;
                         t.elapsed().as_secs_f64()
                     } else {
                         0.0

@@ -341,12 +341,14 @@ pub fn render(job: &RenderJob, report: &dyn Report) -> Result<(), SessionError> 
         }
         check_output_dir(p).map_err(SessionError::Input)?;
     }
-    let mut sdf = scene.compile(settings.accel);
+    // The cell build and each frame's re-pruning keep to `--threads`.
+    let threads = job.threads;
+    let mut sdf = render::on_threads(threads, || scene.compile(settings.accel)).map_err(failure)?;
     clock.check()?;
     let mut gpu = open_backend(job.backend, report)?;
     for (frame, time) in frames {
         settings.time = time;
-        sdf.set_time(time);
+        render::on_threads(threads, || sdf.set_time(time)).map_err(failure)?;
         let outputs = job.outputs.at(frame)?;
         let frame = FrameJob {
             scene: &scene,

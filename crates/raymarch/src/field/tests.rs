@@ -761,3 +761,30 @@ fn a_union_larger_than_the_grid_limit_runs_its_bvh_everywhere() {
     naive.distance(p, &mut cn);
     assert!(cb.evals * 100 < cn.evals, "{} against {}", cb.evals, cn.evals);
 }
+
+/// The cells are the same whatever the threads that build them: on one
+/// thread (`--threads 1`, [`crate::render::on_threads`]) and on four,
+/// the same entries, programs and code, for generated csg and forest
+/// scenes (deep trees of every operator).
+#[test]
+fn the_cells_are_the_same_on_one_thread_and_on_four() {
+    use crate::generate::{generate, Family};
+    for family in [Family::Csg, Family::Forest] {
+        let scene = crate::scene::parse(&generate(family, 200, 3)).unwrap();
+        let build = |threads| {
+            crate::render::on_threads(threads, || {
+                assert_eq!(rayon::current_num_threads(), threads, "the build's pool");
+                scene.compile(AccelKind::Cells)
+            })
+            .unwrap()
+        };
+        let (one, four) = (build(1), build(4));
+        let (a, b) = (one.grid().unwrap(), four.grid().unwrap());
+        assert!(a.stats.programs > 1000, "{family:?}: {} programs", a.stats.programs);
+        assert_eq!(a.entries, b.entries, "{family:?}");
+        assert_eq!(a.programs, b.programs, "{family:?}");
+        assert_eq!(a.materials, b.materials, "{family:?}");
+        assert_eq!(a.finest, b.finest, "{family:?}");
+        assert!(a.code == b.code, "{family:?}: the programs' code");
+    }
+}

@@ -559,6 +559,15 @@ pub fn render<'a>(
     Ok((film, stats))
 }
 
+/// Runs `f` on the CPU backend's pool of `threads` threads (0: one a
+/// core), the one [`render`] draws with: a cell build
+/// ([`crate::CompiledSdf::build_accels`]) or an animation's re-pruning
+/// ([`crate::CompiledSdf::set_time`]) inside it keeps to those threads, as
+/// `--threads` promises, rather than taking every core.
+pub fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> Result<R, RenderError> {
+    Ok(tiles::pool(threads)?.install(f))
+}
+
 /// [`render`] into `film`, which keeps its memory from frame to frame when
 /// its size stays the same (a frame loop's film: the bench's, the
 /// viewer's). It is resized to the settings' size, and every pixel of its

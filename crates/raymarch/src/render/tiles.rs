@@ -19,7 +19,7 @@ pub const BAND: u32 = 8;
 /// kept: the frames of an animation, a bench or a viewer reuse its threads,
 /// and with them each thread's evaluation stacks, rather than starting new
 /// ones every frame.
-fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, RenderError> {
+pub(super) fn pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, RenderError> {
     static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
     let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
     if let Some((_, p)) = pools.iter().find(|(n, _)| *n == threads) {
