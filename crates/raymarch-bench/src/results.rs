@@ -190,7 +190,9 @@ pub struct Case {
     pub load_ms: f64,
     /// Compiling the tree into the node array (no accelerator), ms.
     pub compile_ms: f64,
-    /// Building the accelerator over the compiled nodes, ms.
+    /// Building the accelerator over the compiled nodes, ms, once for the
+    /// scene and accelerator, on the most threads of the bench's cases
+    /// (every core where one asks for 0).
     pub accel_build_ms: f64,
     /// The backend's preparation per case (the GPU upload; 0 on the CPU), ms.
     pub prepare_ms: f64,

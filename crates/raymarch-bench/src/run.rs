@@ -138,6 +138,13 @@ pub fn run_on(
     } else {
         vec![0]
     };
+    // The accelerator is built once a scene and accelerator, on the most
+    // threads its cases use (0: every core).
+    let build_threads = if thread_counts.contains(&0) {
+        0
+    } else {
+        thread_counts.iter().copied().max().unwrap_or(0)
+    };
     let total = config.scenes.len() * config.accels.len() * thread_counts.len();
     let mut cases = Vec::with_capacity(total);
     let mut skipped = Vec::new();
@@ -163,7 +170,8 @@ pub fn run_on(
             .map_err(|e| BenchError::Scene(spec.to_string(), e.to_string()))?;
             let compile = t.elapsed().as_secs_f64();
             let t = Instant::now();
-            sdf.build_accels(accel);
+            raymarch::render::on_threads(build_threads, || sdf.build_accels(accel))
+                .map_err(|e| BenchError::Render(e.to_string()))?;
             let build = t.elapsed().as_secs_f64();
             let objects = object_count(&sdf);
             for &threads in &thread_counts {
