@@ -389,12 +389,17 @@ impl SceneData {
         let backend: backend::Kind = backend.parse().map_err(|e| value_error(format!("backend: {e}")))?;
         let scene = self.scene.clone();
         let rendered = py.detach(|| {
-            let mut slot = self.compiled.lock().unwrap_or_else(|e| e.into_inner());
-            if slot.as_ref().is_none_or(|s| s.accels.kind != settings.accel) {
-                *slot = Some(scene.compile(settings.accel));
-            }
+            let mut guard = self.compiled.lock().unwrap_or_else(|e| e.into_inner());
+            let slot = &mut *guard;
+            // The cell build and the pose keep to `threads`, as the frame does.
+            raymarch::render::on_threads(threads, || {
+                if slot.as_ref().is_none_or(|s| s.accels.kind != settings.accel) {
+                    *slot = Some(scene.compile(settings.accel));
+                }
+                slot.as_mut().expect("compiled above").set_time(settings.time);
+            })
+            .map_err(|e| backend::Error::Failed(e.to_string()))?;
             let sdf = slot.as_mut().expect("compiled above");
-            sdf.set_time(settings.time);
             let opts = RenderOptions {
                 threads,
                 aovs: true,
