@@ -143,7 +143,8 @@ struct BenchArgs {
     /// Accelerators (default: naive bvh kdtree cells)
     #[arg(long, value_enum, num_args = 1..)]
     accel: Vec<AccelArg>,
-    /// Worker thread counts, 0 for every core (default: 1 and every core)
+    /// Worker thread counts, 0 for every core (default: 1 and every core); each accelerator is built
+    /// once, on the most of them
     #[arg(long, num_args = 1..)]
     threads: Vec<usize>,
     /// Who renders: cpu, gpu (the best adapter, software drivers such as lavapipe included), or auto
@@ -196,7 +197,7 @@ struct RenderArgs {
     /// Samples per pixel, on a stratified grid (overrides the scene)
     #[arg(long)]
     samples: Option<u32>,
-    /// Worker threads of the CPU backend (default: every core)
+    /// Worker threads of the CPU backend, for the cell build as for the frames (default: every core)
     #[arg(long, default_value_t = 0)]
     threads: usize,
     /// Who renders: cpu, gpu (the best adapter, software drivers such as lavapipe included), or auto

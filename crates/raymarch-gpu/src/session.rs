@@ -208,7 +208,8 @@ pub struct RenderJob {
     pub no_ao: bool,
     /// Hits not refined onto the surface, whatever the scene says.
     pub no_refine: bool,
-    /// Worker threads of the CPU renderer (0: every core).
+    /// Worker threads of the CPU renderer and of the cell build (0: every
+    /// core).
     pub threads: usize,
     /// Who renders.
     pub backend: BackendKind,

@@ -691,7 +691,8 @@ class Scene:
         poses animated nodes (seconds); ``frame=i`` poses them at ``i / fps``,
         as ``--frames`` does. ``accel`` is ``"cells"`` (the default),
         ``"naive"``, ``"bvh"`` or ``"kdtree"``; ``shadows`` and ``ao`` switch those off or on;
-        ``threads=0`` uses every core. Returns an :class:`Image`.
+        ``threads`` bounds the cell build as well as the frame; ``threads=0``
+        uses every core. Returns an :class:`Image`.
         """
         settings = self._data.settings(width, height, samples, time, frame, fps, accel, shadows, ao)
         return self._data.render(settings, backend, threads)
