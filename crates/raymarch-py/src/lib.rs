@@ -392,14 +392,15 @@ impl SceneData {
             let mut guard = self.compiled.lock().unwrap_or_else(|e| e.into_inner());
             let slot = &mut *guard;
             // The cell build and the pose keep to `threads`, as the frame does.
-            raymarch::render::on_threads(threads, || {
+            let sdf = raymarch::render::on_threads(threads, || {
                 if slot.as_ref().is_none_or(|s| s.accels.kind != settings.accel) {
                     *slot = Some(scene.compile(settings.accel));
                 }
-                slot.as_mut().expect("compiled above").set_time(settings.time);
+                let sdf = slot.as_mut().expect("compiled above");
+                sdf.set_time(settings.time);
+                sdf
             })
             .map_err(|e| backend::Error::Failed(e.to_string()))?;
-            let sdf = slot.as_mut().expect("compiled above");
             let opts = RenderOptions {
                 threads,
                 aovs: true,

@@ -1820,8 +1820,9 @@ fn child_caps(p: Plan, dip: f32, spans: &[(Lane, Lane)], t: &Tops, i: usize, cap
 ///   reach` drops it, so `cap + reach`.
 ///
 /// The cubic blend (`h³`, support 6k) digs less than the quadratic's `h²`
-/// for the same `h ≤ 1`, so the same bounds hold for it. `dip` 0 (no caps)
-/// or an infinite `cap` gives `cap + reach`.
+/// for the same `h ≤ 1`, so the same bounds hold for it. `k` 0 (no caps:
+/// [`prune`] passes the dip only where caps matter) or an infinite `cap`
+/// gives `cap + reach`.
 #[inline]
 fn smooth_cap(cap: f32, lo: f32, k: f32, reach: f32) -> f32 {
     let g = lo - cap;
@@ -2079,7 +2080,7 @@ mod cap_tests {
                 for gi in -8..=120 {
                     let lo = cap + 0.0625 * gi as f32 * k;
                     let a_cap = smooth_cap(cap, lo, k, reach);
-                    assert!(a_cap <= cap + reach, "never above the old bound's cap + reach");
+                    assert!(a_cap <= cap + reach, "never above cap + reach");
                     for bi in 0..=60 {
                         let b = lo + 0.05 * bi as f32 * k;
                         for ai in 0..=60 {
