@@ -544,7 +544,7 @@ fn smin(a: f32, b: f32, k: f32, cubic: bool) -> vec2<f32> {
     if cubic {
         support = 6.0;
     }
-    let h = 1.0 - min(abs(a - b) / (support * k), 1.0);
+    let h = 1.0 - min(abs(a - b) * (1.0 / (support * k)), 1.0);
     var w = h * h;
     if cubic {
         w = h * h * h;

@@ -251,16 +251,24 @@ fn smooth2_lanes(top: &mut Lane, b: &Lane, k: f32, blend: Blend) {
     }
     let sk = blend.support() * k;
     let cubic = matches!(blend, Blend::Cubic);
+    let inv = 1.0 / sk;
     for l in 0..LANES {
         let (a, b) = (top[l], b[l]);
         let (lo, hi) = if b < a { (b, a) } else { (a, b) };
-        let h = 1.0 - ((lo - hi).abs() / sk).min(1.0);
+        let h = 1.0 - ((lo - hi).abs() * inv).min(1.0);
         let w = if cubic { h * h * h } else { h * h };
         let s = w * k;
         let smooth = if lo < hi { lo - s } else { hi - s };
         let v = if hi < lo + sk { smooth } else { lo };
         top[l] = if lo == f32::INFINITY { f32::INFINITY } else { v };
     }
+}
+
+/// Whether an instruction of `kind` folds the two values on top of the
+/// stack into one: [`CompiledSdf::fold_lanes`]'s kinds.
+#[inline(always)]
+fn is_fold(kind: u32) -> bool {
+    matches!(kind, kind::MIN | kind::SMOOTH2 | kind::SMOOTH2_RAISED)
 }
 
 /// Whether [`CompiledSdf::run_lanes`] can run `code`: no accelerated
@@ -475,7 +483,7 @@ impl CompiledSdf {
                     // A translated primitive: its leaf at the moved points
                     // (the points borrowed, not copied, for a leaf).
                     let moved;
-                    let (node, k, p) = if ins.kind() == kind::TRANSLATED {
+                    let (node, k, q) = if ins.kind() == kind::TRANSLATED {
                         let leaf = &self.nodes[ins.node as usize + 1];
                         moved = Pts {
                             x: std::array::from_fn(|l| p.x[l] - k[4]),
@@ -486,19 +494,30 @@ impl CompiledSdf {
                     } else {
                         (node, k, &p)
                     };
-                    if node.op == op::MESH {
+                    let v = if node.op == op::MESH {
                         let mesh = &self.meshes[k[0] as usize];
                         // A mesh query is no arithmetic to vectorise: the
                         // idle lanes are not asked.
                         let mut v = [0.0; LANES];
                         for (l, v) in v.iter_mut().enumerate().take(n as usize) {
-                            *v = mesh.distance(p.at(l));
+                            *v = mesh.distance(q.at(l));
                         }
-                        st.vals.push(v);
+                        v
                     } else {
-                        let mut v = Values(p, [0.0; LANES]);
+                        let mut v = Values(q, [0.0; LANES]);
                         shape::eval_each(node.op, k, &mut v);
-                        st.vals.push(v.1);
+                        v.1
+                    };
+                    // A leaf that a fold takes at once (a union's next
+                    // child) goes into the value below it, without a push
+                    // and a pop: the same operations, one dispatch fewer.
+                    match (code.get(pc), st.vals.last_mut()) {
+                        (Some(&fold), Some(top)) if is_fold(fold.kind()) => {
+                            trace.after(pc as u32, Some(&v));
+                            pc += 1;
+                            self.fold_lanes(fold, top, &v, &p);
+                        }
+                        _ => st.vals.push(v),
                     }
                 }
                 kind::PUSH => {
@@ -531,22 +550,10 @@ impl CompiledSdf {
                     let top = st.vals.last_mut().expect("a RAISE follows a value");
                     raise_lanes(top, &p, &node.bounds());
                 }
-                kind::MIN => {
+                kind::MIN | kind::SMOOTH2 | kind::SMOOTH2_RAISED => {
                     let b = st.vals.pop().expect("a fold has two values");
                     let top = st.vals.last_mut().expect("a fold has two values");
-                    // A select, which the compiler vectorises (the first
-                    // of equal values kept, as the scalar fold does).
-                    for l in 0..LANES {
-                        top[l] = if b[l] < top[l] { b[l] } else { top[l] };
-                    }
-                }
-                kind::SMOOTH2 | kind::SMOOTH2_RAISED => {
-                    let b = st.vals.pop().expect("a fold has two values");
-                    let top = st.vals.last_mut().expect("a fold has two values");
-                    smooth2_lanes(top, &b, k[0], Blend::from_code(k[1]));
-                    if ins.kind() == kind::SMOOTH2_RAISED {
-                        raise_lanes(top, &p, &node.bounds());
-                    }
+                    self.fold_lanes(ins, top, &b, &p);
                 }
                 kind::COMBINE => {
                     let e = st.vals.pop().expect("a fold has two values");
@@ -628,6 +635,28 @@ impl CompiledSdf {
             trace.after(pc as u32, st.vals.last());
         }
         st.vals.pop().unwrap_or([f32::INFINITY; LANES])
+    }
+
+    /// A fold of two values on lanes ([`is_fold`]): `top` combined with
+    /// `b`, the value above it.
+    #[inline(always)]
+    fn fold_lanes(&self, ins: Instr, top: &mut Lane, b: &Lane, p: &Pts) {
+        let node = &self.nodes[ins.node as usize];
+        match ins.kind() {
+            // A select, which the compiler vectorises (the first of equal
+            // values kept, as the scalar fold does).
+            kind::MIN => {
+                for l in 0..LANES {
+                    top[l] = if b[l] < top[l] { b[l] } else { top[l] };
+                }
+            }
+            kind => {
+                smooth2_lanes(top, b, node.params[0], Blend::from_code(node.params[1]));
+                if kind == kind::SMOOTH2_RAISED {
+                    raise_lanes(top, p, &node.bounds());
+                }
+            }
+        }
     }
 }
 

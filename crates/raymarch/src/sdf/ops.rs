@@ -57,7 +57,9 @@ pub fn smin(a: f32, b: f32, k: f32, blend: Blend) -> (f32, f32) {
     if k <= 0.0 {
         return if a <= b { (a, 0.0) } else { (b, 1.0) };
     }
-    let h = 1.0 - ((a - b).abs() / (blend.support() * k)).min(1.0);
+    // The product by the support's reciprocal, rather than a division,
+    // keeps the divide off the chain of a fold's values.
+    let h = 1.0 - ((a - b).abs() * (1.0 / (blend.support() * k))).min(1.0);
     let w = match blend {
         Blend::Quadratic => h * h,
         Blend::Cubic => h * h * h,
