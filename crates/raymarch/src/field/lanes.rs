@@ -9,7 +9,7 @@
 //!
 //! The points of one batch share a program: [`CompiledSdf::distances`]
 //! sorts its points by the program they run (their cell's, or the full
-//! one outside the grid) and hands each program eight at a time to
+//! one outside the grid) and hands each program [`LANES`] at a time to
 //! [`CompiledSdf::run_lanes`]. A repetition runs its child once per cell for
 //! every lane, as many times as the lane with the most cells needs (each
 //! lane offers only its own cells). The full program runs point by point
@@ -31,8 +31,13 @@ use crate::sdf::shape::{self, Points};
 use glam::Vec3;
 use std::cell::RefCell;
 
-/// Points evaluated together.
-pub const LANES: usize = 8;
+/// Points evaluated together: two AVX2 registers a value, so that every
+/// instruction runs two independent chains of operations (a fold of smooth
+/// unions waits on each blend before the next). Sixteen rather than eight
+/// (25 December, docs/performance.md): frames 14-27 % faster on forest:200,
+/// csg:1000 and forest:1000 at 1280x720 on 2 threads, the cells' build
+/// 5-14 % fewer instructions; the common scene on one thread unchanged.
+pub const LANES: usize = 16;
 
 /// A cell program longer than this (instructions) runs on lanes even for
 /// one point: on `chain:1000`, where a fifth of the runs are a point alone

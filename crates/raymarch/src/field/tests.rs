@@ -197,7 +197,7 @@ fn check_cells(
 }
 
 /// Points evaluated together on lanes give what each gives alone, bit for
-/// bit: a cell's program at eight points anywhere (one to eight lanes
+/// bit: a cell's program at [`LANES`] points anywhere (one to all lanes
 /// filled), and [`CompiledSdf::distances`] at clusters of nearby points
 /// (most share a cell) mixed with far ones (other cells, outside the grid)
 /// in every other batch; the rest are clusters alone, which most often run

@@ -26,9 +26,11 @@ use crate::accel::Counters;
 use crate::field::lanes::LANES;
 
 /// Rays traced together ([`Marcher::march_all`], the soft shadows): enough
-/// that those in one cell fill the [`LANES`] (on this project's VM, 64 rays
-/// made the forest 8 % faster than 32 and 16 % faster than 16; 128 in bands
-/// of a whole tile gained nothing more).
+/// that those in one cell fill the [`LANES`]. On this project's VM, with
+/// eight lanes, 64 rays made the forest 8 % faster than 32 and 16 % faster
+/// than 16, and 128 in bands of a whole tile gained nothing more; with
+/// sixteen, 128 (a block's 64 primary rays at once, its shadow rays 128 at
+/// a time) measured as fast as 64 or faster on four scenes of five.
 pub const FLIGHT: usize = 8 * LANES;
 use crate::field::cells::finite_extent;
 use crate::field::{interval, CompiledSdf, Step};
