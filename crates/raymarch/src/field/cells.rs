@@ -84,6 +84,11 @@ pub const EMPTY_MAX_LEAVES: usize = 1024;
 /// faster than the BVH's; at 30,000 the frame is 55 % slower than the BVH's.
 pub const MAX_GRID_LEAVES: usize = 10_000;
 
+/// One bit a lane: the lanes of a batch of a split's children that keep an
+/// item ([`KeptLanes`]).
+type Mask = u16;
+const _: () = assert!(LANES <= Mask::BITS as usize, "a bit for every lane");
+
 /// Relative margin for f32 rounding in the pruning tests.
 pub const MARGIN: f32 = 1e-4;
 
@@ -1183,7 +1188,7 @@ impl Ctx<'_> {
     /// already, else pruning the child's lane (with `batch`, every lane of
     /// the batch not pruned yet).
     fn kept_at(&self, part: &Part, at: &At, r: f32, batch: bool, lanes: &mut KeptLanes, kept: &mut Kept) {
-        let bit = 1u16 << at.lane;
+        let bit: Mask = 1 << at.lane;
         if lanes.done & bit == 0 {
             let want = if batch { !lanes.done } else { bit };
             prune(part, at.vals, at.lists, r, self.scale, want, lanes);
@@ -1488,7 +1493,7 @@ impl Kept {
 struct KeptLanes {
     /// Each item, the lanes that keep it (bit `l` for lane `l`), and its
     /// place in `inner` ([`LEAF`] for a leaf, which has no children).
-    items: Vec<(u32, u16, u32)>,
+    items: Vec<(u32, Mask, u32)>,
     /// Each inner item (in `items`' order): its place in `items` and its
     /// ball radius; and its children kept in each lane.
     inner: Vec<(u32, f32)>,
@@ -1498,9 +1503,9 @@ struct KeptLanes {
     /// The children's spans of the item being pruned ([`spans_of`]), and
     /// the lanes keeping each of the root's children.
     spans: Vec<(Lane, Lane)>,
-    masks: Vec<u16>,
+    masks: Vec<Mask>,
     /// The lanes of the batch pruned so far ([`Ctx::kept_at`]).
-    done: u16,
+    done: Mask,
 }
 
 impl KeptLanes {
@@ -1566,7 +1571,7 @@ fn prune(
     root: Option<(&RootLists, usize)>,
     r: f32,
     scale: f32,
-    want: u16,
+    want: Mask,
     out: &mut KeptLanes,
 ) {
     let (outline, plan) = (&part.outline, &part.plan[..]);
@@ -1620,7 +1625,7 @@ fn prune(
         };
         {
             // Appends child `c`, kept in `kept`'s lanes with caps `c_caps`.
-            let mut push = |c: u32, kept: u16, c_caps: Lane| {
+            let mut push = |c: u32, kept: Mask, c_caps: Lane| {
                 if kept != 0 {
                     if outline.items[c as usize].count == 0 {
                         items.push((c, kept, LEAF));
@@ -1713,7 +1718,7 @@ struct Operands<'a> {
 /// Each child's value at each lane's centre (negated for a cutter) and how
 /// far it can move in the ball, margin included, into `spans`; and the
 /// lanes where every value is finite (bit `l`).
-fn spans_of(o: Operands, spans: &mut Vec<(Lane, Lane)>) -> u16 {
+fn spans_of(o: Operands, spans: &mut Vec<(Lane, Lane)>) -> Mask {
     let Operands {
         plan,
         p,
@@ -1739,7 +1744,7 @@ fn spans_of(o: Operands, spans: &mut Vec<(Lane, Lane)>) -> u16 {
         }
         spans.push((v, e));
     }
-    (0..LANES).fold(0, |m, l| m | u16::from(finite[l]) << l)
+    (0..LANES).fold(0, |m, l| m | Mask::from(finite[l]) << l)
 }
 
 /// The least highest value of the children in each lane (`v + e` of their
@@ -1942,9 +1947,9 @@ fn root_lists(part: &Part, vals: &[f32], r: f32, scale: f32, lists: &mut RootLis
 /// `push`, in order.
 fn kept(
     o: Operands,
-    (lanes, cap, dip): (u16, &Lane, f32),
+    (lanes, cap, dip): (Mask, &Lane, f32),
     spans: &mut Vec<(Lane, Lane)>,
-    push: &mut impl FnMut(u32, u16, Lane),
+    push: &mut impl FnMut(u32, Mask, Lane),
 ) {
     const NO_CAPS: Lane = [f32::INFINITY; LANES];
     let (p, kids) = (o.p, o.kids);
@@ -1968,7 +1973,7 @@ fn kept(
                         stays[l] = v[l] - e[l] < c[l].min(t.hi1[l] + reach) || t.i1[l] == i as u32;
                     }
                 }
-                let kept = finite & (0..LANES).fold(0, |m, l| m | u16::from(stays[l]) << l);
+                let kept = finite & (0..LANES).fold(0, |m, l| m | Mask::from(stays[l]) << l);
                 let caps = std::array::from_fn(|l| if kept >> l & 1 != 0 { c[l] } else { f32::INFINITY });
                 push(kid, kept | rest, caps);
             }
