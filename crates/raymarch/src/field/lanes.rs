@@ -260,12 +260,15 @@ fn smooth2_lanes(top: &mut Lane, b: &Lane, k: f32, blend: Blend) {
     for l in 0..LANES {
         let (a, b) = (top[l], b[l]);
         let (lo, hi) = if b < a { (b, a) } else { (a, b) };
-        let h = 1.0 - ((lo - hi).abs() * inv).min(1.0);
+        // |a − b| is |lo − hi| bit for bit, without waiting for the
+        // select: a fold's chain runs through this line.
+        let h = 1.0 - ((a - b).abs() * inv).min(1.0);
         let w = if cubic { h * h * h } else { h * h };
         let s = w * k;
         let smooth = if lo < hi { lo - s } else { hi - s };
-        let v = if hi < lo + sk { smooth } else { lo };
-        top[l] = if lo == f32::INFINITY { f32::INFINITY } else { v };
+        // Where lo is +∞, so is hi, h is 0 (the min takes 1 for NaN) and
+        // this is lo: no select for it.
+        top[l] = if hi < lo + sk { smooth } else { lo };
     }
 }
 
