@@ -17,7 +17,8 @@
 //! A cell with surface is refined while its program evaluates more than
 //! one primitive; an empty cell near the surface while its program stays
 //! long ([`EMPTY_NEAR`]), since the tracer's steps towards the surface run
-//! it.
+//! it; one far from the surface, in groups of 2×2×2 finest cells
+//! ([`COARSE_FAR`]).
 //!
 //! Repetitions, twists and bends are kept as whole units (nothing inside
 //! them is pruned); transforms, elongations, mirrors, rounds and onions are
@@ -77,6 +78,18 @@ pub const EMPTY_LEAVES: usize = 4;
 
 /// See [`EMPTY_NEAR`].
 pub const EMPTY_MAX_LEAVES: usize = 1024;
+
+/// An empty cell beyond this many times its `L·R` from the surface, whose
+/// children are the finest cells, is split in 2×2×2 groups of them, each
+/// group pruned once (its program and bound in its eight entries): a ray
+/// crosses such a cell in a step or two, so the eight times fewer prunes
+/// cost few evaluations. Measured at 1280×720, 2 threads (25 December):
+/// builds of csg:1000 163 → 125 ms, forest:1000 221 → 157 ms, chain:200 237
+/// → 145 ms, forest:200 61 → 53 ms, for 0-2.5 % more evaluations (forest:200
+/// 102.6 → 104.9 M, chain:200 342.1 → 350.6 M, chain:1000 816.9 → 830.2 M,
+/// csg:1000 and forest:1000 unchanged); at 1 instead of 2, chain:200 361.0
+/// M and forest:200 113.8 M.
+pub const COARSE_FAR: f32 = 2.0;
 
 /// Scenes with more primitives than this get no grid: every point runs the
 /// full program with its BVH. Measured (release, 2 threads, 640×360): at
@@ -381,7 +394,7 @@ impl Cells {
         // the full program together, then one task per cell builds its
         // subtree and numbers its programs, in parallel.
         let (mut vals, mut roots, mut lists) = (Vec::new(), [0.0f32; 64], RootLists::default());
-        let listed = ctx.run_children(&root, (origin, size), &mut vals, &mut roots, &mut lists);
+        let listed = ctx.run_children(&root, (origin, size), 4, &mut vals, &mut roots, &mut lists);
         let tops: Vec<Local> = (0..64u32)
             .into_par_iter()
             .map_init(Scratch::default, |scratch, i| {
@@ -1178,9 +1191,7 @@ impl Ctx<'_> {
 
     /// Child `i` (x fastest) of the 4×4×4 split of the box `(origin, size)`.
     fn child_box(&self, origin: Vec3, size: Vec3, i: u32) -> (Vec3, Vec3) {
-        let s = size / 4.0;
-        let ix = Vec3::new((i & 3) as f32, ((i >> 2) & 3) as f32, (i >> 4) as f32);
-        (origin + ix * s, s)
+        child_box(origin, size, 4, i)
     }
 
     /// What the pruning of `part` keeps in the cell of `at` (radius `r`),
@@ -1208,17 +1219,20 @@ impl Ctx<'_> {
         &self,
         part: &Part,
         (origin, size): (Vec3, Vec3),
+        per: u32,
         vals: &mut Vec<f32>,
         roots: &mut [f32; 64],
         lists: &mut RootLists,
     ) -> bool {
         let items = part.outline.items.len();
+        let n = per.pow(3) as usize;
         vals.clear();
-        vals.resize(64 * items, f32::NAN);
+        vals.resize(n.next_multiple_of(LANES) * items, f32::NAN);
         for (batch, lanes) in vals.chunks_exact_mut(items * LANES).enumerate() {
             let first = batch * LANES;
+            // Lanes past the last child repeat it.
             let centres: [Vec3; LANES] = std::array::from_fn(|l| {
-                let (o, s) = self.child_box(origin, size, (first + l) as u32);
+                let (o, s) = child_box(origin, size, per, (first + l).min(n - 1) as u32);
                 o + 0.5 * s
             });
             let mut rec = Recorder::new(&part.marks.at, lanes);
@@ -1226,7 +1240,7 @@ impl Ctx<'_> {
             self.sdf
                 .run_lanes_traced(&part.code, &centres, out, &mut rec, &mut Counters::default());
         }
-        let child_r = 0.5 * self.child_box(origin, size, 0).1.length();
+        let child_r = 0.5 * child_box(origin, size, per, 0).1.length();
         root_lists(part, vals, child_r, self.scale, lists)
     }
 
@@ -1336,26 +1350,49 @@ impl Ctx<'_> {
         let mut vals = std::mem::take(&mut scratch.child_vals[level as usize]);
         let mut lists = std::mem::take(&mut scratch.root_lists[level as usize]);
         let mut roots = [0.0f32; 64];
-        let listed = self.run_children(&part, (origin, size), &mut vals, &mut roots, &mut lists);
+        // An empty cell whose children are the finest, far from the
+        // surface, is split in groups of 2×2×2 of them ([`COARSE_FAR`]).
+        let per = if empty && level + 2 == self.levels && v.abs() > COARSE_FAR * reach {
+            2
+        } else {
+            4
+        };
+        let listed = self.run_children(&part, (origin, size), per, &mut vals, &mut roots, &mut lists);
         let mut memo = std::mem::take(&mut scratch.memos[level as usize]);
         let mut kept = std::mem::take(&mut scratch.kept_lanes[level as usize]);
         memo.clear();
         let first = scratch.entries.len();
         scratch.entries.resize(first + 64, CellEntry::default());
-        for i in 0..64 {
+        for i in 0..per.pow(3) as usize {
             if i % LANES == 0 {
                 kept.done = 0;
             }
             let at = child_at(&part, &vals, &roots, listed.then_some(&lists), i);
             let e = self.build_cell(
                 &part,
-                self.child_box(origin, size, i as u32),
+                child_box(origin, size, per, i as u32),
                 level + 1,
                 at,
                 (&mut memo, &mut kept),
                 scratch,
             );
-            scratch.entries[first + i] = e;
+            if per == 4 {
+                scratch.entries[first + i] = e;
+                continue;
+            }
+            // The group's entry in each of its eight cells, counted as eight.
+            let g = UVec3::new(i as u32 & 1, (i as u32 >> 1) & 1, i as u32 >> 2) * 2;
+            for j in 0..8u32 {
+                let c = g + UVec3::new(j & 1, (j >> 1) & 1, j >> 2);
+                scratch.entries[first + (c.x + 4 * c.y + 16 * c.z) as usize] = e;
+            }
+            match e.tag & TAG_KIND {
+                EMPTY => scratch.empty_cells += 7,
+                _ => {
+                    scratch.program_cells += 7;
+                    scratch.leaves_sum += 7 * scratch.arena.progs[e.value as usize].leaves as u64;
+                }
+            }
         }
         scratch.child_vals[level as usize] = vals;
         scratch.root_lists[level as usize] = lists;
@@ -1366,6 +1403,14 @@ impl Ctx<'_> {
             value: first as u32,
         }
     }
+}
+
+/// Child `i` of the cell `(origin, size)` split in `per` per axis (x
+/// fastest, then y, then z).
+fn child_box(origin: Vec3, size: Vec3, per: u32, i: u32) -> (Vec3, Vec3) {
+    let s = size / per as f32;
+    let ix = Vec3::new((i % per) as f32, (i / per % per) as f32, (i / (per * per)) as f32);
+    (origin + ix * s, s)
 }
 
 /// What [`Ctx::run_children`] found at child `i`'s centre.
@@ -2106,5 +2151,69 @@ mod cap_tests {
         }
         // The bound is tight: some pair blends to the cap itself.
         assert!(worst < 1e-3, "{worst}");
+    }
+}
+
+#[cfg(test)]
+mod coarse_tests {
+    use super::*;
+    use crate::accel::testing::Rng;
+    use crate::accel::AccelKind;
+
+    /// The block of 64 entries holding `p`'s leaf, or `None` outside the grid.
+    fn block_of(g: &Cells, p: Vec3) -> Option<usize> {
+        let u = g.finest_cell(p)?;
+        let mut block = 0usize;
+        for l in 0..g.levels {
+            let s = 2 * (g.levels - 1 - l);
+            let e = g.entries[block + (((u.x >> s) & 3) + 4 * ((u.y >> s) & 3) + 16 * ((u.z >> s) & 3)) as usize];
+            if e.tag & TAG_KIND != SPLIT {
+                return Some(block);
+            }
+            block = e.value as usize;
+        }
+        None
+    }
+
+    /// Whether block `b`'s 64 entries are eight empty groups of 2×2×2, each
+    /// one entry.
+    fn grouped(g: &Cells, b: usize) -> bool {
+        let e = |x: u32, y: u32, z: u32| g.entries[b + (x + 4 * y + 16 * z) as usize];
+        (0..64u32).all(|i| {
+            let (x, y, z) = (i & 3, (i >> 2) & 3, i >> 4);
+            e(x, y, z).tag & TAG_KIND == EMPTY && e(x, y, z) == e(x & 2, y & 2, z & 2)
+        })
+    }
+
+    /// Empty cells far from the surface split in groups of eight finest
+    /// cells: there are such blocks on a forest, and at points in them the
+    /// group's program gives the full program's value bit for bit, and its
+    /// bound stays below |f| with f's sign.
+    #[test]
+    fn far_empty_cells_split_in_groups_of_eight_that_stay_exact() {
+        let text = crate::generate::generate(crate::generate::Family::Forest, 100, 1);
+        let scene = crate::scene::parse(&text).unwrap();
+        let (cells, naive) = (scene.compile(AccelKind::Cells), scene.compile(AccelKind::Naive));
+        let g = cells.cells.as_deref().unwrap();
+        let blocks = (1..g.entries.len() / 64).filter(|&b| grouped(g, 64 * b)).count();
+        assert!(blocks > 10, "{blocks} grouped blocks");
+        let mut r = Rng::new(3);
+        let (mut c, mut sampled) = (Counters::default(), 0);
+        while sampled < 5_000 {
+            let p = g.origin + Vec3::new(r.unit(), r.unit(), r.unit()) * g.size;
+            if !block_of(g, p).is_some_and(|b| b > 0 && grouped(g, b)) {
+                continue;
+            }
+            sampled += 1;
+            let (d, dc) = (naive.distance(p, &mut c), cells.distance(p, &mut c));
+            assert_eq!(d.to_bits(), dc.to_bits(), "at {p:?}: full {d} vs cells {dc}");
+            let Lookup::Empty(b, _, _) = g.lookup(p) else {
+                panic!("a grouped block's cell at {p:?} is not empty");
+            };
+            assert!(
+                b.abs() <= d.abs() && (b > 0.0) == (d > 0.0),
+                "bound {b} vs f {d} at {p:?}"
+            );
+        }
     }
 }
