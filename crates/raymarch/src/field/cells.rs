@@ -303,16 +303,21 @@ impl Cells {
     /// coordinates, or `None` outside the grid.
     #[inline(always)]
     fn leaf(&self, p: Vec3) -> Option<(CellEntry, u32, UVec3)> {
+        self.leaf_index(p).map(|(i, l, u)| (self.entries[i], l, u))
+    }
+
+    /// [`Cells::leaf`], with the leaf's index in [`Cells::entries`].
+    #[inline(always)]
+    fn leaf_index(&self, p: Vec3) -> Option<(usize, u32, UVec3)> {
         let u = self.finest_cell(p)?;
         let mut block = 0usize;
         for l in 0..self.levels {
             let s = 2 * (self.levels - 1 - l);
-            let i = ((u.x >> s) & 3) + 4 * ((u.y >> s) & 3) + 16 * ((u.z >> s) & 3);
-            let e = self.entries[block + i as usize];
-            if e.tag & TAG_KIND != SPLIT {
-                return Some((e, l, u));
+            let i = block + (((u.x >> s) & 3) + 4 * ((u.y >> s) & 3) + 16 * ((u.z >> s) & 3)) as usize;
+            if self.entries[i].tag & TAG_KIND != SPLIT {
+                return Some((i, l, u));
             }
-            block = e.value as usize;
+            block = self.entries[i].value as usize;
         }
         None
     }
@@ -398,7 +403,7 @@ impl Cells {
         let tops: Vec<Local> = (0..64u32)
             .into_par_iter()
             .map_init(Scratch::default, |scratch, i| {
-                let cell = ctx.child_box(origin, size, i);
+                let cell = child_box(origin, size, 4, i);
                 let at = child_at(&root, &vals, &roots, listed.then_some(&lists), i as usize);
                 let top = ctx.build_cell(
                     &root,
@@ -1187,11 +1192,6 @@ impl Ctx<'_> {
             }
         }
         any
-    }
-
-    /// Child `i` (x fastest) of the 4×4×4 split of the box `(origin, size)`.
-    fn child_box(&self, origin: Vec3, size: Vec3, i: u32) -> (Vec3, Vec3) {
-        child_box(origin, size, 4, i)
     }
 
     /// What the pruning of `part` keeps in the cell of `at` (radius `r`),
@@ -2160,21 +2160,6 @@ mod coarse_tests {
     use crate::accel::testing::Rng;
     use crate::accel::AccelKind;
 
-    /// The block of 64 entries holding `p`'s leaf, or `None` outside the grid.
-    fn block_of(g: &Cells, p: Vec3) -> Option<usize> {
-        let u = g.finest_cell(p)?;
-        let mut block = 0usize;
-        for l in 0..g.levels {
-            let s = 2 * (g.levels - 1 - l);
-            let e = g.entries[block + (((u.x >> s) & 3) + 4 * ((u.y >> s) & 3) + 16 * ((u.z >> s) & 3)) as usize];
-            if e.tag & TAG_KIND != SPLIT {
-                return Some(block);
-            }
-            block = e.value as usize;
-        }
-        None
-    }
-
     /// Whether block `b`'s 64 entries are eight empty groups of 2×2×2, each
     /// one entry.
     fn grouped(g: &Cells, b: usize) -> bool {
@@ -2201,7 +2186,10 @@ mod coarse_tests {
         let (mut c, mut sampled) = (Counters::default(), 0);
         while sampled < 5_000 {
             let p = g.origin + Vec3::new(r.unit(), r.unit(), r.unit()) * g.size;
-            if !block_of(g, p).is_some_and(|b| b > 0 && grouped(g, b)) {
+            if !g
+                .leaf_index(p)
+                .is_some_and(|(i, _, _)| i >= 64 && grouped(g, i - i % 64))
+            {
                 continue;
             }
             sampled += 1;
