@@ -1087,6 +1087,19 @@ struct Scratch {
     leaves_sum: u64,
 }
 
+impl Scratch {
+    /// Counts `n` leaf cells of entry `e` (empty, or with a program and its
+    /// primitive evaluations).
+    fn count(&mut self, e: CellEntry, n: u64) {
+        if e.tag & TAG_KIND == EMPTY {
+            self.empty_cells += n;
+        } else {
+            self.program_cells += n;
+            self.leaves_sum += n * self.arena.progs[e.value as usize].leaves as u64;
+        }
+    }
+}
+
 /// The pruning's work lists and outputs ([`prune`], [`Kept::lay_out`]).
 #[derive(Default)]
 struct Buffers {
@@ -1285,22 +1298,21 @@ impl Ctx<'_> {
             }
         };
         let leaf = |scratch: &mut Scratch, id: u32| {
-            if empty {
+            let e = if empty {
                 // The bound, and the pruned program for exact queries.
                 let b = v.abs() - reach - margin;
-                scratch.empty_cells += 1;
                 CellEntry {
                     tag: EMPTY | id << 2,
                     value: (if v > 0.0 { b } else { -b }).to_bits(),
                 }
             } else {
-                scratch.program_cells += 1;
-                scratch.leaves_sum += scratch.arena.progs[id as usize].leaves as u64;
                 CellEntry {
                     tag: PROGRAM,
                     value: id,
                 }
-            }
+            };
+            scratch.count(e, 1);
+            e
         };
         // A sibling kept the same children: the same program.
         let key_slice = flat.unwrap_or(&b.kept.order);
@@ -1386,13 +1398,7 @@ impl Ctx<'_> {
                 let c = g + UVec3::new(j & 1, (j >> 1) & 1, j >> 2);
                 scratch.entries[first + (c.x + 4 * c.y + 16 * c.z) as usize] = e;
             }
-            match e.tag & TAG_KIND {
-                EMPTY => scratch.empty_cells += 7,
-                _ => {
-                    scratch.program_cells += 7;
-                    scratch.leaves_sum += 7 * scratch.arena.progs[e.value as usize].leaves as u64;
-                }
-            }
+            scratch.count(e, 7);
         }
         scratch.child_vals[level as usize] = vals;
         scratch.root_lists[level as usize] = lists;
